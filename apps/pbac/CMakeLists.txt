@@ -1,0 +1,3 @@
+add_executable(pbac main.cc)
+target_link_libraries(pbac PRIVATE pbac::vecenv pbac::core CLI11::CLI11 nlohmann_json::nlohmann_json)
+pbac_set_warnings(pbac)

@@ -1,0 +1,156 @@
+// pbac: the command-line front end.
+//   pbac envs [--json]                 list every task
+//   pbac rollout --env ID ...          vectorized rollout with uniform random actions; prints
+//                                      env steps/s (the main job until the trainer lands)
+// Errors print one line "pbac: <message>" and exit with the code of their class
+// (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/config.h"
+#include "core/cpu_features.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "vecenv/mujoco_model.h"
+#include "vecenv/registry.h"
+#include "vecenv/task.h"
+#include "vecenv/vec_env.h"
+
+namespace pbac {
+namespace {
+
+void ListEnvs(bool as_json) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const auto& id : vecenv::TaskIds()) {
+    const auto task = vecenv::MakeTask(id);
+    const vecenv::TaskSpec& s = task->spec();
+    rows.push_back({{"id", s.id},
+                    {"obs_dim", s.obs_dim},
+                    {"act_dim", s.act_dim},
+                    {"action_scale", s.action_scale},
+                    {"frame_skip", s.frame_skip},
+                    {"dt", s.dt()},
+                    {"max_episode_steps", s.max_episode_steps},
+                    {"reward_variant", s.reward_variant}});
+  }
+  if (as_json) {
+    std::cout << rows.dump(2) << "\n";
+    return;
+  }
+  std::printf("%-26s %7s %7s %7s %9s  %s\n", "id", "obs_dim", "act_dim", "dt", "max_steps",
+              "reward");
+  for (const auto& r : rows) {
+    std::printf("%-26s %7d %7d %7.4g %9d  %s\n", r["id"].get<std::string>().c_str(),
+                r["obs_dim"].get<int>(), r["act_dim"].get<int>(), r["dt"].get<double>(),
+                r["max_episode_steps"].get<int>(), r["reward_variant"].get<std::string>().c_str());
+  }
+}
+
+struct RolloutArgs {
+  std::string env = "hopper";
+  int num_envs = 16;
+  int threads = 1;
+  int64_t steps = 20000;  // env steps in total, over all envs
+  uint64_t seed = 1;
+  std::optional<double> delay;
+  std::optional<double> ctrl_cost_weight;
+};
+
+void Rollout(const RolloutArgs& args) {
+  core::RequireConfig(args.steps >= 1, "--steps", args.steps, "an integer >= 1");
+  const int max_threads = 4 * core::ThreadPool::HardwareConcurrency();
+  core::RequireConfig(args.threads >= 1 && args.threads <= max_threads, "--threads", args.threads,
+                      fmt::format("an integer in [1, {}]", max_threads));
+  const auto task = vecenv::MakeTask(args.env, {args.delay, args.ctrl_cost_weight});
+  vecenv::VecEnv envs(task, {.num_envs = args.num_envs, .seed = args.seed});
+  core::ThreadPool pool(args.threads);
+  const int act_dim = envs.spec().act_dim;
+  vecenv::StepBuffers buf(envs);
+  std::vector<float> actions(static_cast<size_t>(args.num_envs) * act_dim);
+  std::vector<double> episode_return(args.num_envs, 0.0);
+  double sum_final_returns = 0.0;
+  int64_t finished = 0;
+  core::RngStream policy_rng(args.seed, core::StreamPurpose::kPolicyNoise, 0);
+
+  const auto start = std::chrono::steady_clock::now();
+  envs.Reset(pool, buf.obs_view());
+  const int64_t iterations = (args.steps + args.num_envs - 1) / args.num_envs;
+  for (int64_t t = 0; t < iterations; ++t) {
+    for (float& a : actions) a = static_cast<float>(policy_rng.Uniform(-1.0, 1.0));
+    envs.Step(pool, {actions.data(), args.num_envs, act_dim}, buf.view());
+    for (int i = 0; i < args.num_envs; ++i) {
+      episode_return[i] += buf.reward[i];
+      if (buf.terminated[i] || buf.truncated[i]) {
+        sum_final_returns += episode_return[i];
+        episode_return[i] = 0.0;
+        ++finished;
+      }
+    }
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const vecenv::EnvCounters c = envs.TotalCounters();
+  std::printf("env=%s num_envs=%d threads=%d isa=%s %s\n", envs.spec().id.c_str(), args.num_envs,
+              args.threads, std::string(core::IsaName(core::ActiveIsa())).c_str(),
+              std::string(vecenv::MujocoVersionString()).c_str());
+  std::printf("env_steps=%lld episodes=%lld mean_episode_return=%.3f physics_resets=%lld\n",
+              static_cast<long long>(c.steps), static_cast<long long>(finished),
+              finished ? sum_final_returns / static_cast<double>(finished) : 0.0,
+              static_cast<long long>(c.physics_resets));
+  std::printf("wall_s=%.3f env_steps_per_s=%.0f\n", seconds, static_cast<double>(c.steps) / seconds);
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"pbac: PAC-Bayesian actor-critic and baselines on vectorized MuJoCo"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "pbac 0.1.0");
+  std::string log_level = "info";
+  app.add_option("--log-level", log_level, "debug, info, warning, error or off");
+
+  bool as_json = false;
+  CLI::App* envs_cmd = app.add_subcommand("envs", "List every task");
+  envs_cmd->add_flag("--json", as_json, "JSON array instead of a table");
+
+  RolloutArgs rollout;
+  CLI::App* rollout_cmd =
+      app.add_subcommand("rollout", "Vectorized rollout with random actions; prints env steps/s");
+  rollout_cmd->add_option("--env,--env-id", rollout.env, "task id (see `pbac envs`)");
+  rollout_cmd->add_option("--num-envs", rollout.num_envs, "parallel envs");
+  rollout_cmd->add_option("--threads", rollout.threads, "worker threads (including the caller)");
+  rollout_cmd->add_option("--steps", rollout.steps, "env steps in total over all envs");
+  rollout_cmd->add_option("--seed", rollout.seed, "seed");
+  rollout_cmd->add_option("--delay", rollout.delay, "position-delay threshold c (locomotion)");
+  rollout_cmd->add_option("--ctrl-cost-weight", rollout.ctrl_cost_weight, "control-cost weight");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::fprintf(stderr, "pbac: %s\n", e.what());
+    return core::ExitCode(core::ErrorKind::kUsage);
+  }
+  try {
+    core::InitLogging(core::ParseLogLevel(log_level));
+    if (*envs_cmd) ListEnvs(as_json);
+    if (*rollout_cmd) Rollout(rollout);
+  } catch (const core::Error& e) {
+    std::fprintf(stderr, "pbac: %s\n", e.what());
+    return e.exit_code();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "pbac: internal error: %s\n", e.what());
+    return core::ExitCode(core::ErrorKind::kInternal);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace pbac
+
+int main(int argc, char** argv) { return pbac::Main(argc, argv); }

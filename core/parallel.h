@@ -1,0 +1,57 @@
+// The one thread pool of a process, a facade over a oneTBB task arena.
+//
+//   core::ThreadPool pool(2);                   // created once by the app, passed by reference
+//   pool.ParallelFor(num_envs, /*chunk_size=*/4, [&](int64_t begin, int64_t end) {
+//     for (int64_t i = begin; i < end; ++i) StepEnv(i);
+//   });
+//
+// Contract:
+// - ParallelFor splits [0, n) into the fixed chunks [c*chunk_size, min((c+1)*chunk_size, n)),
+//   c = 0 .. ChunkCount-1, and calls fn once per chunk. The chunking depends only on n and
+//   chunk_size, never on the thread count, so code that writes each chunk's results to its own
+//   slots (and reduces per-chunk partials in chunk order) is byte-identical for any thread count.
+// - Chunks run concurrently and in no particular order. ParallelFor returns when all are done.
+// - An exception thrown by fn cancels the chunks not yet started and is rethrown in the caller
+//   after the running ones finish; nothing is left running.
+// - With one thread everything runs inline on the caller, chunks in order.
+// - Library code never creates threads: it receives a ThreadPool&. No TBB header leaks out.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+
+#include "core/function_ref.h"
+
+namespace pbac::core {
+
+class ThreadPool {
+ public:
+  // num_threads >= 1, counting the calling thread.
+  explicit ThreadPool(int num_threads);
+  ~ThreadPool();
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+
+  int num_threads() const { return num_threads_; }
+
+  static int64_t ChunkCount(int64_t n, int64_t chunk_size) {
+    return n <= 0 ? 0 : (n + chunk_size - 1) / chunk_size;
+  }
+
+  // chunk_size >= 1. See the contract above.
+  void ParallelFor(int64_t n, int64_t chunk_size, FunctionRef<void(int64_t, int64_t)> fn);
+
+  // Index in [0, num_threads) of the calling thread while inside ParallelFor (0 outside), for
+  // per-thread scratch only, never for results.
+  int CurrentThreadIndex() const;
+
+  // Number of hardware threads this process may use.
+  static int HardwareConcurrency();
+
+ private:
+  struct Impl;
+  int num_threads_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pbac::core

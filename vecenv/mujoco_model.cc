@@ -1,0 +1,88 @@
+#include "vecenv/mujoco_model.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "core/error.h"
+#include "core/log.h"
+
+namespace pbac::vecenv {
+namespace {
+
+thread_local int current_env_index = -1;
+
+void OnMujocoWarning(const char* message) { core::Log().debug("mujoco warning: {}", message); }
+
+// mju_error must not return. Throwing through MuJoCo's C frames is undefined, so log and exit.
+[[noreturn]] void OnMujocoError(const char* message) {
+  core::Log().critical("MuJoCo fatal error (env {}): {}", current_env_index, message);
+  core::Log().flush();
+  std::fflush(nullptr);
+  std::_Exit(core::ExitCode(core::ErrorKind::kInternal));
+}
+
+struct VfsDeleter {
+  void operator()(mjVFS* vfs) const {
+    mj_deleteVFS(vfs);
+    delete vfs;
+  }
+};
+
+}  // namespace
+
+void InstallMujocoHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mju_user_warning = OnMujocoWarning;
+    mju_user_error = OnMujocoError;
+  });
+}
+
+ModelPtr CompileModel(std::string_view file_name, std::string_view xml) {
+  InstallMujocoHandlers();
+  // mjVFS is ~2 MB of fixed arrays: keep it off the stack.
+  std::unique_ptr<mjVFS, VfsDeleter> vfs(new mjVFS);
+  mj_defaultVFS(vfs.get());
+  const std::string name(file_name);
+  if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(xml.size())) != 0) {
+    core::Fail(core::ErrorKind::kInternal, "cannot create in-memory file {}", name);
+  }
+  const int index = mj_findFileVFS(vfs.get(), name.c_str());
+  std::memcpy(vfs->filedata[index], xml.data(), xml.size());
+
+  char error[1024] = {};
+  mjModel* model = mj_loadXML(name.c_str(), vfs.get(), error, sizeof(error));
+  if (model == nullptr) {
+    std::string message(error);
+    for (char& c : message) {
+      if (c == '\n') c = ' ';
+    }
+    core::Fail(core::ErrorKind::kInputData, "cannot compile model {}: {}", name, message);
+  }
+  return ModelPtr(model, MjModelDeleter{});
+}
+
+DataPtr MakeData(const mjModel& model) {
+  InstallMujocoHandlers();
+  mjData* d = mj_makeData(&model);
+  PBAC_CHECK(d != nullptr, "mj_makeData failed");
+  return DataPtr(d);
+}
+
+void SetCurrentEnvIndex(int env_index) { current_env_index = env_index; }
+
+int PhysicsResetWarnings(const mjData& d) {
+  return d.warning[mjWARN_BADQPOS].number + d.warning[mjWARN_BADQVEL].number +
+         d.warning[mjWARN_BADQACC].number;
+}
+
+std::string_view MujocoVersionString() {
+  static const std::string version = std::string("MuJoCo ") + mj_versionString();
+  return version;
+}
+
+}  // namespace pbac::vecenv

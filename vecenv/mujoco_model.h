@@ -1,0 +1,49 @@
+// MuJoCo process setup, model compilation from embedded MJCF, and RAII handles.
+//
+//   vecenv::ModelPtr model = vecenv::CompileModel("hopper.xml", hopper_xml_text);
+//   vecenv::DataPtr data = vecenv::MakeData(*model);
+//
+// MuJoCo's error and warning hooks are process-global. InstallMujocoHandlers() sets them once
+// (every function here calls it first): warnings go to the pbac logger at debug level (the
+// physics faults they announce are counted by VecEnv, so they are data, not log noise); a fatal
+// mju_error logs the message with the env index being stepped and exits with code 70. Nothing
+// prompts for Enter and no MUJOCO_LOG.TXT is written.
+#pragma once
+
+#include <memory>
+#include <string_view>
+
+#include <mujoco/mujoco.h>
+
+namespace pbac::vecenv {
+
+struct MjModelDeleter {
+  void operator()(const mjModel* m) const { mj_deleteModel(const_cast<mjModel*>(m)); }
+};
+struct MjDataDeleter {
+  void operator()(mjData* d) const { mj_deleteData(d); }
+};
+// One compiled model, shared read-only by every env that runs it.
+using ModelPtr = std::shared_ptr<const mjModel>;
+using DataPtr = std::unique_ptr<mjData, MjDataDeleter>;
+
+void InstallMujocoHandlers();
+
+// Compiles MJCF text held in memory. `file_name` names it in MuJoCo's messages. Throws
+// core::Error(kInputData) with MuJoCo's message (which carries the XML line) on failure.
+// Not thread-safe (MuJoCo's compiler swaps global handlers): call from the main thread.
+ModelPtr CompileModel(std::string_view file_name, std::string_view xml);
+
+DataPtr MakeData(const mjModel& model);
+
+// The env index being stepped on this thread, named in fatal-error messages (-1: none).
+void SetCurrentEnvIndex(int env_index);
+
+// Sum of the warning counters that mean MuJoCo reset the state (bad qpos, qvel or qacc). Our own
+// resets call mj_resetData, which zeroes them, so a non-zero value means a silent reset happened.
+int PhysicsResetWarnings(const mjData& d);
+
+// "MuJoCo 2.2.2"
+std::string_view MujocoVersionString();
+
+}  // namespace pbac::vecenv

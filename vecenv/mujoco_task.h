@@ -1,0 +1,67 @@
+// Base class of tasks simulated by MuJoCo: one compiled model, one mjData per env instance, and
+// the env step shared by every such task.
+//
+// A task file derives from MujocoTask and writes three things, mirroring Gymnasium/dm_control:
+//   Reset(d, rng, obs)                   mj_resetData, sample the state, mj_forward, observe
+//   BeforeStep(d) -> PreStep             what the reward needs from the pre-step state
+//   AfterStep(d, pre, action, obs)       observation, reward, termination from the post-step state
+// The base class does the rest of a step, identically for every task:
+//   ctrl = action_scale * action; mj_step x frame_skip (watching the warning counters after each
+//   one: a silent MuJoCo reset ends the step as a physics fault); then the spec's PostStep.
+#pragma once
+
+#include <memory>
+
+#include "vecenv/mujoco_model.h"
+#include "vecenv/task.h"
+
+namespace pbac::vecenv {
+
+// What the reward needs from the state before the step (e.g. x position for Δx/dt).
+struct PreStep {
+  double x = 0.0;
+};
+
+class MujocoTask : public Task {
+ public:
+  MujocoTask(TaskSpec spec, ModelPtr model);
+
+  const mjModel& model() const { return *model_; }
+  std::unique_ptr<EnvInstance> MakeInstance() const final;
+
+  // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip, then the
+  // PostStep call. False if MuJoCo reset the state on the way (the loop stops there). Used by the
+  // env step below, and by benchmarks as the baseline that engine overhead is measured against.
+  bool AdvancePhysics(mjData* d) const noexcept;
+
+  // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
+  virtual void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept = 0;
+  virtual PreStep BeforeStep(const mjData* /*d*/) const noexcept { return {}; }
+  virtual StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
+                                float* obs) const noexcept = 0;
+
+ private:
+  ModelPtr model_;
+};
+
+// One env of a MujocoTask. data() is exposed for tests and diagnostics (reading the state,
+// injecting faults); the VecEnv that owns the instance must not be stepping it meanwhile.
+class MujocoEnvInstance final : public EnvInstance {
+ public:
+  explicit MujocoEnvInstance(const MujocoTask& task);
+  void Reset(core::RngStream& rng, float* obs) noexcept override;
+  StepOutcome Step(const float* action, float* obs) noexcept override;
+
+  mjData* data() { return data_.get(); }
+  const mjData* data() const { return data_.get(); }
+
+ private:
+  const MujocoTask& task_;
+  DataPtr data_;
+};
+
+// Throws core::Error(kInputData) unless the model has nq, nv, nu as a task expects; `what` names
+// the model in the message.
+void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu);
+
+}  // namespace pbac::vecenv

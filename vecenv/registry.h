@@ -1,0 +1,44 @@
+// The task registry: every task id, its factory and reward variant, listed once in
+// vecenv/tasks/tasks.inc.
+//
+//   auto task = vecenv::MakeTask("hopper-verysparse", {.delay = 1.5});
+//   for (const auto& id : vecenv::TaskIds()) ...
+//
+// Adding a task: write vecenv/tasks/<name>.cc (a factory `MakeX(const TaskRequest&)`), and add
+// one PBAC_TASK line per id to tasks.inc.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace pbac::vecenv {
+
+class Task;
+
+// Per-task options from the configuration (env.* keys). Unset means the task's default.
+struct TaskOptions {
+  std::optional<double> delay;             // position-delay threshold c in metres (§7.1)
+  std::optional<double> ctrl_cost_weight;  // control-cost weight w
+};
+
+// What a factory receives: the registry line's id and variant, and the user's options.
+struct TaskRequest {
+  std::string_view id;
+  std::string_view variant;
+  TaskOptions options;
+};
+
+// Throws core::Error(kUsage) for an unknown id (naming the known ids and the closest one) or an
+// option the task does not have; core::Error(kInputData) if its model does not compile.
+std::shared_ptr<const Task> MakeTask(std::string_view id, const TaskOptions& options = {});
+
+// Every registered id, in registry order.
+std::vector<std::string> TaskIds();
+
+// Throws core::Error(kUsage) naming the option if any option is set (for tasks without options).
+void RequireNoTaskOptions(const TaskRequest& request);
+
+}  // namespace pbac::vecenv

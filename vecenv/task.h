@@ -1,0 +1,80 @@
+// A task: its spec, and per-env instances that reset and step.
+//
+//   std::shared_ptr<const Task> task = vecenv::MakeTask("hopper", {});
+//   std::unique_ptr<EnvInstance> env = task->MakeInstance();
+//   env->Reset(rng, obs);                       // obs: task->spec().obs_dim floats
+//   StepOutcome out = env->Step(action, obs);   // action: act_dim floats in [-1, 1]
+//
+// Contract:
+// - A Task is immutable after construction and shared by every env (and every VecEnv) that runs
+//   it; MuJoCo tasks hold the one compiled, read-only mjModel of the process for that task.
+// - An EnvInstance is one env's mutable state (an mjData for MuJoCo tasks). It is used by one
+//   thread at a time. Reset and Step do not allocate, throw or log on the normal path.
+// - Step receives an action already validated (finite) and clipped to [-1, 1] by the caller
+//   (VecEnv); the task maps it onto its control range with spec().action_scale.
+// - Time limits and autoreset belong to VecEnv, not to tasks: a task only reports `terminated`.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/rng.h"
+
+namespace pbac::vecenv {
+
+// What the simulator does after the frame-skip loop, before observation and reward are read.
+enum class PostStep {
+  kNone,                // Gymnasium tasks whose observation and reward use no contact forces
+  kRnePostConstraint,   // Gymnasium tasks that read cfrc_ext (Ant, Humanoid)
+  kStep1,               // dm_control tasks: mj_step1 so kinematics match the final state
+};
+
+struct TaskSpec {
+  std::string id;                // registry id, e.g. "hopper-sparse"
+  std::string reward_variant;    // human-readable reward, e.g. "position-delay c=0 w=0.001"
+  int obs_dim = 0;
+  int act_dim = 0;
+  double action_scale = 1.0;     // env action = action_scale * agent action in [-1, 1]
+  int frame_skip = 1;            // physics steps per env step
+  double timestep = 0.0;         // physics timestep (s)
+  int max_episode_steps = 1000;  // truncation limit, applied by VecEnv
+  PostStep post_step = PostStep::kNone;
+
+  double dt() const { return timestep * frame_skip; }  // seconds per env step
+};
+
+// What one env step produced besides the observation.
+struct StepOutcome {
+  double reward = 0.0;
+  bool terminated = false;     // the MDP ended (bootstrapping stops)
+  bool physics_fault = false;  // MuJoCo reset the state itself (bad qpos/qvel/qacc)
+
+  static StepOutcome PhysicsFault() { return {0.0, false, true}; }
+};
+
+class EnvInstance {
+ public:
+  virtual ~EnvInstance() = default;
+  // Samples an initial state from `rng` and writes the first observation.
+  virtual void Reset(core::RngStream& rng, float* obs) noexcept = 0;
+  // Advances one env step with `action` (act_dim values in [-1, 1]) and writes the observation.
+  // On a physics fault the observation is left untouched and the outcome says so.
+  virtual StepOutcome Step(const float* action, float* obs) noexcept = 0;
+};
+
+class Task {
+ public:
+  explicit Task(TaskSpec spec) : spec_(std::move(spec)) {}
+  virtual ~Task() = default;
+  Task(const Task&) = delete;
+  Task& operator=(const Task&) = delete;
+
+  const TaskSpec& spec() const { return spec_; }
+  virtual std::unique_ptr<EnvInstance> MakeInstance() const = 0;
+
+ private:
+  TaskSpec spec_;
+};
+
+}  // namespace pbac::vecenv

@@ -1,0 +1,9 @@
+// The task registry: PBAC_TASK(id, factory, variant), one line per task id.
+// The factory is defined in vecenv/tasks/<name>.cc as
+//   std::shared_ptr<const Task> factory(const TaskRequest& request);
+// and receives the line's id and variant. Order here is the order of `pbac envs`.
+PBAC_TASK("hopper", MakeHopper, "dense")
+PBAC_TASK("hopper-sparse", MakeHopper, "sparse")
+PBAC_TASK("hopper-verysparse", MakeHopper, "verysparse")
+PBAC_TASK("cartpole-swingup", MakeCartpole, "swingup")
+PBAC_TASK("cartpole-swingup_sparse", MakeCartpole, "swingup_sparse")

@@ -1,0 +1,192 @@
+#include "vecenv/vec_env.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/config.h"
+#include "core/error.h"
+#include "vecenv/mujoco_model.h"
+
+namespace pbac::vecenv {
+namespace {
+
+// Finite values beyond this are as unusable as Inf (MuJoCo's mjMAXVAL is 1e10).
+constexpr float kMaxActionMagnitude = 1e10f;
+constexpr int64_t kTargetChunks = 16;
+
+bool AllFinite(const float* x, int n) {
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(x[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+void VecEnvConfig::Validate() const {
+  core::RequireConfig(num_envs >= 1, "env.num_envs", num_envs, "an integer >= 1");
+  core::RequireConfig(chunk_size >= 0, "env.chunk_size", chunk_size, ">= 0 (0 = automatic)");
+}
+
+EnvCounters& EnvCounters::operator+=(const EnvCounters& o) {
+  steps += o.steps;
+  episodes += o.episodes;
+  physics_resets += o.physics_resets;
+  clipped_action_values += o.clipped_action_values;
+  return *this;
+}
+
+VecEnv::VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config)
+    : task_(std::move(task)), config_(config) {
+  PBAC_CHECK(task_ != nullptr, "VecEnv needs a task");
+  config_.Validate();
+  slots_.reserve(config_.num_envs);
+  for (int i = 0; i < config_.num_envs; ++i) {
+    slots_.push_back(Slot{task_->MakeInstance(),
+                          core::RngStream(config_.seed, config_.reset_stream, i), 0, {}});
+  }
+  clipped_actions_.resize(static_cast<size_t>(config_.num_envs) * spec().act_dim);
+  last_obs_.resize(static_cast<size_t>(config_.num_envs) * spec().obs_dim);
+}
+
+int64_t VecEnv::ChunkSize() const {
+  if (config_.chunk_size > 0) return config_.chunk_size;
+  return std::max<int64_t>(1, config_.num_envs / kTargetChunks);
+}
+
+EnvCounters VecEnv::TotalCounters() const {
+  EnvCounters total;
+  for (const Slot& s : slots_) total += s.counters;
+  return total;
+}
+
+void VecEnv::Reset(core::ThreadPool& pool, core::MatrixView<float> obs) {
+  if (obs.rows != num_envs() || obs.cols != spec().obs_dim) {
+    core::Fail(core::ErrorKind::kUsage, "{}: observation buffer is {}x{}, expected {}x{}",
+               spec().id, obs.rows, obs.cols, num_envs(), spec().obs_dim);
+  }
+  const int obs_dim = spec().obs_dim;
+  pool.ParallelFor(num_envs(), ChunkSize(), [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) {
+      Slot& slot = slots_[i];
+      SetCurrentEnvIndex(static_cast<int>(i));
+      slot.instance->Reset(slot.rng, obs.row(i));
+      slot.episode_step = 0;
+      std::memcpy(&last_obs_[i * obs_dim], obs.row(i), sizeof(float) * obs_dim);
+    }
+    SetCurrentEnvIndex(-1);
+  });
+  was_reset_ = true;
+}
+
+void VecEnv::CheckActions(core::MatrixView<const float> actions) const {
+  const int act_dim = spec().act_dim;
+  if (actions.rows != num_envs()) {
+    core::Fail(core::ErrorKind::kUsage, "{}: action batch has {} rows, expected {} (one per env)",
+               spec().id, actions.rows, num_envs());
+  }
+  if (actions.cols != act_dim) {
+    core::Fail(core::ErrorKind::kUsage, "{}: actions have {} values per env, expected act_dim {}",
+               spec().id, actions.cols, act_dim);
+  }
+  for (int64_t i = 0; i < actions.rows; ++i) {
+    const float* a = actions.row(i);
+    for (int j = 0; j < act_dim; ++j) {
+      if (!std::isfinite(a[j]) || std::abs(a[j]) > kMaxActionMagnitude) [[unlikely]] {
+        core::Fail(core::ErrorKind::kNumerical,
+                   "{}: env {}: action[{}] = {}; expected a finite value in [-1, 1]", spec().id, i,
+                   j, a[j]);
+      }
+    }
+  }
+}
+
+void VecEnv::CheckOutput(const StepOutput& out) const {
+  const int obs_dim = spec().obs_dim;
+  const bool shapes_ok = out.obs.rows == num_envs() && out.obs.cols == obs_dim &&
+                         out.final_obs.rows == num_envs() && out.final_obs.cols == obs_dim;
+  if (!shapes_ok || out.obs.data == nullptr || out.final_obs.data == nullptr ||
+      out.reward == nullptr || out.terminated == nullptr || out.truncated == nullptr ||
+      out.physics_reset == nullptr) {
+    core::Fail(core::ErrorKind::kUsage,
+               "{}: step output needs obs and final_obs of {}x{} and reward, terminated, "
+               "truncated, physics_reset of {}",
+               spec().id, num_envs(), obs_dim, num_envs());
+  }
+  if (out.obs.data == out.final_obs.data) {
+    core::Fail(core::ErrorKind::kUsage, "{}: obs and final_obs must be distinct buffers", spec().id);
+  }
+}
+
+void VecEnv::Step(core::ThreadPool& pool, core::MatrixView<const float> actions,
+                  const StepOutput& out) {
+  if (!was_reset_) core::Fail(core::ErrorKind::kUsage, "{}: Step called before Reset", spec().id);
+  CheckActions(actions);
+  CheckOutput(out);
+  pool.ParallelFor(num_envs(), ChunkSize(), [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) StepOne(static_cast<int>(i), actions.row(i), out);
+    SetCurrentEnvIndex(-1);
+  });
+}
+
+void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
+  const TaskSpec& s = spec();
+  Slot& slot = slots_[i];
+  SetCurrentEnvIndex(i);
+
+  float* clipped = &clipped_actions_[static_cast<size_t>(i) * s.act_dim];
+  for (int j = 0; j < s.act_dim; ++j) {
+    clipped[j] = std::clamp(action[j], -1.0f, 1.0f);
+    slot.counters.clipped_action_values += clipped[j] != action[j];
+  }
+
+  float* final_obs = out.final_obs.row(i);
+  float* last_obs = &last_obs_[static_cast<size_t>(i) * s.obs_dim];
+  StepOutcome outcome = slot.instance->Step(clipped, final_obs);
+  if (!outcome.physics_fault &&
+      !(AllFinite(final_obs, s.obs_dim) && std::isfinite(outcome.reward))) [[unlikely]] {
+    outcome = StepOutcome::PhysicsFault();
+  }
+  if (outcome.physics_fault) [[unlikely]] {
+    std::memcpy(final_obs, last_obs, sizeof(float) * s.obs_dim);
+    ++slot.counters.physics_resets;
+  }
+
+  ++slot.episode_step;
+  ++slot.counters.steps;
+  const bool truncated = outcome.physics_fault || slot.episode_step >= s.max_episode_steps;
+  out.reward[i] = static_cast<float>(outcome.reward);
+  out.terminated[i] = outcome.terminated;
+  out.truncated[i] = truncated;
+  out.physics_reset[i] = outcome.physics_fault;
+
+  float* obs = out.obs.row(i);
+  if (outcome.terminated || truncated) {
+    ++slot.counters.episodes;
+    slot.instance->Reset(slot.rng, obs);
+    slot.episode_step = 0;
+  } else {
+    std::memcpy(obs, final_obs, sizeof(float) * s.obs_dim);
+  }
+  std::memcpy(last_obs, obs, sizeof(float) * s.obs_dim);
+}
+
+StepBuffers::StepBuffers(const VecEnv& env)
+    : num_envs(env.num_envs()),
+      obs_dim(env.spec().obs_dim),
+      obs(static_cast<size_t>(num_envs) * obs_dim),
+      final_obs(obs.size()),
+      reward(num_envs),
+      terminated(num_envs),
+      truncated(num_envs),
+      physics_reset(num_envs) {}
+
+StepOutput StepBuffers::view() {
+  return {obs_view(),          {final_obs.data(), num_envs, obs_dim}, reward.data(),
+          terminated.data(),   truncated.data(),                      physics_reset.data()};
+}
+
+core::MatrixView<float> StepBuffers::obs_view() { return {obs.data(), num_envs, obs_dim}; }
+
+}  // namespace pbac::vecenv

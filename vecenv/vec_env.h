@@ -1,0 +1,128 @@
+// VecEnv: N envs of one task, stepped in parallel on the pool into caller-owned SoA buffers.
+//
+//   auto task = vecenv::MakeTask("hopper");
+//   vecenv::VecEnv envs(task, {.num_envs = 16, .seed = 1});
+//   vecenv::StepBuffers buf(envs);
+//   envs.Reset(pool, buf.obs_view());
+//   while (...) {
+//     Policy(buf.obs, actions);                    // num_envs x act_dim, in [-1, 1]
+//     envs.Step(pool, {actions.data(), 16, 3}, buf.view());
+//     replay.Add(obs_before, actions, buf.reward, buf.final_obs, buf.terminated, buf.truncated);
+//   }
+//
+// Step semantics (autoreset in the same call):
+// - final_obs row i is the observation this step reached in env i: the true last observation
+//   when the episode ended, else the same as obs row i. Store it as the transition's next obs.
+// - obs row i is what env i's policy acts on next: the first observation of a new episode when
+//   the episode ended in this step (the env was reset in the same call), else final_obs row i.
+// - terminated: the task's MDP ended (unhealthy); only this stops bootstrapping.
+//   truncated: the time limit (max_episode_steps) was reached, or a physics fault happened. Both
+//   can be set together on the last step, as with Gymnasium's TimeLimit.
+// - physics_reset: MuJoCo silently reset the state (bad qpos/qvel/qacc), or the observation or
+//   reward came out non-finite. That step has reward 0, truncated = 1, final_obs = the last valid
+//   observation (the one the action was chosen from); the transition should not be stored as a
+//   normal one. Only that env is affected; counters().physics_resets counts it.
+// Actions:
+// - Shape must be num_envs x act_dim; a wrong shape throws core::Error(kUsage).
+// - A NaN, ±Inf or |a| > 1e10 entry throws core::Error(kNumerical) naming the env and dimension,
+//   before any env is stepped (MuJoCo would otherwise zero every control silently).
+// - Finite values outside [-1, 1] are clipped and counted (counters().clipped_action_values).
+// Determinism: env i draws its reset noise from the stream (seed, reset_stream, i) and writes
+// only its own rows, so every buffer is byte-identical for any thread count and chunking.
+// Step and Reset allocate nothing.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "core/tensor_view.h"
+#include "vecenv/task.h"
+
+namespace pbac::vecenv {
+
+struct VecEnvConfig {
+  int num_envs = 1;
+  uint64_t seed = 0;
+  // kEnvReset for training envs, kEvalEnvReset for evaluation envs: never the same numbers.
+  core::StreamPurpose reset_stream = core::StreamPurpose::kEnvReset;
+  int chunk_size = 0;  // envs per pool task; 0 = automatic (about 16 chunks)
+
+  void Validate() const;  // throws core::Error(kUsage)
+};
+
+// Where Step writes: views into caller-owned memory, row i = env i.
+struct StepOutput {
+  core::MatrixView<float> obs;        // num_envs x obs_dim
+  core::MatrixView<float> final_obs;  // num_envs x obs_dim, distinct from obs
+  float* reward = nullptr;            // num_envs
+  uint8_t* terminated = nullptr;      // num_envs, 0 or 1
+  uint8_t* truncated = nullptr;       // num_envs, 0 or 1
+  uint8_t* physics_reset = nullptr;   // num_envs, 0 or 1
+};
+
+// Per-env counters, cumulative since construction.
+struct EnvCounters {
+  int64_t steps = 0;
+  int64_t episodes = 0;               // ended episodes (terminated or truncated)
+  int64_t physics_resets = 0;
+  int64_t clipped_action_values = 0;  // action entries clipped to [-1, 1]
+
+  EnvCounters& operator+=(const EnvCounters& o);
+};
+
+class VecEnv {
+ public:
+  // Validates the config and creates num_envs instances of `task` (one mjData each).
+  VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config);
+
+  const TaskSpec& spec() const { return task_->spec(); }
+  const std::shared_ptr<const Task>& task() const { return task_; }
+  int num_envs() const { return config_.num_envs; }
+
+  // Starts a new episode in every env and writes the first observations.
+  void Reset(core::ThreadPool& pool, core::MatrixView<float> obs);
+  // One step of every env (see the file comment). Reset must have been called once.
+  void Step(core::ThreadPool& pool, core::MatrixView<const float> actions, const StepOutput& out);
+
+  const EnvCounters& counters(int env) const { return slots_[env].counters; }
+  EnvCounters TotalCounters() const;
+  int episode_step(int env) const { return slots_[env].episode_step; }
+  // Env i's instance, for tests and diagnostics; not while Step or Reset runs.
+  EnvInstance& env(int i) { return *slots_[i].instance; }
+
+ private:
+  struct Slot {
+    std::unique_ptr<EnvInstance> instance;
+    core::RngStream rng;
+    int episode_step = 0;
+    EnvCounters counters;
+  };
+
+  void CheckActions(core::MatrixView<const float> actions) const;
+  void CheckOutput(const StepOutput& out) const;
+  void StepOne(int i, const float* action, const StepOutput& out);
+  int64_t ChunkSize() const;
+
+  std::shared_ptr<const Task> task_;
+  VecEnvConfig config_;
+  std::vector<Slot> slots_;
+  std::vector<float> clipped_actions_;  // num_envs x act_dim scratch
+  std::vector<float> last_obs_;         // num_envs x obs_dim: the obs each env acts from
+  bool was_reset_ = false;
+};
+
+// Owning buffers sized for one VecEnv, for callers that do not manage their own.
+struct StepBuffers {
+  explicit StepBuffers(const VecEnv& env);
+  StepOutput view();
+  core::MatrixView<float> obs_view();
+
+  int num_envs, obs_dim;
+  std::vector<float> obs, final_obs, reward;
+  std::vector<uint8_t> terminated, truncated, physics_reset;
+};
+
+}  // namespace pbac::vecenv
