@@ -12,7 +12,8 @@ endif()
 # Warnings are PRIVATE to our own targets and never reach consumers.
 function(pbac_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                         -Wno-sign-conversion)
+                         -Wno-sign-conversion
+                         -Wno-missing-field-initializers)
   if(PBAC_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

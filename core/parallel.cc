@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
@@ -13,7 +14,16 @@
 namespace pbac::core {
 
 struct ThreadPool::Impl {
-  explicit Impl(int num_threads) : arena(num_threads) {}
+  // TBB caps every arena at the machine's concurrency unless told otherwise; a pool asked for
+  // more threads (e.g. 4 on 2 cores, for determinism tests) gets them by raising the cap for as
+  // long as it lives.
+  explicit Impl(int num_threads)
+      : oversubscribe(num_threads > tbb::info::default_concurrency()
+                          ? std::make_unique<tbb::global_control>(
+                                tbb::global_control::max_allowed_parallelism, num_threads)
+                          : nullptr),
+        arena(num_threads) {}
+  std::unique_ptr<tbb::global_control> oversubscribe;
   tbb::task_arena arena;
 };
 
@@ -28,7 +38,12 @@ void ThreadPool::ParallelFor(int64_t n, int64_t chunk_size,
                              FunctionRef<void(int64_t, int64_t)> fn) {
   PBAC_CHECK(chunk_size >= 1, "chunk_size {} < 1", chunk_size);
   const int64_t num_chunks = ChunkCount(n, chunk_size);
-  auto run_chunk = [&](int64_t c) { fn(c * chunk_size, std::min(n, (c + 1) * chunk_size)); };
+  // c < num_chunks, so begin < n and begin + min(chunk_size, n - begin) <= n: no overflow even
+  // when chunk_size is near INT64_MAX.
+  auto run_chunk = [&](int64_t c) {
+    const int64_t begin = c * chunk_size;
+    fn(begin, begin + std::min(chunk_size, n - begin));
+  };
   if (!impl_ || num_chunks <= 1) {
     for (int64_t c = 0; c < num_chunks; ++c) run_chunk(c);
     return;

@@ -34,8 +34,9 @@ class ThreadPool {
 
   int num_threads() const { return num_threads_; }
 
+  // chunk_size >= 1. No intermediate overflows, whatever n and chunk_size are.
   static int64_t ChunkCount(int64_t n, int64_t chunk_size) {
-    return n <= 0 ? 0 : (n + chunk_size - 1) / chunk_size;
+    return n <= 0 ? 0 : (n - 1) / chunk_size + 1;
   }
 
   // chunk_size >= 1. See the contract above.

@@ -36,9 +36,9 @@ std::string ClosestMatch(std::string_view word, const std::vector<std::string>& 
 
 std::string JoinComma(const std::vector<std::string>& items) {
   std::string out;
-  for (const auto& item : items) {
-    if (!out.empty()) out += ", ";
-    out += item;
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (i > 0) out += ", ";  // by position, so empty items keep their separators
+    out += items[i];
   }
   return out;
 }

@@ -75,9 +75,10 @@ DataPtr MakeData(const mjModel& model) {
 
 void SetCurrentEnvIndex(int env_index) { current_env_index = env_index; }
 
-int PhysicsResetWarnings(const mjData& d) {
+int PhysicsFaultWarnings(const mjData& d) {
   return d.warning[mjWARN_BADQPOS].number + d.warning[mjWARN_BADQVEL].number +
-         d.warning[mjWARN_BADQACC].number;
+         d.warning[mjWARN_BADQACC].number + d.warning[mjWARN_CONTACTFULL].number +
+         d.warning[mjWARN_CNSTRFULL].number;
 }
 
 std::string_view MujocoVersionString() {

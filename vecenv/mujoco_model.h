@@ -39,9 +39,11 @@ DataPtr MakeData(const mjModel& model);
 // The env index being stepped on this thread, named in fatal-error messages (-1: none).
 void SetCurrentEnvIndex(int env_index);
 
-// Sum of the warning counters that mean MuJoCo reset the state (bad qpos, qvel or qacc). Our own
-// resets call mj_resetData, which zeroes them, so a non-zero value means a silent reset happened.
-int PhysicsResetWarnings(const mjData& d);
+// Sum of the warning counters that mean this episode's physics can no longer be trusted: MuJoCo
+// reset the state itself (bad qpos, qvel or qacc), or the contact or constraint capacity of the
+// model's <size> was exceeded (contacts were dropped). Our own resets call mj_resetData, which
+// zeroes the counters, so a non-zero value means such an event happened since the last reset.
+int PhysicsFaultWarnings(const mjData& d);
 
 // "MuJoCo 2.2.2"
 std::string_view MujocoVersionString();

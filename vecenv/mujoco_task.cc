@@ -18,7 +18,7 @@ bool MujocoTask::AdvancePhysics(mjData* d) const noexcept {
   const mjModel* m = model_.get();
   for (int i = 0; i < spec().frame_skip; ++i) {
     mj_step(m, d);
-    if (PhysicsResetWarnings(*d) != 0) [[unlikely]] return false;
+    if (PhysicsFaultWarnings(*d) != 0) [[unlikely]] return false;
   }
   switch (spec().post_step) {
     case PostStep::kNone: break;

@@ -30,7 +30,7 @@ class MujocoTask : public Task {
   std::unique_ptr<EnvInstance> MakeInstance() const final;
 
   // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip, then the
-  // PostStep call. False if MuJoCo reset the state on the way (the loop stops there). Used by the
+  // PostStep call. False on a physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
   // env step below, and by benchmarks as the baseline that engine overhead is measured against.
   bool AdvancePhysics(mjData* d) const noexcept;
 

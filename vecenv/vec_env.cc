@@ -50,7 +50,7 @@ VecEnv::VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config)
   last_obs_.resize(static_cast<size_t>(config_.num_envs) * spec().obs_dim);
 }
 
-int64_t VecEnv::ChunkSize() const {
+int64_t VecEnv::chunk_size() const {
   if (config_.chunk_size > 0) return config_.chunk_size;
   return std::max<int64_t>(1, config_.num_envs / kTargetChunks);
 }
@@ -67,7 +67,7 @@ void VecEnv::Reset(core::ThreadPool& pool, core::MatrixView<float> obs) {
                spec().id, obs.rows, obs.cols, num_envs(), spec().obs_dim);
   }
   const int obs_dim = spec().obs_dim;
-  pool.ParallelFor(num_envs(), ChunkSize(), [&](int64_t begin, int64_t end) {
+  pool.ParallelFor(num_envs(), chunk_size(), [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) {
       Slot& slot = slots_[i];
       SetCurrentEnvIndex(static_cast<int>(i));
@@ -124,7 +124,7 @@ void VecEnv::Step(core::ThreadPool& pool, core::MatrixView<const float> actions,
   if (!was_reset_) core::Fail(core::ErrorKind::kUsage, "{}: Step called before Reset", spec().id);
   CheckActions(actions);
   CheckOutput(out);
-  pool.ParallelFor(num_envs(), ChunkSize(), [&](int64_t begin, int64_t end) {
+  pool.ParallelFor(num_envs(), chunk_size(), [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) StepOne(static_cast<int>(i), actions.row(i), out);
     SetCurrentEnvIndex(-1);
   });

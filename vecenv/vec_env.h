@@ -18,8 +18,8 @@
 // - terminated: the task's MDP ended (unhealthy); only this stops bootstrapping.
 //   truncated: the time limit (max_episode_steps) was reached, or a physics fault happened. Both
 //   can be set together on the last step, as with Gymnasium's TimeLimit.
-// - physics_reset: MuJoCo silently reset the state (bad qpos/qvel/qacc), or the observation or
-//   reward came out non-finite. That step has reward 0, truncated = 1, final_obs = the last valid
+// - physics_reset: MuJoCo silently reset the state (bad qpos/qvel/qacc), the model's contact or
+//   constraint capacity overflowed, or the observation or reward came out non-finite. That step has reward 0, truncated = 1, final_obs = the last valid
 //   observation (the one the action was chosen from); the transition should not be stored as a
 //   normal one. Only that env is affected; counters().physics_resets counts it.
 // Actions:
@@ -81,6 +81,8 @@ class VecEnv {
   const TaskSpec& spec() const { return task_->spec(); }
   const std::shared_ptr<const Task>& task() const { return task_; }
   int num_envs() const { return config_.num_envs; }
+  // Envs per pool task in Reset and Step (the config's value, or the automatic one).
+  int64_t chunk_size() const;
 
   // Starts a new episode in every env and writes the first observations.
   void Reset(core::ThreadPool& pool, core::MatrixView<float> obs);
@@ -104,7 +106,6 @@ class VecEnv {
   void CheckActions(core::MatrixView<const float> actions) const;
   void CheckOutput(const StepOutput& out) const;
   void StepOne(int i, const float* action, const StepOutput& out);
-  int64_t ChunkSize() const;
 
   std::shared_ptr<const Task> task_;
   VecEnvConfig config_;

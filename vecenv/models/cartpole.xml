@@ -6,11 +6,14 @@
   visual-only elements. Bodies: world, cart, pole_1 (nbody = 3).
   Target: MuJoCo 2.2.2 (limited / ctrllimited written explicitly; autolimits is off there).
   Hinge angle 0 = pole pointing up.
+  <size>: capacities only (no effect on the dynamics), far below MuJoCo 2.2.2's defaults, which
+  make every mjData ~12 MB. No contacts; at most 1 constraint row (the slider limit).
 -->
 <mujoco model="cartpole">
   <option timestep="0.01" integrator="RK4">
     <flag contact="disable"/>
   </option>
+  <size nconmax="4" njmax="16" nstack="65536"/>
 
   <worldbody>
     <body name="cart" pos="0 0 1">

@@ -6,10 +6,17 @@
   Visual-only elements (lights, cameras, textures, materials, colours) are left out.
   Target: MuJoCo 2.2.2 (limited / ctrllimited written explicitly; autolimits is off there).
   Coordinates are local (body frames relative to the parent), angles in degrees.
+  <size>: capacities only, no effect on the dynamics. MuJoCo 2.2.2's defaults (nconmax 100,
+  njmax 500, a 10 MB stack) make every mjData ~12 MB and every mj_resetData clear ~2 MB. Upper
+  bounds for this model: at most 8 floor contacts (2 per capsule) + 6 self contacts, i.e. at most
+  14 contacts and 8*4 + 6 + 3 = 41 constraint rows (pyramidal condim 3 = 4 rows, condim 1 = 1 row,
+  3 limited hinges); peak stack use seen 339 numbers. Exceeding a capacity raises a MuJoCo warning
+  that VecEnv treats as a physics fault.
 -->
 <mujoco model="hopper">
   <compiler angle="degree" inertiafromgeom="true"/>
   <option integrator="RK4" timestep="0.002"/>
+  <size nconmax="32" njmax="96" nstack="131072"/>
 
   <default>
     <joint armature="1" damping="1" limited="true"/>

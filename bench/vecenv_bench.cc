@@ -1,0 +1,117 @@
+// VecEnv throughput against the raw physics loop the task needs, side by side in one run.
+//
+// BM_VecEnvStep/<task>/num_envs/threads: each iteration times one VecEnv::Step of every env and,
+// interleaved (alternating which goes first), the bare physics of the same env step on copies of
+// the same states (time, qpos, qvel, act, warm start) with the same actions: ctrl = action, mj_step x frame_skip, plus the task's
+// PostStep call (mj_rnePostConstraint only for tasks that read contact forces), split over the
+// same pool with the same chunking. Counters:
+//   env_steps_per_s   VecEnv env steps per second
+//   raw_steps_per_s   raw-loop env steps per second
+//   ratio_to_raw      raw time / VecEnv time (1.0 = no engine overhead; target >= 0.95)
+// The reported time is the VecEnv's (manual timing); copying states for the raw loop is untimed.
+// The 2-thread speedup is env_steps_per_s at threads:2 over threads:1, same num_envs.
+#include <algorithm>
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "vecenv/mujoco_task.h"
+#include "vecenv/registry.h"
+#include "vecenv/vec_env.h"
+
+namespace pbac {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr int kActionTableSteps = 64;
+
+// Copies what mj_step's result depends on (mj_copyData would copy the whole arena, evicting
+// every cache between the two timed loops).
+void CopyState(const mjModel& m, const mjData& from, mjData* to) {
+  to->time = from.time;
+  std::copy_n(from.qpos, m.nq, to->qpos);
+  std::copy_n(from.qvel, m.nv, to->qvel);
+  std::copy_n(from.act, m.na, to->act);
+  std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);
+}
+
+void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
+  const int num_envs = static_cast<int>(state.range(0));
+  const int threads = static_cast<int>(state.range(1));
+  auto task = std::dynamic_pointer_cast<const vecenv::MujocoTask>(vecenv::MakeTask(task_id));
+  const mjModel& m = task->model();
+  const int act_dim = task->spec().act_dim;
+  core::ThreadPool pool(threads);
+  vecenv::VecEnv envs(task, {.num_envs = num_envs, .seed = 1});
+  vecenv::StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+
+  std::vector<float> actions(static_cast<size_t>(kActionTableSteps) * num_envs * act_dim);
+  core::RngStream rng(1, core::StreamPurpose::kTest, 0);
+  for (float& a : actions) a = static_cast<float>(rng.Uniform(-1, 1));
+  std::vector<vecenv::DataPtr> raw;
+  for (int i = 0; i < num_envs; ++i) raw.push_back(vecenv::MakeData(m));
+  auto data_of = [&](int i) {
+    return static_cast<vecenv::MujocoEnvInstance&>(envs.env(i)).data();
+  };
+
+  double vec_seconds = 0, raw_seconds = 0;
+  int64_t iteration = 0;
+  for (auto _ : state) {
+    const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
+    for (int i = 0; i < num_envs; ++i) CopyState(m, *data_of(i), raw[i].get());
+    auto run_raw = [&] {
+      const auto t0 = Clock::now();
+      pool.ParallelFor(num_envs, envs.chunk_size(), [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          mjData* d = raw[i].get();
+          for (int j = 0; j < act_dim; ++j) d->ctrl[j] = a[i * act_dim + j];
+          benchmark::DoNotOptimize(task->AdvancePhysics(d));
+        }
+      });
+      return std::chrono::duration<double>(Clock::now() - t0).count();
+    };
+    auto run_vec = [&] {
+      const auto t0 = Clock::now();
+      envs.Step(pool, {a, num_envs, act_dim}, buf.view());
+      return std::chrono::duration<double>(Clock::now() - t0).count();
+    };
+    double vec_s, raw_s;
+    if (iteration % 2 == 0) {
+      raw_s = run_raw();
+      vec_s = run_vec();
+    } else {
+      vec_s = run_vec();
+      raw_s = run_raw();
+    }
+    benchmark::ClobberMemory();
+    vec_seconds += vec_s;
+    raw_seconds += raw_s;
+    state.SetIterationTime(vec_s);
+    ++iteration;
+  }
+  const double steps = static_cast<double>(iteration) * num_envs;
+  state.SetItemsProcessed(static_cast<int64_t>(steps));
+  state.counters["env_steps_per_s"] = steps / vec_seconds;
+  state.counters["raw_steps_per_s"] = steps / raw_seconds;
+  state.counters["ratio_to_raw"] = raw_seconds / vec_seconds;
+  state.counters["physics_resets"] = static_cast<double>(envs.TotalCounters().physics_resets);
+  state.SetLabel(std::string(task_id));
+}
+
+void VecEnvArgs(benchmark::internal::Benchmark* b) {
+  for (int threads : {1, 2}) {
+    for (int num_envs : {1, 16, 64}) b->Args({num_envs, threads});
+  }
+  b->ArgNames({"num_envs", "threads"})->UseManualTime()->MinTime(1.0)->Unit(benchmark::kMicrosecond);
+}
+
+BENCHMARK_CAPTURE(BM_VecEnvStep, hopper, "hopper")->Apply(VecEnvArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, cartpole, "cartpole-swingup")->Apply(VecEnvArgs);
+
+}  // namespace
+}  // namespace pbac

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Dependency direction: core <- kernels <- agents <- train; core <- vecenv <- train.
+# Fails if a module includes a header of a module it must not depend on, or another module's
+# internal/ headers.
+set -u
+root="$1"
+status=0
+check() {  # check <module> <forbidden module...>
+  local module=$1; shift
+  [ -d "$root/$module" ] || return 0
+  for other in "$@"; do
+    if hits=$(grep -rnE "#include \"$other/" "$root/$module" --include='*.h' --include='*.cc' --include='*.inc'); then
+      echo "layering: $module must not include $other/:"; echo "$hits"; status=1
+    fi
+  done
+}
+check core kernels vecenv agents train apps bench
+check kernels vecenv agents train apps bench
+check vecenv kernels agents train apps bench
+check agents vecenv train apps bench
+for module in core kernels vecenv agents train apps bench tests; do
+  [ -d "$root/$module" ] || continue
+  if hits=$(grep -rnE '#include "[a-z_]+/internal/' "$root/$module" | grep -v "#include \"$module/internal/"); then
+    echo "layering: $module uses another module's internal headers:"; echo "$hits"; status=1
+  fi
+done
+[ $status -eq 0 ] && echo "layering: ok"
+exit $status

@@ -1,0 +1,395 @@
+// VecEnv: determinism over thread counts, equality with one-env-at-a-time stepping, autoreset,
+// bad actions, clipping, and physics faults.
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "test_util.h"
+#include "vecenv/vec_env.h"
+
+namespace pbac::vecenv {
+namespace {
+
+using testing::DataOf;
+
+// Everything a run produced, step after step, for byte comparisons.
+struct Trace {
+  std::vector<float> obs, final_obs, reward;
+  std::vector<uint8_t> flags;
+  bool operator==(const Trace&) const = default;
+};
+
+void Append(Trace& trace, const StepBuffers& b) {
+  trace.obs.insert(trace.obs.end(), b.obs.begin(), b.obs.end());
+  trace.final_obs.insert(trace.final_obs.end(), b.final_obs.begin(), b.final_obs.end());
+  trace.reward.insert(trace.reward.end(), b.reward.begin(), b.reward.end());
+  for (int i = 0; i < b.num_envs; ++i) {
+    trace.flags.push_back(static_cast<uint8_t>(b.terminated[i] | (b.truncated[i] << 1) |
+                                               (b.physics_reset[i] << 2)));
+  }
+}
+
+// Random actions from one stream per (step batch), slightly beyond [-1, 1] to exercise clipping.
+void FillActions(core::RngStream& rng, std::vector<float>& actions) {
+  for (float& a : actions) a = static_cast<float>(rng.Uniform(-1.2, 1.2));
+}
+
+Trace RunVecEnv(const std::string& id, int num_envs, int threads, int steps, uint64_t seed = 42,
+                int chunk_size = 0) {
+  auto task = MakeTask(id);
+  VecEnv envs(task, {.num_envs = num_envs, .seed = seed, .chunk_size = chunk_size});
+  core::ThreadPool pool(threads);
+  StepBuffers buf(envs);
+  std::vector<float> actions(static_cast<size_t>(num_envs) * envs.spec().act_dim);
+  core::RngStream action_rng(seed, core::StreamPurpose::kTest, 99);
+  Trace trace;
+  envs.Reset(pool, buf.obs_view());
+  for (int t = 0; t < steps; ++t) {
+    FillActions(action_rng, actions);
+    envs.Step(pool, {actions.data(), num_envs, envs.spec().act_dim}, buf.view());
+    Append(trace, buf);
+  }
+  return trace;
+}
+
+bool BytesEqual(const Trace& a, const Trace& b) {
+  auto same = [](const auto& x, const auto& y) {
+    return x.size() == y.size() &&
+           std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0;
+  };
+  return same(a.obs, b.obs) && same(a.final_obs, b.final_obs) && same(a.reward, b.reward) &&
+         same(a.flags, b.flags);
+}
+
+TEST(VecEnv, ByteIdenticalForOneTwoAndFourThreads) {
+  const Trace one = RunVecEnv("hopper", 16, 1, 1000);
+  const Trace two = RunVecEnv("hopper", 16, 2, 1000);
+  const Trace four = RunVecEnv("hopper", 16, 4, 1000, 42, /*chunk_size=*/3);
+  EXPECT_TRUE(BytesEqual(one, two));
+  EXPECT_TRUE(BytesEqual(one, four));
+  // Many episodes ended on the way, so autoreset paths are inside the comparison.
+  int ended = 0;
+  for (uint8_t f : one.flags) ended += (f & 3) != 0;
+  EXPECT_GT(ended, 100);
+  EXPECT_FALSE(BytesEqual(one, RunVecEnv("hopper", 16, 2, 1000, /*seed=*/43)));
+}
+
+TEST(VecEnv, CartpoleByteIdenticalAcrossThreads) {
+  EXPECT_TRUE(BytesEqual(RunVecEnv("cartpole-swingup", 8, 1, 1200),
+                         RunVecEnv("cartpole-swingup", 8, 2, 1200)));
+}
+
+// The same envs stepped one at a time, by hand, with the documented semantics.
+TEST(VecEnv, EqualsOneEnvAtATimeStepping) {
+  constexpr int kEnvs = 6, kSteps = 700;
+  const uint64_t seed = 42;
+  auto task = MakeTask("hopper");
+  const int obs_dim = 11, act_dim = 3;
+
+  std::vector<std::unique_ptr<EnvInstance>> singles;
+  std::vector<core::RngStream> rngs;
+  std::vector<int> steps_in_episode(kEnvs, 0);
+  Trace expected;
+  std::vector<float> obs(kEnvs * obs_dim), final_obs(kEnvs * obs_dim), reward(kEnvs);
+  for (int i = 0; i < kEnvs; ++i) {
+    singles.push_back(task->MakeInstance());
+    rngs.emplace_back(seed, core::StreamPurpose::kEnvReset, i);
+    singles[i]->Reset(rngs[i], &obs[i * obs_dim]);
+  }
+  core::RngStream action_rng(seed, core::StreamPurpose::kTest, 99);
+  std::vector<float> actions(kEnvs * act_dim);
+  for (int t = 0; t < kSteps; ++t) {
+    FillActions(action_rng, actions);
+    for (int i = 0; i < kEnvs; ++i) {
+      float a[3];
+      for (int j = 0; j < act_dim; ++j) a[j] = std::clamp(actions[i * act_dim + j], -1.0f, 1.0f);
+      const StepOutcome out = singles[i]->Step(a, &final_obs[i * obs_dim]);
+      ASSERT_FALSE(out.physics_fault);
+      reward[i] = static_cast<float>(out.reward);
+      const bool truncated = ++steps_in_episode[i] >= 1000;
+      expected.flags.push_back(static_cast<uint8_t>(out.terminated | (truncated << 1)));
+      if (out.terminated || truncated) {
+        singles[i]->Reset(rngs[i], &obs[i * obs_dim]);
+        steps_in_episode[i] = 0;
+      } else {
+        std::memcpy(&obs[i * obs_dim], &final_obs[i * obs_dim], sizeof(float) * obs_dim);
+      }
+    }
+    expected.obs.insert(expected.obs.end(), obs.begin(), obs.end());
+    expected.final_obs.insert(expected.final_obs.end(), final_obs.begin(), final_obs.end());
+    expected.reward.insert(expected.reward.end(), reward.begin(), reward.end());
+  }
+  EXPECT_TRUE(BytesEqual(expected, RunVecEnv("hopper", kEnvs, 2, kSteps, seed)));
+}
+
+TEST(VecEnv, AutoresetReturnsFinalObsAndStartsTheNextEpisode) {
+  auto task = testing::MakeMujocoTask("hopper");
+  VecEnv envs(task, {.num_envs = 4, .seed = 3});
+  core::ThreadPool pool(2);
+  StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+  // Full thigh torque on every env: the hopper falls within a few hundred steps.
+  std::vector<float> actions(4 * 3, 0.0f);
+  for (int i = 0; i < 4; ++i) actions[i * 3] = 1.0f;
+  bool saw_end = false, saw_continue = false;
+  for (int t = 0; t < 1000 && !saw_end; ++t) {
+    std::vector<float> obs_before = buf.obs;
+    envs.Step(pool, {actions.data(), 4, 3}, buf.view());
+    for (int i = 0; i < 4; ++i) {
+      const float* obs = &buf.obs[i * 11];
+      const float* final_obs = &buf.final_obs[i * 11];
+      if (buf.terminated[i]) {
+        saw_end = true;
+        EXPECT_EQ(envs.episode_step(i), 0);
+        EXPECT_EQ(envs.counters(i).episodes, 1);
+        // final_obs is the unhealthy last state; obs is a fresh reset near qpos0.
+        const bool final_unhealthy = final_obs[0] <= 0.7f || std::abs(final_obs[1]) >= 0.2f;
+        EXPECT_TRUE(final_unhealthy);
+        EXPECT_NEAR(obs[0], 1.25f, 0.0051f);
+        for (int k = 1; k < 11; ++k) EXPECT_LE(std::abs(obs[k]), 0.0051f) << k;
+        // The new episode's obs is exactly what the env's own state says.
+        const mjData* d = DataOf(envs.env(i));
+        EXPECT_EQ(obs[0], static_cast<float>(d->qpos[1]));
+        EXPECT_EQ(d->time, 0.0);
+      } else {
+        saw_continue = true;
+        EXPECT_EQ(0, std::memcmp(obs, final_obs, sizeof(float) * 11));
+        EXPECT_NE(0, std::memcmp(obs, &obs_before[i * 11], sizeof(float) * 11));
+      }
+    }
+  }
+  EXPECT_TRUE(saw_end);
+  EXPECT_TRUE(saw_continue);
+}
+
+TEST(VecEnv, TruncatesAtTheTimeLimit) {
+  auto task = MakeTask("cartpole-swingup");
+  VecEnv envs(task, {.num_envs = 3, .seed = 1});
+  core::ThreadPool pool(1);
+  StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+  std::vector<float> actions(3, 0.3f);
+  for (int t = 1; t <= 2000; ++t) {
+    envs.Step(pool, {actions.data(), 3, 1}, buf.view());
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_EQ(buf.truncated[i], t % 1000 == 0) << t;
+      ASSERT_EQ(buf.terminated[i], 0);
+      ASSERT_EQ(envs.episode_step(i), t % 1000);
+    }
+  }
+  EXPECT_EQ(envs.TotalCounters().episodes, 6);
+  EXPECT_EQ(envs.TotalCounters().steps, 6000);
+}
+
+// Expects `fn` to throw core::Error of `kind` whose message contains `text`.
+template <typename Fn>
+void ExpectError(Fn fn, core::ErrorKind kind, const std::string& text) {
+  try {
+    fn();
+    ADD_FAILURE() << "no error thrown; expected: " << text;
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), kind) << e.what();
+    EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+  }
+}
+
+TEST(VecEnv, RejectsBadActionsBeforeTouchingAnyEnv) {
+  auto task = MakeTask("hopper");
+  VecEnv envs(task, {.num_envs = 8, .seed = 1});
+  core::ThreadPool pool(2);
+  StepBuffers buf(envs);
+  std::vector<float> actions(8 * 3, 0.1f);
+  ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, buf.view()); },
+              core::ErrorKind::kUsage, "Step called before Reset");
+  envs.Reset(pool, buf.obs_view());
+  ExpectError([&] { envs.Step(pool, {actions.data(), 7, 3}, buf.view()); },
+              core::ErrorKind::kUsage, "action batch has 7 rows, expected 8");
+  ExpectError([&] { envs.Step(pool, {actions.data(), 6, 4}, buf.view()); },
+              core::ErrorKind::kUsage, "action batch has 6 rows");
+  ExpectError([&] { envs.Step(pool, {actions.data(), 8, 2}, buf.view()); },
+              core::ErrorKind::kUsage, "2 values per env, expected act_dim 3");
+  const float bad_values[] = {std::numeric_limits<float>::quiet_NaN(),
+                              std::numeric_limits<float>::infinity(), -1e30f};
+  for (float bad : bad_values) {
+    actions[5 * 3 + 1] = bad;
+    ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, buf.view()); },
+                core::ErrorKind::kNumerical, "env 5: action[1] = ");
+  }
+  StepOutput aliased = buf.view();
+  aliased.final_obs = aliased.obs;
+  actions[5 * 3 + 1] = 0.0f;
+  ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, aliased); }, core::ErrorKind::kUsage,
+              "distinct");
+  // None of the refused calls reached MuJoCo.
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_EQ(DataOf(envs.env(i))->time, 0.0);
+    EXPECT_EQ(DataOf(envs.env(i))->ctrl[0], 0.0);
+    EXPECT_EQ(envs.counters(i).steps, 0);
+  }
+  EXPECT_NO_THROW(envs.Step(pool, {actions.data(), 8, 3}, buf.view()));
+}
+
+TEST(VecEnv, ClipsOutOfRangeActionsAndCountsThem) {
+  auto task = MakeTask("hopper");
+  auto run = [&](float first_value, int64_t* clipped) {
+    VecEnv envs(task, {.num_envs = 2, .seed = 9});
+    core::ThreadPool pool(1);
+    StepBuffers buf(envs);
+    envs.Reset(pool, buf.obs_view());
+    std::vector<float> actions = {first_value, 0.5f, -0.5f, -3.0f, 0.0f, 1.0f};
+    envs.Step(pool, {actions.data(), 2, 3}, buf.view());
+    *clipped = envs.TotalCounters().clipped_action_values;
+    EXPECT_EQ(DataOf(envs.env(0))->ctrl[0], std::clamp(double{first_value}, -1.0, 1.0));
+    EXPECT_EQ(DataOf(envs.env(1))->ctrl[0], -1.0);
+    return buf.final_obs;
+  };
+  int64_t clipped_high = 0, clipped_one = 0;
+  const auto with_high = run(1.5f, &clipped_high);
+  const auto with_one = run(1.0f, &clipped_one);
+  EXPECT_EQ(clipped_high, 2);  // 1.5 and -3.0
+  EXPECT_EQ(clipped_one, 1);   // -3.0 only
+  EXPECT_EQ(with_high, with_one);
+}
+
+TEST(VecEnv, PhysicsFaultEndsOnlyThatEnvsEpisode) {
+  constexpr int kEnvs = 8, kFaulty = 3;
+  auto task = MakeTask("hopper");
+  core::ThreadPool pool(2);
+  VecEnv clean(task, {.num_envs = kEnvs, .seed = 5});
+  VecEnv faulty(task, {.num_envs = kEnvs, .seed = 5});
+  StepBuffers clean_buf(clean), faulty_buf(faulty);
+  clean.Reset(pool, clean_buf.obs_view());
+  faulty.Reset(pool, faulty_buf.obs_view());
+  std::vector<float> actions(kEnvs * 3, 0.2f);
+  for (int t = 0; t < 20; ++t) {
+    clean.Step(pool, {actions.data(), kEnvs, 3}, clean_buf.view());
+    faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
+  }
+  ASSERT_EQ(clean_buf.obs, faulty_buf.obs);
+  const std::vector<float> obs_before = faulty_buf.obs;
+  DataOf(faulty.env(kFaulty))->qvel[2] = std::numeric_limits<double>::quiet_NaN();
+
+  clean.Step(pool, {actions.data(), kEnvs, 3}, clean_buf.view());
+  faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
+  for (int i = 0; i < kEnvs; ++i) {
+    if (i == kFaulty) continue;
+    EXPECT_EQ(faulty_buf.reward[i], clean_buf.reward[i]) << i;
+    EXPECT_EQ(faulty_buf.physics_reset[i], 0) << i;
+    EXPECT_EQ(0, std::memcmp(&faulty_buf.obs[i * 11], &clean_buf.obs[i * 11], 11 * sizeof(float)));
+  }
+  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 1);
+  EXPECT_EQ(faulty_buf.truncated[kFaulty], 1);
+  EXPECT_EQ(faulty_buf.terminated[kFaulty], 0);
+  EXPECT_EQ(faulty_buf.reward[kFaulty], 0.0f);
+  // final_obs is the last valid observation: the one the action was chosen from.
+  EXPECT_EQ(0, std::memcmp(&faulty_buf.final_obs[kFaulty * 11], &obs_before[kFaulty * 11],
+                           11 * sizeof(float)));
+  // The env starts a fresh episode, and the fault is counted once.
+  EXPECT_EQ(faulty.episode_step(kFaulty), 0);
+  EXPECT_EQ(faulty.counters(kFaulty).physics_resets, 1);
+  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
+  EXPECT_EQ(DataOf(faulty.env(kFaulty))->time, 0.0);
+  for (int k = 0; k < 11; ++k) EXPECT_TRUE(std::isfinite(faulty_buf.obs[kFaulty * 11 + k]));
+  // The next steps run normally.
+  faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
+  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 0);
+  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
+  // MuJoCo's warning went to our handler, not to a log file in the working directory.
+  EXPECT_FALSE(std::filesystem::exists("MUJOCO_LOG.TXT"));
+}
+
+TEST(VecEnv, HugeVelocityIsAPhysicsFaultToo) {
+  auto task = MakeTask("cartpole-swingup");
+  VecEnv envs(task, {.num_envs = 2, .seed = 5});
+  core::ThreadPool pool(1);
+  StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+  DataOf(envs.env(0))->qvel[1] = 1e11;  // beyond mjMAXVAL: MuJoCo resets silently
+  std::vector<float> actions(2, 0.0f);
+  envs.Step(pool, {actions.data(), 2, 1}, buf.view());
+  EXPECT_EQ(buf.physics_reset[0], 1);
+  EXPECT_EQ(buf.physics_reset[1], 0);
+  EXPECT_EQ(envs.counters(0).physics_resets, 1);
+}
+
+TEST(VecEnv, CapacityOverflowWarningIsAPhysicsFault) {
+  // MuJoCo drops contacts when the model's nconmax is exceeded and only bumps a counter.
+  auto task = MakeTask("hopper");
+  VecEnv envs(task, {.num_envs = 2, .seed = 5});
+  core::ThreadPool pool(1);
+  StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+  DataOf(envs.env(1))->warning[mjWARN_CONTACTFULL].number = 1;
+  std::vector<float> actions(6, 0.0f);
+  envs.Step(pool, {actions.data(), 2, 3}, buf.view());
+  EXPECT_EQ(buf.physics_reset[0], 0);
+  EXPECT_EQ(buf.physics_reset[1], 1);
+  EXPECT_EQ(buf.truncated[1], 1);
+  // The reset cleared the counter: the next step is normal.
+  envs.Step(pool, {actions.data(), 2, 3}, buf.view());
+  EXPECT_EQ(buf.physics_reset[1], 0);
+  EXPECT_EQ(envs.TotalCounters().physics_resets, 1);
+}
+
+TEST(VecEnv, RejectsBadConfigAndBuffers) {
+  auto task = MakeTask("hopper");
+  ExpectError([&] { VecEnv envs(task, {.num_envs = 0}); }, core::ErrorKind::kUsage,
+              "env.num_envs = 0: expected an integer >= 1");
+  VecEnv envs(task, {.num_envs = 2});
+  core::ThreadPool pool(1);
+  std::vector<float> small(11);
+  ExpectError([&] { envs.Reset(pool, {small.data(), 1, 11}); }, core::ErrorKind::kUsage,
+              "observation buffer is 1x11, expected 2x11");
+}
+
+TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
+  const auto ids = TaskIds();
+  EXPECT_EQ(ids.size(), 5u);
+  for (const auto& id : ids) {
+    auto task = MakeTask(id);
+    EXPECT_EQ(task->spec().id, id);
+    EXPECT_GT(task->spec().obs_dim, 0);
+    EXPECT_GT(task->spec().dt(), 0);
+    // A reset observation has the declared size and is finite.
+    auto env = task->MakeInstance();
+    core::RngStream rng(1, core::StreamPurpose::kTest, 0);
+    std::vector<float> obs(task->spec().obs_dim + 1, 12345.0f);
+    env->Reset(rng, obs.data());
+    for (int k = 0; k < task->spec().obs_dim; ++k) EXPECT_TRUE(std::isfinite(obs[k]));
+    EXPECT_EQ(obs.back(), 12345.0f) << id << " wrote past obs_dim";
+  }
+}
+
+TEST(Registry, UnknownIdNamesTheClosestAndTheKnownOnes) {
+  ExpectError([] { MakeTask("hoper"); }, core::ErrorKind::kUsage,
+              "unknown env 'hoper'; did you mean 'hopper'?; known envs: hopper, hopper-sparse");
+  ExpectError([] { MakeTask("hopper", {.delay = std::nan("")}); }, core::ErrorKind::kUsage,
+              "env.delay = nan");
+  ExpectError([] { MakeTask("hopper", {.ctrl_cost_weight = -1.0}); }, core::ErrorKind::kUsage,
+              "env.ctrl_cost_weight = -1: expected a finite value >= 0");
+}
+
+TEST(MujocoModel, CompileErrorsAreInputDataErrorsWithMujocosMessage) {
+  ExpectError([] { CompileModel("broken.xml", "<mujoco><worldbody><geom size='a'/>"); },
+              core::ErrorKind::kInputData, "cannot compile model broken.xml");
+  ExpectError(
+      [] {
+        CompileModel("limits.xml",
+                     "<mujoco><worldbody><body><joint type='hinge' range='0 1'/>"
+                     "<geom size='0.1'/></body></worldbody></mujoco>");
+      },
+      core::ErrorKind::kInputData, "limits.xml");
+  auto task = MakeTask("hopper");
+  EXPECT_FALSE(std::filesystem::exists("MUJOCO_LOG.TXT"));
+}
+
+}  // namespace
+}  // namespace pbac::vecenv
