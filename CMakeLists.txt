@@ -41,7 +41,9 @@ endif()
 
 # ---- modules, in dependency order: core <- kernels <- agents <- train; core <- vecenv <- train ---
 add_subdirectory(core)
+add_subdirectory(kernels)
 add_subdirectory(vecenv)
+add_subdirectory(agents)
 add_subdirectory(apps)
 if(PBAC_BUILD_BENCH)
   add_subdirectory(bench)

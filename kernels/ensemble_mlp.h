@@ -1,0 +1,139 @@
+// The ensemble MLP: K independent members with one topology, evaluated in one pass.
+//
+//   kernels::EnsembleMlp critic({.num_members = 10, .in_dim = 14, .hidden_dim = 256,
+//                                .num_layers = 3, .out_dim = 1});
+//   std::vector<float> params(critic.num_params()), grads(critic.num_params());
+//   critic.InitParameters(params.data(), rng);
+//   kernels::EnsembleWorkspace ws(critic, /*max_batch=*/256);
+//   critic.Forward(params.data(), kernels::SharedInput(obs_act, 256), q, &ws, pool);  // q: [K x B]
+//   critic.Backward(params.data(), kernels::SharedInput(obs_act, 256), ws, dq, grads.data(),
+//                   {}, pool);
+//
+// Topology (../shared/spec/algorithms.md §1.1), per member:
+//   num_layers = 1: Linear(in -> out).
+//   num_layers = D >= 2: Linear(in -> W), then D-1 blocks [LayerNorm(W)] -> act -> Linear, the
+//   last Linear being (m·W -> out), the others (m·W -> W); m = 2 for CReLU, 1 for ReLU.
+//   LayerNorm has no affine, eps 1e-5, biased variance. CReLU(x) = [relu(x), relu(-x)].
+// Parameter layout (one flat float array, kernels::EnsembleMlpShape::WeightOffset/BiasOffset):
+//   layer-major, member-contiguous within a layer: for layer l, the weights of members 0..K-1
+//   ([out_l x in_l] row-major each, PyTorch's layout), then their biases ([out_l] each). So the
+//   first-layer weights of all members form one [K·W x in] matrix.
+// Inputs: shared (all members see the same [B x in] rows: critic update and target) or
+//   per-member ([K x B x in], member k sees its own rows: actor update with head k's action).
+// Output: [K x B x out], member-major.
+// Threads and determinism: work is split over members in a fixed order, and each member's
+//   results are computed by one task from its own data, so outputs and gradients are
+//   byte-identical for any thread count. Cross-member sums (the shared-input input gradient)
+//   are reduced in member order.
+// Allocation: Forward and Backward write only into the workspace and the caller's buffers.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/parallel.h"
+#include "core/rng.h"
+
+namespace pbac::kernels {
+
+enum class Activation { kRelu, kCrelu };
+
+struct EnsembleMlpShape {
+  int num_members = 1;  // K
+  int in_dim = 1;
+  int hidden_dim = 256;  // W
+  int num_layers = 3;    // D, Linear layers
+  int out_dim = 1;
+  Activation activation = Activation::kCrelu;
+  bool layer_norm = true;
+
+  void Validate() const;  // throws core::Error(kUsage) naming the field
+
+  int activation_multiplier() const { return activation == Activation::kCrelu ? 2 : 1; }
+  int LayerInDim(int layer) const {
+    return layer == 0 ? in_dim : activation_multiplier() * hidden_dim;
+  }
+  int LayerOutDim(int layer) const { return layer == num_layers - 1 ? out_dim : hidden_dim; }
+  // Offsets into the flat parameter array (see the layout above).
+  int64_t LayerOffset(int layer) const;
+  int64_t WeightOffset(int layer, int member) const {
+    return LayerOffset(layer) + int64_t{member} * LayerOutDim(layer) * LayerInDim(layer);
+  }
+  int64_t BiasOffset(int layer, int member) const {
+    return LayerOffset(layer) + int64_t{num_members} * LayerOutDim(layer) * LayerInDim(layer) +
+           int64_t{member} * LayerOutDim(layer);
+  }
+  int64_t NumParams() const { return LayerOffset(num_layers); }
+  // Multiply-adds of one forward pass for `batch_size` rows (all members).
+  double ForwardFlops(int batch_size) const;
+};
+
+enum class InputMode { kShared, kPerMember };
+
+struct EnsembleInput {
+  const float* data = nullptr;  // shared: [B x in]; per-member: [K x B x in]
+  InputMode mode = InputMode::kShared;
+  int batch_size = 0;
+};
+inline EnsembleInput SharedInput(const float* x, int batch_size) {
+  return {x, InputMode::kShared, batch_size};
+}
+inline EnsembleInput PerMemberInput(const float* x, int batch_size) {
+  return {x, InputMode::kPerMember, batch_size};
+}
+
+// Which input columns [begin, end) get a gradient (e.g. the action columns for actor updates).
+// Shared input: d_input is [B x (end-begin)], summed over members. Per-member input:
+// d_input is [K x B x (end-begin)]. Empty range: no input gradient.
+struct InputGradRange {
+  int begin = 0;
+  int end = 0;
+  int size() const { return end - begin; }
+};
+
+class EnsembleMlp;
+
+// What Forward keeps for Backward, plus Backward's scratch; sized for up to max_batch rows.
+// One workspace per concurrent Forward/Backward pair.
+class EnsembleWorkspace {
+ public:
+  EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch);
+  int max_batch() const { return max_batch_; }
+
+ private:
+  friend class EnsembleMlp;
+  int max_batch_;
+  int cached_batch_ = 0;            // batch size of the last Forward that filled the cache
+  std::vector<float> normalized_;   // per hidden layer: [K x B x W], LayerNorm output (or Z)
+  std::vector<float> activated_;    // per hidden layer: [K x B x m·W], the next Linear's input
+  std::vector<float> inv_std_;      // per hidden layer: [K x B], 1/sqrt(var + eps)
+  std::vector<float> grad_a_;       // per member: [B x max(in_l)] scratch
+  std::vector<float> grad_z_;       // per member: [B x max(out_l)] scratch (two buffers)
+  std::vector<float> grad_input_;   // [K x B x ncols] per-member input gradients before the sum
+};
+
+class EnsembleMlp {
+ public:
+  explicit EnsembleMlp(const EnsembleMlpShape& shape);  // validates
+  const EnsembleMlpShape& shape() const { return shape_; }
+  int64_t num_params() const { return shape_.NumParams(); }
+
+  // PyTorch's default Linear init, every member independently: W, b ~ U(±1/sqrt(fan_in)), drawn
+  // from `rng` in layout order.
+  void InitParameters(float* params, core::RngStream& rng) const;
+
+  // out: [K x B x out]. With a workspace, keeps what Backward needs (ws->max_batch() >= B).
+  void Forward(const float* params, const EnsembleInput& x, float* out, EnsembleWorkspace* ws,
+               core::ThreadPool& pool) const;
+
+  // After Forward(params, x, ..., &ws): parameter gradients of sum(d_out ⊙ out) into d_params
+  // (overwritten, num_params floats), and input gradients for `input_grad` columns into d_input.
+  void Backward(const float* params, const EnsembleInput& x, EnsembleWorkspace& ws,
+                const float* d_out, float* d_params, InputGradRange input_grad, float* d_input,
+                core::ThreadPool& pool) const;
+
+ private:
+  EnsembleMlpShape shape_;
+};
+
+}  // namespace pbac::kernels

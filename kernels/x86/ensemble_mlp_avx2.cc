@@ -1,0 +1,247 @@
+// Per-member forward/backward of the ensemble MLP on Eigen GEMMs with element-wise epilogues
+// (bias, LayerNorm, activation) applied row by row right after each GEMM, compiled with
+// -mavx2 -mfma (Eigen then uses 8-wide FMA GEMM kernels). Reached only when core::ActiveIsa()
+// reports AVX2+FMA. Precondition (checked by EnsembleMlp): shapes valid, B <= max_batch.
+//
+// Eigen is included only in *_avx2.cc files: its GEMM templates are emitted as weak symbols, and
+// instantiating them in TUs with different ISA flags would let the linker mix the two (an ODR
+// violation that can run AVX2 code on a CPU without it). tests/layering_test.sh enforces this.
+#include <immintrin.h>
+
+#include <cmath>
+
+#include <Eigen/Core>
+
+#include "kernels/internal/ensemble_mlp_impl.h"
+
+namespace pbac::kernels::internal::avx2 {
+
+using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using MatrixMap = Eigen::Map<RowMatrix>;
+using ConstMatrixMap = Eigen::Map<const RowMatrix>;
+
+constexpr float kLayerNormEps = 1e-5f;
+
+inline float* Normalized(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
+  return ws.normalized + (int64_t{l} * s.num_members + k) * ws.max_batch * s.hidden_dim;
+}
+inline float* Activated(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
+  return ws.activated + (int64_t{l} * s.num_members + k) * ws.max_batch *
+                            s.activation_multiplier() * s.hidden_dim;
+}
+inline float* InvStd(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
+  return ws.inv_std + (int64_t{l} * s.num_members + k) * ws.max_batch;
+}
+inline const float* MemberInput(const EnsembleMlpShape& s, const EnsembleInput& x, int k) {
+  return x.mode == InputMode::kShared ? x.data : x.data + int64_t{k} * x.batch_size * s.in_dim;
+}
+
+// Element-wise helpers are plain loops rather than Eigen expressions: Eigen's reductions peel to
+// the destination's alignment, which makes results depend on where the caller's buffers happen
+// to start. These loops add in a fixed order per element (no FMA contraction in ISO C++ mode),
+// so outputs are byte-identical for any buffer alignment and thread count.
+inline void AddBias(const float* bias, int n, float* z) {
+  for (int j = 0; j < n; ++j) z[j] += bias[j];
+}
+// sum[j] = Σ_r x[r][j] over `rows` rows of width n, rows in order.
+inline void SumRows(const float* x, int rows, int n, float* sum) {
+  for (int j = 0; j < n; ++j) sum[j] = 0.0f;
+  for (int r = 0; r < rows; ++r) {
+    const float* row = x + int64_t{r} * n;
+    for (int j = 0; j < n; ++j) sum[j] += row[j];
+  }
+}
+
+// Sums of 8-lane partials in a fixed order: four accumulators over blocks of 32 floats, then
+// blocks of 8, then the scalar tail, combined as ((a0 + a1) + (a2 + a3)) lane by lane. The order
+// depends only on n, never on alignment or threads.
+struct Lanes4 {
+  __m256 a0 = _mm256_setzero_ps(), a1 = _mm256_setzero_ps(), a2 = _mm256_setzero_ps(),
+         a3 = _mm256_setzero_ps();
+  float Total(float tail) const {
+    const __m256 v = _mm256_add_ps(_mm256_add_ps(a0, a1), _mm256_add_ps(a2, a3));
+    alignas(32) float lanes[8];
+    _mm256_store_ps(lanes, v);
+    return (((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) +
+            ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]))) + tail;
+  }
+};
+
+// Applies f(j, acc) to each block of 8 starting at j (accumulating into one of four lanes),
+// returning the first index of the scalar tail.
+template <typename F>
+inline int ForEachBlock8(int n, Lanes4& acc, F&& f) {
+  int j = 0;
+  for (; j + 32 <= n; j += 32) {
+    acc.a0 = f(j, acc.a0);
+    acc.a1 = f(j + 8, acc.a1);
+    acc.a2 = f(j + 16, acc.a2);
+    acc.a3 = f(j + 24, acc.a3);
+  }
+  for (; j + 8 <= n; j += 8) acc.a0 = f(j, acc.a0);
+  return j;
+}
+
+// Bias, LayerNorm and activation over one row of z (in place), writing the next layer's input.
+inline void HiddenEpilogueRow(const EnsembleMlpShape& s, const float* bias, float* z,
+                              float* inv_std, float* a) {
+  const int w = s.hidden_dim;
+  if (s.layer_norm) {
+    Lanes4 sum;
+    int j = ForEachBlock8(w, sum, [&](int i, __m256 acc) {
+      const __m256 v = _mm256_add_ps(_mm256_loadu_ps(z + i), _mm256_loadu_ps(bias + i));
+      _mm256_storeu_ps(z + i, v);
+      return _mm256_add_ps(acc, v);
+    });
+    float tail = 0;
+    for (; j < w; ++j) {
+      z[j] += bias[j];
+      tail += z[j];
+    }
+    const float mean = sum.Total(tail) / static_cast<float>(w);
+    const __m256 mean8 = _mm256_set1_ps(mean);
+    Lanes4 sq;
+    j = ForEachBlock8(w, sq, [&](int i, __m256 acc) {
+      const __m256 c = _mm256_sub_ps(_mm256_loadu_ps(z + i), mean8);
+      return _mm256_fmadd_ps(c, c, acc);
+    });
+    tail = 0;
+    for (; j < w; ++j) tail += (z[j] - mean) * (z[j] - mean);
+    const float r = 1.0f / std::sqrt(sq.Total(tail) / static_cast<float>(w) + kLayerNormEps);
+    *inv_std = r;
+    const __m256 r8 = _mm256_set1_ps(r);
+    for (j = 0; j + 8 <= w; j += 8) {
+      _mm256_storeu_ps(z + j, _mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(z + j), mean8), r8));
+    }
+    for (; j < w; ++j) z[j] = (z[j] - mean) * r;
+  } else {
+    AddBias(bias, w, z);
+    *inv_std = 1.0f;
+  }
+  const __m256 zero = _mm256_setzero_ps();
+  int j = 0;
+  if (s.activation == Activation::kCrelu) {
+    for (; j + 8 <= w; j += 8) {
+      const __m256 h = _mm256_loadu_ps(z + j);
+      _mm256_storeu_ps(a + j, _mm256_max_ps(h, zero));
+      _mm256_storeu_ps(a + w + j, _mm256_max_ps(_mm256_sub_ps(zero, h), zero));
+    }
+    for (; j < w; ++j) {
+      a[j] = z[j] > 0.0f ? z[j] : 0.0f;
+      a[w + j] = z[j] < 0.0f ? -z[j] : 0.0f;
+    }
+  } else {
+    for (; j + 8 <= w; j += 8) _mm256_storeu_ps(a + j, _mm256_max_ps(_mm256_loadu_ps(z + j), zero));
+    for (; j < w; ++j) a[j] = z[j] > 0.0f ? z[j] : 0.0f;
+  }
+}
+
+// Activation and LayerNorm backward over one row: dz from da (the next Linear's input grad).
+inline void HiddenBackwardRow(const EnsembleMlpShape& s, const float* h, float inv_std,
+                              const float* da, float* dz) {
+  const int w = s.hidden_dim;
+  const bool crelu = s.activation == Activation::kCrelu;
+  const __m256 zero = _mm256_setzero_ps();
+  Lanes4 sum_dz, sum_dz_h;
+  int j = 0;
+  for (; j + 8 <= w; j += 8) {
+    const __m256 hv = _mm256_loadu_ps(h + j);
+    __m256 g = _mm256_and_ps(_mm256_cmp_ps(hv, zero, _CMP_GT_OQ), _mm256_loadu_ps(da + j));
+    if (crelu) {
+      g = _mm256_sub_ps(g, _mm256_and_ps(_mm256_cmp_ps(hv, zero, _CMP_LT_OQ),
+                                         _mm256_loadu_ps(da + w + j)));
+    }
+    _mm256_storeu_ps(dz + j, g);
+  }
+  for (; j < w; ++j) {
+    dz[j] = (h[j] > 0.0f ? da[j] : 0.0f) - (crelu && h[j] < 0.0f ? da[w + j] : 0.0f);
+  }
+  if (!s.layer_norm) return;
+  j = ForEachBlock8(w, sum_dz, [&](int i, __m256 acc) {
+    return _mm256_add_ps(acc, _mm256_loadu_ps(dz + i));
+  });
+  float tail = 0, tail_h = 0;
+  for (int i = j; i < w; ++i) tail += dz[i];
+  ForEachBlock8(w, sum_dz_h, [&](int i, __m256 acc) {
+    return _mm256_fmadd_ps(_mm256_loadu_ps(dz + i), _mm256_loadu_ps(h + i), acc);
+  });
+  for (int i = j; i < w; ++i) tail_h += dz[i] * h[i];
+  const float mean_dz = sum_dz.Total(tail) / static_cast<float>(w);
+  const float mean_dz_h = sum_dz_h.Total(tail_h) / static_cast<float>(w);
+  const __m256 m8 = _mm256_set1_ps(mean_dz), mh8 = _mm256_set1_ps(mean_dz_h);
+  const __m256 r8 = _mm256_set1_ps(inv_std);
+  for (j = 0; j + 8 <= w; j += 8) {
+    const __m256 centered = _mm256_sub_ps(_mm256_sub_ps(_mm256_loadu_ps(dz + j), m8),
+                                          _mm256_mul_ps(_mm256_loadu_ps(h + j), mh8));
+    _mm256_storeu_ps(dz + j, _mm256_mul_ps(r8, centered));
+  }
+  for (; j < w; ++j) dz[j] = inv_std * (dz[j] - mean_dz - h[j] * mean_dz_h);
+}
+
+void ForwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                   float* out, const WorkspaceRefs& ws) {
+  const int batch = x.batch_size;
+  const float* input = MemberInput(s, x, k);
+  for (int l = 0; l < s.num_layers; ++l) {
+    const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
+    ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
+    const float* bias = params + s.BiasOffset(l, k);
+    ConstMatrixMap a(input, batch, in);
+    if (l == s.num_layers - 1) {
+      MatrixMap z(out + int64_t{k} * batch * out_dim, batch, out_dim);
+      z.noalias() = a * w.transpose();
+      for (int r = 0; r < batch; ++r) AddBias(bias, out_dim, &z(r, 0));
+      return;
+    }
+    float* z_data = Normalized(s, ws, l, k);
+    MatrixMap z(z_data, batch, out_dim);
+    z.noalias() = a * w.transpose();
+    float* act = Activated(s, ws, l, k);
+    float* inv_std = InvStd(s, ws, l, k);
+    const int next_in = s.LayerInDim(l + 1);
+    for (int r = 0; r < batch; ++r) {
+      HiddenEpilogueRow(s, bias, z_data + int64_t{r} * out_dim, inv_std + r,
+                        act + int64_t{r} * next_in);
+    }
+    input = act;
+  }
+}
+
+void BackwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                    const float* d_out, float* d_params, InputGradRange range, float* d_input_k,
+                    const WorkspaceRefs& ws) {
+  const int batch = x.batch_size;
+  float* grad_z = ws.grad_z + int64_t{k} * ws.max_batch * ws.max_width;
+  float* grad_a = ws.grad_a + int64_t{k} * ws.max_batch * ws.max_width;
+  const float* dz_data = d_out + int64_t{k} * batch * s.out_dim;
+  for (int l = s.num_layers - 1; l >= 0; --l) {
+    const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
+    ConstMatrixMap dz(dz_data, batch, out_dim);
+    const float* input = l == 0 ? MemberInput(s, x, k) : Activated(s, ws, l - 1, k);
+    ConstMatrixMap a(input, batch, in);
+    MatrixMap dw(d_params + s.WeightOffset(l, k), out_dim, in);
+    dw.noalias() = dz.transpose() * a;
+    SumRows(dz_data, batch, out_dim, d_params + s.BiasOffset(l, k));
+    ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
+    if (l == 0) {
+      if (range.size() > 0) {
+        MatrixMap dx(d_input_k, batch, range.size());
+        dx.noalias() = dz * w.middleCols(range.begin, range.size());
+      }
+      return;
+    }
+    MatrixMap da(grad_a, batch, in);
+    da.noalias() = dz * w;
+    const float* h = Normalized(s, ws, l - 1, k);
+    const float* inv_std = InvStd(s, ws, l - 1, k);
+    for (int r = 0; r < batch; ++r) {
+      HiddenBackwardRow(s, h + int64_t{r} * s.hidden_dim, inv_std[r], grad_a + int64_t{r} * in,
+                        grad_z + int64_t{r} * s.hidden_dim);
+    }
+    dz_data = grad_z;
+  }
+}
+
+const MemberKernels kMemberKernels = {&ForwardMember, &BackwardMember};
+
+}  // namespace pbac::kernels::internal::avx2

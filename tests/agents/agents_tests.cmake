@@ -1,0 +1,2 @@
+# Replay buffer: ring order, keep mask, sampling, validation, restore (well under 1 s).
+pbac_add_test(agents_replay_buffer_test SRCS replay_buffer_test.cc DEPS pbac::agents LABELS agents)
