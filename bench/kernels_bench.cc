@@ -35,14 +35,14 @@ std::vector<float> Random(int64_t n, uint64_t seed) {
 
 // The floor: per member, the GEMMs of one forward + backward with nothing else.
 struct GemmFloor {
-  GemmFloor(const kernels::EnsembleMlpShape& s, int batch) : shape(s), batch(batch) {
+  GemmFloor(const kernels::EnsembleMlpShape& s, int batch_size) : shape(s) {
     for (int l = 0; l < s.num_layers; ++l) {
       for (int k = 0; k < s.num_members; ++k) {
         weights.emplace_back(RowMatrix::Random(s.LayerOutDim(l), s.LayerInDim(l)));
         grads.emplace_back(s.LayerOutDim(l), s.LayerInDim(l));
-        inputs.emplace_back(RowMatrix::Random(batch, s.LayerInDim(l)));
-        outputs.emplace_back(batch, s.LayerOutDim(l));
-        input_grads.emplace_back(batch, s.LayerInDim(l));
+        inputs.emplace_back(RowMatrix::Random(batch_size, s.LayerInDim(l)));
+        outputs.emplace_back(batch_size, s.LayerOutDim(l));
+        input_grads.emplace_back(batch_size, s.LayerInDim(l));
       }
     }
   }
@@ -63,7 +63,6 @@ struct GemmFloor {
     });
   }
   kernels::EnsembleMlpShape shape;
-  int batch;
   std::vector<RowMatrix> weights, grads, inputs, outputs, input_grads;
 };
 

@@ -63,6 +63,8 @@ EnsembleWorkspace::EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch)
   grad_a_.resize(rows * MaxWidth(s));
   grad_z_.resize(rows * MaxWidth(s));
   grad_input_.resize(rows * s.in_dim);
+  const int max_tiles = internal::RowTilesPerMember(s, max_batch);
+  if (max_tiles > 1) tile_grads_.resize(max_tiles * s.NumParams());
 }
 
 EnsembleMlp::EnsembleMlp(const EnsembleMlpShape& shape) : shape_(shape) { shape_.Validate(); }
@@ -122,9 +124,11 @@ void EnsembleMlp::Forward(const float* params, const EnsembleInput& x, float* ou
   const internal::WorkspaceRefs refs =
       Refs(shape_, cache->normalized_, cache->activated_, cache->inv_std_, cache->grad_a_,
            cache->grad_z_, cache->grad_input_, cache->max_batch_);
-  pool.ParallelFor(shape_.num_members, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t k = begin; k < end; ++k) {
-      fast->forward(shape_, params, x, static_cast<int>(k), out, refs);
+  const int tiles = internal::RowTilesPerMember(shape_, x.batch_size);
+  pool.ParallelFor(int64_t{shape_.num_members} * tiles, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t task = begin; task < end; ++task) {
+      const int k = static_cast<int>(task / tiles), t = static_cast<int>(task % tiles);
+      fast->forward(shape_, params, x, k, internal::RowTile(x.batch_size, tiles, t), out, refs);
     }
   });
   cache->cached_batch_ = x.batch_size;
@@ -154,15 +158,32 @@ void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, Ensemble
   const int batch = x.batch_size;
   const int ncols = input_grad.size();
   const bool shared = x.mode == InputMode::kShared;
-  pool.ParallelFor(shape_.num_members, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t k = begin; k < end; ++k) {
-      float* d_input_k = ncols == 0 ? nullptr
-                         : shared   ? refs.grad_input + k * batch * ncols
-                                    : d_input + k * batch * ncols;
-      fast->backward(shape_, params, x, static_cast<int>(k), d_out, d_params, input_grad,
-                     d_input_k, refs);
+  // With several row tiles per member, each tile writes its own copy of the gradient and the
+  // copies are summed in tile order below.
+  const int tiles = internal::RowTilesPerMember(shape_, batch);
+  const int64_t num_params = shape_.NumParams();
+  pool.ParallelFor(int64_t{shape_.num_members} * tiles, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t task = begin; task < end; ++task) {
+      const int k = static_cast<int>(task / tiles), t = static_cast<int>(task % tiles);
+      const internal::RowRange rows = internal::RowTile(batch, tiles, t);
+      const int64_t first_row = int64_t{k} * batch + rows.begin;
+      float* d_input_rows = ncols == 0 ? nullptr
+                            : shared   ? refs.grad_input + first_row * ncols
+                                       : d_input + first_row * ncols;
+      float* grads = tiles == 1 ? d_params : ws.tile_grads_.data() + t * num_params;
+      fast->backward(shape_, params, x, k, rows, d_out, grads, input_grad, d_input_rows, refs);
     }
   });
+  if (tiles > 1) {
+    constexpr int64_t kChunk = 16384;
+    pool.ParallelFor(num_params, kChunk, [&](int64_t begin, int64_t end) {
+      for (int64_t i = begin; i < end; ++i) {
+        float sum = ws.tile_grads_[i];
+        for (int t = 1; t < tiles; ++t) sum += ws.tile_grads_[t * num_params + i];
+        d_params[i] = sum;
+      }
+    });
+  }
   if (shared && ncols > 0) {
     // Sum over members in member order: the same bytes for any thread count.
     const int64_t n = int64_t{batch} * ncols;

@@ -21,10 +21,12 @@
 // Inputs: shared (all members see the same [B x in] rows: critic update and target) or
 //   per-member ([K x B x in], member k sees its own rows: actor update with head k's action).
 // Output: [K x B x out], member-major.
-// Threads and determinism: work is split over members in a fixed order, and each member's
-//   results are computed by one task from its own data, so outputs and gradients are
-//   byte-identical for any thread count. Cross-member sums (the shared-input input gradient)
-//   are reduced in member order.
+// Threads and determinism: work is split over (member, row tile) tasks; the tiling depends on
+//   K and B only (members for ensembles; up to 4 row tiles for a single network such as the
+//   multi-head actor, B >= 128). Each task writes its own outputs,
+//   and the sums across tasks (per-tile parameter gradients, the shared-input input gradient
+//   over members) are reduced in a fixed order, so outputs and gradients are byte-identical for
+//   any thread count and any buffer alignment.
 // Allocation: Forward and Backward write only into the workspace and the caller's buffers.
 #pragma once
 
@@ -110,6 +112,7 @@ class EnsembleWorkspace {
   std::vector<float> grad_a_;       // per member: [B x max(in_l)] scratch
   std::vector<float> grad_z_;       // per member: [B x max(out_l)] scratch (two buffers)
   std::vector<float> grad_input_;   // [K x B x ncols] per-member input gradients before the sum
+  std::vector<float> tile_grads_;   // [tiles x num_params] when members are split into row tiles
 };
 
 class EnsembleMlp {

@@ -22,16 +22,42 @@ struct WorkspaceRefs {
   int max_width;  // max over layers of in_l and out_l
 };
 
-struct MemberKernels {
-  // Forward of member k for all rows of x, filling member k's slices of the workspace.
-  void (*forward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
-                  float* out, const WorkspaceRefs& ws);
-  // Backward of member k: gradients into d_params (its own blocks, overwritten), input
-  // gradients into d_input_k ([B x ncols], overwritten) when the range is non-empty.
-  void (*backward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
-                   const float* d_out, float* d_params, InputGradRange range, float* d_input_k,
-                   const WorkspaceRefs& ws);
+// Rows [begin, end) of the batch.
+struct RowRange {
+  int begin;
+  int end;
+  int size() const { return end - begin; }
 };
+
+struct MemberKernels {
+  // Forward of member k for `rows` of x, filling those rows of member k's workspace slices.
+  void (*forward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                  const RowRange& rows, float* out, const WorkspaceRefs& ws);
+  // Backward of member k over `rows`: the gradient those rows contribute, written into member k's
+  // blocks of `d_params` (overwritten; a full parameter-layout array), and the input gradients of
+  // those rows into d_input_rows ([rows x ncols], overwritten) when the range is non-empty.
+  void (*backward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                   const RowRange& rows, const float* d_out, float* d_params,
+                   InputGradRange range, float* d_input_rows, const WorkspaceRefs& ws);
+};
+
+// Row tiles per member, from the shape and batch size only (never the thread count, since the
+// parameter gradient is summed over tiles in tile order). Ensembles split over members; a
+// single network (the multi-head actor) splits into up to 4 tiles of at least kMinTileRows
+// rows. Tiling costs ~20 % for K = 2 on 2 cores (smaller GEMMs plus the tile sum), which is why
+// small ensembles are not tiled.
+constexpr int kMinTileRows = 64;
+constexpr int kMaxTilesSingleNetwork = 4;
+inline int RowTilesPerMember(const EnsembleMlpShape& s, int batch_size) {
+  if (s.num_members > 1) return 1;
+  const int possible = batch_size / kMinTileRows;
+  return possible < 1 ? 1 : (possible < kMaxTilesSingleNetwork ? possible : kMaxTilesSingleNetwork);
+}
+inline RowRange RowTile(int batch_size, int tiles, int t) {
+  const int rows = (batch_size + tiles - 1) / tiles;
+  const int begin = t * rows;
+  return {begin, begin + rows < batch_size ? begin + rows : batch_size};
+}
 
 #ifdef PBAC_HAVE_AVX2
 namespace avx2 {

@@ -179,27 +179,29 @@ inline void HiddenBackwardRow(const EnsembleMlpShape& s, const float* h, float i
 }
 
 void ForwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
-                   float* out, const WorkspaceRefs& ws) {
-  const int batch = x.batch_size;
-  const float* input = MemberInput(s, x, k);
+                   const RowRange& rows, float* out, const WorkspaceRefs& ws) {
+  const int n = rows.size();
+  const int64_t r0 = rows.begin;
+  const float* input = MemberInput(s, x, k) + r0 * s.in_dim;
   for (int l = 0; l < s.num_layers; ++l) {
     const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
     ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
     const float* bias = params + s.BiasOffset(l, k);
-    ConstMatrixMap a(input, batch, in);
+    ConstMatrixMap a(input, n, in);
     if (l == s.num_layers - 1) {
-      MatrixMap z(out + int64_t{k} * batch * out_dim, batch, out_dim);
+      float* out_rows = out + (int64_t{k} * x.batch_size + r0) * out_dim;
+      MatrixMap z(out_rows, n, out_dim);
       z.noalias() = a * w.transpose();
-      for (int r = 0; r < batch; ++r) AddBias(bias, out_dim, &z(r, 0));
+      for (int r = 0; r < n; ++r) AddBias(bias, out_dim, out_rows + int64_t{r} * out_dim);
       return;
     }
-    float* z_data = Normalized(s, ws, l, k);
-    MatrixMap z(z_data, batch, out_dim);
+    float* z_data = Normalized(s, ws, l, k) + r0 * out_dim;
+    MatrixMap z(z_data, n, out_dim);
     z.noalias() = a * w.transpose();
-    float* act = Activated(s, ws, l, k);
-    float* inv_std = InvStd(s, ws, l, k);
     const int next_in = s.LayerInDim(l + 1);
-    for (int r = 0; r < batch; ++r) {
+    float* act = Activated(s, ws, l, k) + r0 * next_in;
+    float* inv_std = InvStd(s, ws, l, k) + r0;
+    for (int r = 0; r < n; ++r) {
       HiddenEpilogueRow(s, bias, z_data + int64_t{r} * out_dim, inv_std + r,
                         act + int64_t{r} * next_in);
     }
@@ -208,33 +210,35 @@ void ForwardMember(const EnsembleMlpShape& s, const float* params, const Ensembl
 }
 
 void BackwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
-                    const float* d_out, float* d_params, InputGradRange range, float* d_input_k,
-                    const WorkspaceRefs& ws) {
-  const int batch = x.batch_size;
-  float* grad_z = ws.grad_z + int64_t{k} * ws.max_batch * ws.max_width;
-  float* grad_a = ws.grad_a + int64_t{k} * ws.max_batch * ws.max_width;
-  const float* dz_data = d_out + int64_t{k} * batch * s.out_dim;
+                    const RowRange& rows, const float* d_out, float* d_params, InputGradRange range,
+                    float* d_input_rows, const WorkspaceRefs& ws) {
+  const int n = rows.size();
+  const int64_t r0 = rows.begin;
+  float* grad_z = ws.grad_z + (int64_t{k} * ws.max_batch + r0) * ws.max_width;
+  float* grad_a = ws.grad_a + (int64_t{k} * ws.max_batch + r0) * ws.max_width;
+  const float* dz_data = d_out + (int64_t{k} * x.batch_size + r0) * s.out_dim;
   for (int l = s.num_layers - 1; l >= 0; --l) {
     const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
-    ConstMatrixMap dz(dz_data, batch, out_dim);
-    const float* input = l == 0 ? MemberInput(s, x, k) : Activated(s, ws, l - 1, k);
-    ConstMatrixMap a(input, batch, in);
+    ConstMatrixMap dz(dz_data, n, out_dim);
+    const float* input = l == 0 ? MemberInput(s, x, k) + r0 * s.in_dim
+                                : Activated(s, ws, l - 1, k) + r0 * in;
+    ConstMatrixMap a(input, n, in);
     MatrixMap dw(d_params + s.WeightOffset(l, k), out_dim, in);
     dw.noalias() = dz.transpose() * a;
-    SumRows(dz_data, batch, out_dim, d_params + s.BiasOffset(l, k));
+    SumRows(dz_data, n, out_dim, d_params + s.BiasOffset(l, k));
     ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
     if (l == 0) {
       if (range.size() > 0) {
-        MatrixMap dx(d_input_k, batch, range.size());
+        MatrixMap dx(d_input_rows, n, range.size());
         dx.noalias() = dz * w.middleCols(range.begin, range.size());
       }
       return;
     }
-    MatrixMap da(grad_a, batch, in);
+    MatrixMap da(grad_a, n, in);
     da.noalias() = dz * w;
-    const float* h = Normalized(s, ws, l - 1, k);
-    const float* inv_std = InvStd(s, ws, l - 1, k);
-    for (int r = 0; r < batch; ++r) {
+    const float* h = Normalized(s, ws, l - 1, k) + r0 * s.hidden_dim;
+    const float* inv_std = InvStd(s, ws, l - 1, k) + r0;
+    for (int r = 0; r < n; ++r) {
       HiddenBackwardRow(s, h + int64_t{r} * s.hidden_dim, inv_std[r], grad_a + int64_t{r} * in,
                         grad_z + int64_t{r} * s.hidden_dim);
     }

@@ -313,27 +313,32 @@ TEST(EnsembleMlp, ZeroOutputGradientGivesZeroGradients) {
   }
 }
 
+// K = 10 and 3: one task per member. K = 1 with B = 256: the network is split into row tiles
+// whose gradients are summed in tile order.
 TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
-  const EnsembleMlp mlp({.num_members = 10, .in_dim = 14, .hidden_dim = 128, .num_layers = 3,
-                         .out_dim = 1});
-  const int B = 100;
-  const auto params = RandomVector(mlp.num_params(), 41, 0.5);
-  const auto x = RandomVector(10 * B * 14, 42);
-  const auto d_out = RandomVector(10 * B, 43);
-  auto run = [&](int threads, InputMode mode) {
-    core::ThreadPool pool(threads);
-    EnsembleWorkspace ws(mlp, B);
-    std::vector<float> result(10 * B + mlp.num_params() + 10 * B * 3);
-    const EnsembleInput in{x.data(), mode, B};
-    mlp.Forward(params.data(), in, result.data(), &ws, pool);
-    mlp.Backward(params.data(), in, ws, d_out.data(), result.data() + 10 * B, {11, 14},
-                 result.data() + 10 * B + mlp.num_params(), pool);
-    return result;
-  };
-  for (InputMode mode : {InputMode::kShared, InputMode::kPerMember}) {
-    const auto one = run(1, mode);
-    EXPECT_EQ(0, std::memcmp(one.data(), run(2, mode).data(), one.size() * 4));
-    EXPECT_EQ(0, std::memcmp(one.data(), run(4, mode).data(), one.size() * 4));
+  for (int K : {10, 1, 3}) {
+    const EnsembleMlp mlp({.num_members = K, .in_dim = 14, .hidden_dim = 128, .num_layers = 3,
+                           .out_dim = 2});
+    const int B = K == 10 ? 100 : 256;
+    const auto params = RandomVector(mlp.num_params(), 41, 0.5);
+    const auto x = RandomVector(int64_t{K} * B * 14, 42);
+    const auto d_out = RandomVector(int64_t{K} * B * 2, 43);
+    const int64_t n_out = int64_t{K} * B * 2, n_dx = int64_t{K} * B * 3;
+    auto run = [&](int threads, InputMode mode) {
+      core::ThreadPool pool(threads);
+      EnsembleWorkspace ws(mlp, B);
+      std::vector<float> result(n_out + mlp.num_params() + n_dx);
+      const EnsembleInput in{x.data(), mode, B};
+      mlp.Forward(params.data(), in, result.data(), &ws, pool);
+      mlp.Backward(params.data(), in, ws, d_out.data(), result.data() + n_out, {11, 14},
+                   result.data() + n_out + mlp.num_params(), pool);
+      return result;
+    };
+    for (InputMode mode : {InputMode::kShared, InputMode::kPerMember}) {
+      const auto one = run(1, mode);
+      EXPECT_EQ(0, std::memcmp(one.data(), run(2, mode).data(), one.size() * 4)) << "K=" << K;
+      EXPECT_EQ(0, std::memcmp(one.data(), run(4, mode).data(), one.size() * 4)) << "K=" << K;
+    }
   }
 }
 
