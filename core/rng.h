@@ -27,6 +27,10 @@ enum class StreamPurpose : uint32_t {
   kPolicyNoise = 5,     // index = env slot or batch id
   kHeadSchedule = 6,    // index = env slot
   kParameterInit = 7,   // index = network id
+  kTargetNoise = 8,     // index = network id; addressed by update index (target actions)
+  kActorNoise = 9,      // index = network id; addressed by update index (actor-loss samples)
+  kEvalNoise = 10,      // index = env slot of an evaluation VecEnv
+  kTargetHead = 11,     // index = 0; head draws made per update (not per env)
   kTest = 1000,         // tests only
 };
 

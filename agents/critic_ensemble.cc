@@ -1,0 +1,110 @@
+#include "agents/critic_ensemble.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/config.h"
+#include "core/error.h"
+
+namespace pbac::agents {
+
+CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, int act_dim,
+                               int max_batch, core::RngStream& init_rng)
+    : config_(config),
+      obs_dim_(obs_dim),
+      act_dim_(act_dim),
+      max_batch_(max_batch),
+      mlp_(config.network.Shape(config.num_critics, obs_dim + act_dim, 1)),
+      params_(mlp_.num_params()),
+      target_params_(mlp_.num_params()),
+      grads_(mlp_.num_params()),
+      scratch_grads_(mlp_.num_params()),
+      adam_(kernels::MakeAdamState(mlp_.num_params())),
+      loss_ws_(mlp_, max_batch),
+      target_ws_(mlp_, max_batch),
+      policy_ws_(mlp_, max_batch),
+      loss_input_(static_cast<size_t>(max_batch) * (obs_dim + act_dim)),
+      target_input_(loss_input_.size()),
+      policy_input_(loss_input_.size() * config.num_critics) {
+  mlp_.InitParameters(params_.data(), init_rng);
+  if (config.target_init == TargetInit::kCopy) {
+    target_params_ = params_;
+  } else {
+    mlp_.InitParameters(target_params_.data(), init_rng);
+  }
+}
+
+int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
+  PBAC_CHECK(obs.cols == obs_dim_ && obs.rows >= 1 && obs.rows <= max_batch_,
+             "critic input {}x{}, expected up to {} rows of {}", obs.rows, obs.cols, max_batch_,
+             obs_dim_);
+  return static_cast<int>(obs.rows);
+}
+
+void CriticEnsemble::Concat(core::MatrixView<const float> obs, const float* actions,
+                            bool per_critic, std::vector<float>& dst) const {
+  const int batch = static_cast<int>(obs.rows);
+  const int width = obs_dim_ + act_dim_;
+  const int copies = per_critic ? config_.num_critics : 1;
+  for (int k = 0; k < copies; ++k) {
+    for (int b = 0; b < batch; ++b) {
+      float* row = &dst[(static_cast<size_t>(k) * batch + b) * width];
+      std::memcpy(row, obs.row(b), sizeof(float) * obs_dim_);
+      std::memcpy(row + obs_dim_, actions + (static_cast<size_t>(k) * batch + b) * act_dim_,
+                  sizeof(float) * act_dim_);
+    }
+  }
+}
+
+void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
+                             core::MatrixView<const float> next_action, float* q_next) {
+  const int batch = BatchOf(next_obs);
+  Concat(next_obs, next_action.data, false, target_input_);
+  mlp_.Forward(target_params_.data(), kernels::SharedInput(target_input_.data(), batch), q_next,
+               &target_ws_, pool);
+}
+
+void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                                    core::MatrixView<const float> action, float* q) {
+  loss_batch_ = BatchOf(obs);
+  Concat(obs, action.data, false, loss_input_);
+  mlp_.Forward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), q,
+               &loss_ws_, pool);
+}
+
+void CriticEnsemble::BackwardAndStep(core::ThreadPool& pool, const float* dq) {
+  PBAC_CHECK(loss_batch_ > 0, "BackwardAndStep without ForwardForLoss");
+  mlp_.Backward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), loss_ws_,
+                dq, grads_.data(), {}, nullptr, pool);
+  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
+  loss_batch_ = 0;
+}
+
+void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                             const float* actions, bool shared, float* q) {
+  policy_batch_ = BatchOf(obs);
+  policy_shared_ = shared;
+  Concat(obs, actions, !shared, policy_input_);
+  const kernels::EnsembleInput input{policy_input_.data(),
+                                     shared ? kernels::InputMode::kShared
+                                            : kernels::InputMode::kPerMember,
+                                     policy_batch_};
+  mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
+}
+
+void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions) {
+  PBAC_CHECK(policy_batch_ > 0, "PolicyActionGrad without PolicyQ");
+  const kernels::EnsembleInput input{policy_input_.data(),
+                                     policy_shared_ ? kernels::InputMode::kShared
+                                                    : kernels::InputMode::kPerMember,
+                                     policy_batch_};
+  mlp_.Backward(params_.data(), input, policy_ws_, dq, scratch_grads_.data(),
+                {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
+  policy_batch_ = 0;
+}
+
+void CriticEnsemble::UpdateTargets(core::ThreadPool& pool, double tau) {
+  kernels::PolyakUpdate(tau, params_, target_params_, pool);
+}
+
+}  // namespace pbac::agents

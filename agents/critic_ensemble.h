@@ -1,0 +1,94 @@
+// K critics Q_k(s, a) with target copies, one Adam state and the workspaces of an update.
+//
+//   agents::CriticEnsemble critics({.num_critics = 10, ...}, obs_dim, act_dim, batch, init_rng);
+//   critics.TargetQ(pool, next_obs, next_action, q_next);      // [K x B], target networks
+//   critics.ForwardForLoss(pool, obs, action, q);              // [K x B], online, cached
+//   critics.BackwardAndStep(pool, dq);                         // dL/dq -> gradients -> Adam
+//   critics.PolicyQ(pool, obs, actions_per_critic, q_pi);      // member k at its own action
+//   critics.PolicyActionGrad(pool, dq_pi, d_actions);          // dQ/da for the actor loss
+//   critics.UpdateTargets(pool, tau);                          // Polyak
+//
+// All K critics live in one kernels::EnsembleMlp (one fused pass, no per-critic loop). Inputs
+// are concatenated [s, a] rows (state first). Buffers are sized for `max_batch` rows at
+// construction; nothing allocates afterwards. Not thread-safe: one update at a time, using the
+// pool for the kernels.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "agents/network_config.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "core/tensor_view.h"
+#include "kernels/ensemble_mlp.h"
+#include "kernels/optimizers.h"
+
+namespace pbac::agents {
+
+enum class TargetInit { kCopy, kIndependent };
+
+struct CriticEnsembleConfig {
+  int num_critics = 10;
+  NetworkConfig network;
+  kernels::AdamConfig adam;
+  TargetInit target_init = TargetInit::kCopy;
+};
+
+class CriticEnsemble {
+ public:
+  // Online parameters from `init_rng`; targets copied, or drawn from `init_rng` afterwards
+  // (TargetInit::kIndependent, the PAC/ADR quirk).
+  CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, int act_dim, int max_batch,
+                 core::RngStream& init_rng);
+
+  int num_critics() const { return config_.num_critics; }
+  int obs_dim() const { return obs_dim_; }
+  int act_dim() const { return act_dim_; }
+  const kernels::EnsembleMlp& mlp() const { return mlp_; }
+
+  // Target networks at (s', a'): q_next [K x B].
+  void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
+               core::MatrixView<const float> next_action, float* q_next);
+  // Online networks at (s, a) with the cache for BackwardAndStep: q [K x B].
+  void ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                      core::MatrixView<const float> action, float* q);
+  // dL/dq [K x B] (after ForwardForLoss) -> parameter gradients -> one Adam step.
+  void BackwardAndStep(core::ThreadPool& pool, const float* dq);
+
+  // Member k at (s_b, a_kb): actions [K x B x A] (per-critic), q [K x B]; cached for
+  // PolicyActionGrad. With shared = true, actions is [B x A] and every critic sees it.
+  void PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
+               bool shared, float* q);
+  // d(Σ dq ⊙ Q)/da after PolicyQ: [K x B x A] per-critic, or [B x A] summed when shared.
+  // Parameter gradients are computed into scratch and discarded (the actor step does not
+  // change the critics).
+  void PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions);
+
+  void UpdateTargets(core::ThreadPool& pool, double tau);
+
+  std::span<float> params() { return params_; }
+  std::span<float> target_params() { return target_params_; }
+  kernels::AdamState& adam_state() { return adam_; }
+  std::span<const float> params() const { return params_; }
+  std::span<const float> target_params() const { return target_params_; }
+  std::span<const float> grads() const { return grads_; }
+
+ private:
+  int BatchOf(core::MatrixView<const float> obs) const;
+  // Writes [s, a] rows into `dst` (B x (S + A)); actions per critic when per_critic.
+  void Concat(core::MatrixView<const float> obs, const float* actions, bool per_critic,
+              std::vector<float>& dst) const;
+
+  CriticEnsembleConfig config_;
+  int obs_dim_, act_dim_, max_batch_;
+  kernels::EnsembleMlp mlp_;
+  std::vector<float> params_, target_params_, grads_, scratch_grads_;
+  kernels::AdamState adam_;
+  kernels::EnsembleWorkspace loss_ws_, target_ws_, policy_ws_;
+  std::vector<float> loss_input_, target_input_, policy_input_;
+  int loss_batch_ = 0, policy_batch_ = 0;
+  bool policy_shared_ = false;
+};
+
+}  // namespace pbac::agents

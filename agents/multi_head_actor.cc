@@ -1,0 +1,132 @@
+#include "agents/multi_head_actor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+namespace {
+
+constexpr float kDeterministicClamp = 0.9999f;  // PAC's ±0.9999 clamp of tanh heads
+
+float ClampedTanh(float o) {
+  return std::clamp(std::tanh(o), -kDeterministicClamp, kDeterministicClamp);
+}
+
+}  // namespace
+
+MultiHeadActor::MultiHeadActor(const ActorConfig& config, int obs_dim, int act_dim, int max_batch,
+                               core::RngStream& init_rng)
+    : config_(config),
+      obs_dim_(obs_dim),
+      act_dim_(act_dim),
+      max_batch_(max_batch),
+      mlp_(config.network.Shape(1, obs_dim,
+                                config.num_heads *
+                                    (config.kind == ActorKind::kSoft ? 2 * act_dim : act_dim))),
+      params_(mlp_.num_params()),
+      grads_(mlp_.num_params()),
+      adam_(kernels::MakeAdamState(mlp_.num_params())),
+      ws_(mlp_, max_batch),
+      out_(static_cast<size_t>(max_batch) * mlp_.shape().out_dim),
+      d_out_(out_.size()),
+      eps_(static_cast<size_t>(max_batch) * config.num_heads * act_dim),
+      u_(eps_.size()),
+      row_out_(static_cast<size_t>(max_batch) * 2 * act_dim),
+      row_u_(static_cast<size_t>(max_batch) * act_dim),
+      row_log_pi_(max_batch) {
+  mlp_.InitParameters(params_.data(), init_rng);
+}
+
+void MultiHeadActor::Forward(core::ThreadPool& pool, core::MatrixView<const float> obs) {
+  PBAC_CHECK(obs.cols == obs_dim_ && obs.rows >= 1 && obs.rows <= max_batch_,
+             "actor input {}x{}, expected up to {} rows of {}", obs.rows, obs.cols, max_batch_,
+             obs_dim_);
+  obs_ = obs;
+  batch_ = static_cast<int>(obs.rows);
+  sampled_all_ = false;
+  mlp_.Forward(params_.data(), kernels::SharedInput(obs.data, batch_), out_.data(), &ws_, pool);
+}
+
+void MultiHeadActor::SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a,
+                                    float* log_pi) {
+  PBAC_CHECK(batch_ > 0, "SampleAllHeads before Forward");
+  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  if (config_.kind == ActorKind::kSoft) {
+    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    std::memcpy(eps_.data(), eps, sizeof(float) * n);
+    kernels::SquashedGaussianForward(shape, {out_.data(), size_t(shape.out_size())},
+                                     {eps_.data(), size_t(n)}, {u_.data(), size_t(n)},
+                                     {a, size_t(n)}, {log_pi, size_t(shape.log_pi_size())}, pool);
+  } else {
+    for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i]);
+    std::fill(log_pi, log_pi + int64_t{batch_} * config_.num_heads, 0.0f);
+  }
+  sampled_all_ = true;
+}
+
+void MultiHeadActor::BackwardAndStep(core::ThreadPool& pool, const float* d_a,
+                                     const float* d_log_pi) {
+  PBAC_CHECK(sampled_all_, "BackwardAndStep needs SampleAllHeads after Forward");
+  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  if (config_.kind == ActorKind::kSoft) {
+    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    const size_t n_log_pi = d_log_pi ? size_t(shape.log_pi_size()) : 0;
+    kernels::SquashedGaussianBackward(shape, {out_.data(), size_t(shape.out_size())},
+                                      {eps_.data(), size_t(n)}, {u_.data(), size_t(n)},
+                                      {d_a, size_t(n)}, {d_log_pi, n_log_pi},
+                                      {d_out_.data(), size_t(shape.out_size())}, pool);
+  } else {
+    // d/do clamp(tanh(o)) = 1 - tanh² inside the clamp, 0 where it is active.
+    for (int64_t i = 0; i < n; ++i) {
+      const float t = std::tanh(out_[i]);
+      d_out_[i] = std::abs(t) < kDeterministicClamp ? d_a[i] * (1.0f - t * t) : 0.0f;
+    }
+  }
+  mlp_.Backward(params_.data(), kernels::SharedInput(obs_.data, batch_), ws_, d_out_.data(),
+                grads_.data(), {}, nullptr, pool);
+  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
+  sampled_all_ = false;
+}
+
+void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a, float* log_pi) {
+  PBAC_CHECK(batch_ > 0, "SampleRowHeads before Forward");
+  const int per_head = outputs_per_head();
+  const int64_t row_width = int64_t{config_.num_heads} * per_head;
+  for (int b = 0; b < batch_; ++b) {
+    PBAC_DCHECK(heads[b] >= 0 && heads[b] < config_.num_heads, "head {}", heads[b]);
+    const float* src = &out_[b * row_width + int64_t{heads[b]} * per_head];
+    if (config_.kind == ActorKind::kDeterministic) {
+      for (int j = 0; j < act_dim_; ++j) a[b * act_dim_ + j] = ClampedTanh(src[j]);
+      if (log_pi) log_pi[b] = 0.0f;
+    } else {
+      std::memcpy(&row_out_[size_t(b) * per_head], src, sizeof(float) * per_head);
+    }
+  }
+  if (config_.kind == ActorKind::kSoft) {
+    const kernels::SquashedGaussianShape shape{batch_, 1, act_dim_};
+    const size_t n = size_t(batch_) * act_dim_;
+    kernels::SquashedGaussianForward(shape, {row_out_.data(), size_t(shape.out_size())},
+                                     {eps, n}, {row_u_.data(), n}, {a, n},
+                                     {log_pi ? log_pi : row_log_pi_.data(), size_t(batch_)});
+  }
+}
+
+void MultiHeadActor::HeadMeans(float* a) const {
+  PBAC_CHECK(batch_ > 0, "HeadMeans before Forward");
+  const int per_head = outputs_per_head();
+  for (int b = 0; b < batch_; ++b) {
+    for (int h = 0; h < config_.num_heads; ++h) {
+      const float* src = &out_[(int64_t{b} * config_.num_heads + h) * per_head];
+      float* dst = &a[(int64_t{b} * config_.num_heads + h) * act_dim_];
+      for (int j = 0; j < act_dim_; ++j) {
+        dst[j] = config_.kind == ActorKind::kSoft ? std::tanh(src[j]) : ClampedTanh(src[j]);
+      }
+    }
+  }
+}
+
+}  // namespace pbac::agents

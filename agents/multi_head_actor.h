@@ -1,0 +1,82 @@
+// The multi-head actor (algorithms.md §1.2): one MLP(S -> H·2A) for soft squashed-Gaussian heads
+// or MLP(S -> H·A) for deterministic tanh heads; all hidden layers are shared, the last Linear
+// is split into H heads (unit h·2A + j, resp. h·A + j).
+//
+//   agents::MultiHeadActor actor(config, obs_dim, act_dim, /*max_batch=*/256, init_rng);
+//   actor.Forward(pool, obs);                                  // all heads, cached
+//   actor.SampleAllHeads(pool, eps, a, log_pi);                // a [B x H x A], log π [B x H]
+//   actor.BackwardAndStep(pool, d_a, d_log_pi);                // -> gradients -> Adam
+//   actor.Forward(pool, obs); actor.SampleRowHeads(heads, eps, a, log_pi);  // one head per row
+//
+// Soft heads: a = tanh(μ + σ ε), log σ clamped to [-18, 4.6] (kernels/squashed_gaussian.h).
+// Deterministic heads (PAC): a = clamp(tanh(o), ±0.9999), log π = 0, no noise.
+// Buffers are sized for max_batch rows at construction; nothing allocates afterwards.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "agents/network_config.h"
+#include "core/parallel.h"
+#include "core/tensor_view.h"
+#include "kernels/ensemble_mlp.h"
+#include "kernels/optimizers.h"
+
+namespace pbac::agents {
+
+enum class ActorKind { kSoft, kDeterministic };
+
+struct ActorConfig {
+  int num_heads = 10;
+  NetworkConfig network;
+  kernels::AdamConfig adam;
+  ActorKind kind = ActorKind::kSoft;
+};
+
+class MultiHeadActor {
+ public:
+  MultiHeadActor(const ActorConfig& config, int obs_dim, int act_dim, int max_batch,
+                 core::RngStream& init_rng);
+
+  int num_heads() const { return config_.num_heads; }
+  int act_dim() const { return act_dim_; }
+  ActorKind kind() const { return config_.kind; }
+  int outputs_per_head() const { return config_.kind == ActorKind::kSoft ? 2 * act_dim_ : act_dim_; }
+  const kernels::EnsembleMlp& mlp() const { return mlp_; }
+
+  // All heads' raw outputs for obs [B x S], kept for the following calls.
+  void Forward(core::ThreadPool& pool, core::MatrixView<const float> obs);
+
+  // After Forward. eps [B x H x A] (ignored for deterministic heads); a [B x H x A];
+  // log_pi [B x H] (zeros for deterministic heads). Keeps what BackwardAndStep needs.
+  void SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a, float* log_pi);
+  // dL/da [B x H x A], dL/dlogπ [B x H] (may be null) after SampleAllHeads -> one Adam step.
+  void BackwardAndStep(core::ThreadPool& pool, const float* d_a, const float* d_log_pi);
+
+  // After Forward: row b acts with head heads[b]. eps [B x A] (soft); a [B x A]; log_pi [B]
+  // (may be null). No cache is kept for a backward.
+  void SampleRowHeads(const int* heads, const float* eps, float* a, float* log_pi);
+  // After Forward: the deterministic action of every head, tanh(μ_h) (soft) or the clamped
+  // tanh (deterministic): [B x H x A].
+  void HeadMeans(float* a) const;
+
+  std::span<float> params() { return params_; }
+  std::span<const float> params() const { return params_; }
+  kernels::AdamState& adam_state() { return adam_; }
+
+ private:
+  ActorConfig config_;
+  int obs_dim_, act_dim_, max_batch_;
+  kernels::EnsembleMlp mlp_;
+  std::vector<float> params_, grads_;
+  kernels::AdamState adam_;
+  kernels::EnsembleWorkspace ws_;
+  core::MatrixView<const float> obs_;      // input of the last Forward (caller-owned)
+  std::vector<float> out_, d_out_;         // [B x H·per_head]
+  std::vector<float> eps_, u_;             // [B x H x A] of the last SampleAllHeads
+  std::vector<float> row_out_, row_u_, row_log_pi_;  // SampleRowHeads scratch
+  int batch_ = 0;
+  bool sampled_all_ = false;
+};
+
+}  // namespace pbac::agents

@@ -1,0 +1,28 @@
+// The network settings every agent shares (algorithms.md §1.1): depth, width, activation, norm.
+#pragma once
+
+#include "core/config.h"
+#include "kernels/ensemble_mlp.h"
+
+namespace pbac::agents {
+
+struct NetworkConfig {
+  int hidden_dim = 256;
+  int num_layers = 3;
+  kernels::Activation activation = kernels::Activation::kCrelu;
+  bool layer_norm = true;
+
+  void Validate(const char* prefix) const {
+    core::RequireConfig(hidden_dim >= 1, std::string(prefix) + ".hidden_dim", hidden_dim,
+                        "an integer >= 1");
+    core::RequireConfig(num_layers >= 1, std::string(prefix) + ".num_layers", num_layers,
+                        "an integer >= 1");
+  }
+  kernels::EnsembleMlpShape Shape(int members, int in_dim, int out_dim) const {
+    return {.num_members = members, .in_dim = in_dim, .hidden_dim = hidden_dim,
+            .num_layers = num_layers, .out_dim = out_dim, .activation = activation,
+            .layer_norm = layer_norm};
+  }
+};
+
+}  // namespace pbac::agents

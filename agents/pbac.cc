@@ -1,0 +1,325 @@
+#include "agents/pbac.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/pbac_loss.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+namespace {
+
+constexpr int kEvalSamplesPerHead = 100;  // ObjectRL's eval-mode head: mean of 100 samples
+
+void RequireFinite(double value, const char* what, int64_t update) {
+  if (!std::isfinite(value)) {
+    core::Fail(core::ErrorKind::kNumerical, "diverged at gradient step {}: {} = {}", update, what,
+               value);
+  }
+}
+
+}  // namespace
+
+void PbacConfig::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
+                "an integer >= 2 (the ensemble variance divides by K - 1)");
+  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate <= 1, "model.bootstrap_rate",
+                bootstrap_rate, "a value in [0, 1]");
+  RequireConfig(prior_variance > 0 && std::isfinite(prior_variance), "model.prior_variance",
+                prior_variance, "a finite value > 0");
+  RequireConfig(variance_clamp > 0 && std::isfinite(variance_clamp), "model.variance_clamp",
+                variance_clamp, "a finite value > 0");
+  RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
+                posterior_sampling_rate, "an integer >= 1");
+  RequireConfig(gamma >= 0 && gamma < 1, "model.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "model.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "model.batch_size", batch_size, "an integer >= 1");
+  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
+                "a finite value > 0");
+  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
+                "a finite value > 0");
+  RequireConfig(alpha_lr > 0 && std::isfinite(alpha_lr), "model.alpha_lr", alpha_lr,
+                "a finite value > 0");
+  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
+                "a finite value > 0");
+  if (target_entropy) {
+    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
+                  "a finite value");
+  }
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+Pbac::Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
+           uint64_t seed)
+    : config_((config.Validate(), config)),
+      obs_dim_(obs_dim),
+      act_dim_(act_dim),
+      num_envs_(num_envs),
+      max_eval_batch_(max_eval_batch),
+      seed_(seed),
+      target_entropy_(config.target_entropy.value_or(-static_cast<double>(act_dim))),
+      critics_([&] {
+        core::RngStream init(seed, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = config.num_critics,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .target_init = config.target_init},
+                              obs_dim, act_dim, config.batch_size, init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_heads = config.num_critics,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = config.actor_kind},
+                              obs_dim, act_dim,
+                              std::max({config.batch_size, num_envs, max_eval_batch}), init);
+      }()),
+      schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
+                num_envs, seed),
+      target_head_rng_(seed, core::StreamPurpose::kTargetHead, 0),
+      log_alpha_{static_cast<float>(std::log(config.init_alpha))},
+      alpha_adam_(kernels::MakeAdamState(1)) {
+  core::RequireConfig(num_envs >= 1, "env.num_envs", num_envs, "an integer >= 1");
+  for (int i = 0; i < num_envs; ++i) act_noise_.emplace_back(seed, core::StreamPurpose::kPolicyNoise, i);
+  for (int i = 0; i < max_eval_batch; ++i) eval_noise_.emplace_back(seed, core::StreamPurpose::kEvalNoise, i);
+  const size_t B = config.batch_size, K = config.num_critics, A = act_dim;
+  heads_.resize(std::max<size_t>(B, num_envs));
+  eps_row_.resize(std::max<size_t>(B, num_envs) * A);
+  next_action_.resize(B * A);
+  next_log_pi_.resize(B);
+  q_next_.resize(K * B);
+  y_.resize(K * B);
+  q_.resize(K * B);
+  dq_.resize(K * B);
+  eps_all_.resize(B * K * A);
+  a_all_.resize(B * K * A);
+  log_pi_all_.resize(B * K);
+  critic_actions_.resize(K * B * A);
+  q_pi_.resize(K * B);
+  dq_pi_.resize(K * B);
+  d_critic_actions_.resize(K * B * A);
+  d_a_.resize(B * K * A);
+  d_log_pi_.resize(B * K);
+  log_pi_selected_.resize(B * K);
+  const size_t act_rows = std::max<size_t>(num_envs, max_eval_batch);
+  act_eps_.resize(act_rows * K * A);
+  head_means_.resize(act_rows * K * A);
+  action_sum_.resize(act_rows * A);
+}
+
+double Pbac::alpha() const {
+  return config_.actor_kind == ActorKind::kSoft ? std::exp(double{log_alpha_[0]}) : 0.0;
+}
+
+void Pbac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+               std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
+                 episode_start.size() == static_cast<size_t>(num_envs_),
+             "Act needs {} rows", num_envs_);
+  for (int i = 0; i < num_envs_; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
+  if (config_.actor_kind == ActorKind::kSoft) {
+    for (int i = 0; i < num_envs_; ++i) {
+      kernels::FillStandardNormal(act_noise_[i], {&eps_row_[size_t(i) * act_dim_], size_t(act_dim_)});
+    }
+  }
+  actor_.Forward(pool, obs);
+  actor_.SampleRowHeads(heads_.data(), eps_row_.data(), actions.data, nullptr);
+}
+
+void Pbac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                   core::MatrixView<float> actions) {
+  const int rows = static_cast<int>(obs.rows);
+  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows &&
+                 actions.cols == act_dim_,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  const int K = config_.num_critics, A = act_dim_;
+  actor_.Forward(pool, obs);
+  std::fill(action_sum_.begin(), action_sum_.begin() + size_t(rows) * A, 0.0);
+  const bool sampled = config_.eval_action != EvalAction::kMeanOfHeadMeans &&
+                       config_.actor_kind == ActorKind::kSoft;
+  const int samples = !sampled ? 1
+                      : config_.eval_action == EvalAction::kMeanOfHeadEvalActions
+                          ? kEvalSamplesPerHead
+                          : 1;
+  for (int s = 0; s < samples; ++s) {
+    if (sampled) {
+      for (int r = 0; r < rows; ++r) {
+        kernels::FillStandardNormal(eval_noise_[r], {&act_eps_[size_t(r) * K * A], size_t(K) * A});
+      }
+      actor_.SampleAllHeads(pool, act_eps_.data(), head_means_.data(), log_pi_all_.data());
+    } else {
+      actor_.HeadMeans(head_means_.data());
+    }
+    for (int r = 0; r < rows; ++r) {
+      for (int h = 0; h < K; ++h) {
+        for (int j = 0; j < A; ++j) {
+          action_sum_[size_t(r) * A + j] += head_means_[(size_t(r) * K + h) * A + j];
+        }
+      }
+    }
+  }
+  const double scale = 1.0 / (static_cast<double>(K) * samples);
+  for (int r = 0; r < rows; ++r) {
+    for (int j = 0; j < A; ++j) {
+      actions.row(r)[j] = static_cast<float>(action_sum_[size_t(r) * A + j] * scale);
+    }
+  }
+}
+
+void Pbac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                         PbacUpdateMetrics& m) {
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const int head = config_.target_head == TargetHead::kActive
+                       ? schedule_.active_head(0)
+                       : static_cast<int>(target_head_rng_.UniformInt(K));
+  std::fill(heads_.begin(), heads_.begin() + B, head);
+  if (config_.actor_kind == ActorKind::kSoft) {
+    kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+                                static_cast<uint64_t>(update_index_), B, A,
+                                {eps_row_.data(), size_t(B) * A});
+  }
+  actor_.Forward(pool, batch.next_obs_view());
+  actor_.SampleRowHeads(heads_.data(), eps_row_.data(), next_action_.data(), next_log_pi_.data());
+  critics_.TargetQ(pool, batch.next_obs_view(), {next_action_.data(), B, A}, q_next_.data());
+  const double alpha = this->alpha();
+  double target_sum = 0;
+  for (int k = 0; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+      const double soft_q = double{q_next_[size_t(k) * B + b]} - alpha * next_log_pi_[b];
+      const double y = batch.reward[b] + config_.gamma * not_done * soft_q;
+      y_[size_t(k) * B + b] = static_cast<float>(y);
+      target_sum += y;
+    }
+  }
+  m.target_mean = target_sum / (static_cast<double>(K) * B);
+}
+
+void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
+                               PbacUpdateMetrics& m) {
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const bool soft = config_.actor_kind == ActorKind::kSoft;
+  const double alpha = this->alpha();
+  if (soft) {
+    kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+                                static_cast<uint64_t>(update_index_), B, int64_t{K} * A,
+                                {eps_all_.data(), size_t(B) * K * A});
+  }
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, eps_all_.data(), a_all_.data(), log_pi_all_.data());
+  std::fill(d_a_.begin(), d_a_.end(), 0.0f);
+  std::fill(d_log_pi_.begin(), d_log_pi_.end(), 0.0f);
+  double loss = 0;
+  int64_t num_log_pi = 0;
+  if (config_.actor_loss == ActorLoss::kPerHeadOwnCritic) {
+    // Critic k sees head k's actions: [B x K x A] -> [K x B x A].
+    for (int b = 0; b < B; ++b) {
+      for (int k = 0; k < K; ++k) {
+        std::memcpy(&critic_actions_[(size_t(k) * B + b) * A], &a_all_[(size_t(b) * K + k) * A],
+                    sizeof(float) * A);
+      }
+    }
+    critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), false, q_pi_.data());
+    const double scale = 1.0 / (static_cast<double>(K) * B);
+    for (int k = 0; k < K; ++k) {
+      for (int b = 0; b < B; ++b) {
+        loss += alpha * log_pi_all_[size_t(b) * K + k] - q_pi_[size_t(k) * B + b];
+      }
+    }
+    loss *= scale;
+    std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-scale));
+    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
+    for (int b = 0; b < B; ++b) {
+      for (int k = 0; k < K; ++k) {
+        std::memcpy(&d_a_[(size_t(b) * K + k) * A], &d_critic_actions_[(size_t(k) * B + b) * A],
+                    sizeof(float) * A);
+        d_log_pi_[size_t(b) * K + k] = static_cast<float>(alpha * scale);
+      }
+    }
+    std::copy(log_pi_all_.begin(), log_pi_all_.begin() + size_t(B) * K, log_pi_selected_.begin());
+    num_log_pi = int64_t{B} * K;
+  } else {
+    // ObjectRL: one fresh head j against the min over all critics.
+    const int j = static_cast<int>(target_head_rng_.UniformInt(K));
+    for (int b = 0; b < B; ++b) {
+      std::memcpy(&critic_actions_[size_t(b) * A], &a_all_[(size_t(b) * K + j) * A],
+                  sizeof(float) * A);
+    }
+    critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), true, q_pi_.data());
+    std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
+    for (int b = 0; b < B; ++b) {
+      int argmin = 0;
+      for (int k = 1; k < K; ++k) {
+        if (q_pi_[size_t(k) * B + b] < q_pi_[size_t(argmin) * B + b]) argmin = k;
+      }
+      const float log_pi = log_pi_all_[size_t(b) * K + j];
+      loss += alpha * log_pi - q_pi_[size_t(argmin) * B + b];
+      dq_pi_[size_t(argmin) * B + b] = static_cast<float>(-1.0 / B);
+      d_log_pi_[size_t(b) * K + j] = static_cast<float>(alpha / B);
+      log_pi_selected_[b] = log_pi;
+    }
+    loss /= B;
+    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
+    for (int b = 0; b < B; ++b) {
+      std::memcpy(&d_a_[(size_t(b) * K + j) * A], &d_critic_actions_[size_t(b) * A],
+                  sizeof(float) * A);
+    }
+    num_log_pi = B;
+  }
+  m.actor_loss = loss;
+  actor_.BackwardAndStep(pool, d_a_.data(), soft ? d_log_pi_.data() : nullptr);
+
+  double log_pi_sum = 0;
+  for (int64_t i = 0; i < num_log_pi; ++i) log_pi_sum += log_pi_selected_[i];
+  m.log_pi_mean = log_pi_sum / static_cast<double>(num_log_pi);
+  if (soft && config_.learn_alpha) {
+    const kernels::AlphaLossResult r = kernels::AlphaLoss(
+        log_alpha_[0], {log_pi_selected_.data(), size_t(num_log_pi)}, target_entropy_);
+    m.alpha_loss = r.loss;
+    const float grad = static_cast<float>(r.d_log_alpha);
+    kernels::AdamStep({.lr = config_.alpha_lr}, alpha_adam_, log_alpha_, {&grad, 1});
+  }
+}
+
+PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch) {
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
+             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
+             batch.act_dim, config_.batch_size, obs_dim_, act_dim_);
+  PbacUpdateMetrics m;
+  ComputeTarget(pool, batch, m);
+
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  const kernels::PbacLossTerms terms = kernels::PbacLossDrawnMask(
+      {q_.data(), K, B}, {y_.data(), K, B},
+      {{seed_, core::StreamPurpose::kBootstrapMask, 0}, static_cast<uint64_t>(update_index_),
+       config_.bootstrap_rate},
+      {config_.gamma, config_.prior_variance, config_.variance_clamp}, {dq_.data(), K, B}, {},
+      pool);
+  m.critic_loss = terms.loss;
+  m.emp = terms.emp;
+  m.kl_term = terms.kl_term;
+  m.var_offset = terms.var_offset;
+  m.variance_clamped = terms.num_clamped;
+  double q_sum = 0;
+  for (float q : q_) q_sum += q;
+  m.q_mean = q_sum / (static_cast<double>(K) * B);
+  RequireFinite(m.critic_loss, "critic loss", update_index_);
+  critics_.BackwardAndStep(pool, dq_.data());
+
+  UpdateActorAndAlpha(pool, batch, m);
+  RequireFinite(m.actor_loss, "actor loss", update_index_);
+  m.alpha = alpha();
+  RequireFinite(m.alpha, "alpha", update_index_);
+  critics_.UpdateTargets(pool, config_.tau);
+  ++update_index_;
+  return m;
+}
+
+}  // namespace pbac::agents

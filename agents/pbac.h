@@ -1,0 +1,97 @@
+// PBAC, the PAC-Bayesian actor-critic (algorithms.md §2), "PBAC-paper" by default (§2.8).
+//
+//   agents::Pbac agent(config, obs_dim, act_dim, num_envs, /*max_eval_batch=*/10, seed);
+//   agent.Act(pool, obs, episode_start, actions);     // training: per-env posterior head
+//   agent.Update(pool, replay_batch);                 // one gradient step of everything
+//   agent.ActEval(pool, eval_obs, eval_actions);      // Bayesian model average of the heads
+//
+// One update (§2.8): (1) target y_kb = r_b + γ(1−d_b)(Q̄_k(s'_b, a'_b) − α log π_j(a'_b|s'_b))
+// with a' from head j (the active head, or a fresh one); (2) critic: q = Q_k(s, a), PAC-Bayes
+// loss with a fresh Bernoulli(1−κ) mask per (critic, sample, update), one Adam step; (3) actor:
+// every head k samples ã_kb ~ π_k(s_b), L_π = (1/KB) Σ [α log π_k − Q_k(s_b, ã_kb)] through the
+// updated critics, one Adam step (or ObjectRL's single random head against the min of all
+// critics); (4) α: L_α = −mean[α (log π + H̄)] over the actor-loss log-probs, one Adam step on
+// log α; (5) Polyak τ on all target critics.
+// With several training envs each env keeps its own head schedule; the Bellman target uses the
+// active head of env 0 (target_head = kActive), so a single-env run is exactly the paper's.
+// Randomness: masks, target noise and actor-loss noise are addressed by the update index
+// (core::RandomBlock), acting noise and head draws come from per-env streams: results do not
+// depend on the thread count. A non-finite loss throws core::Error(kNumerical) naming the update.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "agents/critic_ensemble.h"
+#include "agents/head_schedule.h"
+#include "agents/multi_head_actor.h"
+#include "agents/pbac_config.h"
+#include "agents/replay_buffer.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "core/tensor_view.h"
+#include "kernels/optimizers.h"
+
+namespace pbac::agents {
+
+struct PbacUpdateMetrics {
+  double critic_loss = 0, emp = 0, kl_term = 0, var_offset = 0;
+  int64_t variance_clamped = 0;
+  double actor_loss = 0, alpha_loss = 0, alpha = 0;
+  double q_mean = 0, target_mean = 0, log_pi_mean = 0;
+};
+
+class Pbac {
+ public:
+  Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
+       uint64_t seed);
+
+  // Training action for every env: obs [N x S] -> actions [N x A]; episode_start[i] marks the
+  // first action of a new episode in env i (it triggers a head resample).
+  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+           std::span<const uint8_t> episode_start, core::MatrixView<float> actions);
+  // Evaluation action (config.eval_action) for up to max_eval_batch rows; row r's noise (when
+  // the variant samples) comes from the stream (seed, kEvalNoise, r).
+  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+               core::MatrixView<float> actions);
+  // One gradient step of critics, actor, α and targets on a replay batch.
+  PbacUpdateMetrics Update(core::ThreadPool& pool, const SampledBatch& batch);
+
+  const PbacConfig& config() const { return config_; }
+  int64_t num_updates() const { return update_index_; }
+  double alpha() const;
+  double target_entropy() const { return target_entropy_; }
+  CriticEnsemble& critics() { return critics_; }
+  MultiHeadActor& actor() { return actor_; }
+  HeadSchedule& head_schedule() { return schedule_; }
+  std::span<float> log_alpha() { return log_alpha_; }
+
+ private:
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
+  void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
+                           PbacUpdateMetrics& m);
+
+  PbacConfig config_;
+  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
+  uint64_t seed_;
+  double target_entropy_;
+  CriticEnsemble critics_;
+  MultiHeadActor actor_;
+  HeadSchedule schedule_;
+  core::RngStream target_head_rng_;
+  std::vector<core::RngStream> act_noise_, eval_noise_;
+  std::vector<float> log_alpha_;
+  kernels::AdamState alpha_adam_;
+  int64_t update_index_ = 0;
+  // Update buffers, sized for batch_size.
+  std::vector<int> heads_;
+  std::vector<float> eps_row_, next_action_, next_log_pi_, q_next_, y_, q_, dq_;
+  std::vector<float> eps_all_, a_all_, log_pi_all_, critic_actions_, q_pi_, dq_pi_;
+  std::vector<float> d_critic_actions_, d_a_, d_log_pi_, log_pi_selected_;
+  // Acting buffers, sized for max(num_envs, max_eval_batch).
+  std::vector<float> act_eps_, head_means_;
+  std::vector<double> action_sum_;
+};
+
+}  // namespace pbac::agents
