@@ -31,6 +31,7 @@ enum class StreamPurpose : uint32_t {
   kActorNoise = 9,      // index = network id; addressed by update index (actor-loss samples)
   kEvalNoise = 10,      // index = env slot of an evaluation VecEnv
   kTargetHead = 11,     // index = 0; head draws made per update (not per env)
+  kWarmupActions = 12,  // index = env slot: uniform actions before learning starts
   kTest = 1000,         // tests only
 };
 

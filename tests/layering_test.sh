@@ -9,7 +9,7 @@ check() {  # check <module> <forbidden module...>
   local module=$1; shift
   [ -d "$root/$module" ] || return 0
   for other in "$@"; do
-    if hits=$(grep -rnE "#include \"$other/" "$root/$module" --include='*.h' --include='*.cc' --include='*.inc'); then
+    if hits=$(grep -rnE "#include \"$other/" "$root/$module" --include='*.h' --include='*.cc' --include='*.inc' ${EXCLUDE:+--exclude-dir=$EXCLUDE}); then
       echo "layering: $module must not include $other/:"; echo "$hits"; status=1
     fi
   done
@@ -17,7 +17,9 @@ check() {  # check <module> <forbidden module...>
 check core kernels vecenv agents train apps bench
 check kernels vecenv agents train apps bench
 check vecenv kernels agents train apps bench
-check agents vecenv train apps bench
+# agents/train is the one place where agents and vecenv meet.
+EXCLUDE=train check agents vecenv apps bench
+check agents/train apps bench
 for module in core kernels vecenv agents train apps bench tests; do
   [ -d "$root/$module" ] || continue
   if hits=$(grep -rnE '#include "[a-z_]+/internal/' "$root/$module" | grep -v "#include \"$module/internal/"); then
