@@ -1,0 +1,79 @@
+// The run folder: runs/{env}/{algo}/seed_{NNN}/{run_id}/ with
+//   config.json    the resolved config plus provenance (versions, compiler, CPU, threads)
+//   metrics.jsonl  one JSON object per line; the first line is the schema. CleanRL tags:
+//                  charts/episodic_return, charts/episodic_length, losses/*, eval/*.
+//                  Deterministic: byte-identical for two runs with the same seed.
+//   timing.jsonl   wall-clock figures only (charts/SPS, time/elapsed_s).
+//   eval.csv       step,episode,return,length — one row per evaluation episode. Deterministic.
+//   episodes.csv   SB3 monitor.csv layout: "#{json header}", then r,l,t (t is wall-clock).
+//   summary.json   final mean return, IQM of the final evaluation, normalised area under the
+//                  evaluation curve, episodes, physics resets; wall time and steps/s under
+//                  "timing".
+// Non-finite numbers are written as the strings "nan", "inf", "-inf" (JSON has none), so a
+// diverging loss stays visible. Every write is checked: a failure throws core::Error(kIo)
+// naming the file. Files are flushed at every evaluation.
+#pragma once
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "agents/train/trainer.h"
+
+namespace pbac::train {
+
+struct RunInfo {
+  std::string env_id;
+  std::string algo;
+  uint64_t seed = 0;
+  nlohmann::json config;     // the resolved configuration
+  nlohmann::json provenance; // versions, compiler, CPU, threads
+};
+
+class RunWriter : public TrainSink {
+ public:
+  // Creates the folder (run_id = UTC time + hash of the config) and writes config.json and the
+  // file headers. Throws core::Error(kIo) if the folder or a file cannot be created.
+  RunWriter(const std::filesystem::path& result_root, const RunInfo& info,
+            int64_t log_every_updates);
+
+  const std::filesystem::path& dir() const { return dir_; }
+
+  void OnEpisode(const EpisodeRecord& episode) override;
+  void OnUpdate(int64_t global_step, int64_t update,
+                const agents::PbacUpdateMetrics& metrics) override;
+  void OnEval(const EvalRecord& eval) override;
+  // Writes summary.json and returns its contents.
+  nlohmann::json Finish(const TrainResult& result);
+
+ private:
+  void WriteLine(std::ofstream& out, const std::filesystem::path& path, const std::string& line);
+  double ElapsedSeconds() const;
+
+  std::filesystem::path dir_;
+  int64_t log_every_updates_;
+  std::chrono::steady_clock::time_point start_;
+  int64_t last_timing_step_ = 0;
+  double last_timing_seconds_ = 0;
+  std::ofstream metrics_, timing_, eval_, episodes_;
+};
+
+// Fans one stream of events out to several sinks, in order.
+class MultiSink : public TrainSink {
+ public:
+  void Add(TrainSink* sink) { sinks_.push_back(sink); }
+  void OnEpisode(const EpisodeRecord& e) override;
+  void OnUpdate(int64_t step, int64_t update, const agents::PbacUpdateMetrics& m) override;
+  void OnEval(const EvalRecord& e) override;
+
+ private:
+  std::vector<TrainSink*> sinks_;
+};
+
+// A finite number as itself, a non-finite one as "nan" / "inf" / "-inf".
+nlohmann::json JsonNumber(double value);
+
+}  // namespace pbac::train

@@ -1,0 +1,34 @@
+// PBAC learns: a small fixed-seed PBAC on cartpole-swingup ends far above a random policy.
+// Budget: 12,000 env steps (2,000 warm-up), 10,000 updates of K = 5 critics and heads,
+// width 64, batch 128 — about 15 s on 2 cores. Random actions score about 4 here.
+#include <gtest/gtest.h>
+
+#include "agents/train/trainer.h"
+#include "vecenv/registry.h"
+
+namespace pbac::train {
+namespace {
+
+TEST(Learning, SmallPbacSwingsUpTheCartpole) {
+  auto task = vecenv::MakeTask("cartpole-swingup");
+  const TrainerConfig tc{.total_timesteps = 12000, .warmup_steps = 2000, .num_envs = 1,
+                         .updates_per_step = 1.0, .eval_frequency = 12000, .eval_episodes = 4,
+                         .buffer_size = 100000, .seed = 1};
+  agents::PbacConfig pc;
+  pc.num_critics = 5;
+  pc.batch_size = 128;
+  pc.actor_network.hidden_dim = 64;
+  pc.critic_network.hidden_dim = 64;
+  Trainer trainer(task, tc, pc);
+  core::ThreadPool pool(2);
+  const TrainResult result = trainer.Run(pool);
+  ASSERT_EQ(result.evals.size(), 2u);
+  const double before = result.evals.front().mean_return();
+  const double after = result.evals.back().mean_return();
+  std::printf("eval return: %.1f before training, %.1f after 12k steps\n", before, after);
+  EXPECT_LT(before, 50.0);
+  EXPECT_GT(after, 150.0);
+}
+
+}  // namespace
+}  // namespace pbac::train

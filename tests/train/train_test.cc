@@ -1,0 +1,162 @@
+// The training loop and the run folder: statistics, determinism across thread counts and
+// seeds, file layout, and a small learning check.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "agents/train/run_writer.h"
+#include "agents/train/statistics.h"
+#include "agents/train/trainer.h"
+#include "vecenv/registry.h"
+
+namespace pbac::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(Statistics, InterquartileMeanIsScipyTrimMean) {
+  // scipy.stats.trim_mean([1..10], 0.25) drops 2 from each end: mean(3..8) = 5.5.
+  const std::vector<double> ten = {10, 1, 9, 2, 8, 3, 7, 4, 6, 5};
+  EXPECT_DOUBLE_EQ(InterquartileMean(ten), 5.5);
+  // n = 7: floor(1.75) = 1 cut per side.
+  const std::vector<double> seven = {100, -50, 1, 2, 3, 4, 5};
+  EXPECT_DOUBLE_EQ(InterquartileMean(seven), (1 + 2 + 3 + 4 + 5) / 5.0);
+  // n = 3: nothing cut.
+  const std::vector<double> three = {1, 2, 6};
+  EXPECT_DOUBLE_EQ(InterquartileMean(three), 3.0);
+  EXPECT_EQ(InterquartileMean({}), 0.0);
+}
+
+TEST(Statistics, NormalizedAreaUnderCurve) {
+  const std::vector<double> x = {0, 10, 30}, y = {0, 10, 10};
+  // (0.5·10·10 + 20·10) / 30 = 250 / 30
+  EXPECT_DOUBLE_EQ(NormalizedAreaUnderCurve(x, y), 250.0 / 30.0);
+  const std::vector<double> one_x = {5}, one_y = {3};
+  EXPECT_DOUBLE_EQ(NormalizedAreaUnderCurve(one_x, one_y), 3.0);
+}
+
+agents::PbacConfig SmallPbac() {
+  agents::PbacConfig c;
+  c.num_critics = 3;
+  c.batch_size = 32;
+  c.actor_network.hidden_dim = 16;
+  c.critic_network.hidden_dim = 16;
+  return c;
+}
+
+// Trains briefly and returns the run folder.
+fs::path ShortRun(const fs::path& root, uint64_t seed, int threads, int64_t steps = 1200) {
+  auto task = vecenv::MakeTask("cartpole-swingup");
+  const TrainerConfig tc{.total_timesteps = steps, .warmup_steps = 400, .num_envs = 2,
+                         .updates_per_step = 0.5, .eval_frequency = 600, .eval_episodes = 2,
+                         .buffer_size = 5000, .seed = seed};
+  Trainer trainer(task, tc, SmallPbac());
+  RunInfo info{"cartpole-swingup", "pbac", seed, {{"seed", seed}}, {{"threads", threads}}};
+  RunWriter writer(root, info, /*log_every_updates=*/25);
+  core::ThreadPool pool(threads);
+  const TrainResult result = trainer.Run(pool, &writer);
+  EXPECT_EQ(result.env_steps, steps);
+  EXPECT_EQ(result.updates, (steps - 400) / 2);  // 0.5 per transition after the warm-up
+  EXPECT_EQ(result.evals.size(), static_cast<size_t>(steps / 600 + 1));  // 0, 600, ...
+  writer.Finish(result);
+  return writer.dir();
+}
+
+class TrainRunTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() /
+            ("pbac_train_test_" + std::to_string(::getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  fs::path root_;
+};
+
+TEST_F(TrainRunTest, ByteIdenticalForThreadCountsAndRepeats) {
+  const fs::path a = ShortRun(root_ / "a", 7, 1);
+  const fs::path b = ShortRun(root_ / "b", 7, 2);
+  const fs::path c = ShortRun(root_ / "c", 7, 2);
+  const fs::path other_seed = ShortRun(root_ / "d", 8, 2);
+  for (const char* file : {"metrics.jsonl", "eval.csv"}) {
+    const std::string base = ReadFile(a / file);
+    EXPECT_GT(base.size(), 100u) << file;
+    EXPECT_EQ(base, ReadFile(b / file)) << file << ": 1 vs 2 threads";
+    EXPECT_EQ(base, ReadFile(c / file)) << file << ": repeated run";
+    EXPECT_NE(base, ReadFile(other_seed / file)) << file << ": another seed";
+  }
+}
+
+TEST_F(TrainRunTest, RunFolderHasTheDocumentedFiles) {
+  const fs::path dir = ShortRun(root_, 3, 2, /*steps=*/2400);
+  EXPECT_EQ(dir.parent_path().filename(), "seed_003");
+  EXPECT_EQ(dir.parent_path().parent_path().filename(), "pbac");
+  EXPECT_EQ(dir.parent_path().parent_path().parent_path().filename(), "cartpole-swingup");
+  // metrics.jsonl: the schema first, then one JSON object per line with a step.
+  std::ifstream metrics(dir / "metrics.jsonl");
+  std::string line;
+  std::getline(metrics, line);
+  EXPECT_TRUE(nlohmann::json::parse(line).contains("schema"));
+  int episodes = 0, losses = 0, evals = 0;
+  while (std::getline(metrics, line)) {
+    const auto j = nlohmann::json::parse(line);
+    ASSERT_TRUE(j.contains("step"));
+    episodes += j.contains("charts/episodic_return");
+    losses += j.contains("losses/critic_loss");
+    evals += j.contains("eval/mean_return");
+  }
+  EXPECT_EQ(episodes, 2);  // each of the 2 envs ends one 1000-step episode in 1200 steps
+  EXPECT_EQ(losses, 1000 / 25);
+  EXPECT_EQ(evals, 5);
+  // eval.csv: header + 2 episodes x 5 evaluations, each a full 1000-step episode.
+  std::ifstream eval(dir / "eval.csv");
+  std::getline(eval, line);
+  EXPECT_EQ(line, "step,episode,return,length");
+  int rows = 0;
+  while (std::getline(eval, line)) {
+    ++rows;
+    EXPECT_NE(line.find(",1000"), std::string::npos) << line;
+  }
+  EXPECT_EQ(rows, 10);
+  // episodes.csv: SB3 monitor layout.
+  std::ifstream monitor(dir / "episodes.csv");
+  std::getline(monitor, line);
+  EXPECT_EQ(line[0], '#');
+  EXPECT_TRUE(nlohmann::json::parse(line.substr(1)).contains("t_start"));
+  std::getline(monitor, line);
+  EXPECT_EQ(line, "r,l,t");
+  int monitor_rows = 0;
+  while (std::getline(monitor, line)) ++monitor_rows;
+  EXPECT_EQ(monitor_rows, 2);
+  const auto summary = nlohmann::json::parse(ReadFile(dir / "summary.json"));
+  for (const char* key : {"final_mean_return", "final_iqm_return", "normalized_auc", "env_steps",
+                          "physics_resets", "timing"}) {
+    EXPECT_TRUE(summary.contains(key)) << key;
+  }
+  EXPECT_TRUE(fs::exists(dir / "config.json"));
+  EXPECT_TRUE(fs::exists(dir / "timing.jsonl"));
+}
+
+TEST(JsonNumber, NonFiniteValuesStayVisible) {
+  EXPECT_EQ(JsonNumber(std::nan("")), "nan");
+  EXPECT_EQ(JsonNumber(INFINITY), "inf");
+  EXPECT_EQ(JsonNumber(-INFINITY), "-inf");
+  EXPECT_EQ(JsonNumber(1.5), 1.5);
+}
+
+}  // namespace
+}  // namespace pbac::train
