@@ -18,7 +18,6 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
       params_(mlp_.num_params()),
       target_params_(mlp_.num_params()),
       grads_(mlp_.num_params()),
-      scratch_grads_(mlp_.num_params()),
       adam_(kernels::MakeAdamState(mlp_.num_params())),
       loss_ws_(mlp_, max_batch),
       target_ws_(mlp_, max_batch),
@@ -98,7 +97,7 @@ void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, f
                                      policy_shared_ ? kernels::InputMode::kShared
                                                     : kernels::InputMode::kPerMember,
                                      policy_batch_};
-  mlp_.Backward(params_.data(), input, policy_ws_, dq, scratch_grads_.data(),
+  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr,
                 {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
   policy_batch_ = 0;
 }

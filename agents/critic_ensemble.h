@@ -61,8 +61,7 @@ class CriticEnsemble {
   void PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
                bool shared, float* q);
   // d(Σ dq ⊙ Q)/da after PolicyQ: [K x B x A] per-critic, or [B x A] summed when shared.
-  // Parameter gradients are computed into scratch and discarded (the actor step does not
-  // change the critics).
+  // No parameter gradients are computed (the actor step does not change the critics).
   void PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions);
 
   void UpdateTargets(core::ThreadPool& pool, double tau);
@@ -83,7 +82,7 @@ class CriticEnsemble {
   CriticEnsembleConfig config_;
   int obs_dim_, act_dim_, max_batch_;
   kernels::EnsembleMlp mlp_;
-  std::vector<float> params_, target_params_, grads_, scratch_grads_;
+  std::vector<float> params_, target_params_, grads_;
   kernels::AdamState adam_;
   kernels::EnsembleWorkspace loss_ws_, target_ws_, policy_ws_;
   std::vector<float> loss_input_, target_input_, policy_input_;

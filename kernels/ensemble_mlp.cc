@@ -170,11 +170,12 @@ void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, Ensemble
       float* d_input_rows = ncols == 0 ? nullptr
                             : shared   ? refs.grad_input + first_row * ncols
                                        : d_input + first_row * ncols;
-      float* grads = tiles == 1 ? d_params : ws.tile_grads_.data() + t * num_params;
+      float* grads = tiles == 1 || d_params == nullptr ? d_params
+                                                        : ws.tile_grads_.data() + t * num_params;
       fast->backward(shape_, params, x, k, rows, d_out, grads, input_grad, d_input_rows, refs);
     }
   });
-  if (tiles > 1) {
+  if (tiles > 1 && d_params != nullptr) {
     constexpr int64_t kChunk = 16384;
     pool.ParallelFor(num_params, kChunk, [&](int64_t begin, int64_t end) {
       for (int64_t i = begin; i < end; ++i) {

@@ -130,7 +130,8 @@ class EnsembleMlp {
                core::ThreadPool& pool) const;
 
   // After Forward(params, x, ..., &ws): parameter gradients of sum(d_out ⊙ out) into d_params
-  // (overwritten, num_params floats), and input gradients for `input_grad` columns into d_input.
+  // (overwritten, num_params floats; null skips them, e.g. for the actor update, which needs
+  // only dQ/da), and input gradients for `input_grad` columns into d_input.
   void Backward(const float* params, const EnsembleInput& x, EnsembleWorkspace& ws,
                 const float* d_out, float* d_params, InputGradRange input_grad, float* d_input,
                 core::ThreadPool& pool) const;

@@ -34,8 +34,9 @@ struct MemberKernels {
   void (*forward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
                   const RowRange& rows, float* out, const WorkspaceRefs& ws);
   // Backward of member k over `rows`: the gradient those rows contribute, written into member k's
-  // blocks of `d_params` (overwritten; a full parameter-layout array), and the input gradients of
-  // those rows into d_input_rows ([rows x ncols], overwritten) when the range is non-empty.
+  // blocks of `d_params` (overwritten; a full parameter-layout array; null: no parameter
+  // gradient), and the input gradients of those rows into d_input_rows ([rows x ncols],
+  // overwritten) when the range is non-empty.
   void (*backward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
                    const RowRange& rows, const float* d_out, float* d_params,
                    InputGradRange range, float* d_input_rows, const WorkspaceRefs& ws);

@@ -136,7 +136,9 @@ void EnsembleBackward(const EnsembleMlpShape& s, const T* params, const T* x, In
       }
     }
   }
-  for (int64_t i = 0; i < s.NumParams(); ++i) d_params[i] = static_cast<T>(grads[i]);
+  if (d_params != nullptr) {
+    for (int64_t i = 0; i < s.NumParams(); ++i) d_params[i] = static_cast<T>(grads[i]);
+  }
   for (int64_t i = 0; i < d_input_size; ++i) d_input[i] = static_cast<T>(d_in[i]);
 }
 

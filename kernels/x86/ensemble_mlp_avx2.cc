@@ -223,9 +223,11 @@ void BackwardMember(const EnsembleMlpShape& s, const float* params, const Ensemb
     const float* input = l == 0 ? MemberInput(s, x, k) + r0 * s.in_dim
                                 : Activated(s, ws, l - 1, k) + r0 * in;
     ConstMatrixMap a(input, n, in);
-    MatrixMap dw(d_params + s.WeightOffset(l, k), out_dim, in);
-    dw.noalias() = dz.transpose() * a;
-    SumRows(dz_data, n, out_dim, d_params + s.BiasOffset(l, k));
+    if (d_params != nullptr) {
+      MatrixMap dw(d_params + s.WeightOffset(l, k), out_dim, in);
+      dw.noalias() = dz.transpose() * a;
+      SumRows(dz_data, n, out_dim, d_params + s.BiasOffset(l, k));
+    }
     ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
     if (l == 0) {
       if (range.size() > 0) {

@@ -379,6 +379,28 @@ TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
   }
 }
 
+// The actor update needs only dQ/da: skipping the parameter gradients leaves the input gradient
+// unchanged, for one-task members and for row-tiled single networks.
+TEST(EnsembleMlp, InputGradientWithoutParameterGradients) {
+  for (int K : {4, 1}) {
+    const EnsembleMlp mlp({.num_members = K, .in_dim = 14, .hidden_dim = 32, .num_layers = 3,
+                           .out_dim = 1});
+    const int B = 256;
+    const auto params = RandomVector(mlp.num_params(), 61, 0.5);
+    const auto x = RandomVector(int64_t{K} * B * 14, 62);
+    const auto d_out = RandomVector(int64_t{K} * B, 63);
+    core::ThreadPool pool(2);
+    EnsembleWorkspace ws(mlp, B);
+    std::vector<float> out(int64_t{K} * B), grads(mlp.num_params());
+    std::vector<float> dx_full(int64_t{K} * B * 3), dx_only(dx_full.size());
+    const EnsembleInput in = PerMemberInput(x.data(), B);
+    mlp.Forward(params.data(), in, out.data(), &ws, pool);
+    mlp.Backward(params.data(), in, ws, d_out.data(), grads.data(), {11, 14}, dx_full.data(), pool);
+    mlp.Backward(params.data(), in, ws, d_out.data(), nullptr, {11, 14}, dx_only.data(), pool);
+    EXPECT_EQ(dx_full, dx_only) << "K=" << K;
+  }
+}
+
 TEST(EnsembleMlp, RejectsMisuse) {
   const EnsembleMlp mlp({.num_members = 2, .in_dim = 4, .hidden_dim = 8, .num_layers = 2,
                          .out_dim = 1});
