@@ -9,12 +9,12 @@
 //   floor_gflops      the bare GEMMs
 //   ratio_to_floor    our time / floor time (target <= 1.10 at K = 10, B = 256, 2 threads)
 // Hopper, Ant and Humanoid critic inputs are obs + act = 14, 113 (105 + 8), 365 (348 + 17).
-// Compiled with -mavx2 -mfma like the kernels (Eigen must see one ISA per binary).
 #include <chrono>
 #include <vector>
 
-#include <Eigen/Core>
 #include <benchmark/benchmark.h>
+
+#include "bench/gemm_floor.h"
 
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -24,7 +24,6 @@ namespace pbac {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 std::vector<float> Random(int64_t n, uint64_t seed) {
   core::RngStream rng(seed, core::StreamPurpose::kTest, 0);
@@ -32,39 +31,6 @@ std::vector<float> Random(int64_t n, uint64_t seed) {
   for (float& x : v) x = static_cast<float>(rng.Uniform(-0.1, 0.1));
   return v;
 }
-
-// The floor: per member, the GEMMs of one forward + backward with nothing else.
-struct GemmFloor {
-  GemmFloor(const kernels::EnsembleMlpShape& s, int batch_size) : shape(s) {
-    for (int l = 0; l < s.num_layers; ++l) {
-      for (int k = 0; k < s.num_members; ++k) {
-        weights.emplace_back(RowMatrix::Random(s.LayerOutDim(l), s.LayerInDim(l)));
-        grads.emplace_back(s.LayerOutDim(l), s.LayerInDim(l));
-        inputs.emplace_back(RowMatrix::Random(batch_size, s.LayerInDim(l)));
-        outputs.emplace_back(batch_size, s.LayerOutDim(l));
-        input_grads.emplace_back(batch_size, s.LayerInDim(l));
-      }
-    }
-  }
-  void Run(core::ThreadPool& pool) {
-    const int K = shape.num_members;
-    pool.ParallelFor(K, 1, [&](int64_t begin, int64_t end) {
-      for (int64_t k = begin; k < end; ++k) {
-        for (int l = 0; l < shape.num_layers; ++l) {
-          const size_t i = l * K + k;
-          outputs[i].noalias() = inputs[i] * weights[i].transpose();
-        }
-        for (int l = shape.num_layers - 1; l >= 0; --l) {
-          const size_t i = l * K + k;
-          grads[i].noalias() = outputs[i].transpose() * inputs[i];
-          if (l > 0) input_grads[i].noalias() = outputs[i] * weights[i];
-        }
-      }
-    });
-  }
-  kernels::EnsembleMlpShape shape;
-  std::vector<RowMatrix> weights, grads, inputs, outputs, input_grads;
-};
 
 void BM_CriticFwdBwd(benchmark::State& state) {
   const int in_dim = static_cast<int>(state.range(0));
@@ -80,7 +46,7 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   const auto d_q = Random(int64_t{num_critics} * batch, 3);
   std::vector<float> q(int64_t{num_critics} * batch), grads(critic.num_params());
   kernels::EnsembleWorkspace ws(critic, batch);
-  GemmFloor floor(shape, batch);
+  bench::GemmFloor floor(shape, batch);
 
   auto run_ours = [&] {
     const auto t0 = Clock::now();
@@ -91,7 +57,8 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   };
   auto run_floor = [&] {
     const auto t0 = Clock::now();
-    floor.Run(pool);
+    floor.Forward(pool);
+    floor.BackwardParams(pool);
     return std::chrono::duration<double>(Clock::now() - t0).count();
   };
   run_ours();  // warm-up: first touch of the workspace pages
@@ -113,10 +80,7 @@ void BM_CriticFwdBwd(benchmark::State& state) {
     state.SetIterationTime(t_ours);
     ++iterations;
   }
-  // GEMM flops: forward 1x, backward 2x (dW for every layer, dA for all but the first).
-  const double fwd = shape.ForwardFlops(batch);
-  const double first_layer = 2.0 * batch * num_critics * in_dim * shape.hidden_dim;
-  const double flops = 3.0 * fwd - first_layer;
+  const double flops = floor.ForwardFlops() + floor.BackwardParamsFlops();
   state.counters["gflops"] = flops * static_cast<double>(iterations) / ours * 1e-9;
   state.counters["floor_gflops"] = flops * static_cast<double>(iterations) / bare * 1e-9;
   state.counters["ratio_to_floor"] = ours / bare;

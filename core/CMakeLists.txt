@@ -1,14 +1,17 @@
-# pbac::core: errors, RNG streams, the thread pool, CPU features, logging, config helpers.
-# No MuJoCo here; TBB stays PRIVATE behind core/parallel.h.
+# pbac::core: errors, RNG streams, the thread pool, CPU features, logging, config helpers and the
+# strict settings layer. No MuJoCo here; TBB stays PRIVATE behind core/parallel.h and toml++ behind
+# core/settings.h, whose ToJson() returns nlohmann::json (so that one is PUBLIC).
 add_library(pbac_core STATIC
   cpu_features.cc
   error.cc
   log.cc
   parallel.cc
   rng.cc
+  settings.cc
   strings.cc)
 add_library(pbac::core ALIAS pbac_core)
 target_include_directories(pbac_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(pbac_core SYSTEM PRIVATE ${RANDOM123_INCLUDE_DIR})
-target_link_libraries(pbac_core PUBLIC spdlog::spdlog fmt::fmt PRIVATE TBB::tbb)
+target_link_libraries(pbac_core PUBLIC spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json
+                      PRIVATE TBB::tbb tomlplusplus::tomlplusplus)
 pbac_set_warnings(pbac_core)

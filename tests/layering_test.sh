@@ -29,7 +29,7 @@ done
 # Eigen's GEMM templates are weak symbols: instantiated under two ISA flag sets, the linker may
 # mix them. Only files compiled with -mavx2 -mfma may include Eigen.
 if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' '#include <Eigen/' "$root"/core "$root"/kernels "$root"/vecenv "$root"/agents \
-            "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '(_avx2\.cc|bench/kernels_bench\.cc)$'); then
+            "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
   echo "layering: Eigen included outside the AVX2 translation units:"; echo "$hits"; status=1
 fi
 [ $status -eq 0 ] && echo "layering: ok"

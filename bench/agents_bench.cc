@@ -1,0 +1,107 @@
+// The full PBAC update against its GEMM-only floor, side by side in one run.
+//
+// BM_PbacUpdate/obs_dim/act_dim/threads: Pbac::Update at the paper settings (K = 10 critics and
+// heads, batch 256, crelu + LayerNorm 3 x 256): target action and target critics, critic
+// forward, PAC-Bayes loss with drawn masks, critic backward and Adam, actor through the updated
+// critics (dQ/da only), actor backward and Adam, α, Polyak. Interleaved with it, exactly the
+// GEMMs of one such step through Eigen (performance.md §5.3, minimal variant): actor fwd (s'),
+// K target-critic fwd, K critic fwd, K critic bwd, actor fwd (s), K critic fwd, K critic bwd to
+// the action, actor bwd. Counters: updates_per_s, floor_updates_per_s, ratio_to_floor
+// (target <= 1.10) and the GEMM rate of each. Hopper (11, 3), Ant (105, 8), Humanoid (348, 17).
+#include <chrono>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "agents/pbac.h"
+#include "agents/replay_buffer.h"
+#include "bench/gemm_floor.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+
+namespace pbac {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+void FillBatch(agents::SampledBatch& batch, core::RngStream& rng) {
+  for (float& v : batch.obs) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (float& v : batch.next_obs) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (float& v : batch.action) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (float& v : batch.reward) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (auto& d : batch.terminated) d = rng.Bernoulli(0.02);
+}
+
+void BM_PbacUpdate(benchmark::State& state) {
+  const int obs_dim = static_cast<int>(state.range(0));
+  const int act_dim = static_cast<int>(state.range(1));
+  const int threads = static_cast<int>(state.range(2));
+  core::ThreadPool pool(threads);
+  const agents::PbacConfig config;  // the paper settings
+  const int K = config.num_critics, B = config.batch_size;
+  agents::Pbac agent(config, obs_dim, act_dim, /*num_envs=*/1, /*max_eval_batch=*/1, 1);
+  agents::SampledBatch batch(B, obs_dim, act_dim);
+  core::RngStream rng(1, core::StreamPurpose::kTest, 0);
+  FillBatch(batch, rng);
+
+  const auto critic_shape = config.critic_network.Shape(K, obs_dim + act_dim, 1);
+  const auto actor_shape = config.actor_network.Shape(1, obs_dim, K * 2 * act_dim);
+  bench::GemmFloor critic_floor(critic_shape, B), actor_floor(actor_shape, B);
+  auto run_floor = [&] {
+    const auto t0 = Clock::now();
+    actor_floor.Forward(pool);        // a' at s'
+    critic_floor.Forward(pool);       // target critics
+    critic_floor.Forward(pool);       // online critics
+    critic_floor.BackwardParams(pool);
+    actor_floor.Forward(pool);        // ã at s
+    critic_floor.Forward(pool);       // Q_k(s, ã_k)
+    critic_floor.BackwardToInput(pool, act_dim);
+    actor_floor.BackwardParams(pool);
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+  };
+  auto run_update = [&] {
+    const auto t0 = Clock::now();
+    benchmark::DoNotOptimize(agent.Update(pool, batch));
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+  };
+  run_update();  // warm-up
+  run_floor();
+  double ours = 0, floor = 0;
+  int64_t iterations = 0;
+  for (auto _ : state) {
+    double t_ours, t_floor;
+    if (iterations % 2 == 0) {
+      t_ours = run_update();
+      t_floor = run_floor();
+    } else {
+      t_floor = run_floor();
+      t_ours = run_update();
+    }
+    ours += t_ours;
+    floor += t_floor;
+    state.SetIterationTime(t_ours);
+    ++iterations;
+  }
+  const double flops = 2 * actor_floor.ForwardFlops() + actor_floor.BackwardParamsFlops() +
+                       3 * critic_floor.ForwardFlops() + critic_floor.BackwardParamsFlops() +
+                       critic_floor.BackwardToInputFlops(act_dim);
+  const double n = static_cast<double>(iterations);
+  state.counters["updates_per_s"] = n / ours;
+  state.counters["floor_updates_per_s"] = n / floor;
+  state.counters["ratio_to_floor"] = ours / floor;
+  state.counters["gflops"] = flops * n / ours * 1e-9;
+  state.counters["floor_gflops"] = flops * n / floor * 1e-9;
+}
+
+BENCHMARK(BM_PbacUpdate)
+    ->ArgNames({"obs_dim", "act_dim", "threads"})
+    ->Args({11, 3, 2})
+    ->Args({105, 8, 2})
+    ->Args({348, 17, 2})
+    ->Args({11, 3, 1})
+    ->UseManualTime()
+    ->MinTime(2.0)
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace pbac
