@@ -4,9 +4,13 @@
 BUILD ?= build
 BUILD_TYPE ?= Release
 JOBS ?= $(shell nproc)
-RUN_ARGS ?= --env hopper --num-envs 16 --threads $(JOBS) --steps 20000
+# The main job: PBAC (K = 10, crelu + LayerNorm, width 128 instead of 256 so that it finishes in
+# a few minutes on 2 cores) on the DMC cartpole swing-up.
+RUN_ARGS ?= --env-id cartpole-swingup --total-timesteps 20000 --training.warmup_steps 2000 \
+            --training.eval_frequency 5000 --model.actor_hidden_dim 128 \
+            --model.critic_hidden_dim 128 --system.threads $(JOBS)
 
-.PHONY: deps configure build run test bench clean
+.PHONY: deps configure build run test learn-check bench clean
 
 deps:
 	@bash scripts/install_deps.sh
@@ -18,10 +22,14 @@ build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
 
 run: build
-	$(BUILD)/apps/pbac/pbac rollout $(RUN_ARGS)
+	$(BUILD)/apps/pbac/pbac train $(RUN_ARGS)
 
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+# Opt-in learning checks (ctest label `learning-long`).
+learn-check: build
+	ctest --test-dir $(BUILD) --output-on-failure -L learning-long
 
 bench: build
 	$(BUILD)/bench/pbac_micro_bench

@@ -1,7 +1,8 @@
 // pbac: the command-line front end.
 //   pbac envs [--json]                 list every task
 //   pbac rollout --env ID ...          vectorized rollout with uniform random actions; prints
-//                                      env steps/s (the main job until the trainer lands)
+//                                      env steps/s
+//   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
 // Errors print one line "pbac: <message>" and exit with the code of their class
 // (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
 #include <chrono>
@@ -13,6 +14,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "apps/pbac/train_command.h"
 #include "core/config.h"
 #include "core/cpu_features.h"
 #include "core/error.h"
@@ -129,6 +131,10 @@ int Main(int argc, char** argv) {
   rollout_cmd->add_option("--delay", rollout.delay, "position-delay threshold c (locomotion)");
   rollout_cmd->add_option("--ctrl-cost-weight", rollout.ctrl_cost_weight, "control-cost weight");
 
+  CLI::App* train_cmd = app.add_subcommand(
+      "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");
+  train_cmd->prefix_command();  // every argument after `train` goes to the settings parser
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -140,6 +146,7 @@ int Main(int argc, char** argv) {
     core::InitLogging(core::ParseLogLevel(log_level));
     if (*envs_cmd) ListEnvs(as_json);
     if (*rollout_cmd) Rollout(rollout);
+    if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac: %s\n", e.what());
     return e.exit_code();

@@ -1,0 +1,122 @@
+// `pbac train` configuration: every key bound, defaults < file < flags, and the bad-input rows
+// C1-C5 of ecosystem.md §3.2 with their messages (all exit code 2 = core::ErrorKind::kUsage).
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "agents/train/run_config.h"
+#include "core/error.h"
+
+namespace pbac::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Parsed {
+  RunConfig run;
+  core::Settings settings;
+  Parsed() { RegisterRunSettings(settings, run); }
+};
+
+// Expects parsing `flags` (and optionally a TOML file with `toml`) to fail with kUsage and a
+// message containing `text`.
+void ExpectUsageError(const std::vector<std::string>& flags, const std::string& text,
+                      const std::string& toml = "") {
+  Parsed p;
+  try {
+    if (!toml.empty()) p.settings.LoadTomlString(toml, "run.toml");
+    p.settings.ApplyFlags(flags);
+    p.run.Validate();
+    ADD_FAILURE() << "accepted; expected an error containing: " << text;
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::kUsage) << e.what();
+    EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+  }
+}
+
+TEST(RunConfig, DefaultsAreThePaperSettings) {
+  Parsed p;
+  p.run.Validate();
+  EXPECT_EQ(p.run.env_name, "hopper");
+  EXPECT_EQ(p.run.pbac.num_critics, 10);
+  EXPECT_EQ(p.run.pbac.batch_size, 256);
+  EXPECT_DOUBLE_EQ(p.run.pbac.bootstrap_rate, 0.05);
+  EXPECT_EQ(p.run.pbac.posterior_sampling_rate, 5);
+  EXPECT_EQ(p.run.trainer.warmup_steps, 10000);
+  EXPECT_EQ(p.run.pbac.critic_network.hidden_dim, 256);
+  EXPECT_EQ(p.run.pbac.critic_network.activation, kernels::Activation::kCrelu);
+  const nlohmann::json j = p.settings.ToJson();
+  EXPECT_EQ(j["model"]["actor_loss"], "per_head_own_critic");
+  EXPECT_EQ(j["training"]["batch_size"], 256);
+}
+
+TEST(RunConfig, FileThenFlagsThenAliases) {
+  Parsed p;
+  p.settings.LoadTomlString(
+      "[training]\nbatch_size = 64\ngamma = 0.95\n[model]\nhead_resample = \"every_call\"\n",
+      "run.toml");
+  p.settings.ApplyFlags(std::vector<std::string>{"--training.batch_size", "32", "--env-id",
+                                                 "cartpole-swingup", "--seed", "7",
+                                                 "--total-timesteps", "50000", "--num-envs", "4",
+                                                 "--no-model.learn_alpha"});
+  p.run.Validate();
+  EXPECT_EQ(p.run.pbac.batch_size, 32);  // flag beats file
+  EXPECT_DOUBLE_EQ(p.run.pbac.gamma, 0.95);  // file beats default
+  EXPECT_EQ(p.run.pbac.head_resample, agents::HeadResample::kEveryCall);
+  EXPECT_EQ(p.run.env_name, "cartpole-swingup");
+  EXPECT_EQ(p.run.trainer.seed, 7u);
+  EXPECT_EQ(p.run.trainer.total_timesteps, 50000);
+  EXPECT_EQ(p.run.trainer.num_envs, 4);
+  EXPECT_FALSE(p.run.pbac.learn_alpha);
+}
+
+TEST(RunConfig, C1UnknownKeyNamesTheClosest) {
+  ExpectUsageError({}, "unknown key training.gama in run.toml:2:1; did you mean training.gamma?",
+                   "[training]\ngama = 0.99\n");
+  ExpectUsageError({"--training.gama", "0.9"},
+                   "unknown flag --training.gama; did you mean --training.gamma?");
+}
+
+TEST(RunConfig, C2WrongType) {
+  ExpectUsageError({}, "training.batch_size in run.toml:2:14: expected an integer, got a string",
+                   "[training]\nbatch_size = \"256\"\n");
+  ExpectUsageError({"--system.seed", "1.5"}, "--system.seed: expected an integer");
+  ExpectUsageError({}, "training.gamma", "[training]\ngamma = true\n");
+}
+
+TEST(RunConfig, C3OutOfRange) {
+  ExpectUsageError({"--training.max_steps", "0"}, "--training.max_steps: expected an integer >= 1");
+  ExpectUsageError({"--training.batch_size", "0"}, "--training.batch_size");
+  ExpectUsageError({"--training.gamma", "1"}, "--training.gamma: expected a number in [0, 1)");
+  ExpectUsageError({"--training.tau", "0"}, "--training.tau");
+  ExpectUsageError({"--model.actor_lr", "nan"}, "--model.actor_lr");
+  ExpectUsageError({"--model.num_critics", "1"}, "--model.num_critics: expected an integer in [2");
+  ExpectUsageError({"--model.bootstrap_rate", "1.5"}, "--model.bootstrap_rate");
+  ExpectUsageError({"--model.posterior_sampling_rate", "0"}, "--model.posterior_sampling_rate");
+  ExpectUsageError({"--env.num_envs", "0"}, "--env.num_envs");
+  ExpectUsageError({"--training.eval_episodes", "0"}, "--training.eval_episodes");
+  ExpectUsageError({"--training.eval_frequency", "0"}, "--training.eval_frequency");
+  ExpectUsageError({"--system.threads", "100000"}, "system.threads = 100000: expected an integer");
+  ExpectUsageError({"--training.warmup_steps", "5000", "--training.max_steps", "100"},
+                   "training.warmup_steps = 5000: expected an integer in [0, training.max_steps]");
+  ExpectUsageError({"--training.buffer_size", "100"},
+                   "training.batch_size = 256: expected at most training.buffer_size");
+  ExpectUsageError({"--system.seed", "-1"}, "--system.seed: expected an integer >= 0");
+}
+
+TEST(RunConfig, C4MalformedOrDuplicateToml) {
+  ExpectUsageError({}, "run.toml:3", "[system]\nseed = 1\nseed = 2\n");
+  ExpectUsageError({}, "invalid TOML in run.toml", "[training\nbatch_size = 1\n");
+}
+
+TEST(RunConfig, C5UnknownEnvOrAlgorithm) {
+  ExpectUsageError({"--env.name", "hoper"}, "got \"hoper\"; did you mean hopper?");
+  ExpectUsageError({"--model.name", "pbca"}, "got \"pbca\"; did you mean pbac?");
+}
+
+}  // namespace
+}  // namespace pbac::train
