@@ -25,7 +25,7 @@ run: build
 	$(BUILD)/apps/pbac/pbac train $(RUN_ARGS)
 
 test: build
-	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS) -LE learning-long
 
 # Opt-in learning checks (ctest label `learning-long`).
 learn-check: build

@@ -66,6 +66,9 @@ class Pbac {
   MultiHeadActor& actor() { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<float> log_alpha() { return log_alpha_; }
+  const CriticEnsemble& critics() const { return critics_; }
+  const MultiHeadActor& actor() const { return actor_; }
+  std::span<const float> log_alpha() const { return log_alpha_; }
 
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);

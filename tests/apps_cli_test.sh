@@ -35,5 +35,23 @@ for key in '"id": "hopper"' '"obs_dim": 11' '"act_dim": 3' '"max_episode_steps":
   grep -qF "$key" <<<"$json" || { echo "FAIL: envs --json lacks $key"; failures=$((failures + 1)); }
 done
 
+# train -> run folder -> eval -> export, end to end on a tiny configuration.
+"$pbac" train --env-id cartpole-swingup --total-timesteps 1500 --training.warmup_steps 500 \
+  --training.eval_frequency 1500 --training.eval_episodes 2 --model.num_critics 3 \
+  --model.actor_hidden_dim 16 --model.critic_hidden_dim 16 --training.batch_size 32 \
+  --logging.result_path "$tmp/runs" --no-logging.progress >"$tmp/train.out" 2>&1 \
+  || { echo "FAIL: pbac train: $(tail -3 "$tmp/train.out")"; failures=$((failures + 1)); }
+run=$(ls -d "$tmp"/runs/cartpole-swingup/pbac/seed_001/* 2>/dev/null | head -1)
+for f in config.json metrics.jsonl timing.jsonl eval.csv episodes.csv summary.json final_model.safetensors; do
+  [ -s "$run/$f" ] || { echo "FAIL: run folder lacks $f"; failures=$((failures + 1)); }
+done
+eval1=$("$pbac" eval --run "$run" | grep mean_return) && eval2=$("$pbac" eval --run "$run" --threads 1 | grep mean_return) \
+  && [ "$eval1" = "$eval2" ] || { echo "FAIL: pbac eval not reproducible: $eval1 vs $eval2"; failures=$((failures + 1)); }
+"$pbac" export --run "$run" --out "$tmp/model.safetensors" >/dev/null && [ -s "$tmp/model.safetensors" ] \
+  || { echo "FAIL: pbac export"; failures=$((failures + 1)); }
+expect 3 "cannot read the run's config" eval --run "$tmp/no-such-run"
+printf 'junk' > "$run/final_model.safetensors"
+expect 3 "final_model.safetensors" eval --run "$run"
+
 if [ $failures -eq 0 ]; then echo "apps_cli_test: all passed"; else echo "apps_cli_test: $failures failed"; fi
 exit $((failures > 0))

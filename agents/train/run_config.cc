@@ -109,4 +109,29 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddAlias("num-envs", "env.num_envs");
 }
 
+std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config) {
+  std::vector<std::string> flags;
+  auto add = [&](const std::string& key, const nlohmann::json& value) {
+    std::string text;
+    if (value.is_null()) {
+      text = "none";
+    } else if (value.is_string()) {
+      text = value.get<std::string>();
+    } else if (value.is_boolean()) {
+      text = value.get<bool>() ? "true" : "false";
+    } else {
+      text = value.dump();
+    }
+    flags.push_back("--" + key + "=" + text);
+  };
+  for (const auto& [section, entries] : config.items()) {
+    if (!entries.is_object()) {
+      add(section, entries);
+      continue;
+    }
+    for (const auto& [key, value] : entries.items()) add(section + "." + key, value);
+  }
+  return flags;
+}
+
 }  // namespace pbac::train

@@ -14,6 +14,9 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "agents/pbac_config.h"
 #include "agents/train/trainer.h"
@@ -45,5 +48,10 @@ struct RunConfig {
 
 // Registers every key of RunConfig on `settings` (the fields' current values are the defaults).
 void RegisterRunSettings(core::Settings& settings, RunConfig& run);
+
+// The flags that reproduce a resolved configuration (core::Settings::ToJson(), as saved in a
+// run's config.json): "--section.key=value" for every key, so a saved run is re-read through the
+// same strict parser.
+std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config);
 
 }  // namespace pbac::train

@@ -3,6 +3,8 @@
 //   pbac rollout --env ID ...          vectorized rollout with uniform random actions; prints
 //                                      env steps/s
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
+//   pbac eval --run DIR                re-evaluate a run's final policy
+//   pbac export --run DIR [--out F]    the run's networks as safetensors
 // Errors print one line "pbac: <message>" and exit with the code of their class
 // (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
 #include <chrono>
@@ -14,6 +16,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "apps/pbac/model_commands.h"
 #include "apps/pbac/train_command.h"
 #include "core/config.h"
 #include "core/cpu_features.h"
@@ -135,6 +138,19 @@ int Main(int argc, char** argv) {
       "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");
   train_cmd->prefix_command();  // every argument after `train` goes to the settings parser
 
+  std::string run_dir, out_path;
+  int eval_episodes = 0, eval_threads = 0;
+  CLI::App* eval_cmd = app.add_subcommand("eval", "Re-evaluate the final policy of a run folder");
+  eval_cmd->add_option("--run", run_dir, "run folder")->required();
+  eval_cmd->add_option("--episodes", eval_episodes, "episodes (default: the run's eval_episodes)")
+      ->check(CLI::PositiveNumber);
+  eval_cmd->add_option("--threads", eval_threads, "worker threads (default: the run's)")
+      ->check(CLI::PositiveNumber);
+  CLI::App* export_cmd =
+      app.add_subcommand("export", "Write a run's networks as safetensors (for PyTorch)");
+  export_cmd->add_option("--run", run_dir, "run folder")->required();
+  export_cmd->add_option("--out", out_path, "output file (default: DIR/model.safetensors)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -147,6 +163,8 @@ int Main(int argc, char** argv) {
     if (*envs_cmd) ListEnvs(as_json);
     if (*rollout_cmd) Rollout(rollout);
     if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
+    if (*eval_cmd) return app::RunEvalCommand(run_dir, eval_episodes, eval_threads);
+    if (*export_cmd) return app::RunExportCommand(run_dir, out_path);
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac: %s\n", e.what());
     return e.exit_code();

@@ -10,6 +10,7 @@
 
 #include "agents/train/run_config.h"
 #include "agents/train/run_writer.h"
+#include "agents/train/safetensors.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
 #include "core/cpu_features.h"
@@ -136,6 +137,8 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                writer.dir().string().c_str());
   const train::TrainResult result = trainer.Run(pool, &sinks);
   progress.Finish();
+  train::ExportPbac(trainer.agent(), writer.dir() / "final_model.safetensors",
+                    {{"env", run.env_name}, {"algo", run.model_name}});
   const nlohmann::json summary = writer.Finish(result);
   std::printf("%s\n", summary.dump(2).c_str());
   std::printf("run folder: %s\n", writer.dir().string().c_str());

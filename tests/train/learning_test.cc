@@ -32,3 +32,28 @@ TEST(Learning, SmallPbacSwingsUpTheCartpole) {
 
 }  // namespace
 }  // namespace pbac::train
+
+namespace pbac::train {
+namespace {
+
+// Opt-in (ctest label learning-long, `make learn-check`): PBAC at the paper settings (K = 10,
+// crelu + LayerNorm 3 x 256, batch 256, 10,000 warm-up steps, κ = 0.05, PSR 5, learned α) on
+// cartpole-swingup, seed 1, 40,000 env steps = 30,000 updates. Seen (2 threads, ~20 min on the
+// 2-core machine): eval return 24.9 at 0, 181.1 at 20k, 373.1 at 30k, 437.1 at 40k.
+TEST(LearningLong, PaperPbacOnCartpoleSwingup) {
+  auto task = vecenv::MakeTask("cartpole-swingup");
+  const TrainerConfig tc{.total_timesteps = 40000, .warmup_steps = 10000, .num_envs = 1,
+                         .updates_per_step = 1.0, .eval_frequency = 10000, .eval_episodes = 10,
+                         .buffer_size = 1000000, .seed = 1};
+  Trainer trainer(task, tc, agents::PbacConfig{});
+  core::ThreadPool pool(2);
+  const TrainResult result = trainer.Run(pool);
+  for (const EvalRecord& e : result.evals) {
+    std::printf("step %lld: eval return %.1f\n", static_cast<long long>(e.global_step),
+                e.mean_return());
+  }
+  EXPECT_GT(result.evals.back().mean_return(), 350.0);
+}
+
+}  // namespace
+}  // namespace pbac::train

@@ -74,6 +74,25 @@ TEST(RunConfig, FileThenFlagsThenAliases) {
   EXPECT_FALSE(p.run.pbac.learn_alpha);
 }
 
+// A saved config.json reads back through the strict parser to the same configuration.
+TEST(RunConfig, SavedConfigRoundTrips) {
+  Parsed a;
+  a.settings.ApplyFlags(std::vector<std::string>{
+      "--env-id", "hopper-verysparse", "--env.delay", "1.5", "--model.variance_clamp", "1e-7",
+      "--model.actor_activation", "relu", "--no-model.critic_layer_norm", "--training.tau",
+      "0.01", "--model.target_entropy", "-2.5", "--logging.result_path", "/tmp/some where"});
+  const nlohmann::json saved = a.settings.ToJson();
+  Parsed b;
+  b.settings.ApplyFlags(FlagsFromConfigJson(saved));
+  EXPECT_EQ(b.settings.ToJson(), saved);
+  EXPECT_EQ(b.run.env_name, "hopper-verysparse");
+  EXPECT_EQ(b.run.task_options.delay, 1.5);
+  EXPECT_FALSE(b.run.task_options.ctrl_cost_weight.has_value());
+  EXPECT_EQ(b.run.pbac.variance_clamp, 1e-7);
+  EXPECT_FALSE(b.run.pbac.critic_network.layer_norm);
+  EXPECT_EQ(b.run.result_path, "/tmp/some where");
+}
+
 TEST(RunConfig, C1UnknownKeyNamesTheClosest) {
   ExpectUsageError({}, "unknown key training.gama in run.toml:2:1; did you mean training.gamma?",
                    "[training]\ngama = 0.99\n");
