@@ -110,7 +110,53 @@ void VecEnvArgs(benchmark::internal::Benchmark* b) {
   b->ArgNames({"num_envs", "threads"})->UseManualTime()->MinTime(1.0)->Unit(benchmark::kMicrosecond);
 }
 
+// BM_VecEnvThreadSpeedup/<task>/num_envs: the same VecEnv step on a 1-thread and a 2-thread
+// pool, alternating within each iteration, so that slow drifts of a shared machine hit both.
+// Counter speedup_2_threads = 1-thread time / 2-thread time (target >= 1.8 at 64 envs).
+void BM_VecEnvThreadSpeedup(benchmark::State& state, const char* task_id) {
+  const int num_envs = static_cast<int>(state.range(0));
+  auto task = vecenv::MakeTask(task_id);
+  const int act_dim = task->spec().act_dim;
+  core::ThreadPool one(1), two(2);
+  vecenv::VecEnv envs_one(task, {.num_envs = num_envs, .seed = 1});
+  vecenv::VecEnv envs_two(task, {.num_envs = num_envs, .seed = 1});
+  vecenv::StepBuffers buf_one(envs_one), buf_two(envs_two);
+  envs_one.Reset(one, buf_one.obs_view());
+  envs_two.Reset(two, buf_two.obs_view());
+  std::vector<float> actions(static_cast<size_t>(kActionTableSteps) * num_envs * act_dim);
+  core::RngStream rng(1, core::StreamPurpose::kTest, 0);
+  for (float& a : actions) a = static_cast<float>(rng.Uniform(-1, 1));
+  double t_one = 0, t_two = 0;
+  int64_t iteration = 0;
+  for (auto _ : state) {
+    const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
+    auto timed = [&](core::ThreadPool& pool, vecenv::VecEnv& envs, vecenv::StepBuffers& buf) {
+      const auto t0 = Clock::now();
+      envs.Step(pool, {a, num_envs, act_dim}, buf.view());
+      return std::chrono::duration<double>(Clock::now() - t0).count();
+    };
+    const double s1 = iteration % 2 == 0 ? timed(one, envs_one, buf_one) : 0.0;
+    const double s2 = timed(two, envs_two, buf_two);
+    const double s1b = iteration % 2 == 1 ? timed(one, envs_one, buf_one) : 0.0;
+    t_one += s1 + s1b;
+    t_two += s2;
+    state.SetIterationTime(s2);
+    ++iteration;
+  }
+  const double steps = static_cast<double>(iteration) * num_envs;
+  state.counters["env_steps_per_s_1_thread"] = steps / t_one;
+  state.counters["env_steps_per_s_2_threads"] = steps / t_two;
+  state.counters["speedup_2_threads"] = t_one / t_two;
+}
+
 BENCHMARK_CAPTURE(BM_VecEnvStep, hopper, "hopper")->Apply(VecEnvArgs);
+BENCHMARK_CAPTURE(BM_VecEnvThreadSpeedup, hopper, "hopper")
+    ->ArgName("num_envs")
+    ->Arg(16)
+    ->Arg(64)
+    ->UseManualTime()
+    ->MinTime(3.0)
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_VecEnvStep, cartpole, "cartpole-swingup")->Apply(VecEnvArgs);
 
 }  // namespace
