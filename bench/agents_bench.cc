@@ -8,7 +8,6 @@
 // K target-critic fwd, K critic fwd, K critic bwd, actor fwd (s), K critic fwd, K critic bwd to
 // the action, actor bwd. Counters: updates_per_s, floor_updates_per_s, ratio_to_floor
 // (target <= 1.10) and the GEMM rate of each. Hopper (11, 3), Ant (105, 8), Humanoid (348, 17).
-#include <chrono>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -16,13 +15,12 @@
 #include "agents/pbac.h"
 #include "agents/replay_buffer.h"
 #include "bench/gemm_floor.h"
+#include "bench/side_by_side.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 
 namespace pbac {
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 void FillBatch(agents::SampledBatch& batch, core::RngStream& rng) {
   for (float& v : batch.obs) v = static_cast<float>(rng.Uniform(-1, 1));
@@ -48,7 +46,6 @@ void BM_PbacUpdate(benchmark::State& state) {
   const auto actor_shape = config.actor_network.Shape(1, obs_dim, K * 2 * act_dim);
   bench::GemmFloor critic_floor(critic_shape, B), actor_floor(actor_shape, B);
   auto run_floor = [&] {
-    const auto t0 = Clock::now();
     actor_floor.Forward(pool);        // a' at s'
     critic_floor.Forward(pool);       // target critics
     critic_floor.Forward(pool);       // online critics
@@ -57,26 +54,14 @@ void BM_PbacUpdate(benchmark::State& state) {
     critic_floor.Forward(pool);       // Q_k(s, ã_k)
     critic_floor.BackwardToInput(pool, act_dim);
     actor_floor.BackwardParams(pool);
-    return std::chrono::duration<double>(Clock::now() - t0).count();
   };
-  auto run_update = [&] {
-    const auto t0 = Clock::now();
-    benchmark::DoNotOptimize(agent.Update(pool, batch));
-    return std::chrono::duration<double>(Clock::now() - t0).count();
-  };
+  auto run_update = [&] { benchmark::DoNotOptimize(agent.Update(pool, batch)); };
   run_update();  // warm-up
   run_floor();
   double ours = 0, floor = 0;
   int64_t iterations = 0;
   for (auto _ : state) {
-    double t_ours, t_floor;
-    if (iterations % 2 == 0) {
-      t_ours = run_update();
-      t_floor = run_floor();
-    } else {
-      t_floor = run_floor();
-      t_ours = run_update();
-    }
+    const auto [t_ours, t_floor] = bench::TimeSideBySide(iterations, run_update, run_floor);
     ours += t_ours;
     floor += t_floor;
     state.SetIterationTime(t_ours);

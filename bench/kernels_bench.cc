@@ -9,12 +9,12 @@
 //   floor_gflops      the bare GEMMs
 //   ratio_to_floor    our time / floor time (target <= 1.10 at K = 10, B = 256, 2 threads)
 // Hopper, Ant and Humanoid critic inputs are obs + act = 14, 113 (105 + 8), 365 (348 + 17).
-#include <chrono>
 #include <vector>
 
 #include <benchmark/benchmark.h>
 
 #include "bench/gemm_floor.h"
+#include "bench/side_by_side.h"
 
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -23,7 +23,6 @@
 namespace pbac {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 
 std::vector<float> Random(int64_t n, uint64_t seed) {
   core::RngStream rng(seed, core::StreamPurpose::kTest, 0);
@@ -49,31 +48,20 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   bench::GemmFloor floor(shape, batch);
 
   auto run_ours = [&] {
-    const auto t0 = Clock::now();
     critic.Forward(params.data(), kernels::SharedInput(x.data(), batch), q.data(), &ws, pool);
     critic.Backward(params.data(), kernels::SharedInput(x.data(), batch), ws, d_q.data(),
                     grads.data(), {}, nullptr, pool);
-    return std::chrono::duration<double>(Clock::now() - t0).count();
   };
   auto run_floor = [&] {
-    const auto t0 = Clock::now();
     floor.Forward(pool);
     floor.BackwardParams(pool);
-    return std::chrono::duration<double>(Clock::now() - t0).count();
   };
   run_ours();  // warm-up: first touch of the workspace pages
   run_floor();
   double ours = 0, bare = 0;
   int64_t iterations = 0;
   for (auto _ : state) {
-    double t_ours, t_floor;
-    if (iterations % 2 == 0) {
-      t_ours = run_ours();
-      t_floor = run_floor();
-    } else {
-      t_floor = run_floor();
-      t_ours = run_ours();
-    }
+    const auto [t_ours, t_floor] = bench::TimeSideBySide(iterations, run_ours, run_floor);
     benchmark::DoNotOptimize(grads.data());
     ours += t_ours;
     bare += t_floor;

@@ -11,12 +11,12 @@
 // The reported time is the VecEnv's (manual timing); copying states for the raw loop is untimed.
 // The 2-thread speedup is env_steps_per_s at threads:2 over threads:1, same num_envs.
 #include <algorithm>
-#include <chrono>
 #include <string>
 #include <vector>
 
 #include <benchmark/benchmark.h>
 
+#include "bench/side_by_side.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "vecenv/mujoco_task.h"
@@ -26,7 +26,6 @@
 namespace pbac {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 constexpr int kActionTableSteps = 64;
 
 // Copies what mj_step's result depends on (mj_copyData would copy the whole arena, evicting
@@ -65,7 +64,6 @@ void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
     for (int i = 0; i < num_envs; ++i) CopyState(m, *data_of(i), raw[i].get());
     auto run_raw = [&] {
-      const auto t0 = Clock::now();
       pool.ParallelFor(num_envs, envs.chunk_size(), [&](int64_t begin, int64_t end) {
         for (int64_t i = begin; i < end; ++i) {
           mjData* d = raw[i].get();
@@ -73,21 +71,9 @@ void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
           benchmark::DoNotOptimize(task->AdvancePhysics(d));
         }
       });
-      return std::chrono::duration<double>(Clock::now() - t0).count();
     };
-    auto run_vec = [&] {
-      const auto t0 = Clock::now();
-      envs.Step(pool, {a, num_envs, act_dim}, buf.view());
-      return std::chrono::duration<double>(Clock::now() - t0).count();
-    };
-    double vec_s, raw_s;
-    if (iteration % 2 == 0) {
-      raw_s = run_raw();
-      vec_s = run_vec();
-    } else {
-      vec_s = run_vec();
-      raw_s = run_raw();
-    }
+    auto run_vec = [&] { envs.Step(pool, {a, num_envs, act_dim}, buf.view()); };
+    const auto [vec_s, raw_s] = bench::TimeSideBySide(iteration, run_vec, run_raw);
     benchmark::ClobberMemory();
     vec_seconds += vec_s;
     raw_seconds += raw_s;
@@ -130,15 +116,10 @@ void BM_VecEnvThreadSpeedup(benchmark::State& state, const char* task_id) {
   int64_t iteration = 0;
   for (auto _ : state) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
-    auto timed = [&](core::ThreadPool& pool, vecenv::VecEnv& envs, vecenv::StepBuffers& buf) {
-      const auto t0 = Clock::now();
-      envs.Step(pool, {a, num_envs, act_dim}, buf.view());
-      return std::chrono::duration<double>(Clock::now() - t0).count();
-    };
-    const double s1 = iteration % 2 == 0 ? timed(one, envs_one, buf_one) : 0.0;
-    const double s2 = timed(two, envs_two, buf_two);
-    const double s1b = iteration % 2 == 1 ? timed(one, envs_one, buf_one) : 0.0;
-    t_one += s1 + s1b;
+    const auto [s1, s2] = bench::TimeSideBySide(
+        iteration, [&] { envs_one.Step(one, {a, num_envs, act_dim}, buf_one.view()); },
+        [&] { envs_two.Step(two, {a, num_envs, act_dim}, buf_two.view()); });
+    t_one += s1;
     t_two += s2;
     state.SetIterationTime(s2);
     ++iteration;
