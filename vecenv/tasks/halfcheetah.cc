@@ -1,0 +1,84 @@
+// HalfCheetah-v5 (Gymnasium) and the paper's sparse variant.
+// ../shared/spec/environments.md §1.1, §4, §7. Registry ids: halfcheetah, halfcheetah-sparse (the
+// paper gives no delay for HalfCheetah, so there is no very-sparse id; TaskOptions.delay still
+// sets one). HalfCheetah has no healthy term and never terminates.
+#include <cmath>
+
+#include "vecenv/mujoco_task.h"
+#include "vecenv/registry.h"
+#include "vecenv/reward_terms.h"
+
+namespace pbac::vecenv {
+namespace models {
+extern const unsigned char halfcheetah_xml[];
+extern const std::size_t halfcheetah_xml_size;
+}  // namespace models
+
+namespace {
+
+constexpr int kObsDim = 17;
+constexpr int kActDim = 6;
+constexpr int kNq = 9;
+constexpr int kNv = 9;
+constexpr double kResetPosNoise = 0.1;  // qpos0 + U(±0.1) on all 9
+constexpr double kResetVelNoise = 0.1;  // qvel = 0.1·N(0, 1) on all 9
+
+class HalfCheetah final : public MujocoTask {
+ public:
+  HalfCheetah(TaskSpec spec, ModelPtr model, LocomotionReward reward)
+      : MujocoTask(std::move(spec), std::move(model)), reward_(reward) {}
+
+  void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
+    const mjModel& m = model();
+    mj_resetData(&m, d);
+    for (int i = 0; i < kNq; ++i) {
+      d->qpos[i] = m.qpos0[i] + rng.Uniform(-kResetPosNoise, kResetPosNoise);
+    }
+    for (int i = 0; i < kNv; ++i) d->qvel[i] = kResetVelNoise * rng.Normal();
+    mj_forward(&m, d);
+    Observe(d, obs);
+  }
+
+  PreStep BeforeStep(const mjData* d) const noexcept override { return {d->qpos[0]}; }
+
+  StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
+                        float* obs) const noexcept override {
+    Observe(d, obs);
+    // healthy_reward is 0 (no alive bonus), and the episode never terminates (§4.5).
+    const double reward = reward_.Reward(true, pre.x, d->qpos[0], spec().dt(), d->qpos[0],
+                                         d->qvel[0], action, kActDim);
+    return {reward, false, false};
+  }
+
+ private:
+  // [qpos[1:9], qvel[0:9]], velocities not clipped
+  static void Observe(const mjData* d, float* obs) {
+    for (int i = 0; i < kNq - 1; ++i) obs[i] = static_cast<float>(d->qpos[i + 1]);
+    for (int i = 0; i < kNv; ++i) obs[kNq - 1 + i] = static_cast<float>(d->qvel[i]);
+  }
+
+  LocomotionReward reward_;
+};
+
+}  // namespace
+
+std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
+  const LocomotionReward reward = LocomotionReward::Resolve(
+      request, {.default_ctrl_cost_weight = 0.1, .healthy_reward = 0.0});
+  ModelPtr model =
+      CompileModel("halfcheetah.xml", {reinterpret_cast<const char*>(models::halfcheetah_xml),
+                                       models::halfcheetah_xml_size});
+  RequireModelDims(*model, "halfcheetah.xml", kNq, kNv, kActDim);
+  TaskSpec spec{.id = std::string(request.id),
+                .reward_variant = reward.Describe(),
+                .obs_dim = kObsDim,
+                .act_dim = kActDim,
+                .action_scale = 1.0,
+                .frame_skip = 5,
+                .timestep = model->opt.timestep,
+                .max_episode_steps = 1000,
+                .post_step = PostStep::kNone};
+  return std::make_shared<HalfCheetah>(std::move(spec), std::move(model), reward);
+}
+
+}  // namespace pbac::vecenv
