@@ -352,7 +352,7 @@ TEST(VecEnv, RejectsBadConfigAndBuffers) {
 
 TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
   const auto ids = TaskIds();
-  EXPECT_EQ(ids.size(), 15u);
+  EXPECT_EQ(ids.size(), 19u);
   for (const auto& id : ids) {
     auto task = MakeTask(id);
     EXPECT_EQ(task->spec().id, id);

@@ -1,0 +1,156 @@
+<!--
+  Humanoid-v5 (the OpenAI/Gymnasium 17-actuator humanoid on a free joint) for pbac.
+  Written for pbac from the published description of Gymnasium's Humanoid-v5 model
+  (Farama-Foundation/Gymnasium, gymnasium/envs/mujoco/assets/humanoid.xml; facts in
+  ../shared/spec/environments.md §6.1); physically identical: same bodies, joints, geoms, tendons
+  and actuators in the same order (actuator order abdomen_y, abdomen_z, ... differs from the joint
+  order, as in the original), same options and defaults. Not the DeepMind humanoid. Visual-only
+  elements (lights, cameras, textures, materials, colours), keyframe/user-data sizes and geom user
+  values are left out.
+  Target: MuJoCo 2.2.2 (limited / ctrllimited written explicitly; autolimits is off there).
+  Coordinates are local (body frames relative to the parent), angles in degrees.
+  qpos0 = 0 lies outside both knee ranges [-160, -2], so the knee limits are active from the first
+  step (faithful to the original; keep it).
+  The two fixed tendons have no stiffness, damping, limit or actuator: no dynamic effect, kept for
+  faithfulness.
+  <size>: capacities only, no effect on the dynamics (MuJoCo 2.2.2's defaults make every mjData
+  ~12 MB). Upper bounds for this model: 17 robot geoms (12 capsules, 5 spheres). Robot-floor: at
+  most 2 contacts per capsule-plane pair, 1 per sphere-plane pair -> 29 contacts, condim 3 ->
+  4 rows each (pyramidal) = 116 rows. Self-collision (condim 1, 1 row per contact): 111 geom pairs
+  lie in bodies that are neither the same nor parent/child, at most 2 contacts each -> 222
+  contacts / 222 rows. 17 limited hinges x 1 row = 17. Totals: 251 contacts, 355 rows. Capacities
+  nconmax 256, njmax 384 cover the bound (observed with random actions: ~10 contacts / ~32 rows).
+  Exceeding a capacity raises a MuJoCo warning that VecEnv treats as a physics fault.
+-->
+<mujoco model="humanoid">
+  <compiler angle="degree" coordinate="local" inertiafromgeom="true"/>
+  <option integrator="RK4" solver="PGS" iterations="50" timestep="0.003"/>
+  <size nconmax="256" njmax="384" nstack="262144"/>
+
+  <default>
+    <joint armature="1" damping="1" limited="true"/>
+    <geom contype="1" conaffinity="1" condim="1" margin="0.001"/>
+    <motor ctrllimited="true" ctrlrange="-0.4 0.4"/>
+  </default>
+
+  <worldbody>
+    <geom name="floor" type="plane" pos="0 0 0" size="20 20 0.125" condim="3" friction="1 0.1 0.1"/>
+
+    <body name="torso" pos="0 0 1.4">
+      <joint name="root" type="free" pos="0 0 0" limited="false" armature="0" damping="0"
+             stiffness="0"/>
+      <geom name="torso1" type="capsule" fromto="0 -0.07 0 0 0.07 0" size="0.07"/>
+      <geom name="head" type="sphere" pos="0 0 0.19" size="0.09"/>
+      <geom name="uwaist" type="capsule" fromto="-0.01 -0.06 -0.12 -0.01 0.06 -0.12" size="0.06"/>
+
+      <body name="lwaist" pos="-0.01 0 -0.26" quat="1 0 -0.002 0">
+        <geom name="lwaist" type="capsule" fromto="0 -0.06 0 0 0.06 0" size="0.06"/>
+        <joint name="abdomen_z" type="hinge" axis="0 0 1" pos="0 0 0.065" range="-45 45"
+               damping="5" stiffness="20" armature="0.02"/>
+        <joint name="abdomen_y" type="hinge" axis="0 1 0" pos="0 0 0.065" range="-75 30"
+               damping="5" stiffness="10" armature="0.02"/>
+
+        <body name="pelvis" pos="0 0 -0.165" quat="1 0 -0.002 0">
+          <joint name="abdomen_x" type="hinge" axis="1 0 0" pos="0 0 0.1" range="-35 35"
+                 damping="5" stiffness="10" armature="0.02"/>
+          <geom name="butt" type="capsule" fromto="-0.02 -0.07 0 -0.02 0.07 0" size="0.09"/>
+
+          <body name="right_thigh" pos="0 -0.1 -0.04">
+            <joint name="right_hip_x" type="hinge" axis="1 0 0" pos="0 0 0" range="-25 5"
+                   damping="5" stiffness="10" armature="0.01"/>
+            <joint name="right_hip_z" type="hinge" axis="0 0 1" pos="0 0 0" range="-60 35"
+                   damping="5" stiffness="10" armature="0.01"/>
+            <joint name="right_hip_y" type="hinge" axis="0 1 0" pos="0 0 0" range="-110 20"
+                   damping="5" stiffness="20" armature="0.008"/>
+            <geom name="right_thigh1" type="capsule" fromto="0 0 0 0 0.01 -0.34" size="0.06"/>
+            <body name="right_shin" pos="0 0.01 -0.403">
+              <joint name="right_knee" type="hinge" axis="0 -1 0" pos="0 0 0.02" range="-160 -2"
+                     armature="0.006"/>
+              <geom name="right_shin1" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.049"/>
+              <body name="right_foot" pos="0 0 -0.45">
+                <geom name="right_foot" type="sphere" pos="0 0 0.1" size="0.075"/>
+              </body>
+            </body>
+          </body>
+
+          <body name="left_thigh" pos="0 0.1 -0.04">
+            <joint name="left_hip_x" type="hinge" axis="-1 0 0" pos="0 0 0" range="-25 5"
+                   damping="5" stiffness="10" armature="0.01"/>
+            <joint name="left_hip_z" type="hinge" axis="0 0 -1" pos="0 0 0" range="-60 35"
+                   damping="5" stiffness="10" armature="0.01"/>
+            <joint name="left_hip_y" type="hinge" axis="0 1 0" pos="0 0 0" range="-110 20"
+                   damping="5" stiffness="20" armature="0.01"/>
+            <geom name="left_thigh1" type="capsule" fromto="0 0 0 0 -0.01 -0.34" size="0.06"/>
+            <body name="left_shin" pos="0 -0.01 -0.403">
+              <joint name="left_knee" type="hinge" axis="0 -1 0" pos="0 0 0.02" range="-160 -2"
+                     stiffness="1" armature="0.006"/>
+              <geom name="left_shin1" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.049"/>
+              <body name="left_foot" pos="0 0 -0.45">
+                <geom name="left_foot" type="sphere" pos="0 0 0.1" size="0.075"/>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <body name="right_upper_arm" pos="0 -0.17 0.06">
+        <joint name="right_shoulder1" type="hinge" axis="2 1 1" pos="0 0 0" range="-85 60"
+               stiffness="1" armature="0.0068"/>
+        <joint name="right_shoulder2" type="hinge" axis="0 -1 1" pos="0 0 0" range="-85 60"
+               stiffness="1" armature="0.0051"/>
+        <geom name="right_uarm1" type="capsule" fromto="0 0 0 0.16 -0.16 -0.16" size="0.04"/>
+        <body name="right_lower_arm" pos="0.18 -0.18 -0.18">
+          <joint name="right_elbow" type="hinge" axis="0 -1 1" pos="0 0 0" range="-90 50"
+                 stiffness="0" armature="0.0028"/>
+          <geom name="right_larm" type="capsule" fromto="0.01 0.01 0.01 0.17 0.17 0.17" size="0.031"/>
+          <geom name="right_hand" type="sphere" pos="0.18 0.18 0.18" size="0.04"/>
+        </body>
+      </body>
+
+      <body name="left_upper_arm" pos="0 0.17 0.06">
+        <joint name="left_shoulder1" type="hinge" axis="2 -1 1" pos="0 0 0" range="-60 85"
+               stiffness="1" armature="0.0068"/>
+        <joint name="left_shoulder2" type="hinge" axis="0 1 1" pos="0 0 0" range="-60 85"
+               stiffness="1" armature="0.0051"/>
+        <geom name="left_uarm1" type="capsule" fromto="0 0 0 0.16 0.16 -0.16" size="0.04"/>
+        <body name="left_lower_arm" pos="0.18 0.18 -0.18">
+          <joint name="left_elbow" type="hinge" axis="0 -1 -1" pos="0 0 0" range="-90 50"
+                 stiffness="0" armature="0.0028"/>
+          <geom name="left_larm" type="capsule" fromto="0.01 -0.01 0.01 0.17 -0.17 0.17" size="0.031"/>
+          <geom name="left_hand" type="sphere" pos="0.18 -0.18 0.18" size="0.04"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <fixed name="left_hipknee">
+      <joint joint="left_hip_y" coef="-1"/>
+      <joint joint="left_knee" coef="1"/>
+    </fixed>
+    <fixed name="right_hipknee">
+      <joint joint="right_hip_y" coef="-1"/>
+      <joint joint="right_knee" coef="1"/>
+    </fixed>
+  </tendon>
+
+  <actuator>
+    <motor name="abdomen_y" joint="abdomen_y" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="abdomen_z" joint="abdomen_z" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="abdomen_x" joint="abdomen_x" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_hip_x" joint="right_hip_x" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_hip_z" joint="right_hip_z" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_hip_y" joint="right_hip_y" gear="300" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_knee" joint="right_knee" gear="200" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_hip_x" joint="left_hip_x" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_hip_z" joint="left_hip_z" gear="100" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_hip_y" joint="left_hip_y" gear="300" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_knee" joint="left_knee" gear="200" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_shoulder1" joint="right_shoulder1" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_shoulder2" joint="right_shoulder2" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="right_elbow" joint="right_elbow" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_shoulder1" joint="left_shoulder1" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_shoulder2" joint="left_shoulder2" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <motor name="left_elbow" joint="left_elbow" gear="25" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+  </actuator>
+</mujoco>
