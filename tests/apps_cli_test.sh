@@ -31,8 +31,17 @@ expect 2 "--steps = 0" rollout --steps 0
 expect 2 "" no-such-command
 
 json=$("$pbac" envs --json) || { echo "FAIL: pbac envs --json"; failures=$((failures + 1)); }
-for key in '"id": "hopper"' '"obs_dim": 11' '"act_dim": 3' '"max_episode_steps": 1000' '"dt": 0.008'; do
-  grep -qF "$key" <<<"$json" || { echo "FAIL: envs --json lacks $key"; failures=$((failures + 1)); }
+# Every task with its dims (environments.md §15).
+table=$("$pbac" envs)
+for row in hopper:11:3 hopper-sparse:11:3 hopper-verysparse:11:3 walker2d:17:6 walker2d-sparse:17:6 \
+           halfcheetah:17:6 halfcheetah-sparse:17:6 ant:105:8 ant-sparse:105:8 ant-verysparse:105:8 \
+           humanoid:348:17 humanoid-sparse:348:17 humanoid-verysparse:348:17 cartpole-swingup:5:1 \
+           cartpole-swingup_sparse:5:1 ball_in_cup-catch:8:2 reacher-easy:6:2 reacher-hard:6:2 \
+           pendulum:3:1; do
+  IFS=: read -r id obs act <<<"$row"
+  [ "$(awk -v id="$id" '$1 == id {print $2 ":" $3}' <<<"$table")" = "$obs:$act" ] \
+    || { echo "FAIL: pbac envs: $row"; failures=$((failures + 1)); }
+  grep -qF "\"id\": \"$id\"" <<<"$json" || { echo "FAIL: envs --json lacks $id"; failures=$((failures + 1)); }
 done
 
 # train -> run folder -> eval -> export, end to end on a tiny configuration.

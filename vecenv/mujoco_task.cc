@@ -1,5 +1,13 @@
 #include "vecenv/mujoco_task.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <string>
+
 #include "core/error.h"
 
 namespace pbac::vecenv {
@@ -50,6 +58,87 @@ void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, i
                "{} does not fit the task: expected nq={} nv={} nu={}, found nq={} nv={} nu={}", what,
                nq, nv, nu, m.nq, m.nv, m.nu);
   }
+}
+
+namespace {
+
+std::string FoldLines(std::string text) {
+  for (char& c : text) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  while (!text.empty() && text.back() == ' ') text.pop_back();
+  return text;
+}
+
+const char* ObjectTypeName(mjtObj type) {
+  switch (type) {
+    case mjOBJ_BODY: return "body";
+    case mjOBJ_GEOM: return "geom";
+    case mjOBJ_SITE: return "site";
+    case mjOBJ_JOINT: return "joint";
+    case mjOBJ_ACTUATOR: return "actuator";
+    default: return "object";
+  }
+}
+
+ModelPtr LoadModelFile(const std::string& path) {
+  InstallMujocoHandlers();
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    core::Fail(core::ErrorKind::kInputData, "cannot load model {}: {}", path,
+               std::strerror(errno));
+  }
+  if (S_ISDIR(st.st_mode)) {
+    core::Fail(core::ErrorKind::kInputData, "cannot load model {}: it is a directory", path);
+  }
+  if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+    std::fclose(f);
+  } else {
+    core::Fail(core::ErrorKind::kInputData, "cannot read model {}: {}", path,
+               std::strerror(errno));
+  }
+  if (st.st_size == 0) {
+    core::Fail(core::ErrorKind::kInputData, "cannot compile model {}: the file is empty", path);
+  }
+  char error[1024] = {};
+  mjModel* model = mj_loadXML(path.c_str(), nullptr, error, sizeof(error));
+  if (model == nullptr) {
+    core::Fail(core::ErrorKind::kInputData, "cannot compile model {}: {}", path,
+               FoldLines(error));
+  }
+  ModelPtr result(model, MjModelDeleter{});
+  for (int i = 0; i < model->nu; ++i) {
+    const char* name = mj_id2name(model, mjOBJ_ACTUATOR, i);
+    const double lo = model->actuator_ctrlrange[2 * i], hi = model->actuator_ctrlrange[2 * i + 1];
+    if (!model->actuator_ctrllimited[i] || !std::isfinite(lo) || !std::isfinite(hi) || !(lo < hi)) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "model {}: actuator {} ('{}') has no finite control range (set ctrllimited=\"true\" "
+                 "and ctrlrange)",
+                 path, i, name != nullptr ? name : "");
+    }
+  }
+  return result;
+}
+
+}  // namespace
+
+ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
+                       std::string_view builtin_xml) {
+  if (!request.options.model_file) return CompileModel(builtin_file_name, builtin_xml);
+  return LoadModelFile(*request.options.model_file);
+}
+
+std::string TaskModelName(const TaskRequest& request, std::string_view builtin_file_name) {
+  return request.options.model_file ? *request.options.model_file : std::string(builtin_file_name);
+}
+
+int RequireModelObject(const mjModel& m, std::string_view what, mjtObj type, const char* name) {
+  const int id = mj_name2id(&m, type, name);
+  if (id < 0) {
+    core::Fail(core::ErrorKind::kInputData, "model {} does not fit the task: it has no {} named '{}'",
+               what, ObjectTypeName(type), name);
+  }
+  return id;
 }
 
 }  // namespace pbac::vecenv

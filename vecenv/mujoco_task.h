@@ -11,8 +11,11 @@
 #pragma once
 
 #include <memory>
+#include <string>
+#include <string_view>
 
 #include "vecenv/mujoco_model.h"
+#include "vecenv/registry.h"
 #include "vecenv/task.h"
 
 namespace pbac::vecenv {
@@ -63,5 +66,20 @@ class MujocoEnvInstance final : public EnvInstance {
 // Throws core::Error(kInputData) unless the model has nq, nv, nu as a task expects; `what` names
 // the model in the message.
 void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu);
+
+// The model a task factory runs: with no request.options.model_file, the built-in MJCF text
+// compiled under `builtin_file_name`; with one, that file loaded from disk (mj_loadXML, so
+// <include> resolves relative to its folder), after refusing a missing path, a directory or an
+// unreadable file. Every actuator of a user model must be ctrllimited with a finite range.
+// Throws core::Error(kInputData), one line naming the path.
+ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
+                       std::string_view builtin_xml);
+
+// How messages name the task's model: the user's path, or the built-in file name.
+std::string TaskModelName(const TaskRequest& request, std::string_view builtin_file_name);
+
+// Throws core::Error(kInputData) naming `what` and `name` unless the model has an object of that
+// type and name; returns its id.
+int RequireModelObject(const mjModel& m, std::string_view what, mjtObj type, const char* name);
 
 }  // namespace pbac::vecenv

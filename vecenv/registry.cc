@@ -1,6 +1,9 @@
 #include "vecenv/registry.h"
 
+#include <vector>
+
 #include "core/error.h"
+#include "core/rng.h"
 #include "core/strings.h"
 #include "vecenv/task.h"
 
@@ -24,6 +27,28 @@ constexpr Entry kEntries[] = {
 #undef PBAC_TASK
 };
 
+// M8: a user model must survive a short rollout before any training starts.
+constexpr int kLoadCheckSteps = 200;
+
+void CheckModelFileRollout(const Task& task, const std::string& path) {
+  const TaskSpec& spec = task.spec();
+  std::unique_ptr<EnvInstance> env = task.MakeInstance();
+  std::vector<float> obs(static_cast<size_t>(spec.obs_dim));
+  std::vector<float> action(static_cast<size_t>(spec.act_dim));
+  core::RngStream reset_rng(0, core::StreamPurpose::kTest, 0);
+  core::RngStream action_rng(0, core::StreamPurpose::kTest, 1);
+  env->Reset(reset_rng, obs.data());
+  for (int step = 1; step <= kLoadCheckSteps; ++step) {
+    for (float& a : action) a = static_cast<float>(action_rng.Uniform(-1.0, 1.0));
+    const StepOutcome out = env->Step(action.data(), obs.data());
+    if (out.physics_fault) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "model {} diverges: physics fault at step {} of the load-time check", path, step);
+    }
+    if (out.terminated) env->Reset(reset_rng, obs.data());
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> TaskIds() {
@@ -34,7 +59,10 @@ std::vector<std::string> TaskIds() {
 
 std::shared_ptr<const Task> MakeTask(std::string_view id, const TaskOptions& options) {
   for (const Entry& e : kEntries) {
-    if (e.id == id) return e.factory(TaskRequest{e.id, e.variant, options});
+    if (e.id != id) continue;
+    std::shared_ptr<const Task> task = e.factory(TaskRequest{e.id, e.variant, options});
+    if (options.model_file) CheckModelFileRollout(*task, *options.model_file);
+    return task;
   }
   const auto ids = TaskIds();
   const std::string closest = core::ClosestMatch(id, ids);

@@ -22,6 +22,10 @@ class Task;
 struct TaskOptions {
   std::optional<double> delay;             // position-delay threshold c in metres (§7.1)
   std::optional<double> ctrl_cost_weight;  // control-cost weight w
+  // A user's MJCF file loaded in place of the task's built-in model (env.model_file). MakeTask
+  // refuses it with core::Error(kInputData) if it cannot be read or compiled, does not fit the
+  // task, has an actuator without a control range, or faults in a short load-time rollout.
+  std::optional<std::string> model_file;
 };
 
 // What a factory receives: the registry line's id and variant, and the user's options.

@@ -7,6 +7,7 @@ namespace pbac::train {
 
 void RunConfig::Validate() {
   trainer.seed = static_cast<uint64_t>(seed);
+  if (!model_file.empty()) task_options.model_file = model_file;
   trainer.Validate();
   pbac.Validate();
   const int max_threads = 4 * core::ThreadPool::HardwareConcurrency();
@@ -28,6 +29,8 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddOptionalDouble("env.ctrl_cost_weight", &run.task_options.ctrl_cost_weight,
                       "control-cost weight w (locomotion tasks)")
       .Min(0);
+  s.AddString("env.model_file", &run.model_file,
+              "MJCF file loaded in place of the task's built-in model (empty: built-in)");
   // training
   s.AddInt("training.max_steps", &t.total_timesteps, "env steps (transitions) in total").Min(1);
   s.AddInt("training.warmup_steps", &t.warmup_steps, "uniform-random steps before learning")

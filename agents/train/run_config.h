@@ -29,6 +29,7 @@ struct RunConfig {
   // env
   std::string env_name = "hopper";
   vecenv::TaskOptions task_options;
+  std::string model_file;  // env.model_file; Validate() copies it into task_options when non-empty
   // model
   std::string model_name = "pbac";
   agents::PbacConfig pbac;

@@ -67,6 +67,7 @@ struct RolloutArgs {
   uint64_t seed = 1;
   std::optional<double> delay;
   std::optional<double> ctrl_cost_weight;
+  std::optional<std::string> model_file;
 };
 
 void Rollout(const RolloutArgs& args) {
@@ -74,7 +75,7 @@ void Rollout(const RolloutArgs& args) {
   const int max_threads = 4 * core::ThreadPool::HardwareConcurrency();
   core::RequireConfig(args.threads >= 1 && args.threads <= max_threads, "--threads", args.threads,
                       fmt::format("an integer in [1, {}]", max_threads));
-  const auto task = vecenv::MakeTask(args.env, {args.delay, args.ctrl_cost_weight});
+  const auto task = vecenv::MakeTask(args.env, {args.delay, args.ctrl_cost_weight, args.model_file});
   vecenv::VecEnv envs(task, {.num_envs = args.num_envs, .seed = args.seed});
   core::ThreadPool pool(args.threads);
   const int act_dim = envs.spec().act_dim;
@@ -133,6 +134,8 @@ int Main(int argc, char** argv) {
   rollout_cmd->add_option("--seed", rollout.seed, "seed");
   rollout_cmd->add_option("--delay", rollout.delay, "position-delay threshold c (locomotion)");
   rollout_cmd->add_option("--ctrl-cost-weight", rollout.ctrl_cost_weight, "control-cost weight");
+  rollout_cmd->add_option("--model-file,--env.model_file", rollout.model_file,
+                          "MJCF file loaded in place of the task's built-in model");
 
   CLI::App* train_cmd = app.add_subcommand(
       "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");

@@ -82,9 +82,12 @@ TEST(VecEnv, ByteIdenticalForOneTwoAndFourThreads) {
   EXPECT_FALSE(BytesEqual(one, RunVecEnv("hopper", 16, 2, 1000, /*seed=*/43)));
 }
 
-TEST(VecEnv, CartpoleByteIdenticalAcrossThreads) {
-  EXPECT_TRUE(BytesEqual(RunVecEnv("cartpole-swingup", 8, 1, 1200),
-                         RunVecEnv("cartpole-swingup", 8, 2, 1200)));
+// Every registered task, through its episode boundaries where it has short ones.
+TEST(VecEnv, EveryTaskByteIdenticalAcrossThreads) {
+  for (const std::string& id : TaskIds()) {
+    const int steps = MakeTask(id)->spec().max_episode_steps + 50;  // crosses a time limit
+    EXPECT_TRUE(BytesEqual(RunVecEnv(id, 6, 1, steps), RunVecEnv(id, 6, 2, steps, 42, 1))) << id;
+  }
 }
 
 // The same envs stepped one at a time, by hand, with the documented semantics.

@@ -105,11 +105,14 @@ class Ant final : public MujocoTask {
 std::shared_ptr<const Task> MakeAnt(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 0.5, .verysparse_delay = 2.0});
-  ModelPtr model = CompileModel(
+  ModelPtr model = LoadTaskModel(request,
       "ant.xml", {reinterpret_cast<const char*>(models::ant_xml), models::ant_xml_size});
-  RequireModelDims(*model, "ant.xml", kNq, kNv, kActDim);
-  PBAC_CHECK(model->nbody == kNbody, "ant.xml has {} bodies, the cfrc_ext slices assume {}",
+  RequireModelDims(*model, TaskModelName(request, "ant.xml"), kNq, kNv, kActDim);
+  if (model->nbody != kNbody) {
+    core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: it has {} bodies, the cfrc_ext slices assume {}",
+               TaskModelName(request, "ant.xml"),
              model->nbody, kNbody);
+  }
   std::string variant = reward.Describe();
   if (!reward.position_delay) variant += " contact=0.0005";
   TaskSpec spec{.id = std::string(request.id),

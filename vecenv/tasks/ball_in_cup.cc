@@ -85,10 +85,14 @@ class BallInCup final : public MujocoTask {
 
 std::shared_ptr<const Task> MakeBallInCup(const TaskRequest& request) {
   RequireNoTaskOptions(request);
-  ModelPtr model = CompileModel("ball_in_cup.xml",
+  ModelPtr model = LoadTaskModel(request, "ball_in_cup.xml",
                                 {reinterpret_cast<const char*>(models::ball_in_cup_xml),
                                  models::ball_in_cup_xml_size});
-  RequireModelDims(*model, "ball_in_cup.xml", 4, 4, 2);
+  const std::string name = TaskModelName(request, "ball_in_cup.xml");
+  RequireModelDims(*model, name, 4, 4, 2);
+  RequireModelObject(*model, name, mjOBJ_BODY, "ball");
+  RequireModelObject(*model, name, mjOBJ_GEOM, "ball");
+  RequireModelObject(*model, name, mjOBJ_SITE, "target");
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = "dmc catch (0/1, ball inside the cup)",
                 .obs_dim = kObsDim,

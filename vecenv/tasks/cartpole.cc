@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/error.h"
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 #include "vecenv/reward_terms.h"
@@ -75,9 +76,14 @@ class Cartpole final : public MujocoTask {
 std::shared_ptr<const Task> MakeCartpole(const TaskRequest& request) {
   RequireNoTaskOptions(request);
   const bool sparse = request.variant == "swingup_sparse";
-  ModelPtr model = CompileModel("cartpole.xml", {reinterpret_cast<const char*>(models::cartpole_xml),
+  ModelPtr model = LoadTaskModel(request, "cartpole.xml", {reinterpret_cast<const char*>(models::cartpole_xml),
                                                  models::cartpole_xml_size});
-  RequireModelDims(*model, "cartpole.xml", 2, 2, 1);
+  const std::string name = TaskModelName(request, "cartpole.xml");
+  RequireModelDims(*model, name, 2, 2, 1);
+  if (RequireModelObject(*model, name, mjOBJ_BODY, "pole_1") != kPoleBody) {
+    core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: body pole_1 must be body {}",
+               name, kPoleBody);
+  }
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = sparse ? "dmc swingup_sparse (0/1)" : "dmc swingup (smooth, [0,1])",
                 .obs_dim = kObsDim,

@@ -66,9 +66,9 @@ std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 0.1, .healthy_reward = 0.0});
   ModelPtr model =
-      CompileModel("halfcheetah.xml", {reinterpret_cast<const char*>(models::halfcheetah_xml),
+      LoadTaskModel(request, "halfcheetah.xml", {reinterpret_cast<const char*>(models::halfcheetah_xml),
                                        models::halfcheetah_xml_size});
-  RequireModelDims(*model, "halfcheetah.xml", kNq, kNv, kActDim);
+  RequireModelDims(*model, TaskModelName(request, "halfcheetah.xml"), kNq, kNv, kActDim);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,

@@ -76,9 +76,9 @@ class Hopper final : public MujocoTask {
 std::shared_ptr<const Task> MakeHopper(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 1e-3, .verysparse_delay = 1.0});
-  ModelPtr model = CompileModel(
+  ModelPtr model = LoadTaskModel(request,
       "hopper.xml", {reinterpret_cast<const char*>(models::hopper_xml), models::hopper_xml_size});
-  RequireModelDims(*model, "hopper.xml", 6, 6, 3);
+  RequireModelDims(*model, TaskModelName(request, "hopper.xml"), 6, 6, 3);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,

@@ -124,12 +124,15 @@ std::shared_ptr<const Task> MakeHumanoid(const TaskRequest& request) {
                 .verysparse_delay = 1.0,
                 .healthy_reward = 5.0,
                 .forward_weight = 1.25});
-  ModelPtr model = CompileModel(
+  ModelPtr model = LoadTaskModel(request,
       "humanoid.xml",
       {reinterpret_cast<const char*>(models::humanoid_xml), models::humanoid_xml_size});
-  RequireModelDims(*model, "humanoid.xml", kNq, kNv, kActDim);
-  PBAC_CHECK(model->nbody == kNbody, "humanoid.xml has {} bodies, the observation assumes {}",
+  RequireModelDims(*model, TaskModelName(request, "humanoid.xml"), kNq, kNv, kActDim);
+  if (model->nbody != kNbody) {
+    core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: it has {} bodies, the observation assumes {}",
+               TaskModelName(request, "humanoid.xml"),
              model->nbody, kNbody);
+  }
   std::string variant = reward.Describe();
   if (!reward.position_delay) variant += " on-ctrl contact=5e-07 cap=10";
   TaskSpec spec{.id = std::string(request.id),

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/error.h"
 #include "vecenv/registry.h"
 #include "vecenv/task.h"
 
@@ -76,6 +77,11 @@ class Pendulum final : public Task {
 
 std::shared_ptr<const Task> MakePendulum(const TaskRequest& request) {
   RequireNoTaskOptions(request);
+  if (request.options.model_file) {
+    core::Fail(core::ErrorKind::kUsage,
+               "env.model_file is set ({}), but env {} has no MuJoCo model to replace",
+               *request.options.model_file, request.id);
+  }
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = "gymnasium Pendulum-v1 -(th^2 + 0.1 thdot^2 + 0.001 u^2)",
                 .obs_dim = kObsDim,

@@ -88,9 +88,16 @@ class Reacher final : public MujocoTask {
 std::shared_ptr<const Task> MakeReacher(const TaskRequest& request) {
   RequireNoTaskOptions(request);
   const bool hard = request.variant == "hard";
-  ModelPtr model = CompileModel("reacher.xml", {reinterpret_cast<const char*>(models::reacher_xml),
+  ModelPtr model = LoadTaskModel(request, "reacher.xml", {reinterpret_cast<const char*>(models::reacher_xml),
                                                 models::reacher_xml_size});
-  RequireModelDims(*model, "reacher.xml", 2, 2, 2);
+  const std::string name = TaskModelName(request, "reacher.xml");
+  RequireModelDims(*model, name, 2, 2, 2);
+  RequireModelObject(*model, name, mjOBJ_GEOM, "finger");
+  RequireModelObject(*model, name, mjOBJ_JOINT, "wrist");
+  if (model->nuserdata < 3) {
+    core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: nuserdata {} < 3", name,
+               model->nuserdata);
+  }
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = hard ? "dmc hard (0/1, target radius 0.015)"
                                        : "dmc easy (0/1, target radius 0.05)",

@@ -75,9 +75,9 @@ class Walker2d final : public MujocoTask {
 std::shared_ptr<const Task> MakeWalker2d(const TaskRequest& request) {
   const LocomotionReward reward =
       LocomotionReward::Resolve(request, {.default_ctrl_cost_weight = 1e-3});
-  ModelPtr model = CompileModel("walker2d.xml", {reinterpret_cast<const char*>(models::walker2d_xml),
+  ModelPtr model = LoadTaskModel(request, "walker2d.xml", {reinterpret_cast<const char*>(models::walker2d_xml),
                                                  models::walker2d_xml_size});
-  RequireModelDims(*model, "walker2d.xml", kNq, kNv, kActDim);
+  RequireModelDims(*model, TaskModelName(request, "walker2d.xml"), kNq, kNv, kActDim);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,
