@@ -139,6 +139,17 @@ BENCHMARK_CAPTURE(BM_VecEnvThreadSpeedup, hopper, "hopper")
     ->MinTime(3.0)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_VecEnvStep, cartpole, "cartpole-swingup")->Apply(VecEnvArgs);
+// The other MuJoCo tasks at 16 envs (their ratio to the raw loop they need).
+void TaskArgs(benchmark::internal::Benchmark* b) {
+  b->Args({16, 1})->Args({16, 2})->ArgNames({"num_envs", "threads"})->UseManualTime();
+  b->MinTime(1.0)->Unit(benchmark::kMicrosecond);
+}
+BENCHMARK_CAPTURE(BM_VecEnvStep, walker2d, "walker2d")->Apply(TaskArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, halfcheetah, "halfcheetah")->Apply(TaskArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, ant, "ant")->Apply(TaskArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, humanoid, "humanoid")->Apply(TaskArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, reacher, "reacher-hard")->Apply(TaskArgs);
+BENCHMARK_CAPTURE(BM_VecEnvStep, ball_in_cup, "ball_in_cup-catch")->Apply(TaskArgs);
 
 }  // namespace
 }  // namespace pbac
