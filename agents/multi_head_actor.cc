@@ -117,16 +117,14 @@ void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a
 
 void MultiHeadActor::HeadMeans(float* a) const {
   PBAC_CHECK(batch_ > 0, "HeadMeans before Forward");
-  const int per_head = outputs_per_head();
-  for (int b = 0; b < batch_; ++b) {
-    for (int h = 0; h < config_.num_heads; ++h) {
-      const float* src = &out_[(int64_t{b} * config_.num_heads + h) * per_head];
-      float* dst = &a[(int64_t{b} * config_.num_heads + h) * act_dim_];
-      for (int j = 0; j < act_dim_; ++j) {
-        dst[j] = config_.kind == ActorKind::kSoft ? std::tanh(src[j]) : ClampedTanh(src[j]);
-      }
-    }
+  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  if (config_.kind == ActorKind::kSoft) {
+    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    kernels::SquashedGaussianMeanAction(shape, {out_.data(), size_t(shape.out_size())},
+                                        {a, size_t(n)});
+    return;
   }
+  for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i]);
 }
 
 }  // namespace pbac::agents

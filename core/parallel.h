@@ -48,6 +48,8 @@ class ThreadPool {
 
   // Number of hardware threads this process may use.
   static int HardwareConcurrency();
+  // Throws core::Error(kUsage) naming `key` unless 1 <= threads <= 4 x HardwareConcurrency().
+  static void RequireValidThreadCount(const char* key, int threads);
 
  private:
   struct Impl;

@@ -10,10 +10,7 @@ void RunConfig::Validate() {
   if (!model_file.empty()) task_options.model_file = model_file;
   trainer.Validate();
   pbac.Validate();
-  const int max_threads = 4 * core::ThreadPool::HardwareConcurrency();
-  core::RequireConfig(threads >= 1 && threads <= max_threads, "system.threads", threads,
-                      fmt::format("an integer in [1, {}] (4 x the {} hardware threads)",
-                                  max_threads, core::ThreadPool::HardwareConcurrency()));
+  core::ThreadPool::RequireValidThreadCount("system.threads", threads);
   core::RequireConfig(pbac.batch_size <= trainer.buffer_size, "training.batch_size",
                       pbac.batch_size, "at most training.buffer_size");
 }

@@ -52,11 +52,11 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
   if (ec) core::Fail(core::ErrorKind::kIo, "cannot create run folder {}: {}", dir_.string(), ec.message());
 
   std::ofstream config = Open(dir_ / "config.json");
-  WriteLine(config, dir_ / "config.json",
+  WriteLine(config, "config.json",
             nlohmann::json{{"config", info.config}, {"provenance", info.provenance}}.dump(2));
 
   metrics_ = Open(dir_ / "metrics.jsonl");
-  WriteLine(metrics_, dir_ / "metrics.jsonl",
+  WriteLine(metrics_, "metrics.jsonl",
             nlohmann::json{{"schema",
                             {{"version", kSchemaVersion},
                              {"key", "step"},
@@ -70,20 +70,20 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                 .dump());
   timing_ = Open(dir_ / "timing.jsonl");
   eval_ = Open(dir_ / "eval.csv");
-  WriteLine(eval_, dir_ / "eval.csv", "step,episode,return,length");
+  WriteLine(eval_, "eval.csv", "step,episode,return,length");
   episodes_ = Open(dir_ / "episodes.csv");
-  WriteLine(episodes_, dir_ / "episodes.csv",
+  WriteLine(episodes_, "episodes.csv",
             fmt::format("#{}", nlohmann::json{{"t_start", static_cast<double>(std::time(nullptr))},
                                               {"env_id", info.env_id}}
                                    .dump()));
-  WriteLine(episodes_, dir_ / "episodes.csv", "r,l,t");
+  WriteLine(episodes_, "episodes.csv", "r,l,t");
 }
 
-void RunWriter::WriteLine(std::ofstream& out, const std::filesystem::path& path,
-                          const std::string& line) {
+void RunWriter::WriteLine(std::ofstream& out, const char* file_name, const std::string& line) {
   out << line << '\n';
   if (!out) {
-    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", path.string(), std::strerror(errno));
+    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / file_name).string(),
+               std::strerror(errno));
   }
 }
 
@@ -96,8 +96,8 @@ void RunWriter::OnEpisode(const EpisodeRecord& e) {
                       {"charts/episodic_return", JsonNumber(e.episode_return)},
                       {"charts/episodic_length", e.length}};
   if (e.physics_reset) line["charts/physics_reset"] = 1;
-  WriteLine(metrics_, dir_ / "metrics.jsonl", line.dump());
-  WriteLine(episodes_, dir_ / "episodes.csv",
+  WriteLine(metrics_, "metrics.jsonl", line.dump());
+  WriteLine(episodes_, "episodes.csv",
             fmt::format("{},{},{:.6f}", e.episode_return, e.length, ElapsedSeconds()));
 }
 
@@ -116,13 +116,13 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
                             {"losses/qf_mean", JsonNumber(m.q_mean)},
                             {"losses/target_mean", JsonNumber(m.target_mean)},
                             {"losses/log_pi_mean", JsonNumber(m.log_pi_mean)}};
-  WriteLine(metrics_, dir_ / "metrics.jsonl", line.dump());
+  WriteLine(metrics_, "metrics.jsonl", line.dump());
   const double now = ElapsedSeconds();
   const double sps = now > last_timing_seconds_
                          ? static_cast<double>(global_step - last_timing_step_) /
                                (now - last_timing_seconds_)
                          : 0.0;
-  WriteLine(timing_, dir_ / "timing.jsonl",
+  WriteLine(timing_, "timing.jsonl",
             nlohmann::json{{"step", global_step}, {"charts/SPS", sps}, {"time/elapsed_s", now}}
                 .dump());
   last_timing_step_ = global_step;
@@ -131,10 +131,10 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
 
 void RunWriter::OnEval(const EvalRecord& e) {
   for (size_t i = 0; i < e.returns.size(); ++i) {
-    WriteLine(eval_, dir_ / "eval.csv",
+    WriteLine(eval_, "eval.csv",
               fmt::format("{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i]));
   }
-  WriteLine(metrics_, dir_ / "metrics.jsonl",
+  WriteLine(metrics_, "metrics.jsonl",
             nlohmann::json{{"step", e.global_step},
                            {"eval/mean_return", JsonNumber(e.mean_return())},
                            {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}}
@@ -165,7 +165,7 @@ nlohmann::json RunWriter::Finish(const TrainResult& result) {
        {{"wall_time_s", wall},
         {"env_steps_per_s", wall > 0 ? static_cast<double>(result.env_steps) / wall : 0.0}}}};
   std::ofstream out = Open(dir_ / "summary.json");
-  WriteLine(out, dir_ / "summary.json", summary.dump(2));
+  WriteLine(out, "summary.json", summary.dump(2));
   for (std::ofstream* f : {&metrics_, &timing_, &eval_, &episodes_}) f->flush();
   return summary;
 }

@@ -50,7 +50,8 @@ class RunWriter : public TrainSink {
   nlohmann::json Finish(const TrainResult& result);
 
  private:
-  void WriteLine(std::ofstream& out, const std::filesystem::path& path, const std::string& line);
+  // file_name (inside dir_) is only for the error message.
+  void WriteLine(std::ofstream& out, const char* file_name, const std::string& line);
   double ElapsedSeconds() const;
 
   std::filesystem::path dir_;

@@ -72,9 +72,7 @@ struct RolloutArgs {
 
 void Rollout(const RolloutArgs& args) {
   core::RequireConfig(args.steps >= 1, "--steps", args.steps, "an integer >= 1");
-  const int max_threads = 4 * core::ThreadPool::HardwareConcurrency();
-  core::RequireConfig(args.threads >= 1 && args.threads <= max_threads, "--threads", args.threads,
-                      fmt::format("an integer in [1, {}]", max_threads));
+  core::ThreadPool::RequireValidThreadCount("--threads", args.threads);
   const auto task = vecenv::MakeTask(args.env, {args.delay, args.ctrl_cost_weight, args.model_file});
   vecenv::VecEnv envs(task, {.num_envs = args.num_envs, .seed = args.seed});
   core::ThreadPool pool(args.threads);
