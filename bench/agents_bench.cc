@@ -58,22 +58,16 @@ void BM_PbacUpdate(benchmark::State& state) {
   auto run_update = [&] { benchmark::DoNotOptimize(agent.Update(pool, batch)); };
   run_update();  // warm-up
   run_floor();
-  double ours = 0, floor = 0;
-  int64_t iterations = 0;
-  for (auto _ : state) {
-    const auto [t_ours, t_floor] = bench::TimeSideBySide(iterations, run_update, run_floor);
-    ours += t_ours;
-    floor += t_floor;
-    state.SetIterationTime(t_ours);
-    ++iterations;
-  }
+  bench::SideBySide timing;
+  for (auto _ : state) state.SetIterationTime(timing.Time(run_update, run_floor));
   const double flops = 2 * actor_floor.ForwardFlops() + actor_floor.BackwardParamsFlops() +
                        3 * critic_floor.ForwardFlops() + critic_floor.BackwardParamsFlops() +
                        critic_floor.BackwardToInputFlops(act_dim);
-  const double n = static_cast<double>(iterations);
+  const double n = static_cast<double>(timing.iterations());
+  const double ours = timing.OursTotal(), floor = timing.BaselineTotal();
   state.counters["updates_per_s"] = n / ours;
   state.counters["floor_updates_per_s"] = n / floor;
-  state.counters["ratio_to_floor"] = ours / floor;
+  state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
   state.counters["gflops"] = flops * n / ours * 1e-9;
   state.counters["floor_gflops"] = flops * n / floor * 1e-9;
 }

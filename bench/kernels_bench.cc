@@ -7,7 +7,7 @@
 // backward dZᵀ·A and dZ·W per layer (no input gradient). Counters:
 //   gflops            our fused pass, counting the GEMM flops only
 //   floor_gflops      the bare GEMMs
-//   ratio_to_floor    our time / floor time (target <= 1.10 at K = 10, B = 256, 2 threads)
+//   ratio_to_floor    median our time / median floor time per iteration (target <= 1.10 at K = 10, B = 256, 2 threads)
 // Hopper, Ant and Humanoid critic inputs are obs + act = 14, 113 (105 + 8), 365 (348 + 17).
 #include <vector>
 
@@ -58,20 +58,16 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   };
   run_ours();  // warm-up: first touch of the workspace pages
   run_floor();
-  double ours = 0, bare = 0;
-  int64_t iterations = 0;
+  bench::SideBySide timing;
   for (auto _ : state) {
-    const auto [t_ours, t_floor] = bench::TimeSideBySide(iterations, run_ours, run_floor);
+    state.SetIterationTime(timing.Time(run_ours, run_floor));
     benchmark::DoNotOptimize(grads.data());
-    ours += t_ours;
-    bare += t_floor;
-    state.SetIterationTime(t_ours);
-    ++iterations;
   }
   const double flops = floor.ForwardFlops() + floor.BackwardParamsFlops();
-  state.counters["gflops"] = flops * static_cast<double>(iterations) / ours * 1e-9;
-  state.counters["floor_gflops"] = flops * static_cast<double>(iterations) / bare * 1e-9;
-  state.counters["ratio_to_floor"] = ours / bare;
+  const double n = static_cast<double>(timing.iterations());
+  state.counters["gflops"] = flops * n / timing.OursTotal() * 1e-9;
+  state.counters["floor_gflops"] = flops * n / timing.BaselineTotal() * 1e-9;
+  state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
 }
 
 void CriticArgs(benchmark::internal::Benchmark* b) {

@@ -7,7 +7,8 @@
 // same pool with the same chunking. Counters:
 //   env_steps_per_s   VecEnv env steps per second
 //   raw_steps_per_s   raw-loop env steps per second
-//   ratio_to_raw      raw time / VecEnv time (1.0 = no engine overhead; target >= 0.95)
+//   ratio_to_raw      median raw time / median VecEnv time per iteration (1.0 = no engine
+//                     overhead; target >= 0.95)
 // The reported time is the VecEnv's (manual timing); copying states for the raw loop is untimed.
 // The 2-thread speedup is env_steps_per_s at threads:2 over threads:1, same num_envs.
 #include <algorithm>
@@ -58,7 +59,7 @@ void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
     return static_cast<vecenv::MujocoEnvInstance&>(envs.env(i)).data();
   };
 
-  double vec_seconds = 0, raw_seconds = 0;
+  bench::SideBySide timing;
   int64_t iteration = 0;
   for (auto _ : state) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
@@ -73,18 +74,15 @@ void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
       });
     };
     auto run_vec = [&] { envs.Step(pool, {a, num_envs, act_dim}, buf.view()); };
-    const auto [vec_s, raw_s] = bench::TimeSideBySide(iteration, run_vec, run_raw);
+    state.SetIterationTime(timing.Time(run_vec, run_raw));
     benchmark::ClobberMemory();
-    vec_seconds += vec_s;
-    raw_seconds += raw_s;
-    state.SetIterationTime(vec_s);
     ++iteration;
   }
   const double steps = static_cast<double>(iteration) * num_envs;
   state.SetItemsProcessed(static_cast<int64_t>(steps));
-  state.counters["env_steps_per_s"] = steps / vec_seconds;
-  state.counters["raw_steps_per_s"] = steps / raw_seconds;
-  state.counters["ratio_to_raw"] = raw_seconds / vec_seconds;
+  state.counters["env_steps_per_s"] = steps / timing.OursTotal();
+  state.counters["raw_steps_per_s"] = steps / timing.BaselineTotal();
+  state.counters["ratio_to_raw"] = timing.BaselineMedian() / timing.OursMedian();
   state.counters["physics_resets"] = static_cast<double>(envs.TotalCounters().physics_resets);
   state.SetLabel(std::string(task_id));
 }
@@ -112,22 +110,19 @@ void BM_VecEnvThreadSpeedup(benchmark::State& state, const char* task_id) {
   std::vector<float> actions(static_cast<size_t>(kActionTableSteps) * num_envs * act_dim);
   core::RngStream rng(1, core::StreamPurpose::kTest, 0);
   for (float& a : actions) a = static_cast<float>(rng.Uniform(-1, 1));
-  double t_one = 0, t_two = 0;
+  bench::SideBySide timing;
   int64_t iteration = 0;
   for (auto _ : state) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
-    const auto [s1, s2] = bench::TimeSideBySide(
-        iteration, [&] { envs_one.Step(one, {a, num_envs, act_dim}, buf_one.view()); },
-        [&] { envs_two.Step(two, {a, num_envs, act_dim}, buf_two.view()); });
-    t_one += s1;
-    t_two += s2;
-    state.SetIterationTime(s2);
+    state.SetIterationTime(
+        timing.Time([&] { envs_two.Step(two, {a, num_envs, act_dim}, buf_two.view()); },
+                    [&] { envs_one.Step(one, {a, num_envs, act_dim}, buf_one.view()); }));
     ++iteration;
   }
   const double steps = static_cast<double>(iteration) * num_envs;
-  state.counters["env_steps_per_s_1_thread"] = steps / t_one;
-  state.counters["env_steps_per_s_2_threads"] = steps / t_two;
-  state.counters["speedup_2_threads"] = t_one / t_two;
+  state.counters["env_steps_per_s_1_thread"] = steps / timing.BaselineTotal();
+  state.counters["env_steps_per_s_2_threads"] = steps / timing.OursTotal();
+  state.counters["speedup_2_threads"] = timing.BaselineMedian() / timing.OursMedian();
 }
 
 BENCHMARK_CAPTURE(BM_VecEnvStep, hopper, "hopper")->Apply(VecEnvArgs);

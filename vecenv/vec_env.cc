@@ -15,6 +15,13 @@ namespace {
 constexpr float kMaxActionMagnitude = 1e10f;
 constexpr int64_t kTargetChunks = 16;
 
+// Floats per row of per-env scratch: whole cache lines, so that envs stepped on different
+// threads never write the same line.
+size_t PaddedToCacheLine(int floats) {
+  constexpr size_t kFloatsPerLine = 64 / sizeof(float);
+  return (static_cast<size_t>(floats) + kFloatsPerLine - 1) / kFloatsPerLine * kFloatsPerLine;
+}
+
 bool AllFinite(const float* x, int n) {
   for (int i = 0; i < n; ++i) {
     if (!std::isfinite(x[i])) return false;
@@ -46,8 +53,10 @@ VecEnv::VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config)
     slots_.push_back(Slot{task_->MakeInstance(),
                           core::RngStream(config_.seed, config_.reset_stream, i), 0, {}});
   }
-  clipped_actions_.resize(static_cast<size_t>(config_.num_envs) * spec().act_dim);
-  last_obs_.resize(static_cast<size_t>(config_.num_envs) * spec().obs_dim);
+  clipped_stride_ = PaddedToCacheLine(spec().act_dim);
+  last_obs_stride_ = PaddedToCacheLine(spec().obs_dim);
+  clipped_actions_.resize(static_cast<size_t>(config_.num_envs) * clipped_stride_);
+  last_obs_.resize(static_cast<size_t>(config_.num_envs) * last_obs_stride_);
 }
 
 int64_t VecEnv::chunk_size() const {
@@ -73,7 +82,7 @@ void VecEnv::Reset(core::ThreadPool& pool, core::MatrixView<float> obs) {
       SetCurrentEnvIndex(static_cast<int>(i));
       slot.instance->Reset(slot.rng, obs.row(i));
       slot.episode_step = 0;
-      std::memcpy(&last_obs_[i * obs_dim], obs.row(i), sizeof(float) * obs_dim);
+      std::memcpy(&last_obs_[i * last_obs_stride_], obs.row(i), sizeof(float) * obs_dim);
     }
     SetCurrentEnvIndex(-1);
   });
@@ -135,14 +144,14 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   Slot& slot = slots_[i];
   SetCurrentEnvIndex(i);
 
-  float* clipped = &clipped_actions_[static_cast<size_t>(i) * s.act_dim];
+  float* clipped = &clipped_actions_[static_cast<size_t>(i) * clipped_stride_];
   for (int j = 0; j < s.act_dim; ++j) {
     clipped[j] = std::clamp(action[j], -1.0f, 1.0f);
     slot.counters.clipped_action_values += clipped[j] != action[j];
   }
 
   float* final_obs = out.final_obs.row(i);
-  float* last_obs = &last_obs_[static_cast<size_t>(i) * s.obs_dim];
+  float* last_obs = &last_obs_[static_cast<size_t>(i) * last_obs_stride_];
   StepOutcome outcome = slot.instance->Step(clipped, final_obs);
   if (!outcome.physics_fault &&
       !(AllFinite(final_obs, s.obs_dim) && std::isfinite(outcome.reward))) [[unlikely]] {

@@ -96,7 +96,8 @@ class VecEnv {
   EnvInstance& env(int i) { return *slots_[i].instance; }
 
  private:
-  struct Slot {
+  // One cache line or more per env: envs on different threads never share a written line.
+  struct alignas(64) Slot {
     std::unique_ptr<EnvInstance> instance;
     core::RngStream rng;
     int episode_step = 0;
@@ -110,8 +111,9 @@ class VecEnv {
   std::shared_ptr<const Task> task_;
   VecEnvConfig config_;
   std::vector<Slot> slots_;
-  std::vector<float> clipped_actions_;  // num_envs x act_dim scratch
-  std::vector<float> last_obs_;         // num_envs x obs_dim: the obs each env acts from
+  size_t clipped_stride_ = 0, last_obs_stride_ = 0;  // floats per env row, whole cache lines
+  std::vector<float> clipped_actions_;  // num_envs rows of act_dim: scratch
+  std::vector<float> last_obs_;         // num_envs rows of obs_dim: the obs each env acts from
   bool was_reset_ = false;
 };
 
