@@ -71,12 +71,18 @@ void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<con
                &loss_ws_, pool);
 }
 
-void CriticEnsemble::BackwardAndStep(core::ThreadPool& pool, const float* dq) {
-  PBAC_CHECK(loss_batch_ > 0, "BackwardAndStep without ForwardForLoss");
+void CriticEnsemble::Backward(core::ThreadPool& pool, const float* dq) {
+  PBAC_CHECK(loss_batch_ > 0, "Backward without ForwardForLoss");
   mlp_.Backward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), loss_ws_,
                 dq, grads_.data(), {}, nullptr, pool);
-  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
   loss_batch_ = 0;
+  has_grads_ = true;
+}
+
+void CriticEnsemble::Step(core::ThreadPool& pool) {
+  PBAC_CHECK(has_grads_, "Step without Backward");
+  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
+  has_grads_ = false;
 }
 
 void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs,

@@ -3,7 +3,8 @@
 //   agents::CriticEnsemble critics({.num_critics = 10, ...}, obs_dim, act_dim, batch, init_rng);
 //   critics.TargetQ(pool, next_obs, next_action, q_next);      // [K x B], target networks
 //   critics.ForwardForLoss(pool, obs, action, q);              // [K x B], online, cached
-//   critics.BackwardAndStep(pool, dq);                         // dL/dq -> gradients -> Adam
+//   critics.Backward(pool, dq);                                // dL/dq -> parameter gradients
+//   critics.Step(pool);                                        // one Adam step on them
 //   critics.PolicyQ(pool, obs, actions_per_critic, q_pi);      // member k at its own action
 //   critics.PolicyActionGrad(pool, dq_pi, d_actions);          // dQ/da for the actor loss
 //   critics.UpdateTargets(pool, tau);                          // Polyak
@@ -50,11 +51,13 @@ class CriticEnsemble {
   // Target networks at (s', a'): q_next [K x B].
   void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                core::MatrixView<const float> next_action, float* q_next);
-  // Online networks at (s, a) with the cache for BackwardAndStep: q [K x B].
+  // Online networks at (s, a) with the cache for Backward: q [K x B].
   void ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
                       core::MatrixView<const float> action, float* q);
-  // dL/dq [K x B] (after ForwardForLoss) -> parameter gradients -> one Adam step.
-  void BackwardAndStep(core::ThreadPool& pool, const float* dq);
+  // dL/dq [K x B] (after ForwardForLoss) -> parameter gradients (overwritten, not added).
+  void Backward(core::ThreadPool& pool, const float* dq);
+  // One Adam step of the online networks with the gradients of the last Backward.
+  void Step(core::ThreadPool& pool);
 
   // Member k at (s_b, a_kb): actions [K x B x A] (per-critic), q [K x B]; cached for
   // PolicyActionGrad. With shared = true, actions is [B x A] and every critic sees it.
@@ -87,6 +90,7 @@ class CriticEnsemble {
   kernels::EnsembleWorkspace loss_ws_, target_ws_, policy_ws_;
   std::vector<float> loss_input_, target_input_, policy_input_;
   int loss_batch_ = 0, policy_batch_ = 0;
+  bool has_grads_ = false;  // Backward ran since the last Step
   bool policy_shared_ = false;
 };
 

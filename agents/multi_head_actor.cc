@@ -68,9 +68,8 @@ void MultiHeadActor::SampleAllHeads(core::ThreadPool& pool, const float* eps, fl
   sampled_all_ = true;
 }
 
-void MultiHeadActor::BackwardAndStep(core::ThreadPool& pool, const float* d_a,
-                                     const float* d_log_pi) {
-  PBAC_CHECK(sampled_all_, "BackwardAndStep needs SampleAllHeads after Forward");
+void MultiHeadActor::Backward(core::ThreadPool& pool, const float* d_a, const float* d_log_pi) {
+  PBAC_CHECK(sampled_all_, "Backward needs SampleAllHeads after Forward");
   const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
   if (config_.kind == ActorKind::kSoft) {
     const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
@@ -88,8 +87,14 @@ void MultiHeadActor::BackwardAndStep(core::ThreadPool& pool, const float* d_a,
   }
   mlp_.Backward(params_.data(), kernels::SharedInput(obs_.data, batch_), ws_, d_out_.data(),
                 grads_.data(), {}, nullptr, pool);
-  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
   sampled_all_ = false;
+  has_grads_ = true;
+}
+
+void MultiHeadActor::Step(core::ThreadPool& pool) {
+  PBAC_CHECK(has_grads_, "Step without Backward");
+  kernels::AdamStep(config_.adam, adam_, params_, grads_, pool);
+  has_grads_ = false;
 }
 
 void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a, float* log_pi) {

@@ -5,7 +5,8 @@
 //   agents::MultiHeadActor actor(config, obs_dim, act_dim, /*max_batch=*/256, init_rng);
 //   actor.Forward(pool, obs);                                  // all heads, cached
 //   actor.SampleAllHeads(pool, eps, a, log_pi);                // a [B x H x A], log π [B x H]
-//   actor.BackwardAndStep(pool, d_a, d_log_pi);                // -> gradients -> Adam
+//   actor.Backward(pool, d_a, d_log_pi);                       // -> parameter gradients
+//   actor.Step(pool);                                          // one Adam step on them
 //   actor.Forward(pool, obs); actor.SampleRowHeads(heads, eps, a, log_pi);  // one head per row
 //
 // Soft heads: a = tanh(μ + σ ε), log σ clamped to [-18, 4.6] (kernels/squashed_gaussian.h).
@@ -48,10 +49,13 @@ class MultiHeadActor {
   void Forward(core::ThreadPool& pool, core::MatrixView<const float> obs);
 
   // After Forward. eps [B x H x A] (ignored for deterministic heads); a [B x H x A];
-  // log_pi [B x H] (zeros for deterministic heads). Keeps what BackwardAndStep needs.
+  // log_pi [B x H] (zeros for deterministic heads). Keeps what Backward needs.
   void SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a, float* log_pi);
-  // dL/da [B x H x A], dL/dlogπ [B x H] (may be null) after SampleAllHeads -> one Adam step.
-  void BackwardAndStep(core::ThreadPool& pool, const float* d_a, const float* d_log_pi);
+  // dL/da [B x H x A], dL/dlogπ [B x H] (may be null) after SampleAllHeads -> parameter
+  // gradients (overwritten, not added).
+  void Backward(core::ThreadPool& pool, const float* d_a, const float* d_log_pi);
+  // One Adam step with the gradients of the last Backward.
+  void Step(core::ThreadPool& pool);
 
   // After Forward: row b acts with head heads[b]. eps [B x A] (soft); a [B x A]; log_pi [B]
   // (may be null). No cache is kept for a backward.
@@ -77,6 +81,7 @@ class MultiHeadActor {
   std::vector<float> row_out_, row_u_, row_log_pi_;  // SampleRowHeads scratch
   int batch_ = 0;
   bool sampled_all_ = false;
+  bool has_grads_ = false;  // Backward ran since the last Step
 };
 
 }  // namespace pbac::agents

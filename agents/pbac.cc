@@ -202,7 +202,9 @@ void Pbac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
 }
 
 void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
-                               PbacUpdateMetrics& m) {
+                               PbacUpdateMetrics& m, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  PhaseTimer::Switch(timer, kPhaseActor);
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
   const bool soft = config_.actor_kind == ActorKind::kSoft;
   const double alpha = this->alpha();
@@ -273,7 +275,7 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
     num_log_pi = B;
   }
   m.actor_loss = loss;
-  actor_.BackwardAndStep(pool, d_a_.data(), soft ? d_log_pi_.data() : nullptr);
+  actor_.Backward(pool, d_a_.data(), soft ? d_log_pi_.data() : nullptr);
 
   double log_pi_sum = 0;
   for (int64_t i = 0; i < num_log_pi; ++i) log_pi_sum += log_pi_selected_[i];
@@ -283,19 +285,27 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
         log_alpha_[0], {log_pi_selected_.data(), size_t(num_log_pi)}, target_entropy_);
     m.alpha_loss = r.loss;
     const float grad = static_cast<float>(r.d_log_alpha);
+    PhaseTimer::Switch(timer, kPhaseOptimizers);
     kernels::AdamStep({.lr = config_.alpha_lr}, alpha_adam_, log_alpha_, {&grad, 1});
   }
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
 }
 
-PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch) {
+PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                               core::PhaseTimer* timer) {
+  using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
   PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
              "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
              batch.act_dim, config_.batch_size, obs_dim_, act_dim_);
   PbacUpdateMetrics m;
+  PhaseTimer::Switch(timer, kPhaseTarget);
   ComputeTarget(pool, batch, m);
 
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
   const kernels::PbacLossTerms terms = kernels::PbacLossDrawnMask(
       {q_.data(), K, B}, {y_.data(), K, B},
       {{seed_, core::StreamPurpose::kBootstrapMask, 0}, static_cast<uint64_t>(update_index_),
@@ -311,13 +321,18 @@ PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch
   for (float q : q_) q_sum += q;
   m.q_mean = q_sum / (static_cast<double>(K) * B);
   RequireFinite(m.critic_loss, "critic loss", update_index_);
-  critics_.BackwardAndStep(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
 
-  UpdateActorAndAlpha(pool, batch, m);
+  UpdateActorAndAlpha(pool, batch, m, timer);
   RequireFinite(m.actor_loss, "actor loss", update_index_);
   m.alpha = alpha();
   RequireFinite(m.alpha, "alpha", update_index_);
+  PhaseTimer::Switch(timer, kPhasePolyak);
   critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
   ++update_index_;
   return m;
 }

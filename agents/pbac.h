@@ -28,7 +28,9 @@
 #include "agents/multi_head_actor.h"
 #include "agents/pbac_config.h"
 #include "agents/replay_buffer.h"
+#include "agents/update_phases.h"
 #include "core/parallel.h"
+#include "core/phase_timer.h"
 #include "core/rng.h"
 #include "core/tensor_view.h"
 #include "kernels/optimizers.h"
@@ -55,8 +57,10 @@ class Pbac {
   // the variant samples) comes from the stream (seed, kEvalNoise, r).
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions);
-  // One gradient step of critics, actor, α and targets on a replay batch.
-  PbacUpdateMetrics Update(core::ThreadPool& pool, const SampledBatch& batch);
+  // One gradient step of critics, actor, α and targets on a replay batch. With a timer (of
+  // kUpdatePhaseNames), each phase's wall time is added to it; the numbers are the same either way.
+  PbacUpdateMetrics Update(core::ThreadPool& pool, const SampledBatch& batch,
+                           core::PhaseTimer* timer = nullptr);
 
   const PbacConfig& config() const { return config_; }
   int64_t num_updates() const { return update_index_; }
@@ -73,7 +77,7 @@ class Pbac {
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
-                           PbacUpdateMetrics& m);
+                           PbacUpdateMetrics& m, core::PhaseTimer* timer);
 
   PbacConfig config_;
   int obs_dim_, act_dim_, num_envs_, max_eval_batch_;

@@ -7,7 +7,9 @@
 // GEMMs of one such step through Eigen (performance.md §5.3, minimal variant): actor fwd (s'),
 // K target-critic fwd, K critic fwd, K critic bwd, actor fwd (s), K critic fwd, K critic bwd to
 // the action, actor bwd. Counters: updates_per_s, floor_updates_per_s, ratio_to_floor
-// (target <= 1.10) and the GEMM rate of each. Hopper (11, 3), Ant (105, 8), Humanoid (348, 17).
+// (target <= 1.10), the GEMM rate of each, and ms_<phase>: milliseconds per update in each
+// phase of agents/update_phases.h. Hopper (11, 3), Ant (105, 8), Humanoid (348, 17).
+#include <string>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -55,9 +57,11 @@ void BM_PbacUpdate(benchmark::State& state) {
     critic_floor.BackwardToInput(pool, act_dim);
     actor_floor.BackwardParams(pool);
   };
-  auto run_update = [&] { benchmark::DoNotOptimize(agent.Update(pool, batch)); };
+  core::PhaseTimer phases(agents::kUpdatePhaseNames);
+  auto run_update = [&] { benchmark::DoNotOptimize(agent.Update(pool, batch, &phases)); };
   run_update();  // warm-up
   run_floor();
+  phases.Reset();
   bench::SideBySide timing;
   for (auto _ : state) state.SetIterationTime(timing.Time(run_update, run_floor));
   const double flops = 2 * actor_floor.ForwardFlops() + actor_floor.BackwardParamsFlops() +
@@ -69,6 +73,9 @@ void BM_PbacUpdate(benchmark::State& state) {
   state.counters["floor_updates_per_s"] = n / floor;
   state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
   state.counters["gflops"] = flops * n / ours * 1e-9;
+  for (int p = 0; p < phases.num_phases(); ++p) {
+    state.counters["ms_" + std::string(phases.name(p))] = phases.seconds(p) / n * 1e3;
+  }
   state.counters["floor_gflops"] = flops * n / floor * 1e-9;
 }
 

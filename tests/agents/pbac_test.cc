@@ -991,6 +991,28 @@ TEST(PbacDeterminism, ThreadCountDoesNotChangeAnything) {
   EXPECT_NE(one.metrics[0].critic_loss, other.metrics[0].critic_loss);
 }
 
+TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
+  const PbacConfig c = PaperConfig();
+  core::ThreadPool pool(2);
+  Pbac timed(c, kObs, kAct, 1, 1, kSeed), plain(c, kObs, kAct, 1, 1, kSeed);
+  core::PhaseTimer timer(kUpdatePhaseNames);
+  constexpr int kUpdates = 3;
+  for (int u = 0; u < kUpdates; ++u) {
+    const SampledBatch batch = MakeBatch(c.batch_size, 70 + u);
+    const PbacUpdateMetrics a = timed.Update(pool, batch, &timer);
+    const PbacUpdateMetrics b = plain.Update(pool, batch);
+    EXPECT_EQ(a.critic_loss, b.critic_loss);
+    EXPECT_EQ(a.actor_loss, b.actor_loss);
+    EXPECT_EQ(a.alpha_loss, b.alpha_loss);
+  }
+  EXPECT_TRUE(SameBytes(Copy(timed.critics().params()), Copy(plain.critics().params())));
+  EXPECT_TRUE(SameBytes(Copy(timed.actor().params()), Copy(plain.actor().params())));
+  for (int p = 0; p < kNumUpdatePhases; ++p) {
+    EXPECT_GE(timer.count(p), kUpdates) << timer.name(p);
+    EXPECT_GT(timer.seconds(p), 0.0) << timer.name(p);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 9: divergence.
 

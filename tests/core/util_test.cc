@@ -1,6 +1,9 @@
-// core/log.h, core/function_ref.h, core/tensor_view.h.
+// core/log.h, core/function_ref.h, core/tensor_view.h, core/phase_timer.h.
+#include <array>
+#include <chrono>
 #include <cstdint>
 #include <string>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
@@ -9,10 +12,41 @@
 #include "core/error.h"
 #include "core/function_ref.h"
 #include "core/log.h"
+#include "core/phase_timer.h"
 #include "core/tensor_view.h"
 
 namespace pbac::core {
 namespace {
+
+TEST(PhaseTimer, SwitchEndsTheRunningPhaseAndStartsTheNext) {
+  constexpr std::array<const char*, 3> kNames = {"a", "b", "c"};
+  PhaseTimer timer(kNames);
+  ASSERT_EQ(timer.num_phases(), 3);
+  EXPECT_EQ(timer.name(1), "b");
+  const auto sleep = [](int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); };
+  for (int round = 0; round < 2; ++round) {
+    PhaseTimer::Switch(&timer, 0);
+    sleep(20);
+    PhaseTimer::Switch(&timer, 2);
+    sleep(5);
+    PhaseTimer::Stop(&timer);
+    sleep(30);  // stopped: counted nowhere
+  }
+  EXPECT_EQ(timer.count(0), 2);
+  EXPECT_EQ(timer.count(1), 0);
+  EXPECT_EQ(timer.count(2), 2);
+  EXPECT_GE(timer.seconds(0), 0.040);
+  EXPECT_GE(timer.seconds(2), 0.010);
+  EXPECT_LT(timer.seconds(2), timer.seconds(0));
+  EXPECT_EQ(timer.seconds(1), 0.0);
+  EXPECT_LT(timer.total_seconds(), 0.100);  // the 60 ms while stopped are not in it
+  EXPECT_DOUBLE_EQ(timer.total_seconds(), timer.seconds(0) + timer.seconds(2));
+  timer.Reset();
+  EXPECT_EQ(timer.total_seconds(), 0.0);
+  EXPECT_EQ(timer.count(0), 0);
+  PhaseTimer::Switch(nullptr, 1);  // a null timer is a no-op
+  PhaseTimer::Stop(nullptr);
+}
 
 TEST(Log, ParseLogLevel) {
   EXPECT_EQ(ParseLogLevel("debug"), LogLevel::kDebug);
