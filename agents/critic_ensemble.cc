@@ -40,25 +40,27 @@ int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
   return static_cast<int>(obs.rows);
 }
 
-void CriticEnsemble::Concat(core::MatrixView<const float> obs, const float* actions,
-                            bool per_critic, std::vector<float>& dst) const {
-  const int batch = static_cast<int>(obs.rows);
+void CriticEnsemble::Concat(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                            const float* actions, bool per_critic, std::vector<float>& dst) const {
+  const int64_t batch = obs.rows;
   const int width = obs_dim_ + act_dim_;
-  const int copies = per_critic ? config_.num_critics : 1;
-  for (int k = 0; k < copies; ++k) {
-    for (int b = 0; b < batch; ++b) {
-      float* row = &dst[(static_cast<size_t>(k) * batch + b) * width];
-      std::memcpy(row, obs.row(b), sizeof(float) * obs_dim_);
-      std::memcpy(row + obs_dim_, actions + (static_cast<size_t>(k) * batch + b) * act_dim_,
+  const int64_t rows = (per_critic ? config_.num_critics : 1) * batch;  // row k·B + b
+  // A plain copy: any split gives the same bytes. Chunks of ~64 KB keep the pool overhead small.
+  const int64_t rows_per_chunk = std::max<int64_t>(1, 16384 / width);
+  pool.ParallelFor(rows, rows_per_chunk, [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) {
+      float* row = &dst[static_cast<size_t>(i) * width];
+      std::memcpy(row, obs.row(i % batch), sizeof(float) * obs_dim_);
+      std::memcpy(row + obs_dim_, actions + static_cast<size_t>(i) * act_dim_,
                   sizeof(float) * act_dim_);
     }
-  }
+  });
 }
 
 void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                              core::MatrixView<const float> next_action, float* q_next) {
   const int batch = BatchOf(next_obs);
-  Concat(next_obs, next_action.data, false, target_input_);
+  Concat(pool, next_obs, next_action.data, false, target_input_);
   mlp_.Forward(target_params_.data(), kernels::SharedInput(target_input_.data(), batch), q_next,
                &target_ws_, pool);
 }
@@ -66,7 +68,7 @@ void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const floa
 void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
                                     core::MatrixView<const float> action, float* q) {
   loss_batch_ = BatchOf(obs);
-  Concat(obs, action.data, false, loss_input_);
+  Concat(pool, obs, action.data, false, loss_input_);
   mlp_.Forward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), q,
                &loss_ws_, pool);
 }
@@ -89,7 +91,7 @@ void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const floa
                              const float* actions, bool shared, float* q) {
   policy_batch_ = BatchOf(obs);
   policy_shared_ = shared;
-  Concat(obs, actions, !shared, policy_input_);
+  Concat(pool, obs, actions, !shared, policy_input_);
   const kernels::EnsembleInput input{policy_input_.data(),
                                      shared ? kernels::InputMode::kShared
                                             : kernels::InputMode::kPerMember,

@@ -79,8 +79,8 @@ class CriticEnsemble {
  private:
   int BatchOf(core::MatrixView<const float> obs) const;
   // Writes [s, a] rows into `dst` (B x (S + A)); actions per critic when per_critic.
-  void Concat(core::MatrixView<const float> obs, const float* actions, bool per_critic,
-              std::vector<float>& dst) const;
+  void Concat(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
+              bool per_critic, std::vector<float>& dst) const;
 
   CriticEnsembleConfig config_;
   int obs_dim_, act_dim_, max_batch_;

@@ -182,7 +182,7 @@ void Pbac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
   if (config_.actor_kind == ActorKind::kSoft) {
     kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
                                 static_cast<uint64_t>(update_index_), B, A,
-                                {eps_row_.data(), size_t(B) * A});
+                                {eps_row_.data(), size_t(B) * A}, &pool);
   }
   actor_.Forward(pool, batch.next_obs_view());
   actor_.SampleRowHeads(heads_.data(), eps_row_.data(), next_action_.data(), next_log_pi_.data());
@@ -211,7 +211,7 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   if (soft) {
     kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
                                 static_cast<uint64_t>(update_index_), B, int64_t{K} * A,
-                                {eps_all_.data(), size_t(B) * K * A});
+                                {eps_all_.data(), size_t(B) * K * A}, &pool);
   }
   actor_.Forward(pool, batch.obs_view());
   actor_.SampleAllHeads(pool, eps_all_.data(), a_all_.data(), log_pi_all_.data());

@@ -149,6 +149,29 @@ BackwardArgs MakeBackward(const SquashedGaussianShape& shape, std::span<const fl
           d_mlp_out.data()};
 }
 
+// Rows [row_begin, row_end) of the coordinate-addressed normals (see FillStandardNormal).
+void FillNormalRows(const core::StreamKey& key, uint64_t draw_index, int64_t row_begin,
+                    int64_t row_end, int64_t cols, float* out) {
+  for (int64_t r = row_begin; r < row_end; ++r) {
+    float* row = out + r * cols;
+    for (int64_t c = 0; c < cols; c += 4) {
+      const std::array<uint64_t, 4> w = core::RandomBlock(
+          key, {draw_index, static_cast<uint64_t>(r), static_cast<uint64_t>(c / 4), 0});
+      double z[4];
+      for (int pair = 0; pair < 2; ++pair) {
+        const double u1 = static_cast<double>((w[2 * pair] >> 11) + 1) * 0x1.0p-53;  // (0, 1]
+        const double u2 = core::BitsToUnitDouble(w[2 * pair + 1]);
+        const double radius = std::sqrt(-2.0 * std::log(u1));
+        const double angle = 2.0 * std::numbers::pi * u2;
+        z[2 * pair] = radius * std::cos(angle);
+        z[2 * pair + 1] = radius * std::sin(angle);
+      }
+      const int64_t n = std::min<int64_t>(4, cols - c);
+      for (int64_t i = 0; i < n; ++i) row[c + i] = static_cast<float>(z[i]);
+    }
+  }
+}
+
 }  // namespace
 
 void SquashedGaussianForward(const SquashedGaussianShape& shape, std::span<const float> mlp_out,
@@ -222,27 +245,18 @@ void FillStandardNormal(core::RngStream& rng, std::span<float> out) {
 }
 
 void FillStandardNormal(const core::StreamKey& key, uint64_t draw_index, int64_t rows,
-                        int64_t cols, std::span<float> out) {
+                        int64_t cols, std::span<float> out, core::ThreadPool* pool) {
   PBAC_CHECK(rows >= 0 && cols >= 0 && out.size() == static_cast<size_t>(rows * cols),
              "FillStandardNormal: {} values for {}x{}", out.size(), rows, cols);
-  for (int64_t r = 0; r < rows; ++r) {
-    float* row = out.data() + r * cols;
-    for (int64_t c = 0; c < cols; c += 4) {
-      const std::array<uint64_t, 4> w = core::RandomBlock(
-          key, {draw_index, static_cast<uint64_t>(r), static_cast<uint64_t>(c / 4), 0});
-      double z[4];
-      for (int pair = 0; pair < 2; ++pair) {
-        const double u1 = static_cast<double>((w[2 * pair] >> 11) + 1) * 0x1.0p-53;  // (0, 1]
-        const double u2 = core::BitsToUnitDouble(w[2 * pair + 1]);
-        const double radius = std::sqrt(-2.0 * std::log(u1));
-        const double angle = 2.0 * std::numbers::pi * u2;
-        z[2 * pair] = radius * std::cos(angle);
-        z[2 * pair + 1] = radius * std::sin(angle);
-      }
-      const int64_t n = std::min<int64_t>(4, cols - c);
-      for (int64_t i = 0; i < n; ++i) row[c + i] = static_cast<float>(z[i]);
-    }
+  if (pool != nullptr && pool->num_threads() > 1) {
+    constexpr int64_t kValuesPerChunk = 4096;  // ~50 µs of Box-Muller per pool task
+    const int64_t rows_per_chunk = std::max<int64_t>(1, kValuesPerChunk / std::max<int64_t>(1, cols));
+    pool->ParallelFor(rows, rows_per_chunk, [&](int64_t begin, int64_t end) {
+      FillNormalRows(key, draw_index, begin, end, cols, out.data());
+    });
+    return;
   }
+  FillNormalRows(key, draw_index, 0, rows, cols, out.data());
 }
 
 AlphaLossResult AlphaLoss(double log_alpha, std::span<const float> log_pi, double target_entropy) {

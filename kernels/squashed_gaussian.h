@@ -82,8 +82,9 @@ void FillStandardNormal(core::RngStream& rng, std::span<float> out);
 // 2,3; u1 = ((w >> 11) + 1)·2^−53, u2 = BitsToUnitDouble(w); r cos θ first, then r sin θ).
 // Each value depends only on (key, draw_index, r, column), so any split over rows gives the same
 // numbers. For actor noise: rows = B, cols = H·A.
+// With a pool, rows are filled in parallel (same numbers: each depends only on its address).
 void FillStandardNormal(const core::StreamKey& key, uint64_t draw_index, int64_t rows,
-                        int64_t cols, std::span<float> out);
+                        int64_t cols, std::span<float> out, core::ThreadPool* pool = nullptr);
 
 // α loss (§2.5): L_α = −mean_i[exp(log α)·(log π_i + H̄)] with log π detached (sum in double, in
 // order); its gradient wrt log α equals L_α.

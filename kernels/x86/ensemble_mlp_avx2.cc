@@ -82,6 +82,33 @@ inline int ForEachBlock8(int n, Lanes4& acc, F&& f) {
   return j;
 }
 
+// a = activation(h) for one row, h[j] = vec(z + j) for blocks of 8 and scalar(z[j]) for the
+// tail (either may also rewrite z[j] in place). crelu writes [relu(h), relu(-h)] (2w values).
+template <typename VecH, typename ScalarH>
+inline void ActivateRow(const EnsembleMlpShape& s, int w, float* z, float* a, VecH&& vec,
+                        ScalarH&& scalar) {
+  const __m256 zero = _mm256_setzero_ps();
+  int j = 0;
+  if (s.activation == Activation::kCrelu) {
+    for (; j + 8 <= w; j += 8) {
+      const __m256 h = vec(z + j);
+      _mm256_storeu_ps(a + j, _mm256_max_ps(h, zero));
+      _mm256_storeu_ps(a + w + j, _mm256_max_ps(_mm256_sub_ps(zero, h), zero));
+    }
+    for (; j < w; ++j) {
+      const float h = scalar(z[j]);
+      a[j] = h > 0.0f ? h : 0.0f;
+      a[w + j] = h < 0.0f ? -h : 0.0f;
+    }
+  } else {
+    for (; j + 8 <= w; j += 8) _mm256_storeu_ps(a + j, _mm256_max_ps(vec(z + j), zero));
+    for (; j < w; ++j) {
+      const float h = scalar(z[j]);
+      a[j] = h > 0.0f ? h : 0.0f;
+    }
+  }
+}
+
 // Bias, LayerNorm and activation over one row of z (in place), writing the next layer's input.
 inline void HiddenEpilogueRow(const EnsembleMlpShape& s, const float* bias, float* z,
                               float* inv_std, float* a) {
@@ -109,30 +136,21 @@ inline void HiddenEpilogueRow(const EnsembleMlpShape& s, const float* bias, floa
     for (; j < w; ++j) tail += (z[j] - mean) * (z[j] - mean);
     const float r = 1.0f / std::sqrt(sq.Total(tail) / static_cast<float>(w) + kLayerNormEps);
     *inv_std = r;
+    // Normalize and activate in one pass (z is kept: the backward reads the normalized row).
     const __m256 r8 = _mm256_set1_ps(r);
-    for (j = 0; j + 8 <= w; j += 8) {
-      _mm256_storeu_ps(z + j, _mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(z + j), mean8), r8));
-    }
-    for (; j < w; ++j) z[j] = (z[j] - mean) * r;
+    ActivateRow(
+        s, w, z, a,
+        [&](float* src) {
+          const __m256 h = _mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(src), mean8), r8);
+          _mm256_storeu_ps(src, h);
+          return h;
+        },
+        [&](float& x) { return x = (x - mean) * r; });
   } else {
     AddBias(bias, w, z);
     *inv_std = 1.0f;
-  }
-  const __m256 zero = _mm256_setzero_ps();
-  int j = 0;
-  if (s.activation == Activation::kCrelu) {
-    for (; j + 8 <= w; j += 8) {
-      const __m256 h = _mm256_loadu_ps(z + j);
-      _mm256_storeu_ps(a + j, _mm256_max_ps(h, zero));
-      _mm256_storeu_ps(a + w + j, _mm256_max_ps(_mm256_sub_ps(zero, h), zero));
-    }
-    for (; j < w; ++j) {
-      a[j] = z[j] > 0.0f ? z[j] : 0.0f;
-      a[w + j] = z[j] < 0.0f ? -z[j] : 0.0f;
-    }
-  } else {
-    for (; j + 8 <= w; j += 8) _mm256_storeu_ps(a + j, _mm256_max_ps(_mm256_loadu_ps(z + j), zero));
-    for (; j < w; ++j) a[j] = z[j] > 0.0f ? z[j] : 0.0f;
+    ActivateRow(s, w, z, a, [](float* src) { return _mm256_loadu_ps(src); },
+                [](float& x) { return x; });
   }
 }
 
