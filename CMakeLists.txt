@@ -31,6 +31,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(spdlog REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
+find_package(ZLIB REQUIRED)  # CRC-32 of checkpoint sections
 if(PBAC_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()

@@ -1,7 +1,9 @@
-# pbac::core: errors, RNG streams, the thread pool, CPU features, logging, config helpers and the
-# strict settings layer. No MuJoCo here; TBB stays PRIVATE behind core/parallel.h and toml++ behind
-# core/settings.h, whose ToJson() returns nlohmann::json (so that one is PUBLIC).
+# pbac::core: errors, RNG streams, the thread pool, CPU features, logging, config helpers, the
+# strict settings layer and the checkpoint container. No MuJoCo here. PRIVATE: TBB (behind
+# core/parallel.h), toml++ (behind core/settings.h, whose ToJson() returns nlohmann::json, so that
+# one is PUBLIC) and zlib (CRC-32 in core/checkpoint_file.cc).
 add_library(pbac_core STATIC
+  checkpoint_file.cc
   cpu_features.cc
   error.cc
   log.cc
@@ -13,5 +15,5 @@ add_library(pbac::core ALIAS pbac_core)
 target_include_directories(pbac_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(pbac_core SYSTEM PRIVATE ${RANDOM123_INCLUDE_DIR})
 target_link_libraries(pbac_core PUBLIC spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json
-                      PRIVATE TBB::tbb tomlplusplus::tomlplusplus)
+                      PRIVATE TBB::tbb tomlplusplus::tomlplusplus ZLIB::ZLIB)
 pbac_set_warnings(pbac_core)

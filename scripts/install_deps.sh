@@ -11,7 +11,7 @@ packages=(
   libbenchmark-dev libgtest-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev
-  librandom123-dev
+  librandom123-dev zlib1g-dev  # zlib: CRC-32 of checkpoint sections
 )
 
 missing=()

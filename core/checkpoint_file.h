@@ -1,0 +1,110 @@
+// The checkpoint container: named binary sections, every byte under a CRC-32, written atomically.
+//
+//   core::CheckpointWriter w;
+//   w.Add("critic.params", AsBytes(params));          // the caller keeps the bytes alive
+//   w.AddCopy("trainer.counters", AsBytes(counters));  // small sections may be copied
+//   w.Commit(dir / "ckpt_000100000.pbac");             // temp file, fsync, rename, fsync dir
+//
+//   const core::CheckpointReader r = core::CheckpointReader::Open(path);  // validates layout
+//   r.Read("critic.params", AsWritableBytes(params));  // exact size, CRC checked
+//   std::vector<std::byte> c = r.ReadAll("trainer.counters");
+//
+// Layout (little-endian; see kCheckpointFormatVersion):
+//   header  64 bytes: magic "PBACCKPT", u32 format version, u32 section count, u64 file size,
+//           u64 table offset (= 64), u32 table CRC, 24 reserved zero bytes, u32 header CRC (of
+//           bytes 0..59).
+//   table   section count entries of 64 bytes: name (40 bytes, NUL-padded, at least one NUL),
+//           u64 offset, u64 size, u32 CRC of the section's bytes, u32 reserved zero.
+//   data    the sections back to back in table order, the first right after the table and the
+//           last ending at the file size: no byte of the file is outside some CRC, so any
+//           single bit flip anywhere is detected.
+// Reading checks the header, the table and every section's bounds against the real file size
+// before anything the header claims is allocated (K5), and each section's CRC when it is read.
+// A file is pure data: nothing in it is executed or opened (X1).
+//
+// Errors (core::Error): kInputData (exit 3) for a file that is not a valid checkpoint (truncated,
+// damaged, foreign, other format version), naming the file and the section; kIo (exit 4) when a
+// file cannot be opened, read or written, or the disk has too little free space, naming the file
+// and the number of bytes needed. A failed Commit leaves no temp file and never touches an
+// existing checkpoint of the same name.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace pbac::core {
+
+inline constexpr uint32_t kCheckpointFormatVersion = 1;
+inline constexpr size_t kCheckpointMaxNameLength = 39;  // bytes, NUL excluded
+inline constexpr uint32_t kCheckpointMaxSections = 4096;
+
+template <typename T>
+std::span<const std::byte> AsBytes(std::span<const T> x) {
+  return std::as_bytes(x);
+}
+template <typename T>
+std::span<std::byte> AsWritableBytes(std::span<T> x) {
+  return std::as_writable_bytes(x);
+}
+
+class CheckpointWriter {
+ public:
+  // The bytes must stay valid and unchanged until Commit returns. Names are unique, non-empty,
+  // at most kCheckpointMaxNameLength bytes (kInternal otherwise: a programming error).
+  void Add(std::string_view name, std::span<const std::byte> bytes);
+  void AddCopy(std::string_view name, std::span<const std::byte> bytes);
+  // Total file size Commit will write.
+  uint64_t FileSize() const;
+  // Writes the file atomically (see the file comment). Checks free space first (kIo with the
+  // number of bytes needed).
+  void Commit(const std::filesystem::path& path) const;
+
+ private:
+  struct Section {
+    std::string name;
+    std::span<const std::byte> bytes;
+  };
+  void AddSection(std::string_view name, std::span<const std::byte> bytes);
+
+  std::vector<Section> sections_;
+  std::vector<std::vector<std::byte>> copies_;
+};
+
+class CheckpointReader {
+ public:
+  struct SectionInfo {
+    std::string name;
+    uint64_t offset = 0, size = 0;
+    uint32_t crc = 0;
+  };
+
+  // Validates header, table and section bounds (kInputData, kIo). Reads only the header and
+  // the table.
+  static CheckpointReader Open(const std::filesystem::path& path);
+
+  const std::filesystem::path& path() const { return path_; }
+  uint64_t file_size() const { return file_size_; }
+  const std::vector<SectionInfo>& sections() const { return sections_; }
+  bool Has(std::string_view name) const;
+  // Throws kInputData naming the section when it is missing.
+  const SectionInfo& Section(std::string_view name) const;
+  // Reads a section into `out`, whose size must equal the section's (kInputData otherwise,
+  // naming both sizes), and checks its CRC.
+  void Read(std::string_view name, std::span<std::byte> out) const;
+  std::vector<std::byte> ReadAll(std::string_view name) const;
+
+ private:
+  std::filesystem::path path_;
+  uint64_t file_size_ = 0;
+  std::vector<SectionInfo> sections_;
+};
+
+// CRC-32 (zlib's polynomial) of `bytes`, continuing from `crc` (0 to start).
+uint32_t Crc32(std::span<const std::byte> bytes, uint32_t crc = 0);
+
+}  // namespace pbac::core
