@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
 
@@ -108,6 +109,18 @@ void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, f
   mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr,
                 {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
   policy_batch_ = 0;
+}
+
+void CriticEnsemble::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  core::AddArray(w, SectionName(prefix, "params"), std::span<const float>(params_));
+  core::AddArray(w, SectionName(prefix, "target"), std::span<const float>(target_params_));
+  SaveAdam(w, prefix, adam_);
+}
+
+void CriticEnsemble::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  core::ReadArray(r, SectionName(prefix, "params"), std::span<float>(params_));
+  core::ReadArray(r, SectionName(prefix, "target"), std::span<float>(target_params_));
+  LoadAdam(r, prefix, adam_);
 }
 
 void CriticEnsemble::UpdateTargets(core::ThreadPool& pool, double tau) {

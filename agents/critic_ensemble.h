@@ -16,9 +16,11 @@
 #pragma once
 
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "agents/network_config.h"
+#include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "core/tensor_view.h"
@@ -75,6 +77,10 @@ class CriticEnsemble {
   std::span<const float> params() const { return params_; }
   std::span<const float> target_params() const { return target_params_; }
   std::span<const float> grads() const { return grads_; }
+
+  // Checkpoint sections prefix.{params, target, adam.*} (agents/state_io.h).
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   int BatchOf(core::MatrixView<const float> obs) const;

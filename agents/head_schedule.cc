@@ -1,6 +1,8 @@
 #include "agents/head_schedule.h"
 
+#include "agents/state_io.h"
 #include "core/config.h"
+#include "core/error.h"
 
 namespace pbac::agents {
 
@@ -22,6 +24,39 @@ int HeadSchedule::Next(int env, bool episode_start) {
   if (resample) s.head = static_cast<int>(s.rng.UniformInt(num_heads_));
   ++s.interactions;
   return s.head;
+}
+
+namespace {
+// One env's schedule in a checkpoint (no padding: equal states give equal bytes).
+struct EnvRecord {
+  core::RngStream::State rng;
+  int64_t interactions;
+  int64_t head;
+};
+static_assert(sizeof(EnvRecord) == sizeof(core::RngStream::State) + 16);
+}  // namespace
+
+void HeadSchedule::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  std::vector<EnvRecord> records;
+  for (const EnvState& e : envs_) records.push_back({e.rng.state(), e.interactions, e.head});
+  w.AddCopy(SectionName(prefix, "envs"), std::as_bytes(std::span<const EnvRecord>(records)));
+}
+
+void HeadSchedule::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  std::vector<EnvRecord> records(envs_.size());
+  const std::string name = SectionName(prefix, "envs");
+  core::ReadArray(r, name, std::span<EnvRecord>(records));
+  for (const EnvRecord& e : records) {
+    if (e.head < 0 || e.head >= num_heads_ || e.interactions < 0) {
+      core::Fail(core::ErrorKind::kInputData, "checkpoint {}: section '{}' holds head {} of {}",
+                 r.path().string(), name, e.head, num_heads_);
+    }
+  }
+  for (size_t i = 0; i < envs_.size(); ++i) {
+    envs_[i].rng.set_state(records[i].rng);
+    envs_[i].interactions = records[i].interactions;
+    envs_[i].head = static_cast<int>(records[i].head);
+  }
 }
 
 }  // namespace pbac::agents

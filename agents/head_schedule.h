@@ -13,8 +13,10 @@
 #pragma once
 
 #include <cstdint>
+#include <string_view>
 #include <vector>
 
+#include "core/checkpoint_file.h"
 #include "core/rng.h"
 
 namespace pbac::agents {
@@ -31,6 +33,10 @@ class HeadSchedule {
   int active_head(int env) const { return envs_[env].head; }
   int64_t interactions(int env) const { return envs_[env].interactions; }
   int num_envs() const { return static_cast<int>(envs_.size()); }
+
+  // Checkpoint section prefix.envs: per env its stream state, interaction count and head.
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   struct EnvState {

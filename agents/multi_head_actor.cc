@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agents/state_io.h"
 #include "core/error.h"
 #include "kernels/squashed_gaussian.h"
 
@@ -118,6 +119,16 @@ void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a
                                      {eps, n}, {row_u_.data(), n}, {a, n},
                                      {log_pi ? log_pi : row_log_pi_.data(), size_t(batch_)});
   }
+}
+
+void MultiHeadActor::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  core::AddArray(w, SectionName(prefix, "params"), std::span<const float>(params_));
+  SaveAdam(w, prefix, adam_);
+}
+
+void MultiHeadActor::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  core::ReadArray(r, SectionName(prefix, "params"), std::span<float>(params_));
+  LoadAdam(r, prefix, adam_);
 }
 
 void MultiHeadActor::HeadMeans(float* a) const {

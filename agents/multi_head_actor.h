@@ -15,9 +15,11 @@
 #pragma once
 
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "agents/network_config.h"
+#include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/tensor_view.h"
 #include "kernels/ensemble_mlp.h"
@@ -67,6 +69,10 @@ class MultiHeadActor {
   std::span<float> params() { return params_; }
   std::span<const float> params() const { return params_; }
   kernels::AdamState& adam_state() { return adam_; }
+
+  // Checkpoint sections prefix.{params, adam.*} (agents/state_io.h).
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   ActorConfig config_;

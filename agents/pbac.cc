@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "kernels/pbac_loss.h"
@@ -290,6 +291,32 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   }
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   actor_.Step(pool);
+}
+
+void Pbac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  const std::string alpha = SectionName(prefix, "log_alpha");
+  core::AddArray(w, alpha, std::span<const float>(log_alpha_));
+  SaveAdam(w, alpha, alpha_adam_);
+  schedule_.SaveState(w, SectionName(prefix, "heads"));
+  SaveStreams(w, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
+  SaveStreams(w, SectionName(prefix, "act_noise"), act_noise_);
+  SaveStreams(w, SectionName(prefix, "eval_noise"), eval_noise_);
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+}
+
+void Pbac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  const std::string alpha = SectionName(prefix, "log_alpha");
+  core::ReadArray(r, alpha, std::span<float>(log_alpha_));
+  LoadAdam(r, alpha, alpha_adam_);
+  schedule_.LoadState(r, SectionName(prefix, "heads"));
+  LoadStreams(r, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
+  LoadStreams(r, SectionName(prefix, "act_noise"), act_noise_);
+  LoadStreams(r, SectionName(prefix, "eval_noise"), eval_noise_);
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
 }
 
 PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,

@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "agents/critic_ensemble.h"
@@ -73,6 +74,13 @@ class Pbac {
   const CriticEnsemble& critics() const { return critics_; }
   const MultiHeadActor& actor() const { return actor_; }
   std::span<const float> log_alpha() const { return log_alpha_; }
+
+  // Everything Update, Act and ActEval change, as checkpoint sections under `prefix`: critics
+  // and targets with Adam, actor with Adam, log α with its Adam, the head schedule, every noise
+  // stream and the update count. After LoadState into an agent built with the same config,
+  // dims and seed, the agent continues exactly as the saved one would have.
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);

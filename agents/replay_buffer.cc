@@ -3,11 +3,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cstring>
 #include <fstream>
 #include <limits>
 #include <string>
 
+#include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
 
@@ -231,6 +233,55 @@ void ReplayBuffer::Sample(core::ThreadPool& pool, int64_t batch_size, core::RngS
   DrawIndices(batch_size, rng, out);
   pool.ParallelFor(batch_size, kGatherChunkRows,
                    [&](int64_t begin, int64_t end) { Gather(begin, end, out); });
+}
+
+namespace {
+template <typename T>
+std::span<const T> FirstRows(const std::vector<T>& x, int64_t rows, int width) {
+  return std::span<const T>(x).first(static_cast<size_t>(rows) * width);
+}
+template <typename T>
+std::span<T> FirstRows(std::vector<T>& x, int64_t rows, int width) {
+  return std::span<T>(x).first(static_cast<size_t>(rows) * width);
+}
+}  // namespace
+
+void ReplayBuffer::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  const std::array<int64_t, 3> shape = {config_.capacity, config_.obs_dim, config_.act_dim};
+  core::AddValue(w, SectionName(prefix, "shape"), shape);
+  const std::array<int64_t, 3> cursor = {cursor_.size, cursor_.write_index, cursor_.num_added};
+  core::AddValue(w, SectionName(prefix, "cursor"), cursor);
+  const int64_t n = cursor_.size;
+  core::AddArray(w, SectionName(prefix, "obs"), FirstRows(obs_, n, config_.obs_dim));
+  core::AddArray(w, SectionName(prefix, "action"), FirstRows(action_, n, config_.act_dim));
+  core::AddArray(w, SectionName(prefix, "reward"), FirstRows(reward_, n, 1));
+  core::AddArray(w, SectionName(prefix, "next_obs"), FirstRows(next_obs_, n, config_.obs_dim));
+  core::AddArray(w, SectionName(prefix, "terminated"), FirstRows(terminated_, n, 1));
+  core::AddArray(w, SectionName(prefix, "truncated"), FirstRows(truncated_, n, 1));
+}
+
+void ReplayBuffer::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  const auto shape = core::ReadValue<std::array<int64_t, 3>>(r, SectionName(prefix, "shape"));
+  if (shape[0] != config_.capacity || shape[1] != config_.obs_dim || shape[2] != config_.act_dim) {
+    core::Fail(core::ErrorKind::kInputData,
+               "checkpoint {}: its replay buffer has capacity {}, obs_dim {}, act_dim {}; this "
+               "run has {}, {}, {}",
+               r.path().string(), shape[0], shape[1], shape[2], config_.capacity, config_.obs_dim,
+               config_.act_dim);
+  }
+  const auto c = core::ReadValue<std::array<int64_t, 3>>(r, SectionName(prefix, "cursor"));
+  const Cursor cursor{c[0], c[1], c[2]};
+  if (cursor.size < 0 || cursor.size > config_.capacity) {
+    Restore(cursor);  // throws with the full explanation
+  }
+  const int64_t n = cursor.size;
+  core::ReadArray(r, SectionName(prefix, "obs"), FirstRows(obs_, n, config_.obs_dim));
+  core::ReadArray(r, SectionName(prefix, "action"), FirstRows(action_, n, config_.act_dim));
+  core::ReadArray(r, SectionName(prefix, "reward"), FirstRows(reward_, n, 1));
+  core::ReadArray(r, SectionName(prefix, "next_obs"), FirstRows(next_obs_, n, config_.obs_dim));
+  core::ReadArray(r, SectionName(prefix, "terminated"), FirstRows(terminated_, n, 1));
+  core::ReadArray(r, SectionName(prefix, "truncated"), FirstRows(truncated_, n, 1));
+  Restore(cursor);
 }
 
 void ReplayBuffer::Restore(const Cursor& cursor) {

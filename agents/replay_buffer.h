@@ -27,10 +27,9 @@
 // draws the indices the same way and gathers rows in fixed chunks: byte-identical output.
 // Neither Add nor Sample allocates.
 //
-// Checkpoints: the buffer is plain data. Save config(), cursor() and rows [0, cursor().size) of
-// each array (obs() ... truncated() are const spans over all capacity rows). To load, construct
-// a buffer with the same config, fill the rows through the mutable_*() spans, then call
-// Restore(cursor), which checks that the cursor and the flags are consistent.
+// Checkpoints: SaveState stores the shape, cursor() and the filled rows; LoadState into a buffer
+// of the same config restores them and checks, as Restore does, that the cursor and the flags
+// are consistent.
 #pragma once
 
 #include <cstdint>
@@ -38,6 +37,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "core/tensor_view.h"
@@ -147,19 +147,18 @@ class ReplayBuffer {
   std::span<const uint8_t> terminated() const { return terminated_; }
   std::span<const uint8_t> truncated() const { return truncated_; }
 
-  // For a checkpoint loader: write the rows here, then call Restore.
-  std::span<float> mutable_obs() { return obs_; }
-  std::span<float> mutable_action() { return action_; }
-  std::span<float> mutable_reward() { return reward_; }
-  std::span<float> mutable_next_obs() { return next_obs_; }
-  std::span<uint8_t> mutable_terminated() { return terminated_; }
-  std::span<uint8_t> mutable_truncated() { return truncated_; }
-
   // Sets the ring position after the arrays were loaded. Throws core::Error(kInputData) unless
   // 0 <= size <= capacity, 0 <= write_index < capacity, write_index == size when size < capacity
   // (the ring fills from row 0 before it wraps), num_added >= size, and every flag in rows
   // [0, size) is 0 or 1. On error the buffer is unchanged.
   void Restore(const Cursor& cursor);
+
+  // Checkpoint sections prefix.{shape, cursor, obs, action, reward, next_obs, terminated,
+  // truncated}, the arrays holding the filled rows only. LoadState refuses (kInputData) a
+  // checkpoint of another capacity or dims and checks the cursor as Restore does; after an
+  // error the rows are unspecified (a failed load ends the run).
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   void Gather(int64_t begin, int64_t end, SampledBatch& out) const;

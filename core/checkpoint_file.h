@@ -1,13 +1,13 @@
 // The checkpoint container: named binary sections, every byte under a CRC-32, written atomically.
 //
 //   core::CheckpointWriter w;
-//   w.Add("critic.params", AsBytes(params));          // the caller keeps the bytes alive
-//   w.AddCopy("trainer.counters", AsBytes(counters));  // small sections may be copied
-//   w.Commit(dir / "ckpt_000100000.pbac");             // temp file, fsync, rename, fsync dir
+//   core::AddArray(w, "critic.params", std::span<const float>(params));  // kept alive by caller
+//   core::AddValue(w, "trainer.step", step);                             // copied
+//   w.Commit(dir / "ckpt_000100000.pbac");  // temp file, fsync, rename, fsync dir
 //
 //   const core::CheckpointReader r = core::CheckpointReader::Open(path);  // validates layout
-//   r.Read("critic.params", AsWritableBytes(params));  // exact size, CRC checked
-//   std::vector<std::byte> c = r.ReadAll("trainer.counters");
+//   core::ReadArray(r, "critic.params", std::span<float>(params));  // exact size, CRC checked
+//   const int64_t step = core::ReadValue<int64_t>(r, "trainer.step");
 //
 // Layout (little-endian; see kCheckpointFormatVersion):
 //   header  64 bytes: magic "PBACCKPT", u32 format version, u32 section count, u64 file size,
@@ -29,12 +29,14 @@
 // existing checkpoint of the same name.
 #pragma once
 
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <span>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 namespace pbac::core {
@@ -42,15 +44,6 @@ namespace pbac::core {
 inline constexpr uint32_t kCheckpointFormatVersion = 1;
 inline constexpr size_t kCheckpointMaxNameLength = 39;  // bytes, NUL excluded
 inline constexpr uint32_t kCheckpointMaxSections = 4096;
-
-template <typename T>
-std::span<const std::byte> AsBytes(std::span<const T> x) {
-  return std::as_bytes(x);
-}
-template <typename T>
-std::span<std::byte> AsWritableBytes(std::span<T> x) {
-  return std::as_writable_bytes(x);
-}
 
 class CheckpointWriter {
  public:
@@ -103,6 +96,33 @@ class CheckpointReader {
   uint64_t file_size_ = 0;
   std::vector<SectionInfo> sections_;
 };
+
+// Typed sections: arrays or single values of a trivially copyable T in host byte order (the
+// format is little-endian; other hosts are refused at compile time). T must have no padding, so
+// that equal states give equal files; callers static_assert the size of structs they store.
+static_assert(std::endian::native == std::endian::little, "checkpoints are little-endian");
+template <typename T>
+void AddArray(CheckpointWriter& w, std::string_view name, std::span<const T> x) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  w.Add(name, std::as_bytes(x));
+}
+template <typename T>
+void ReadArray(const CheckpointReader& r, std::string_view name, std::span<T> out) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  r.Read(name, std::as_writable_bytes(out));
+}
+template <typename T>
+void AddValue(CheckpointWriter& w, std::string_view name, const T& value) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  w.AddCopy(name, std::as_bytes(std::span<const T, 1>(&value, 1)));
+}
+template <typename T>
+T ReadValue(const CheckpointReader& r, std::string_view name) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  T value{};
+  r.Read(name, std::as_writable_bytes(std::span<T, 1>(&value, 1)));
+  return value;
+}
 
 // CRC-32 (zlib's polynomial) of `bytes`, continuing from `crc` (0 to start).
 uint32_t Crc32(std::span<const std::byte> bytes, uint32_t crc = 0);

@@ -9,18 +9,24 @@
 //   thread-count determinism and the divergence error.
 #include "agents/pbac.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <numbers>
 #include <span>
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "core/checkpoint_file.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -1011,6 +1017,79 @@ TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
     EXPECT_GE(timer.count(p), kUpdates) << timer.name(p);
     EXPECT_GT(timer.seconds(p), 0.0) << timer.name(p);
   }
+}
+
+// A saved agent loaded into a fresh one (same config, dims and seed) continues exactly: same
+// actions (training and eval), losses and parameters, and saving equal states gives equal files.
+TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
+  PbacConfig c = PaperConfig(4, 160);
+  c.actor_network.hidden_dim = 16;
+  c.critic_network.hidden_dim = 16;
+  core::ThreadPool pool(2);
+  constexpr int kEnvs = 3;
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto path = dir / fmt::format("pbac_agent_{}.pbac", ::getpid());
+  const auto path2 = dir / fmt::format("pbac_agent_{}_again.pbac", ::getpid());
+  Pbac saved(c, kObs, kAct, kEnvs, 4, kSeed);
+  const auto step = [&](Pbac& agent, int u, std::vector<float>& trace) {
+    const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
+    std::vector<float> actions(kEnvs * kAct), eval(4 * kAct);
+    const std::vector<uint8_t> starts = {uint8_t(u % 4 == 0), 0, uint8_t(u % 3 == 0)};
+    agent.Act(pool, {obs.data(), kEnvs, kObs}, starts, {actions.data(), kEnvs, kAct});
+    const PbacUpdateMetrics m = agent.Update(pool, MakeBatch(c.batch_size, 60 + u));
+    const std::vector<float> eval_obs = RandomObs(4, 90 + u);
+    agent.ActEval(pool, {eval_obs.data(), 4, kObs}, {eval.data(), 4, kAct});
+    trace.insert(trace.end(), actions.begin(), actions.end());
+    trace.insert(trace.end(), eval.begin(), eval.end());
+    trace.push_back(static_cast<float>(m.critic_loss));
+    trace.push_back(static_cast<float>(m.actor_loss));
+  };
+  std::vector<float> ignored;
+  for (int u = 0; u < 7; ++u) step(saved, u, ignored);  // heads mid-schedule, α moved
+  {
+    core::CheckpointWriter w;
+    saved.SaveState(w, "agent");
+    w.Commit(path);
+    core::CheckpointWriter again;
+    saved.SaveState(again, "agent");
+    again.Commit(path2);
+  }
+  std::ifstream a(path, std::ios::binary), b(path2, std::ios::binary);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(a), {}),
+            std::string(std::istreambuf_iterator<char>(b), {}));
+  Pbac loaded(c, kObs, kAct, kEnvs, 4, kSeed);
+  loaded.LoadState(core::CheckpointReader::Open(path), "agent");
+  EXPECT_EQ(loaded.num_updates(), saved.num_updates());
+  std::vector<float> trace_saved, trace_loaded;
+  for (int u = 7; u < 12; ++u) {
+    step(saved, u, trace_saved);
+    step(loaded, u, trace_loaded);
+  }
+  EXPECT_TRUE(SameBytes(trace_saved, trace_loaded));
+  EXPECT_TRUE(SameBytes(Copy(saved.critics().params()), Copy(loaded.critics().params())));
+  EXPECT_TRUE(SameBytes(Copy(saved.critics().target_params()),
+                        Copy(loaded.critics().target_params())));
+  EXPECT_TRUE(SameBytes(Copy(saved.actor().params()), Copy(loaded.actor().params())));
+  EXPECT_EQ(saved.log_alpha()[0], loaded.log_alpha()[0]);
+  // Without the load, the fresh agent would have acted differently.
+  Pbac fresh(c, kObs, kAct, kEnvs, 4, kSeed);
+  std::vector<float> trace_fresh;
+  for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
+  EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));
+  // Another shape is refused with the section named.
+  PbacConfig wider = c;
+  wider.critic_network.hidden_dim = 32;
+  Pbac other(wider, kObs, kAct, kEnvs, 4, kSeed);
+  try {
+    other.LoadState(core::CheckpointReader::Open(path), "agent");
+    ADD_FAILURE() << "no throw";
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::kInputData);
+    EXPECT_NE(std::string(e.what()).find("section 'agent.critic.params'"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove(path);
+  std::filesystem::remove(path2);
 }
 
 // ---------------------------------------------------------------------------------------------

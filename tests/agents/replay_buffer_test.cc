@@ -1,10 +1,15 @@
 // agents/replay_buffer.h: FIFO ring order, keep mask, sampling (consistency, uniformity, with
-// replacement, determinism), config validation incl. the memory pre-flight (spec F3), restore.
+// replacement, determinism), config validation incl. the memory pre-flight (spec F3), restore,
+// checkpoint state.
 #include "agents/replay_buffer.h"
 
+#include <unistd.h>
+
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <new>
 #include <string>
 #include <vector>
@@ -12,6 +17,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "core/checkpoint_file.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -510,34 +516,92 @@ TEST(ReplayBuffer, AddAndSampleDoNotAllocate) {
 
 // ---- checkpoint state ---------------------------------------------------------------------------
 
-TEST(ReplayBufferRestore, CopiedStateSamplesIdentically) {
-  ReplayBuffer src(SmallConfig(9));
-  MakeRows(0, 13).AddTo(src);  // wrapped
-  ReplayBuffer dst(src.config());
-  auto copy = [](auto from, auto to) { std::copy(from.begin(), from.end(), to.begin()); };
-  copy(src.obs(), dst.mutable_obs());
-  copy(src.action(), dst.mutable_action());
-  copy(src.reward(), dst.mutable_reward());
-  copy(src.next_obs(), dst.mutable_next_obs());
-  copy(src.terminated(), dst.mutable_terminated());
-  copy(src.truncated(), dst.mutable_truncated());
-  dst.Restore(src.cursor());
-  EXPECT_EQ(dst.size(), 9);
-  EXPECT_EQ(dst.write_index(), 4);
-  EXPECT_EQ(dst.num_added(), 13);
+// A checkpoint file in the test's temp folder, removed at the end of the test.
+class TempCheckpoint {
+ public:
+  TempCheckpoint()
+      : path_(std::filesystem::temp_directory_path() /
+              fmt::format("pbac_replay_{}_{}.pbac", ::getpid(),
+                          ::testing::UnitTest::GetInstance()->current_test_info()->name())) {}
+  ~TempCheckpoint() { std::filesystem::remove(path_); }
+  const std::filesystem::path& path() const { return path_; }
 
-  SampledBatch a(64, src.config()), b(64, dst.config());
-  core::RngStream ra(4, core::StreamPurpose::kReplaySample, 0), rb(4, core::StreamPurpose::kReplaySample, 0);
-  src.Sample(64, ra, a);
-  dst.Sample(64, rb, b);
-  EXPECT_EQ(a.indices, b.indices);
-  EXPECT_EQ(a.obs, b.obs);
-  // And both continue the ring at the same place.
-  MakeRows(13, 2).AddTo(src);
-  MakeRows(13, 2).AddTo(dst);
-  ExpectRowIs(dst, 4, 13);
-  ExpectRowIs(dst, 5, 14);
-  EXPECT_EQ(dst.write_index(), src.write_index());
+ private:
+  std::filesystem::path path_;
+};
+
+TEST(ReplayBufferCheckpoint, SavedStateLoadsAndSamplesIdentically) {
+  for (int64_t added : {int64_t{0}, int64_t{4}, int64_t{13}}) {  // empty, partly filled, wrapped
+    SCOPED_TRACE(added);
+    ReplayBuffer src(SmallConfig(9));
+    MakeRows(0, added).AddTo(src);
+    TempCheckpoint file;
+    core::CheckpointWriter w;
+    src.SaveState(w, "replay");
+    w.Commit(file.path());
+    // Only the filled rows are stored.
+    const core::CheckpointReader r = core::CheckpointReader::Open(file.path());
+    EXPECT_EQ(r.Section("replay.obs").size, static_cast<uint64_t>(src.size()) * kObs * 4);
+    ReplayBuffer dst(src.config());
+    MakeRows(100, 5).AddTo(dst);  // whatever was there is replaced
+    dst.LoadState(r, "replay");
+    EXPECT_EQ(dst.size(), src.size());
+    EXPECT_EQ(dst.write_index(), src.write_index());
+    EXPECT_EQ(dst.num_added(), added);
+    for (int64_t row = 0; row < dst.size(); ++row) {
+      EXPECT_EQ(dst.obs()[row * kObs], src.obs()[row * kObs]);
+      EXPECT_EQ(dst.truncated()[row], src.truncated()[row]);
+    }
+    if (added == 0) continue;
+    SampledBatch a(64, src.config()), b(64, dst.config());
+    core::RngStream ra(4, core::StreamPurpose::kReplaySample, 0);
+    core::RngStream rb(4, core::StreamPurpose::kReplaySample, 0);
+    src.Sample(64, ra, a);
+    dst.Sample(64, rb, b);
+    EXPECT_EQ(a.indices, b.indices);
+    EXPECT_EQ(a.obs, b.obs);
+    EXPECT_EQ(a.next_obs, b.next_obs);
+    // And both continue the ring at the same place.
+    MakeRows(13, 2).AddTo(src);
+    MakeRows(13, 2).AddTo(dst);
+    EXPECT_EQ(dst.write_index(), src.write_index());
+    ExpectRowIs(dst, (src.write_index() + 8) % 9, 14);
+  }
+}
+
+TEST(ReplayBufferCheckpoint, RefusesAnotherShapeAndBadFlags) {
+  ReplayBuffer src(SmallConfig(9));
+  MakeRows(0, 3).AddTo(src);
+  TempCheckpoint file;
+  core::CheckpointWriter w;
+  src.SaveState(w, "replay");
+  w.Commit(file.path());
+  const core::CheckpointReader r = core::CheckpointReader::Open(file.path());
+  ReplayBuffer other(SmallConfig(10));
+  const std::string msg = MessageOf([&] { other.LoadState(r, "replay"); });
+  EXPECT_TRUE(Contains(msg, "capacity 9, obs_dim 2, act_dim 1; this run has 10, 2, 1")) << msg;
+  EXPECT_EQ(KindOf([&] { other.LoadState(r, "replay"); }), ErrorKind::kInputData);
+
+  // A crafted checkpoint whose flags are not 0/1 (valid CRCs: written by a writer).
+  const Rows rows = MakeRows(0, 3);
+  std::vector<uint8_t> bad_truncated = rows.truncated;
+  bad_truncated[1] = 2;
+  const std::array<int64_t, 3> shape = {9, kObs, kAct}, cursor = {3, 3, 3};
+  core::CheckpointWriter crafted;
+  core::AddValue(crafted, "replay.shape", shape);
+  core::AddValue(crafted, "replay.cursor", cursor);
+  core::AddArray(crafted, "replay.obs", std::span<const float>(rows.obs));
+  core::AddArray(crafted, "replay.action", std::span<const float>(rows.action));
+  core::AddArray(crafted, "replay.reward", std::span<const float>(rows.reward));
+  core::AddArray(crafted, "replay.next_obs", std::span<const float>(rows.next_obs));
+  core::AddArray(crafted, "replay.terminated", std::span<const uint8_t>(rows.terminated));
+  core::AddArray(crafted, "replay.truncated", std::span<const uint8_t>(bad_truncated));
+  TempCheckpoint bad;
+  crafted.Commit(bad.path());
+  ReplayBuffer dst(SmallConfig(9));
+  const std::string flag_msg =
+      MessageOf([&] { dst.LoadState(core::CheckpointReader::Open(bad.path()), "replay"); });
+  EXPECT_TRUE(Contains(flag_msg, "truncated[1] = 2")) << flag_msg;
 }
 
 TEST(ReplayBufferRestore, RefusesInconsistentCursorsAndFlags) {
@@ -558,10 +622,6 @@ TEST(ReplayBufferRestore, RefusesInconsistentCursorsAndFlags) {
                          core::RngStream r(1, core::StreamPurpose::kReplaySample, 0);
                          rb.Sample(1, r, b); }),
             ErrorKind::kInternal);
-  rb.mutable_truncated()[1] = 2;
-  const std::string msg = MessageOf([&] { rb.Restore(C{3, 3, 3}); });
-  EXPECT_TRUE(Contains(msg, "truncated[1] = 2")) << msg;
-  EXPECT_NO_THROW(rb.Restore(C{1, 1, 1}));  // row 1 is outside the filled part
 }
 
 }  // namespace

@@ -37,10 +37,10 @@ class CheckpointFileTest : public ::testing::Test {
   // A small checkpoint: three sections, one empty, with recognisable contents.
   fs::path WriteSample(const std::string& name = "sample.pbac") {
     CheckpointWriter w;
-    w.Add("critic.params", AsBytes(std::span<const float>(floats_)));
+    AddArray(w, "critic.params", std::span<const float>(floats_));
     w.AddCopy("empty", {});
-    const std::vector<uint64_t> counters = {7, 11, 1ull << 40};
-    w.AddCopy("trainer.counters", AsBytes(std::span<const uint64_t>(counters)));
+    counters_ = {7, 11, 1ull << 40};
+    AddArray(w, "trainer.counters", std::span<const uint64_t>(counters_));
     const fs::path path = dir_ / name;
     w.Commit(path);
     return path;
@@ -65,6 +65,7 @@ class CheckpointFileTest : public ::testing::Test {
   }
 
   fs::path dir_;
+  std::vector<uint64_t> counters_;
   std::vector<float> floats_ = {1.5f, -2.25f, 3.0f, 0.0f, 1e-30f, -7.0f, 42.0f, 0.125f};
 };
 
@@ -77,20 +78,28 @@ TEST_F(CheckpointFileTest, RoundTrip) {
   EXPECT_EQ(r.file_size(), fs::file_size(path));
   EXPECT_EQ(r.file_size(), 64u + 3 * 64 + 8 * 4 + 3 * 8);
   std::vector<float> back(floats_.size());
-  r.Read("critic.params", AsWritableBytes(std::span<float>(back)));
+  ReadArray(r, "critic.params", std::span<float>(back));
   EXPECT_EQ(std::memcmp(back.data(), floats_.data(), sizeof(float) * back.size()), 0);
   EXPECT_TRUE(r.ReadAll("empty").empty());
-  const std::vector<std::byte> c = r.ReadAll("trainer.counters");
-  ASSERT_EQ(c.size(), 24u);
-  uint64_t third = 0;
-  std::memcpy(&third, c.data() + 16, 8);
-  EXPECT_EQ(third, 1ull << 40);
+  EXPECT_EQ(r.ReadAll("trainer.counters").size(), 24u);
+  std::vector<uint64_t> counters(3);
+  ReadArray(r, "trainer.counters", std::span<uint64_t>(counters));
+  EXPECT_EQ(counters, counters_);
+  CheckpointWriter values;
+  const RngStream::State state{.block = 9, .buffer = {1, 2, 3, 4}, .used = 2};
+  AddValue(values, "rng", state);
+  values.Commit(dir_ / "values.pbac");
+  const auto back_state =
+      ReadValue<RngStream::State>(CheckpointReader::Open(dir_ / "values.pbac"), "rng");
+  EXPECT_EQ(back_state.block, 9u);
+  EXPECT_EQ(back_state.buffer[3], 4u);
+  EXPECT_EQ(back_state.used, 2u);
   EXPECT_TRUE(r.Has("empty"));
   EXPECT_FALSE(r.Has("replay"));
-  // No temp file is left behind.
+  // No temp file is left behind: sample.pbac and values.pbac only.
   int files = 0;
   for (const auto& e : fs::directory_iterator(dir_)) files += e.is_regular_file();
-  EXPECT_EQ(files, 1);
+  EXPECT_EQ(files, 2);
 }
 
 TEST_F(CheckpointFileTest, MissingSectionAndWrongSizeAreRefused) {
@@ -104,7 +113,7 @@ TEST_F(CheckpointFileTest, MissingSectionAndWrongSizeAreRefused) {
   }
   std::vector<float> wrong(3);
   try {
-    r.Read("critic.params", AsWritableBytes(std::span<float>(wrong)));
+    ReadArray(r, "critic.params", std::span<float>(wrong));
     ADD_FAILURE() << "no throw";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kInputData);
@@ -236,7 +245,7 @@ TEST_F(CheckpointFileTest, CommitReplacesAtomicallyAndAFailedWriteKeepsTheOldFil
   // Disk full: RLIMIT_FSIZE makes write() fail with EFBIG (SIGXFSZ ignored) after 1 KB.
   const std::vector<float> big(4096, 1.0f);
   CheckpointWriter w;
-  w.Add("critic.params", AsBytes(std::span<const float>(big)));
+  AddArray(w, "critic.params", std::span<const float>(big));
   rlimit old{};
   ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
   auto* previous = std::signal(SIGXFSZ, SIG_IGN);
