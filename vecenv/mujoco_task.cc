@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -22,24 +23,64 @@ std::unique_ptr<EnvInstance> MujocoTask::MakeInstance() const {
   return std::make_unique<MujocoEnvInstance>(*this);
 }
 
-bool MujocoTask::AdvancePhysics(mjData* d) const noexcept {
+bool MujocoTask::AdvancePhysics(mjData* d, double* last_substep_inputs) const noexcept {
   const mjModel* m = model_.get();
   for (int i = 0; i < spec().frame_skip; ++i) {
+    if (last_substep_inputs != nullptr && i == spec().frame_skip - 1) {
+      CopyStepInputs(d, last_substep_inputs);
+    }
     mj_step(m, d);
     if (PhysicsFaultWarnings(*d) != 0) [[unlikely]] return false;
   }
-  switch (spec().post_step) {
-    case PostStep::kNone: break;
-    case PostStep::kRnePostConstraint: mj_rnePostConstraint(m, d); break;
-    case PostStep::kStep1: mj_step1(m, d); break;
-  }
+  RunPostStep(d);
   return true;
 }
 
+void MujocoTask::RunPostStep(mjData* d) const noexcept {
+  switch (spec().post_step) {
+    case PostStep::kNone: break;
+    case PostStep::kRnePostConstraint: mj_rnePostConstraint(model_.get(), d); break;
+    case PostStep::kStep1: mj_step1(model_.get(), d); break;
+  }
+}
+
+int MujocoTask::step_inputs_size() const {
+  const mjModel& m = *model_;
+  return 1 + m.nq + 2 * m.nv + m.na + m.nu + m.nuserdata;
+}
+
+void MujocoTask::CopyStepInputs(const mjData* d, double* out) const noexcept {
+  const mjModel& m = *model_;
+  *out++ = d->time;
+  out = std::copy_n(d->qpos, m.nq, out);
+  out = std::copy_n(d->qvel, m.nv, out);
+  out = std::copy_n(d->act, m.na, out);
+  out = std::copy_n(d->ctrl, m.nu, out);
+  out = std::copy_n(d->qacc_warmstart, m.nv, out);
+  std::copy_n(d->userdata, m.nuserdata, out);
+}
+
+void MujocoTask::SetStepInputs(mjData* d, const double* in) const noexcept {
+  const mjModel& m = *model_;
+  const auto take = [&in](int n, mjtNum* dst) {
+    std::copy_n(in, n, dst);
+    in += n;
+  };
+  d->time = *in++;
+  take(m.nq, d->qpos);
+  take(m.nv, d->qvel);
+  take(m.na, d->act);
+  take(m.nu, d->ctrl);
+  take(m.nv, d->qacc_warmstart);
+  take(m.nuserdata, d->userdata);
+}
+
 MujocoEnvInstance::MujocoEnvInstance(const MujocoTask& task)
-    : task_(task), data_(MakeData(task.model())) {}
+    : task_(task), data_(MakeData(task.model())), last_inputs_(task.step_inputs_size()) {}
 
 void MujocoEnvInstance::Reset(core::RngStream& rng, float* obs) noexcept {
+  reset_rng_before_ = rng.state();
+  last_op_ = LastOp::kReset;
   task_.Reset(data_.get(), rng, obs);
 }
 
@@ -48,8 +89,112 @@ StepOutcome MujocoEnvInstance::Step(const float* action, float* obs) noexcept {
   const double scale = task_.spec().action_scale;
   for (int i = 0; i < task_.spec().act_dim; ++i) d->ctrl[i] = scale * action[i];
   const PreStep pre = task_.BeforeStep(d);
-  if (!task_.AdvancePhysics(d)) return StepOutcome::PhysicsFault();
+  last_op_ = LastOp::kStep;
+  if (!task_.AdvancePhysics(d, last_inputs_.data())) return StepOutcome::PhysicsFault();
   return task_.AfterStep(d, pre, action, obs);
+}
+
+// State record: u64 last op, the reset stream state, the last substep's inputs, the end state.
+int MujocoEnvInstance::end_state_size() const {
+  const mjModel& m = task_.model();
+  return 1 + m.nq + 2 * m.nv + m.na;
+}
+
+size_t MujocoEnvInstance::state_bytes() const {
+  return sizeof(uint64_t) + sizeof(core::RngStream::State) +
+         sizeof(double) * (last_inputs_.size() + static_cast<size_t>(end_state_size()));
+}
+
+namespace {
+
+void CopyEndState(const mjModel& m, const mjData* d, double* out) {
+  *out++ = d->time;
+  out = std::copy_n(d->qpos, m.nq, out);
+  out = std::copy_n(d->qvel, m.nv, out);
+  out = std::copy_n(d->act, m.na, out);
+  std::copy_n(d->qacc_warmstart, m.nv, out);
+}
+
+void SetEndState(const mjModel& m, const double* in, mjData* d) {
+  const auto take = [&in](int n, mjtNum* dst) {
+    std::copy_n(in, n, dst);
+    in += n;
+  };
+  d->time = *in++;
+  take(m.nq, d->qpos);
+  take(m.nv, d->qvel);
+  take(m.na, d->act);
+  take(m.nv, d->qacc_warmstart);
+}
+
+}  // namespace
+
+void MujocoEnvInstance::SaveState(std::span<std::byte> out) const {
+  PBAC_CHECK(out.size() == state_bytes(), "env state needs {} bytes, got {}", state_bytes(),
+             out.size());
+  std::byte* p = out.data();
+  const auto op = static_cast<uint64_t>(last_op_);
+  std::memcpy(p, &op, sizeof op);
+  p += sizeof op;
+  std::memcpy(p, &reset_rng_before_, sizeof reset_rng_before_);
+  p += sizeof reset_rng_before_;
+  std::memcpy(p, last_inputs_.data(), sizeof(double) * last_inputs_.size());
+  p += sizeof(double) * last_inputs_.size();
+  std::vector<double> end(end_state_size());
+  CopyEndState(task_.model(), data_.get(), end.data());
+  std::memcpy(p, end.data(), sizeof(double) * end.size());
+}
+
+bool MujocoEnvInstance::LoadState(std::span<const std::byte> in, const core::StreamKey& reset_key) {
+  PBAC_CHECK(in.size() == state_bytes(), "env state needs {} bytes, got {}", state_bytes(),
+             in.size());
+  const mjModel& m = task_.model();
+  mjData* d = data_.get();
+  const std::byte* p = in.data();
+  uint64_t op = 0;
+  std::memcpy(&op, p, sizeof op);
+  p += sizeof op;
+  core::RngStream::State before;
+  std::memcpy(&before, p, sizeof before);
+  p += sizeof before;
+  std::vector<double> inputs(last_inputs_.size()), end(end_state_size());
+  std::memcpy(inputs.data(), p, sizeof(double) * inputs.size());
+  p += sizeof(double) * inputs.size();
+  std::memcpy(end.data(), p, sizeof(double) * end.size());
+  const auto finite = [](const std::vector<double>& v) {
+    return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+  };
+  if (op > static_cast<uint64_t>(LastOp::kStep) || !finite(inputs) || !finite(end)) {
+    core::Fail(core::ErrorKind::kInputData,
+               "{}: a saved env state holds an unknown record or a non-finite value",
+               task_.spec().id);
+  }
+  last_op_ = static_cast<LastOp>(op);
+  reset_rng_before_ = before;
+  last_inputs_ = inputs;
+  switch (last_op_) {
+    case LastOp::kNone: mj_resetData(&m, d); break;
+    case LastOp::kReset: {
+      core::RngStream rng(reset_key);
+      rng.set_state(before);
+      std::vector<float> obs(task_.spec().obs_dim);
+      task_.Reset(d, rng, obs.data());
+      break;
+    }
+    case LastOp::kStep:
+      mj_resetData(&m, d);
+      task_.SetStepInputs(d, inputs.data());
+      mj_step(&m, d);
+      task_.RunPostStep(d);
+      break;
+  }
+  std::vector<double> rebuilt(end.size());
+  CopyEndState(m, d, rebuilt.data());
+  if (std::memcmp(rebuilt.data(), end.data(), sizeof(double) * end.size()) == 0) return true;
+  // Another MuJoCo build: set the saved end state itself; derived fields are recomputed.
+  SetEndState(m, end.data(), d);
+  mj_forward(&m, d);
+  return false;
 }
 
 void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu) {

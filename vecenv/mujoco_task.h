@@ -8,11 +8,21 @@
 // The base class does the rest of a step, identically for every task:
 //   ctrl = action_scale * action; mj_step x frame_skip (watching the warning counters after each
 //   one: a silent MuJoCo reset ends the step as a physics fault); then the spec's PostStep.
+//
+// Checkpoints of an env (EnvInstance::SaveState) must rebuild mjData exactly, including the
+// derived fields a task reads before they are recomputed (Ant's and Humanoid's BeforeStep read
+// xpos/xipos, which mj_step leaves at the kinematics of its last substep's start). So the
+// instance keeps how its data came about: the inputs of the last substep (time, qpos, qvel, act,
+// ctrl, qacc_warmstart, userdata), replayed with mj_step + PostStep on load, or the reset stream
+// state before the last Reset, replayed with Reset. Per-env task state must therefore live in
+// those fields (reacher's target is in userdata).
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "vecenv/mujoco_model.h"
 #include "vecenv/registry.h"
@@ -35,7 +45,15 @@ class MujocoTask : public Task {
   // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip, then the
   // PostStep call. False on a physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
   // env step below, and by benchmarks as the baseline that engine overhead is measured against.
-  bool AdvancePhysics(mjData* d) const noexcept;
+  // With last_substep_inputs (step_inputs_size() values), the inputs of the last mj_step are
+  // copied there first (for checkpoints).
+  bool AdvancePhysics(mjData* d, double* last_substep_inputs = nullptr) const noexcept;
+  void RunPostStep(mjData* d) const noexcept;
+
+  // The inputs of one mj_step: time, qpos, qvel, act, ctrl, qacc_warmstart, userdata.
+  int step_inputs_size() const;
+  void CopyStepInputs(const mjData* d, double* out) const noexcept;
+  void SetStepInputs(mjData* d, const double* in) const noexcept;
 
   // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
   virtual void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept = 0;
@@ -58,9 +76,19 @@ class MujocoEnvInstance final : public EnvInstance {
   mjData* data() { return data_.get(); }
   const mjData* data() const { return data_.get(); }
 
+  size_t state_bytes() const override;
+  void SaveState(std::span<std::byte> out) const override;
+  bool LoadState(std::span<const std::byte> in, const core::StreamKey& reset_key) override;
+
  private:
+  enum class LastOp : uint64_t { kNone = 0, kReset = 1, kStep = 2 };
+  int end_state_size() const;  // time, qpos, qvel, act, qacc_warmstart: checked after a rebuild
+
   const MujocoTask& task_;
   DataPtr data_;
+  LastOp last_op_ = LastOp::kNone;
+  core::RngStream::State reset_rng_before_;  // the reset stream before the last Reset
+  std::vector<double> last_inputs_;          // inputs of the last substep of the last Step
 };
 
 // Throws core::Error(kInputData) unless the model has nq, nv, nu as a task expects; `what` names

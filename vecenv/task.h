@@ -15,8 +15,10 @@
 // - Time limits and autoreset belong to VecEnv, not to tasks: a task only reports `terminated`.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "core/rng.h"
@@ -61,6 +63,16 @@ class EnvInstance {
   // Advances one env step with `action` (act_dim values in [-1, 1]) and writes the observation.
   // On a physics fault the observation is left untouched and the outcome says so.
   virtual StepOutcome Step(const float* action, float* obs) noexcept = 0;
+
+  // Checkpoints. SaveState writes state_bytes() bytes (the same for every instance of a task);
+  // LoadState rebuilds the instance from them so that its next Step and Reset give exactly the
+  // bytes the saved instance would have given. `reset_key` is the key of the stream the VecEnv
+  // passes to Reset for this env. Returns false when the rebuild could only be approximate (a
+  // MuJoCo build other than the one that saved it: the state is set, bit-wise continuation is
+  // not guaranteed). Throws core::Error(kInputData) for values no instance could hold.
+  virtual size_t state_bytes() const = 0;
+  virtual void SaveState(std::span<std::byte> out) const = 0;
+  virtual bool LoadState(std::span<const std::byte> in, const core::StreamKey& reset_key) = 0;
 };
 
 class Task {

@@ -1,8 +1,10 @@
 #include "vecenv/vec_env.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
+#include <string>
 
 #include "core/config.h"
 #include "core/error.h"
@@ -179,6 +181,86 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
     std::memcpy(obs, final_obs, sizeof(float) * s.obs_dim);
   }
   std::memcpy(last_obs, obs, sizeof(float) * s.obs_dim);
+}
+
+namespace {
+// One env's bookkeeping in a checkpoint (no padding: equal states give equal bytes).
+struct SlotRecord {
+  int64_t episode_step;
+  int64_t steps, episodes, physics_resets, clipped_action_values;
+  core::RngStream::State rng;
+};
+static_assert(sizeof(SlotRecord) == 5 * 8 + sizeof(core::RngStream::State));
+
+std::string Section(std::string_view prefix, std::string_view field) {
+  return std::string(prefix) + "." + std::string(field);
+}
+}  // namespace
+
+void VecEnv::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  const int n = num_envs(), obs_dim = spec().obs_dim;
+  const size_t state_bytes = slots_.front().instance->state_bytes();
+  const std::array<int64_t, 5> shape = {n, obs_dim, spec().act_dim,
+                                        static_cast<int64_t>(state_bytes), was_reset_ ? 1 : 0};
+  core::AddValue(w, Section(prefix, "shape"), shape);
+  std::vector<SlotRecord> records;
+  std::vector<float> last_obs;
+  std::vector<std::byte> instances(state_bytes * n);
+  for (int i = 0; i < n; ++i) {
+    const Slot& s = slots_[i];
+    records.push_back({s.episode_step, s.counters.steps, s.counters.episodes,
+                       s.counters.physics_resets, s.counters.clipped_action_values,
+                       s.rng.state()});
+    const float* row = &last_obs_[static_cast<size_t>(i) * last_obs_stride_];
+    last_obs.insert(last_obs.end(), row, row + obs_dim);
+    s.instance->SaveState(std::span(instances).subspan(state_bytes * i, state_bytes));
+  }
+  w.AddCopy(Section(prefix, "slots"), std::as_bytes(std::span<const SlotRecord>(records)));
+  w.AddCopy(Section(prefix, "last_obs"), std::as_bytes(std::span<const float>(last_obs)));
+  w.AddCopy(Section(prefix, "instances"), instances);
+}
+
+int VecEnv::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  const int n = num_envs(), obs_dim = spec().obs_dim;
+  const size_t state_bytes = slots_.front().instance->state_bytes();
+  const auto shape = core::ReadValue<std::array<int64_t, 5>>(r, Section(prefix, "shape"));
+  if (shape[0] != n || shape[1] != obs_dim || shape[2] != spec().act_dim ||
+      shape[3] != static_cast<int64_t>(state_bytes) || shape[4] < 0 || shape[4] > 1) {
+    core::Fail(core::ErrorKind::kInputData,
+               "checkpoint {}: its envs are {} x (obs {}, act {}, state {} bytes); this run has "
+               "{} x (obs {}, act {}, state {} bytes) of {}",
+               r.path().string(), shape[0], shape[1], shape[2], shape[3], n, obs_dim,
+               spec().act_dim, state_bytes, spec().id);
+  }
+  std::vector<SlotRecord> records(n);
+  core::ReadArray(r, Section(prefix, "slots"), std::span<SlotRecord>(records));
+  std::vector<float> last_obs(static_cast<size_t>(n) * obs_dim);
+  core::ReadArray(r, Section(prefix, "last_obs"), std::span<float>(last_obs));
+  const std::vector<std::byte> instances = r.ReadAll(Section(prefix, "instances"));
+  if (instances.size() != state_bytes * n) {
+    core::Fail(core::ErrorKind::kInputData, "checkpoint {}: section '{}' has {} bytes, expected {}",
+               r.path().string(), Section(prefix, "instances"), instances.size(), state_bytes * n);
+  }
+  int approximate = 0;
+  for (int i = 0; i < n; ++i) {
+    Slot& s = slots_[i];
+    const SlotRecord& rec = records[i];
+    if (rec.episode_step < 0 || rec.episode_step >= spec().max_episode_steps) {
+      core::Fail(core::ErrorKind::kInputData, "checkpoint {}: env {} is at episode step {} of {}",
+                 r.path().string(), i, rec.episode_step, spec().max_episode_steps);
+    }
+    s.episode_step = static_cast<int>(rec.episode_step);
+    s.counters = {rec.steps, rec.episodes, rec.physics_resets, rec.clipped_action_values};
+    s.rng.set_state(rec.rng);
+    std::memcpy(&last_obs_[static_cast<size_t>(i) * last_obs_stride_], &last_obs[size_t(i) * obs_dim],
+                sizeof(float) * obs_dim);
+    SetCurrentEnvIndex(i);
+    approximate += !s.instance->LoadState(std::span(instances).subspan(state_bytes * i, state_bytes),
+                                          s.rng.key());
+    SetCurrentEnvIndex(-1);
+  }
+  was_reset_ = shape[4] == 1;
+  return approximate;
 }
 
 StepBuffers::StepBuffers(const VecEnv& env)

@@ -34,8 +34,10 @@
 
 #include <cstdint>
 #include <memory>
+#include <string_view>
 #include <vector>
 
+#include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "core/tensor_view.h"
@@ -94,6 +96,14 @@ class VecEnv {
   int episode_step(int env) const { return slots_[env].episode_step; }
   // Env i's instance, for tests and diagnostics; not while Step or Reset runs.
   EnvInstance& env(int i) { return *slots_[i].instance; }
+
+  // Checkpoint sections prefix.{shape, slots, last_obs, instances}: every env's episode step,
+  // counters, reset stream and instance state (EnvInstance::SaveState), so that after LoadState
+  // into a VecEnv of the same task, num_envs and seed, Step and Reset continue byte-identically.
+  // LoadState refuses (kInputData) another task shape or env count and returns how many envs
+  // could only be rebuilt approximately (another MuJoCo build; 0 normally). Not while stepping.
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  int LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   // One cache line or more per env: envs on different threads never share a written line.

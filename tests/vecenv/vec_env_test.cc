@@ -1,5 +1,7 @@
 // VecEnv: determinism over thread counts, equality with one-env-at-a-time stepping, autoreset,
-// bad actions, clipping, and physics faults.
+// bad actions, clipping, physics faults, and checkpoint state.
+#include <unistd.h>
+
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -9,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/checkpoint_file.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -88,6 +91,70 @@ TEST(VecEnv, EveryTaskByteIdenticalAcrossThreads) {
     const int steps = MakeTask(id)->spec().max_episode_steps + 50;  // crosses a time limit
     EXPECT_TRUE(BytesEqual(RunVecEnv(id, 6, 1, steps), RunVecEnv(id, 6, 2, steps, 42, 1))) << id;
   }
+}
+
+// Checkpoints: every task saved mid-run (right after a step in which an episode ended, where the
+// task has short episodes, so that both rebuild paths run) and loaded into a fresh VecEnv on
+// another thread count continues byte-identically.
+TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
+  int saved_right_after_an_episode_end = 0;
+  for (const std::string& id : TaskIds()) {
+    SCOPED_TRACE(id);
+    constexpr int kEnvs = 4;
+    auto task = MakeTask(id);
+    const int act_dim = task->spec().act_dim;
+    VecEnv a(task, {.num_envs = kEnvs, .seed = 42});
+    core::ThreadPool one(1), two(2);
+    StepBuffers buf_a(a);
+    std::vector<float> actions(static_cast<size_t>(kEnvs) * act_dim);
+    core::RngStream action_rng(42, core::StreamPurpose::kTest, 99);
+    a.Reset(one, buf_a.obs_view());
+    bool episode_ended = false;
+    for (int t = 0; t < 300 && !(t >= 25 && episode_ended); ++t) {
+      FillActions(action_rng, actions);
+      a.Step(one, {actions.data(), kEnvs, act_dim}, buf_a.view());
+      episode_ended = false;
+      for (int i = 0; i < kEnvs; ++i) episode_ended |= buf_a.terminated[i] || buf_a.truncated[i];
+    }
+    saved_right_after_an_episode_end += episode_ended;
+    core::CheckpointWriter w;
+    a.SaveState(w, "envs");
+    w.Commit(path);
+
+    VecEnv b(task, {.num_envs = kEnvs, .seed = 42});
+    StepBuffers buf_b(b);
+    b.Reset(two, buf_b.obs_view());
+    EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
+    Trace trace_a, trace_b;
+    for (int t = 0; t < 60; ++t) {
+      FillActions(action_rng, actions);
+      a.Step(one, {actions.data(), kEnvs, act_dim}, buf_a.view());
+      b.Step(two, {actions.data(), kEnvs, act_dim}, buf_b.view());
+      Append(trace_a, buf_a);
+      Append(trace_b, buf_b);
+    }
+    EXPECT_TRUE(BytesEqual(trace_a, trace_b));
+    for (int i = 0; i < kEnvs; ++i) {
+      EXPECT_EQ(a.episode_step(i), b.episode_step(i));
+      EXPECT_EQ(a.counters(i).steps, b.counters(i).steps);
+      EXPECT_EQ(a.counters(i).episodes, b.counters(i).episodes);
+      EXPECT_EQ(a.counters(i).clipped_action_values, b.counters(i).clipped_action_values);
+    }
+  }
+  EXPECT_GE(saved_right_after_an_episode_end, 3);  // hopper, walker2d, ant, humanoid variants
+  // Another env count is refused with both shapes named.
+  VecEnv other(MakeTask("pendulum"), {.num_envs = 3, .seed = 42});
+  try {
+    other.LoadState(core::CheckpointReader::Open(path), "envs");
+    ADD_FAILURE() << "no throw";
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::kInputData);
+    EXPECT_NE(std::string(e.what()).find("this run has 3 x (obs 3, act 1"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove(path);
 }
 
 // The same envs stepped one at a time, by hand, with the documented semantics.

@@ -9,6 +9,7 @@
 // θ is kept unnormalised in double, as Gymnasium does. Never terminates; VecEnv truncates at 200.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 
 #include "core/error.h"
@@ -52,6 +53,25 @@ class PendulumEnv final : public EnvInstance {
     theta_ += theta_dot_ * kDt;
     Observe(obs);
     return {-cost, false, false};
+  }
+
+  // The whole state is (θ, θ̇).
+  size_t state_bytes() const override { return 2 * sizeof(double); }
+  void SaveState(std::span<std::byte> out) const override {
+    PBAC_CHECK(out.size() == state_bytes(), "pendulum state is {} bytes", state_bytes());
+    const double state[2] = {theta_, theta_dot_};
+    std::memcpy(out.data(), state, sizeof state);
+  }
+  bool LoadState(std::span<const std::byte> in, const core::StreamKey& /*reset_key*/) override {
+    PBAC_CHECK(in.size() == state_bytes(), "pendulum state is {} bytes", state_bytes());
+    double state[2];
+    std::memcpy(state, in.data(), sizeof state);
+    if (!std::isfinite(state[0]) || !std::isfinite(state[1])) {
+      core::Fail(core::ErrorKind::kInputData, "pendulum: a saved env state is not finite");
+    }
+    theta_ = state[0];
+    theta_dot_ = state[1];
+    return true;
   }
 
  private:
