@@ -4,6 +4,7 @@
 # one is PUBLIC) and zlib (CRC-32 in core/checkpoint_file.cc).
 add_library(pbac_core STATIC
   checkpoint_file.cc
+  checkpoint_store.cc
   cpu_features.cc
   error.cc
   log.cc

@@ -67,10 +67,10 @@ class Fd {
 
 [[noreturn]] void FailWrite(const std::filesystem::path& path, int err, uint64_t needed) {
   if (err == ENOSPC || err == EFBIG || err == EDQUOT) {
-    Fail(ErrorKind::kIo, "no space left writing checkpoint {}: {} (needed about {:.3g} MB)",
+    Fail(ErrorKind::kIo, "no space left writing {}: {} (needed about {:.3g} MB)",
          PathText(path), std::strerror(err), static_cast<double>(needed) / 1e6);
   }
-  Fail(ErrorKind::kIo, "cannot write checkpoint {}: {}", PathText(path), std::strerror(err));
+  Fail(ErrorKind::kIo, "cannot write {}: {}", PathText(path), std::strerror(err));
 }
 
 // Writes all of `bytes` or returns errno.
@@ -115,7 +115,7 @@ void FsyncDirectory(const std::filesystem::path& dir, const std::filesystem::pat
   if (fd < 0 || ::fsync(fd) != 0) {
     const int err = errno;
     if (fd >= 0) ::close(fd);
-    Fail(ErrorKind::kIo, "cannot sync the folder of checkpoint {}: {}", PathText(file),
+    Fail(ErrorKind::kIo, "cannot sync the folder of {}: {}", PathText(file),
          std::strerror(err));
   }
   ::close(fd);
@@ -167,7 +167,7 @@ void CheckpointWriter::Commit(const std::filesystem::path& path) const {
       path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   struct statvfs fs {};
   if (::statvfs(dir.c_str(), &fs) != 0) {
-    Fail(ErrorKind::kIo, "cannot write checkpoint {}: {}", PathText(path), std::strerror(errno));
+    Fail(ErrorKind::kIo, "cannot write {}: {}", PathText(path), std::strerror(errno));
   }
   const uint64_t available = static_cast<uint64_t>(fs.f_bavail) * fs.f_frsize;
   if (available < file_size) {
@@ -197,21 +197,31 @@ void CheckpointWriter::Commit(const std::filesystem::path& path) const {
   Put32(head.data() + kHeaderCrcOffset,
         Crc32(std::span(head).first(kHeaderCrcOffset)));
 
+  WriteFileAtomically(path, file_size, [&](int fd) {
+    int err = WriteAll(fd, head);
+    for (size_t i = 0; err == 0 && i < sections_.size(); ++i) err = WriteAll(fd, sections_[i].bytes);
+    return err;
+  });
+}
+
+void WriteFileAtomically(const std::filesystem::path& path, uint64_t size,
+                         FunctionRef<int(int)> write) {
+  const std::filesystem::path dir =
+      path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   // Temp file in the same folder, so that the rename is atomic.
   const std::filesystem::path temp =
       dir / fmt::format(".{}.tmp.{}", path.filename().string(), ::getpid());
   Fd fd(::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
   if (fd.get() < 0) {
-    Fail(ErrorKind::kIo, "cannot write checkpoint {}: {}", PathText(path), std::strerror(errno));
+    Fail(ErrorKind::kIo, "cannot write {}: {}", PathText(path), std::strerror(errno));
   }
-  int err = WriteAll(fd.get(), head);
-  for (size_t i = 0; err == 0 && i < sections_.size(); ++i) err = WriteAll(fd.get(), sections_[i].bytes);
+  int err = write(fd.get());
   if (err == 0 && ::fsync(fd.get()) != 0) err = errno;
   if (fd.Close() != 0 && err == 0) err = errno;
   if (err == 0 && ::rename(temp.c_str(), path.c_str()) != 0) err = errno;
   if (err != 0) {
     ::unlink(temp.c_str());
-    FailWrite(path, err, file_size);
+    FailWrite(path, err, size);
   }
   FsyncDirectory(dir, path);
 }
@@ -330,6 +340,27 @@ void CheckpointReader::Read(std::string_view name, std::span<std::byte> out) con
   if (Crc32(out) != s.crc) {
     Fail(ErrorKind::kInputData, "checkpoint {} is damaged (section '{}' CRC mismatch)",
          PathText(path_), name);
+  }
+}
+
+void CheckpointReader::VerifyAll() const {
+  Fd fd = OpenForReading(path_);
+  std::vector<std::byte> chunk(kIoChunk);
+  for (const SectionInfo& s : sections_) {
+    uint32_t crc = 0;
+    for (uint64_t done = 0; done < s.size;) {
+      const size_t n = static_cast<size_t>(std::min<uint64_t>(kIoChunk, s.size - done));
+      if (ReadAt(fd.get(), s.offset + done, std::span(chunk).first(n), path_) != n) {
+        Fail(ErrorKind::kInputData, "checkpoint {} is truncated (section '{}')", PathText(path_),
+             s.name);
+      }
+      crc = Crc32(std::span(chunk).first(n), crc);
+      done += n;
+    }
+    if (crc != s.crc) {
+      Fail(ErrorKind::kInputData, "checkpoint {} is damaged (section '{}' CRC mismatch)",
+           PathText(path_), s.name);
+    }
   }
 }
 

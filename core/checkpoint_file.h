@@ -39,6 +39,8 @@
 #include <type_traits>
 #include <vector>
 
+#include "core/function_ref.h"
+
 namespace pbac::core {
 
 inline constexpr uint32_t kCheckpointFormatVersion = 1;
@@ -90,6 +92,8 @@ class CheckpointReader {
   // naming both sizes), and checks its CRC.
   void Read(std::string_view name, std::span<std::byte> out) const;
   std::vector<std::byte> ReadAll(std::string_view name) const;
+  // Checks every section's CRC, reading the file in 1 MB chunks (no section-sized allocation).
+  void VerifyAll() const;
 
  private:
   std::filesystem::path path_;
@@ -123,6 +127,13 @@ T ReadValue(const CheckpointReader& r, std::string_view name) {
   r.Read(name, std::as_writable_bytes(std::span<T, 1>(&value, 1)));
   return value;
 }
+
+// Writes `path` atomically: write(fd) fills a temp file in the same folder and returns 0 or an
+// errno; then fsync, rename onto `path`, fsync the folder. On failure (kIo, "no space left" for
+// ENOSPC/EFBIG/EDQUOT with `size` as the estimate) the temp file is removed and an existing
+// `path` is untouched.
+void WriteFileAtomically(const std::filesystem::path& path, uint64_t size,
+                         FunctionRef<int(int fd)> write);
 
 // CRC-32 (zlib's polynomial) of `bytes`, continuing from `crc` (0 to start).
 uint32_t Crc32(std::span<const std::byte> bytes, uint32_t crc = 0);

@@ -7,3 +7,4 @@ pbac_add_test(core_cpu_features_test SRCS cpu_features_test.cc DEPS pbac::core L
 pbac_add_test(core_util_test SRCS util_test.cc DEPS pbac::core LABELS core)
 pbac_add_test(core_settings_test SRCS settings_test.cc DEPS pbac::core LABELS core)
 pbac_add_test(core_checkpoint_file_test SRCS checkpoint_file_test.cc DEPS pbac::core ZLIB::ZLIB LABELS core)
+pbac_add_test(core_checkpoint_store_test SRCS checkpoint_store_test.cc DEPS pbac::core LABELS core)

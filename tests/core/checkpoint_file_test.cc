@@ -262,7 +262,7 @@ TEST_F(CheckpointFileTest, CommitReplacesAtomicallyAndAFailedWriteKeepsTheOldFil
   std::signal(SIGXFSZ, previous);
   ASSERT_TRUE(error.has_value());
   EXPECT_EQ(error->kind(), ErrorKind::kIo);
-  EXPECT_NE(std::string(error->what()).find("no space left writing checkpoint"), std::string::npos)
+  EXPECT_NE(std::string(error->what()).find("no space left writing " + path.string()), std::string::npos)
       << error->what();
   EXPECT_NE(std::string(error->what()).find("needed about 0.0165 MB"), std::string::npos)
       << error->what();
@@ -284,7 +284,7 @@ TEST_F(CheckpointFileTest, UnwritableFolderIsAnIoError) {
     ADD_FAILURE() << "no throw";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kIo);
-    EXPECT_NE(std::string(e.what()).find("cannot write checkpoint"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("cannot write "), std::string::npos) << e.what();
   }
   try {
     CheckpointReader::Open(dir_ / "missing.pbac");
