@@ -11,6 +11,7 @@ add_library(pbac_core STATIC
   parallel.cc
   rng.cc
   settings.cc
+  signals.cc
   strings.cc)
 add_library(pbac::core ALIAS pbac_core)
 target_include_directories(pbac_core PUBLIC ${PROJECT_SOURCE_DIR})
