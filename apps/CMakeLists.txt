@@ -1,1 +1,2 @@
 add_subdirectory(pbac)
+add_subdirectory(pbac-bench)

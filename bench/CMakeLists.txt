@@ -1,9 +1,20 @@
-# google-benchmark micro-benchmarks (`make bench`). pbac-bench, the user-facing profiler, comes
-# with the trainer.
-add_executable(pbac_micro_bench vecenv_bench.cc kernels_bench.cc agents_bench.cc
-               gemm_floor_avx2.cc)
+# pbac_bench_lib: the measurements behind pbac-bench (apps/pbac-bench), shared with the
+# google-benchmark micro-benchmarks (`make bench`): the raw physics loop, the GEMM-only floor of
+# an update, warm-up / repetitions / median-min-max, the env, update and train measurements and
+# the PNG plot.
+add_library(pbac_bench_lib STATIC measure.cc measure_env.cc measure_update.cc measure_train.cc
+            raw_physics.cc update_floor.cc gemm_floor_avx2.cc plot_png.cc)
+add_library(pbac::bench ALIAS pbac_bench_lib)
 # The GEMM floor uses Eigen: same ISA flags as the kernels' Eigen code.
 pbac_avx2_sources(gemm_floor_avx2.cc)
-target_link_libraries(pbac_micro_bench PRIVATE pbac::vecenv pbac::agents pbac::kernels
-                      Eigen3::Eigen benchmark::benchmark benchmark::benchmark_main)
-pbac_set_warnings(pbac_micro_bench)
+target_link_libraries(pbac_bench_lib PUBLIC pbac::train pbac::vecenv pbac::agents pbac::kernels
+                      pbac::core nlohmann_json::nlohmann_json
+                      PRIVATE Eigen3::Eigen PkgConfig::CAIRO)
+pbac_set_warnings(pbac_bench_lib)
+
+if(PBAC_BUILD_BENCH)
+  add_executable(pbac_micro_bench vecenv_bench.cc kernels_bench.cc agents_bench.cc)
+  target_link_libraries(pbac_micro_bench PRIVATE pbac::bench Eigen3::Eigen
+                        benchmark::benchmark benchmark::benchmark_main)
+  pbac_set_warnings(pbac_micro_bench)
+endif()

@@ -1,10 +1,9 @@
 // VecEnv throughput against the raw physics loop the task needs, side by side in one run.
 //
 // BM_VecEnvStep/<task>/num_envs/threads: each iteration times one VecEnv::Step of every env and,
-// interleaved (alternating which goes first), the bare physics of the same env step on copies of
-// the same states (time, qpos, qvel, act, warm start) with the same actions: ctrl = action, mj_step x frame_skip, plus the task's
-// PostStep call (mj_rnePostConstraint only for tasks that read contact forces), split over the
-// same pool with the same chunking. Counters:
+// interleaved (alternating which goes first), the bare physics of the same env step
+// (bench::RawPhysicsLoop: copies of the same states, the same actions, ctrl = action, mj_step x
+// frame_skip plus the task's PostStep call, the same pool and chunking). Counters:
 //   env_steps_per_s   VecEnv env steps per second
 //   raw_steps_per_s   raw-loop env steps per second
 //   ratio_to_raw      median raw time / median VecEnv time per iteration (1.0 = no engine
@@ -17,10 +16,10 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/raw_physics.h"
 #include "bench/side_by_side.h"
 #include "core/parallel.h"
 #include "core/rng.h"
-#include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 #include "vecenv/vec_env.h"
 
@@ -29,50 +28,27 @@ namespace {
 
 constexpr int kActionTableSteps = 64;
 
-// Copies what mj_step's result depends on (mj_copyData would copy the whole arena, evicting
-// every cache between the two timed loops).
-void CopyState(const mjModel& m, const mjData& from, mjData* to) {
-  to->time = from.time;
-  std::copy_n(from.qpos, m.nq, to->qpos);
-  std::copy_n(from.qvel, m.nv, to->qvel);
-  std::copy_n(from.act, m.na, to->act);
-  std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);
-}
-
 void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
   const int num_envs = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
-  auto task = std::dynamic_pointer_cast<const vecenv::MujocoTask>(vecenv::MakeTask(task_id));
-  const mjModel& m = task->model();
+  auto task = vecenv::MakeTask(task_id);
   const int act_dim = task->spec().act_dim;
   core::ThreadPool pool(threads);
   vecenv::VecEnv envs(task, {.num_envs = num_envs, .seed = 1});
   vecenv::StepBuffers buf(envs);
   envs.Reset(pool, buf.obs_view());
+  bench::RawPhysicsLoop raw(envs);
 
   std::vector<float> actions(static_cast<size_t>(kActionTableSteps) * num_envs * act_dim);
   core::RngStream rng(1, core::StreamPurpose::kTest, 0);
   for (float& a : actions) a = static_cast<float>(rng.Uniform(-1, 1));
-  std::vector<vecenv::DataPtr> raw;
-  for (int i = 0; i < num_envs; ++i) raw.push_back(vecenv::MakeData(m));
-  auto data_of = [&](int i) {
-    return static_cast<vecenv::MujocoEnvInstance&>(envs.env(i)).data();
-  };
 
   bench::SideBySide timing;
   int64_t iteration = 0;
   for (auto _ : state) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
-    for (int i = 0; i < num_envs; ++i) CopyState(m, *data_of(i), raw[i].get());
-    auto run_raw = [&] {
-      pool.ParallelFor(num_envs, envs.chunk_size(), [&](int64_t begin, int64_t end) {
-        for (int64_t i = begin; i < end; ++i) {
-          mjData* d = raw[i].get();
-          for (int j = 0; j < act_dim; ++j) d->ctrl[j] = a[i * act_dim + j];
-          benchmark::DoNotOptimize(task->AdvancePhysics(d));
-        }
-      });
-    };
+    raw.CopyStates();
+    auto run_raw = [&] { raw.Step(pool, a); };
     auto run_vec = [&] { envs.Step(pool, {a, num_envs, act_dim}, buf.view()); };
     state.SetIterationTime(timing.Time(run_vec, run_raw));
     benchmark::ClobberMemory();

@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
+#include <tbb/version.h>
 
 #include "core/error.h"
 
@@ -74,6 +75,10 @@ void ThreadPool::RequireValidThreadCount(const char* key, int threads) {
     Fail(ErrorKind::kUsage, "{} = {}: expected an integer in [1, {}] (4 x the {} hardware threads)",
          key, threads, max_threads, hardware);
   }
+}
+
+std::string ThreadPool::VersionString() {
+  return std::string("oneTBB ") + TBB_VERSION_STRING + " (runtime " + TBB_runtime_version() + ")";
 }
 
 }  // namespace pbac::core

@@ -19,6 +19,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 
 #include "core/function_ref.h"
 
@@ -50,6 +51,9 @@ class ThreadPool {
   static int HardwareConcurrency();
   // Throws core::Error(kUsage) naming `key` unless 1 <= threads <= 4 x HardwareConcurrency().
   static void RequireValidThreadCount(const char* key, int threads);
+  // The threading library behind the pool, e.g. "oneTBB 2021.8.0 (runtime 2021.8.0)", for run
+  // metadata.
+  static std::string VersionString();
 
  private:
   struct Impl;

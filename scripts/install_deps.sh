@@ -12,6 +12,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev
   librandom123-dev zlib1g-dev  # zlib: CRC-32 of checkpoint sections
+  libcairo2-dev                # pbac-bench: PNG plots (sweep.png)
 )
 
 missing=()

@@ -93,7 +93,8 @@ EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step) {
   return record;
 }
 
-TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink) {
+TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
   State& s = *state_;
   TrainSink null_sink;
   if (sink == nullptr) sink = &null_sink;
@@ -106,15 +107,19 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink) {
   std::vector<int64_t> episode_length(n, 0);
   TrainResult result;
 
+  PhaseTimer::Switch(timer, kTrainPhaseEnv);
   s.envs.Reset(pool, s.buffers.obs_view());
   auto evaluate = [&](int64_t step) {
+    PhaseTimer::Switch(timer, kTrainPhaseEval);
     result.evals.push_back(Evaluate(pool, step));
+    PhaseTimer::Switch(timer, kTrainPhaseLogging);
     sink->OnEval(result.evals.back());
   };
   evaluate(0);
   int64_t step = 0;
   double update_credit = 0.0;
   while (step < c.total_timesteps) {
+    PhaseTimer::Switch(timer, kTrainPhaseAct);
     if (step < c.warmup_steps) {
       for (int i = 0; i < n; ++i) {
         for (int j = 0; j < act_dim; ++j) {
@@ -124,12 +129,16 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink) {
     } else {
       s.agent.Act(pool, s.buffers.obs_view(), episode_start, {actions.data(), n, act_dim});
     }
+    PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     obs_before = s.buffers.obs;
+    PhaseTimer::Switch(timer, kTrainPhaseEnv);
     s.envs.Step(pool, {actions.data(), n, act_dim}, s.buffers.view());
+    PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     for (int i = 0; i < n; ++i) keep[i] = !s.buffers.physics_reset[i];
     s.replay.Add({obs_before.data(), n, obs_dim}, {actions.data(), n, act_dim},
                  s.buffers.reward, {s.buffers.final_obs.data(), n, obs_dim},
                  s.buffers.terminated, s.buffers.truncated, keep);
+    PhaseTimer::Switch(timer, kTrainPhaseLogging);
     const int64_t step_before = step;
     step += n;
     for (int i = 0; i < n; ++i) {
@@ -147,8 +156,11 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink) {
     if (step > c.warmup_steps) {
       update_credit += c.updates_per_step * static_cast<double>(step - std::max(step_before, c.warmup_steps));
       while (update_credit >= 1.0 && s.replay.size() > 0) {
+        PhaseTimer::Switch(timer, kTrainPhaseBuffer);
         s.replay.Sample(pool, s.batch.batch_size, s.sample_rng, s.batch);
+        PhaseTimer::Switch(timer, kTrainPhaseUpdate);
         const agents::PbacUpdateMetrics m = s.agent.Update(pool, s.batch);
+        PhaseTimer::Switch(timer, kTrainPhaseLogging);
         sink->OnUpdate(step, s.agent.num_updates(), m);
         update_credit -= 1.0;
       }
@@ -158,6 +170,7 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink) {
     }
   }
   evaluate(step);
+  PhaseTimer::Stop(timer);
   result.env_steps = step;
   result.updates = s.agent.num_updates();
   result.physics_resets = s.envs.TotalCounters().physics_resets;

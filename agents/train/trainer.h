@@ -17,6 +17,7 @@
 // heads). Everything is deterministic for a seed, whatever the thread count.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -24,6 +25,7 @@
 #include "agents/pbac.h"
 #include "agents/pbac_config.h"
 #include "core/parallel.h"
+#include "core/phase_timer.h"
 #include "vecenv/task.h"
 
 namespace pbac::train {
@@ -76,13 +78,35 @@ struct TrainResult {
   int64_t physics_resets = 0;
 };
 
+// The phases of the loop a core::PhaseTimer passed to Run times (pbac-bench train):
+//   env      VecEnv::Step (and the first Reset)
+//   act      training actions: the warm-up's uniform draws or Pbac::Act
+//   buffer   replay-buffer insertion (with the copy of the pre-step observations) and sampling
+//   update   Pbac::Update
+//   eval     evaluation episodes
+//   logging  episode bookkeeping and every TrainSink call (the run folder, the progress line)
+enum TrainPhase : int {
+  kTrainPhaseEnv,
+  kTrainPhaseAct,
+  kTrainPhaseBuffer,
+  kTrainPhaseUpdate,
+  kTrainPhaseEval,
+  kTrainPhaseLogging,
+  kNumTrainPhases
+};
+inline constexpr std::array<const char*, kNumTrainPhases> kTrainPhaseNames = {
+    "env", "act", "buffer", "update", "eval", "logging"};
+
 class Trainer {
  public:
   Trainer(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& config,
           const agents::PbacConfig& pbac_config);
   ~Trainer();
 
-  TrainResult Run(core::ThreadPool& pool, TrainSink* sink = nullptr);
+  // With a timer (of kTrainPhaseNames), the wall time of each phase is added to it; the timer
+  // only reads the clock, so every result and sink call is the same with or without one.
+  TrainResult Run(core::ThreadPool& pool, TrainSink* sink = nullptr,
+                  core::PhaseTimer* timer = nullptr);
   agents::Pbac& agent();
   // Evaluates the current agent (eval_episodes episodes), as Run does.
   EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step);

@@ -1,6 +1,4 @@
 add_executable(pbac main.cc model_commands.cc train_command.cc)
 target_link_libraries(pbac PRIVATE pbac::train pbac::vecenv pbac::core CLI11::CLI11
                       nlohmann_json::nlohmann_json)
-target_compile_definitions(pbac PRIVATE PBAC_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
-                           PBAC_EIGEN_VERSION="${Eigen3_VERSION}")
 pbac_set_warnings(pbac)

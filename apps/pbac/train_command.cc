@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "agents/train/provenance.h"
 #include "agents/train/run_config.h"
 #include "agents/train/run_writer.h"
 #include "agents/train/safetensors.h"
@@ -79,18 +80,6 @@ class ProgressSink : public train::TrainSink {
   bool has_eval_ = false;
 };
 
-nlohmann::json Provenance(int threads) {
-  return {{"pbac_version", "0.1.0"},
-          {"compiler", __VERSION__},
-          {"build_type", PBAC_BUILD_TYPE},
-          {"mujoco", std::string(vecenv::MujocoVersionString())},
-          {"eigen", PBAC_EIGEN_VERSION},
-          {"cpu", std::string(core::CpuModelName())},
-          {"isa", std::string(core::IsaName(core::ActiveIsa()))},
-          {"hardware_threads", core::ThreadPool::HardwareConcurrency()},
-          {"threads", threads}};
-}
-
 }  // namespace
 
 int RunTrainCommand(const std::vector<std::string>& args) {
@@ -126,7 +115,7 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   const auto task = vecenv::MakeTask(run.env_name, run.task_options);
   train::Trainer trainer(task, run.trainer, run.pbac);
   const train::RunInfo info{run.env_name, run.model_name, static_cast<uint64_t>(run.seed),
-                            settings.ToJson(), Provenance(run.threads)};
+                            settings.ToJson(), train::Provenance(run.threads)};
   train::RunWriter writer(run.result_path, info, run.log_every_updates);
   ProgressSink progress(run.trainer.total_timesteps, run.progress);
   train::MultiSink sinks;

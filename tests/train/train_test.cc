@@ -151,6 +151,32 @@ TEST_F(TrainRunTest, RunFolderHasTheDocumentedFiles) {
   EXPECT_TRUE(fs::exists(dir / "timing.jsonl"));
 }
 
+// A PhaseTimer only reads the clock: a timed run gives the same evaluations, episodes and
+// update count as an untimed one, and the phases cover the loop.
+TEST(TrainerPhaseTimer, TimedRunEqualsUntimedRun) {
+  auto task = vecenv::MakeTask("cartpole-swingup");
+  const TrainerConfig tc{.total_timesteps = 600, .warmup_steps = 200, .num_envs = 2,
+                         .updates_per_step = 0.5, .eval_frequency = 300, .eval_episodes = 2,
+                         .buffer_size = 1000, .seed = 7};
+  core::ThreadPool pool(2);
+  Trainer untimed(task, tc, SmallPbac()), timed(task, tc, SmallPbac());
+  const TrainResult a = untimed.Run(pool);
+  core::PhaseTimer timer(kTrainPhaseNames);
+  const TrainResult b = timed.Run(pool, nullptr, &timer);
+  ASSERT_EQ(a.evals.size(), b.evals.size());
+  for (size_t i = 0; i < a.evals.size(); ++i) {
+    EXPECT_EQ(a.evals[i].global_step, b.evals[i].global_step);
+    EXPECT_EQ(a.evals[i].returns, b.evals[i].returns);  // bit for bit
+    EXPECT_EQ(a.evals[i].lengths, b.evals[i].lengths);
+  }
+  EXPECT_EQ(a.updates, b.updates);
+  EXPECT_EQ(a.episodes, b.episodes);
+  for (int p = 0; p < kNumTrainPhases; ++p) {
+    EXPECT_GT(timer.count(p), 0) << timer.name(p);
+  }
+  EXPECT_GT(timer.total_seconds(), 0.0);
+}
+
 TEST(JsonNumber, NonFiniteValuesStayVisible) {
   EXPECT_EQ(JsonNumber(std::nan("")), "nan");
   EXPECT_EQ(JsonNumber(INFINITY), "inf");

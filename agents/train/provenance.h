@@ -1,0 +1,16 @@
+// What produced a result: versions, compiler, build flags and the machine. Written into every
+// run folder's config.json by `pbac train` and into every pbac-bench output as "machine".
+//
+//   nlohmann::json machine = train::Provenance(/*threads=*/2);
+//
+// Keys: pbac_version, compiler, build_type, build_flags, mujoco, eigen, tbb, cpu, isa,
+// hardware_threads (cores this process may use), threads (the pool's thread count).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+namespace pbac::train {
+
+nlohmann::json Provenance(int threads);
+
+}  // namespace pbac::train
