@@ -88,7 +88,8 @@ Pbac::Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int
       alpha_adam_(kernels::MakeAdamState(1)) {
   core::RequireConfig(num_envs >= 1, "env.num_envs", num_envs, "an integer >= 1");
   for (int i = 0; i < num_envs; ++i) act_noise_.emplace_back(seed, core::StreamPurpose::kPolicyNoise, i);
-  for (int i = 0; i < max_eval_batch; ++i) eval_noise_.emplace_back(seed, core::StreamPurpose::kEvalNoise, i);
+  eval_noise_.resize(max_eval_batch, core::RngStream(seed, core::StreamPurpose::kEvalNoise, 0));
+  BeginEvaluation(0);
   const size_t B = config.batch_size, K = config.num_critics, A = act_dim;
   heads_.resize(std::max<size_t>(B, num_envs));
   eps_row_.resize(std::max<size_t>(B, num_envs) * A);
@@ -112,6 +113,13 @@ Pbac::Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int
   act_eps_.resize(act_rows * K * A);
   head_means_.resize(act_rows * K * A);
   action_sum_.resize(act_rows * A);
+}
+
+void Pbac::BeginEvaluation(uint64_t evaluation) {
+  PBAC_CHECK(evaluation < (uint64_t{1} << 32), "evaluation index {} too large", evaluation);
+  for (size_t r = 0; r < eval_noise_.size(); ++r) {
+    eval_noise_[r] = core::RngStream(seed_, core::StreamPurpose::kEvalNoise, (evaluation << 32) | r);
+  }
 }
 
 double Pbac::alpha() const {

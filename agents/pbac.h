@@ -55,9 +55,13 @@ class Pbac {
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions);
   // Evaluation action (config.eval_action) for up to max_eval_batch rows; row r's noise (when
-  // the variant samples) comes from the stream (seed, kEvalNoise, r).
+  // the variant samples) comes from the stream (seed, kEvalNoise, (evaluation << 32) | r) of the
+  // evaluation last begun (0 before any BeginEvaluation).
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions);
+  // Starts evaluation number `evaluation`: its noise never depends on earlier (or abandoned)
+  // evaluations, so an evaluation cut short by a signal can be rerun exactly after a resume.
+  void BeginEvaluation(uint64_t evaluation);
   // One gradient step of critics, actor, α and targets on a replay batch. With a timer (of
   // kUpdatePhaseNames), each phase's wall time is added to it; the numbers are the same either way.
   PbacUpdateMetrics Update(core::ThreadPool& pool, const SampledBatch& batch,

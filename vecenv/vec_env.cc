@@ -66,6 +66,14 @@ int64_t VecEnv::chunk_size() const {
   return std::max<int64_t>(1, config_.num_envs / kTargetChunks);
 }
 
+void VecEnv::ReseedResetStreams(uint64_t epoch) {
+  PBAC_CHECK(epoch < (uint64_t{1} << 32), "reset epoch {} too large", epoch);
+  for (int i = 0; i < num_envs(); ++i) {
+    slots_[i].rng = core::RngStream(config_.seed, config_.reset_stream,
+                                    (epoch << 32) | static_cast<uint64_t>(i));
+  }
+}
+
 EnvCounters VecEnv::TotalCounters() const {
   EnvCounters total;
   for (const Slot& s : slots_) total += s.counters;

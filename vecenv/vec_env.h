@@ -93,6 +93,10 @@ class VecEnv {
 
   const EnvCounters& counters(int env) const { return slots_[env].counters; }
   EnvCounters TotalCounters() const;
+  // Env i's reset stream becomes (seed, reset_stream, (epoch << 32) | i), fresh: evaluation
+  // envs take epoch = the evaluation's index, so that no evaluation depends on an earlier (or
+  // abandoned) one. Construction uses epoch 0. epoch < 2^32.
+  void ReseedResetStreams(uint64_t epoch);
   int episode_step(int env) const { return slots_[env].episode_step; }
   // Env i's instance, for tests and diagnostics; not while Step or Reset runs.
   EnvInstance& env(int i) { return *slots_[i].instance; }

@@ -2,8 +2,10 @@
 
 #include <cmath>
 #include <numeric>
+#include <optional>
 
 #include "agents/replay_buffer.h"
+#include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "vecenv/vec_env.h"
@@ -30,6 +32,19 @@ double EvalRecord::mean_return() const {
                                static_cast<double>(returns.size());
 }
 
+// Where the loop stands between iterations: everything Run keeps besides the components.
+struct LoopState {
+  bool started = false;       // the training envs were reset
+  bool eval_pending = true;   // an evaluation is owed (step 0, a crossed eval_frequency)
+  int64_t step = 0;           // transitions collected
+  double update_credit = 0;   // updates owed
+  int64_t episodes = 0;
+  std::vector<uint8_t> episode_start;
+  std::vector<double> episode_return;
+  std::vector<int64_t> episode_length;
+  std::vector<EvalRecord> evals;
+};
+
 struct Trainer::State {
   State(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& c,
         const agents::PbacConfig& p)
@@ -48,6 +63,9 @@ struct Trainer::State {
     for (int i = 0; i < c.num_envs; ++i) {
       warmup_rng.emplace_back(c.seed, core::StreamPurpose::kWarmupActions, i);
     }
+    loop.episode_start.assign(c.num_envs, 1);
+    loop.episode_return.assign(c.num_envs, 0.0);
+    loop.episode_length.assign(c.num_envs, 0);
   }
 
   TrainerConfig config;
@@ -59,6 +77,7 @@ struct Trainer::State {
   core::RngStream sample_rng;
   std::vector<core::RngStream> warmup_rng;
   agents::Pbac agent;
+  LoopState loop;
 };
 
 Trainer::Trainer(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& config,
@@ -69,22 +88,32 @@ Trainer::~Trainer() = default;
 
 agents::Pbac& Trainer::agent() { return state_->agent; }
 
-EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step) {
-  State& s = *state_;
-  const int n = s.config.eval_episodes, act_dim = s.spec.act_dim;
+int64_t Trainer::global_step() const { return state_->loop.step; }
+
+namespace {
+
+// One evaluation; nullopt when `control` asked to stop midway (nothing of it is kept).
+std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& envs,
+                                        vecenv::StepBuffers& buffers, agents::Pbac& agent,
+                                        int64_t global_step, uint64_t evaluation,
+                                        TrainControl* control) {
+  const int n = envs.num_envs(), act_dim = envs.spec().act_dim;
   EvalRecord record{global_step, std::vector<double>(n, 0.0), std::vector<int64_t>(n, 0)};
   std::vector<uint8_t> done(n, 0);
   std::vector<float> actions(static_cast<size_t>(n) * act_dim);
-  s.eval_envs.Reset(pool, s.eval_buffers.obs_view());
+  envs.ReseedResetStreams(evaluation);
+  agent.BeginEvaluation(evaluation);
+  envs.Reset(pool, buffers.obs_view());
   int remaining = n;
   while (remaining > 0) {
-    s.agent.ActEval(pool, s.eval_buffers.obs_view(), {actions.data(), n, act_dim});
-    s.eval_envs.Step(pool, {actions.data(), n, act_dim}, s.eval_buffers.view());
+    if (control != nullptr && control->StopRequested()) return std::nullopt;
+    agent.ActEval(pool, buffers.obs_view(), {actions.data(), n, act_dim});
+    envs.Step(pool, {actions.data(), n, act_dim}, buffers.view());
     for (int i = 0; i < n; ++i) {
       if (done[i]) continue;
-      record.returns[i] += s.eval_buffers.reward[i];
+      record.returns[i] += buffers.reward[i];
       ++record.lengths[i];
-      if (s.eval_buffers.terminated[i] || s.eval_buffers.truncated[i]) {
+      if (buffers.terminated[i] || buffers.truncated[i]) {
         done[i] = 1;
         --remaining;
       }
@@ -93,41 +122,86 @@ EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step) {
   return record;
 }
 
-TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTimer* timer) {
+}  // namespace
+
+EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation) {
+  State& s = *state_;
+  return *RunEvaluation(pool, s.eval_envs, s.eval_buffers, s.agent, global_step, evaluation,
+                        nullptr);
+}
+
+TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTimer* timer,
+                         TrainControl* control) {
   using core::PhaseTimer;
   State& s = *state_;
+  LoopState& L = s.loop;
   TrainSink null_sink;
   if (sink == nullptr) sink = &null_sink;
+  TrainControl never;
+  if (control == nullptr) control = &never;
   const TrainerConfig& c = s.config;
   const int n = c.num_envs, obs_dim = s.spec.obs_dim, act_dim = s.spec.act_dim;
   std::vector<float> actions(static_cast<size_t>(n) * act_dim);
   std::vector<float> obs_before(static_cast<size_t>(n) * obs_dim);
-  std::vector<uint8_t> episode_start(n, 1), keep(n, 1);
-  std::vector<double> episode_return(n, 0.0);
-  std::vector<int64_t> episode_length(n, 0);
-  TrainResult result;
-
-  PhaseTimer::Switch(timer, kTrainPhaseEnv);
-  s.envs.Reset(pool, s.buffers.obs_view());
-  auto evaluate = [&](int64_t step) {
-    PhaseTimer::Switch(timer, kTrainPhaseEval);
-    result.evals.push_back(Evaluate(pool, step));
-    PhaseTimer::Switch(timer, kTrainPhaseLogging);
-    sink->OnEval(result.evals.back());
+  std::vector<uint8_t> keep(n, 1);
+  const auto finish = [&](bool stopped) {
+    PhaseTimer::Stop(timer);
+    TrainResult result;
+    result.stopped = stopped;
+    result.evals = L.evals;
+    result.env_steps = L.step;
+    result.updates = s.agent.num_updates();
+    result.episodes = L.episodes;
+    result.physics_resets = s.envs.TotalCounters().physics_resets;
+    return result;
   };
-  evaluate(0);
-  int64_t step = 0;
-  double update_credit = 0.0;
-  while (step < c.total_timesteps) {
+
+  if (!L.started) {
+    PhaseTimer::Switch(timer, kTrainPhaseEnv);
+    s.envs.Reset(pool, s.buffers.obs_view());
+    L.started = true;
+  }
+  while (true) {
+    // Updates owed by the last iteration (all of them before anything else).
+    while (L.update_credit >= 1.0 && s.replay.size() > 0) {
+      if (control->StopRequested()) return finish(true);
+      PhaseTimer::Switch(timer, kTrainPhaseBuffer);
+      s.replay.Sample(pool, s.batch.batch_size, s.sample_rng, s.batch);
+      PhaseTimer::Switch(timer, kTrainPhaseUpdate);
+      const agents::PbacUpdateMetrics m = s.agent.Update(pool, s.batch);
+      L.update_credit -= 1.0;
+      PhaseTimer::Switch(timer, kTrainPhaseLogging);
+      sink->OnUpdate(L.step, s.agent.num_updates(), m);
+    }
+    // The evaluation owed: at step 0, after crossing a multiple of eval_frequency, at the end.
+    const bool finished = L.step >= c.total_timesteps;
+    if (L.eval_pending || finished) {
+      PhaseTimer::Switch(timer, kTrainPhaseEval);
+      std::optional<EvalRecord> eval = RunEvaluation(pool, s.eval_envs, s.eval_buffers, s.agent,
+                                                     L.step, L.evals.size(), control);
+      if (!eval) return finish(true);
+      L.evals.push_back(std::move(*eval));
+      L.eval_pending = false;
+      PhaseTimer::Switch(timer, kTrainPhaseLogging);
+      sink->OnEval(L.evals.back());
+    }
+    if (finished) break;
+    if (control->StopRequested()) return finish(true);
+    if (control->CheckpointDue(L.step)) {
+      PhaseTimer::Switch(timer, kTrainPhaseLogging);
+      control->Checkpoint(L.step);
+    }
+
+    // One step of every training env.
     PhaseTimer::Switch(timer, kTrainPhaseAct);
-    if (step < c.warmup_steps) {
+    if (L.step < c.warmup_steps) {
       for (int i = 0; i < n; ++i) {
         for (int j = 0; j < act_dim; ++j) {
           actions[size_t(i) * act_dim + j] = static_cast<float>(s.warmup_rng[i].Uniform(-1, 1));
         }
       }
     } else {
-      s.agent.Act(pool, s.buffers.obs_view(), episode_start, {actions.data(), n, act_dim});
+      s.agent.Act(pool, s.buffers.obs_view(), L.episode_start, {actions.data(), n, act_dim});
     }
     PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     obs_before = s.buffers.obs;
@@ -139,42 +213,110 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
                  s.buffers.reward, {s.buffers.final_obs.data(), n, obs_dim},
                  s.buffers.terminated, s.buffers.truncated, keep);
     PhaseTimer::Switch(timer, kTrainPhaseLogging);
-    const int64_t step_before = step;
-    step += n;
+    const int64_t step_before = L.step;
+    L.step += n;
     for (int i = 0; i < n; ++i) {
-      episode_return[i] += s.buffers.reward[i];
-      ++episode_length[i];
-      episode_start[i] = s.buffers.terminated[i] || s.buffers.truncated[i];
-      if (episode_start[i]) {
-        sink->OnEpisode({step, i, episode_return[i], episode_length[i],
+      L.episode_return[i] += s.buffers.reward[i];
+      ++L.episode_length[i];
+      L.episode_start[i] = s.buffers.terminated[i] || s.buffers.truncated[i];
+      if (L.episode_start[i]) {
+        sink->OnEpisode({L.step, i, L.episode_return[i], L.episode_length[i],
                          s.buffers.physics_reset[i] != 0});
-        ++result.episodes;
-        episode_return[i] = 0.0;
-        episode_length[i] = 0;
+        ++L.episodes;
+        L.episode_return[i] = 0.0;
+        L.episode_length[i] = 0;
       }
     }
-    if (step > c.warmup_steps) {
-      update_credit += c.updates_per_step * static_cast<double>(step - std::max(step_before, c.warmup_steps));
-      while (update_credit >= 1.0 && s.replay.size() > 0) {
-        PhaseTimer::Switch(timer, kTrainPhaseBuffer);
-        s.replay.Sample(pool, s.batch.batch_size, s.sample_rng, s.batch);
-        PhaseTimer::Switch(timer, kTrainPhaseUpdate);
-        const agents::PbacUpdateMetrics m = s.agent.Update(pool, s.batch);
-        PhaseTimer::Switch(timer, kTrainPhaseLogging);
-        sink->OnUpdate(step, s.agent.num_updates(), m);
-        update_credit -= 1.0;
-      }
+    if (L.step > c.warmup_steps) {
+      L.update_credit +=
+          c.updates_per_step * static_cast<double>(L.step - std::max(step_before, c.warmup_steps));
     }
-    if (step / c.eval_frequency != step_before / c.eval_frequency && step < c.total_timesteps) {
-      evaluate(step);
-    }
+    L.eval_pending =
+        L.step / c.eval_frequency != step_before / c.eval_frequency && L.step < c.total_timesteps;
   }
-  evaluate(step);
-  PhaseTimer::Stop(timer);
-  result.env_steps = step;
-  result.updates = s.agent.num_updates();
-  result.physics_resets = s.envs.TotalCounters().physics_resets;
-  return result;
+  return finish(false);
+}
+
+namespace {
+
+struct LoopRecord {  // no padding: equal states give equal checkpoint bytes
+  int64_t started, eval_pending, step, episodes, num_evals, eval_envs;
+  double update_credit;
+};
+static_assert(sizeof(LoopRecord) == 7 * 8);
+
+}  // namespace
+
+void Trainer::SaveState(core::CheckpointWriter& w) const {
+  const State& s = *state_;
+  const LoopState& L = s.loop;
+  const int64_t eval_envs = s.config.eval_episodes;
+  core::AddValue(w, "trainer.loop",
+                 LoopRecord{L.started, L.eval_pending, L.step, L.episodes,
+                            static_cast<int64_t>(L.evals.size()), eval_envs, L.update_credit});
+  core::AddArray(w, "trainer.episode_start", std::span<const uint8_t>(L.episode_start));
+  core::AddArray(w, "trainer.episode_return", std::span<const double>(L.episode_return));
+  core::AddArray(w, "trainer.episode_length", std::span<const int64_t>(L.episode_length));
+  core::AddArray(w, "trainer.obs", std::span<const float>(s.buffers.obs));
+  std::vector<int64_t> eval_steps, eval_lengths;
+  std::vector<double> eval_returns;
+  for (const EvalRecord& e : L.evals) {
+    eval_steps.push_back(e.global_step);
+    eval_returns.insert(eval_returns.end(), e.returns.begin(), e.returns.end());
+    eval_lengths.insert(eval_lengths.end(), e.lengths.begin(), e.lengths.end());
+  }
+  core::AddValue(w, "trainer.sample_rng", s.sample_rng.state());
+  agents::SaveStreams(w, "trainer.warmup_rng", s.warmup_rng);
+  w.AddCopy("trainer.eval_steps", std::as_bytes(std::span<const int64_t>(eval_steps)));
+  w.AddCopy("trainer.eval_returns", std::as_bytes(std::span<const double>(eval_returns)));
+  w.AddCopy("trainer.eval_lengths", std::as_bytes(std::span<const int64_t>(eval_lengths)));
+  s.envs.SaveState(w, "envs");
+  s.replay.SaveState(w, "replay");
+  s.agent.SaveState(w, "agent");
+}
+
+int Trainer::LoadState(const core::CheckpointReader& r) {
+  State& s = *state_;
+  LoopState& L = s.loop;
+  const auto rec = core::ReadValue<LoopRecord>(r, "trainer.loop");
+  const int64_t max_evals = s.config.total_timesteps / s.config.eval_frequency + 2;
+  if (rec.step < 0 || rec.step > s.config.total_timesteps + s.config.num_envs ||
+      rec.num_evals < 0 || rec.num_evals > max_evals || rec.episodes < 0 ||
+      rec.eval_envs != s.config.eval_episodes || !(rec.update_credit >= 0) ||
+      rec.update_credit > 1e9 || (rec.started | rec.eval_pending) > 1) {
+    core::Fail(core::ErrorKind::kInputData,
+               "checkpoint {}: its loop state (step {}, {} evaluations of {} episodes) does not "
+               "fit this run (at most {} steps, {} episodes per evaluation)",
+               r.path().string(), rec.step, rec.num_evals, rec.eval_envs,
+               s.config.total_timesteps, s.config.eval_episodes);
+  }
+  L.started = rec.started != 0;
+  L.eval_pending = rec.eval_pending != 0;
+  L.step = rec.step;
+  L.episodes = rec.episodes;
+  L.update_credit = rec.update_credit;
+  core::ReadArray(r, "trainer.episode_start", std::span<uint8_t>(L.episode_start));
+  core::ReadArray(r, "trainer.episode_return", std::span<double>(L.episode_return));
+  core::ReadArray(r, "trainer.episode_length", std::span<int64_t>(L.episode_length));
+  core::ReadArray(r, "trainer.obs", std::span<float>(s.buffers.obs));
+  s.sample_rng.set_state(core::ReadValue<core::RngStream::State>(r, "trainer.sample_rng"));
+  agents::LoadStreams(r, "trainer.warmup_rng", s.warmup_rng);
+  const size_t e = static_cast<size_t>(rec.num_evals), per = static_cast<size_t>(rec.eval_envs);
+  std::vector<int64_t> eval_steps(e), eval_lengths(e * per);
+  std::vector<double> eval_returns(e * per);
+  core::ReadArray(r, "trainer.eval_steps", std::span<int64_t>(eval_steps));
+  core::ReadArray(r, "trainer.eval_returns", std::span<double>(eval_returns));
+  core::ReadArray(r, "trainer.eval_lengths", std::span<int64_t>(eval_lengths));
+  L.evals.clear();
+  for (size_t i = 0; i < e; ++i) {
+    L.evals.push_back({eval_steps[i],
+                       {eval_returns.begin() + i * per, eval_returns.begin() + (i + 1) * per},
+                       {eval_lengths.begin() + i * per, eval_lengths.begin() + (i + 1) * per}});
+  }
+  const int approximate = s.envs.LoadState(r, "envs");
+  s.replay.LoadState(r, "replay");
+  s.agent.LoadState(r, "agent");
+  return approximate;
 }
 
 }  // namespace pbac::train

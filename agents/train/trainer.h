@@ -12,9 +12,17 @@
 //      credit carries over, so 0.25 means one update every 4 transitions);
 //   4. evaluation at step 0 and whenever the step count crosses a multiple of eval_frequency,
 //      and once more at the end.
-// Evaluation runs eval_episodes envs side by side (their own reset streams, kEvalEnvReset),
-// one episode each, with the agent's evaluation action (the Bayesian model average of the
-// heads). Everything is deterministic for a seed, whatever the thread count.
+// Evaluation e (0, 1, ...) runs eval_episodes envs side by side, one episode each, with the
+// agent's evaluation action (the Bayesian model average of the heads); its env resets and noise
+// come from streams keyed by e alone (VecEnv::ReseedResetStreams, Pbac::BeginEvaluation), so an
+// evaluation never depends on an earlier or abandoned one. Everything is deterministic for a
+// seed, whatever the thread count.
+//
+// Checkpoints and stopping: Run polls a TrainControl at safe points: after every update, after
+// every evaluation step and at every iteration boundary. A stop leaves the trainer in a
+// consistent state (an evaluation cut short is simply owed again), which SaveState captures;
+// LoadState into a trainer built with the same task and config, then Run, continues exactly as
+// the uninterrupted run would have: same sink calls, same numbers, same final state.
 #pragma once
 
 #include <array>
@@ -24,6 +32,7 @@
 
 #include "agents/pbac.h"
 #include "agents/pbac_config.h"
+#include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
 #include "vecenv/task.h"
@@ -71,7 +80,8 @@ class TrainSink {
 };
 
 struct TrainResult {
-  std::vector<EvalRecord> evals;
+  bool stopped = false;  // TrainControl::StopRequested ended the run early
+  std::vector<EvalRecord> evals;  // every evaluation of the run, including those before a resume
   int64_t env_steps = 0;
   int64_t updates = 0;
   int64_t episodes = 0;
@@ -97,6 +107,20 @@ enum TrainPhase : int {
 inline constexpr std::array<const char*, kNumTrainPhases> kTrainPhaseNames = {
     "env", "act", "buffer", "update", "eval", "logging"};
 
+// Safe points of the loop, for the caller's checkpoints and signals. Default: never stop, never
+// checkpoint.
+class TrainControl {
+ public:
+  virtual ~TrainControl() = default;
+  // Polled after every update, after every evaluation step and before every iteration; true
+  // ends Run at once (result.stopped) in a state SaveState can capture.
+  virtual bool StopRequested() { return false; }
+  // Polled before every iteration (after the updates and the evaluation owed): true calls
+  // Checkpoint(step) there.
+  virtual bool CheckpointDue(int64_t /*global_step*/) { return false; }
+  virtual void Checkpoint(int64_t /*global_step*/) {}
+};
+
 class Trainer {
  public:
   Trainer(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& config,
@@ -105,11 +129,23 @@ class Trainer {
 
   // With a timer (of kTrainPhaseNames), the wall time of each phase is added to it; the timer
   // only reads the clock, so every result and sink call is the same with or without one.
+  // Runs (or, after LoadState or a stop, continues) the loop to total_timesteps.
   TrainResult Run(core::ThreadPool& pool, TrainSink* sink = nullptr,
-                  core::PhaseTimer* timer = nullptr);
+                  core::PhaseTimer* timer = nullptr, TrainControl* control = nullptr);
   agents::Pbac& agent();
-  // Evaluates the current agent (eval_episodes episodes), as Run does.
-  EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step);
+  // Evaluates the current agent (eval_episodes episodes) as Run's evaluation number
+  // `evaluation` would.
+  EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation = 0);
+  int64_t global_step() const;
+
+  // Checkpoint sections: the loop position, current observations, episode bookkeeping and the
+  // evaluations so far ("trainer.*"), the training envs ("envs.*"), the replay buffer
+  // ("replay.*"), the replay and warm-up streams, and the agent ("agent.*"). Between Run calls
+  // or inside TrainControl::Checkpoint only.
+  // LoadState returns how many training envs could only be rebuilt approximately (a MuJoCo
+  // build other than the saver's; 0 normally).
+  void SaveState(core::CheckpointWriter& w) const;
+  int LoadState(const core::CheckpointReader& r);
 
  private:
   struct State;

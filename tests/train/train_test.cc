@@ -1,5 +1,7 @@
 // The training loop and the run folder: statistics, determinism across thread counts and
-// seeds, file layout, and a small learning check.
+// seeds, file layout, phase timing, and checkpoints (stop anywhere, load, continue exactly).
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -7,12 +9,14 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "agents/train/run_writer.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
+#include "core/checkpoint_file.h"
 #include "vecenv/registry.h"
 
 namespace pbac::train {
@@ -175,6 +179,91 @@ TEST(TrainerPhaseTimer, TimedRunEqualsUntimedRun) {
     EXPECT_GT(timer.count(p), 0) << timer.name(p);
   }
   EXPECT_GT(timer.total_seconds(), 0.0);
+}
+
+// ---- checkpoints: stop anywhere, save, load into a fresh trainer, continue -----------------------
+
+// Every sink event, with exact bit patterns of the numbers.
+class RecordingSink : public TrainSink {
+ public:
+  void OnEpisode(const EpisodeRecord& e) override {
+    Add(fmt::format("episode {} {} {:a} {} {}", e.global_step, e.env, e.episode_return, e.length,
+                    e.physics_reset));
+  }
+  void OnUpdate(int64_t step, int64_t update, const agents::PbacUpdateMetrics& m) override {
+    Add(fmt::format("update {} {} {:a} {:a} {:a}", step, update, m.critic_loss, m.actor_loss,
+                    m.alpha));
+  }
+  void OnEval(const EvalRecord& e) override {
+    std::string line = fmt::format("eval {}", e.global_step);
+    for (size_t i = 0; i < e.returns.size(); ++i) {
+      line += fmt::format(" {:a}/{}", e.returns[i], e.lengths[i]);
+    }
+    Add(line);
+  }
+  std::string text;
+
+ private:
+  void Add(const std::string& line) { text += line + "\n"; }
+};
+
+// Stops at its n-th poll (counting every StopRequested call); n = 0: never.
+class StopAtPoll : public TrainControl {
+ public:
+  explicit StopAtPoll(int64_t n) : n_(n) {}
+  bool StopRequested() override { return ++polls_ == n_; }
+  int64_t polls() const { return polls_; }
+
+ private:
+  int64_t n_, polls_ = 0;
+};
+
+TrainerConfig CheckpointTestConfig() {
+  return {.total_timesteps = 1200, .warmup_steps = 300, .num_envs = 2, .updates_per_step = 0.5,
+          .eval_frequency = 400, .eval_episodes = 2, .buffer_size = 5000, .seed = 5};
+}
+
+std::string SavedBytes(const Trainer& trainer, const fs::path& path) {
+  core::CheckpointWriter w;
+  trainer.SaveState(w);
+  w.Commit(path);
+  return ReadFile(path);
+}
+
+TEST(TrainerCheckpoint, StoppedSavedAndLoadedRunContinuesByteIdentically) {
+  const fs::path dir = fs::temp_directory_path() / ("pbac_trainer_ckpt_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  auto task = vecenv::MakeTask("hopper");  // short episodes: resets inside the checkpointed state
+  core::ThreadPool one(1), two(2);
+  RecordingSink full_sink;
+  StopAtPoll counter(0);
+  Trainer full(task, CheckpointTestConfig(), SmallPbac());
+  const TrainResult full_result = full.Run(one, &full_sink, nullptr, &counter);
+  ASSERT_FALSE(full_result.stopped);
+  const std::string full_state = SavedBytes(full, dir / "full.pbac");
+  const int64_t polls = counter.polls();
+  ASSERT_GT(polls, 900);  // updates, evaluation steps and iterations
+  // Stops in the warm-up, among updates, inside evaluations and near the end.
+  for (int64_t stop : {int64_t{1}, int64_t{2}, int64_t{150}, polls / 3, polls / 2 + 7, polls - 3,
+                       polls - 1}) {
+    SCOPED_TRACE(stop);
+    RecordingSink sink;
+    StopAtPoll control(stop);
+    Trainer first(task, CheckpointTestConfig(), SmallPbac());
+    ASSERT_TRUE(first.Run(one, &sink, nullptr, &control).stopped);
+    const fs::path path = dir / "stopped.pbac";
+    SavedBytes(first, path);
+    Trainer resumed(task, CheckpointTestConfig(), SmallPbac());
+    EXPECT_EQ(resumed.LoadState(core::CheckpointReader::Open(path)), 0);
+    EXPECT_EQ(resumed.global_step(), first.global_step());
+    const TrainResult result = resumed.Run(two, &sink);
+    EXPECT_FALSE(result.stopped);
+    EXPECT_EQ(sink.text, full_sink.text);
+    EXPECT_EQ(result.episodes, full_result.episodes);
+    ASSERT_EQ(result.evals.size(), full_result.evals.size());
+    EXPECT_EQ(SavedBytes(resumed, dir / "resumed.pbac"), full_state);
+  }
+  fs::remove_all(dir);
 }
 
 TEST(JsonNumber, NonFiniteValuesStayVisible) {
