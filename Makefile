@@ -10,7 +10,7 @@ RUN_ARGS ?= --env-id cartpole-swingup --total-timesteps 20000 --training.warmup_
             --training.eval_frequency 5000 --model.actor_hidden_dim 128 \
             --model.critic_hidden_dim 128 --system.threads $(JOBS)
 
-.PHONY: deps configure build run test learn-check bench clean
+.PHONY: deps configure build run test learn-check faults-check bench clean
 
 deps:
 	@bash scripts/install_deps.sh
@@ -25,11 +25,15 @@ run: build
 	$(BUILD)/apps/pbac/pbac train $(RUN_ARGS)
 
 test: build
-	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS) -LE learning-long
+	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS) -LE '-long$$'
 
-# Opt-in learning checks (ctest label `learning-long`).
+# Opt-in checks: learning at paper settings (label learning-long), 40 kill-and-resume points
+# (label faults-long).
 learn-check: build
 	ctest --test-dir $(BUILD) --output-on-failure -L learning-long
+
+faults-check: build
+	ctest --test-dir $(BUILD) --output-on-failure -L faults-long
 
 bench: build
 	$(BUILD)/bench/pbac_micro_bench

@@ -1,7 +1,7 @@
 # pbac::train: the training loop (VecEnv + replay + agent + evaluation). The one place where
 # agents and vecenv meet.
 add_library(pbac_train STATIC trainer.cc run_writer.cc run_config.cc statistics.cc
-            safetensors.cc provenance.cc)
+            safetensors.cc provenance.cc run_resume.cc)
 add_library(pbac::train ALIAS pbac_train)
 target_link_libraries(pbac_train PUBLIC pbac::agents pbac::vecenv pbac::core nlohmann_json::nlohmann_json)
 pbac_set_warnings(pbac_train)

@@ -51,6 +51,12 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
            "updates between loss records in metrics.jsonl (0: none)")
       .Min(0);
   s.AddBool("logging.progress", &run.progress, "progress display on stderr");
+  s.AddInt("logging.checkpoint_every", &run.checkpoint_every,
+           "env steps between checkpoints in the run's checkpoints/ folder (0: only when stopped "
+           "by a signal and at the end)")
+      .Min(0);
+  s.AddInt("logging.keep_checkpoints", &run.keep_checkpoints, "newest checkpoints kept")
+      .Range(1, 1000);
   // model
   s.AddString("model.name", &run.model_name, "algorithm").OneOf({"pbac"});
   s.AddInt("model.num_critics", &p.num_critics, "K: critics and actor heads").Range(2, 1024);

@@ -42,6 +42,8 @@ struct RunConfig {
   std::string result_path = "runs";
   int64_t log_every_updates = 1000;
   bool progress = true;
+  int64_t checkpoint_every = 50'000;  // env steps between checkpoints (0: only at stops and the end)
+  int keep_checkpoints = 2;
 
   // Cross-key checks and derived fields (trainer.seed); throws core::Error(kUsage).
   void Validate();

@@ -1,8 +1,10 @@
 #include "agents/train/run_writer.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <cstdlib>
 #include <ctime>
 #include <functional>
 
@@ -42,21 +44,32 @@ nlohmann::json JsonNumber(double value) {
   return value;
 }
 
+RunWriter::RunWriter(std::filesystem::path dir, int64_t log_every_updates)
+    : dir_(std::move(dir)),
+      log_every_updates_(log_every_updates),
+      start_(std::chrono::steady_clock::now()) {}
+
 RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& info,
-                     int64_t log_every_updates)
-    : log_every_updates_(log_every_updates), start_(std::chrono::steady_clock::now()) {
-  dir_ = result_root / info.env_id / info.algo / fmt::format("seed_{:03d}", info.seed) /
-         RunId(info.config);
+                     int64_t log_every_updates, bool overwrite)
+    : RunWriter(result_root / info.env_id / info.algo / fmt::format("seed_{:03d}", info.seed) /
+                    RunId(info.config),
+                log_every_updates) {
   std::error_code ec;
+  if (std::filesystem::exists(dir_, ec)) {
+    if (!overwrite) {
+      core::Fail(core::ErrorKind::kUsage,
+                 "run folder {} exists already; pass --resume auto to continue that run or "
+                 "--overwrite to replace it",
+                 dir_.string());
+    }
+    std::filesystem::remove_all(dir_, ec);
+    if (ec) core::Fail(core::ErrorKind::kIo, "cannot replace {}: {}", dir_.string(), ec.message());
+  }
   std::filesystem::create_directories(dir_, ec);
   if (ec) core::Fail(core::ErrorKind::kIo, "cannot create run folder {}: {}", dir_.string(), ec.message());
-
-  std::ofstream config = Open(dir_ / "config.json");
-  WriteLine(config, "config.json",
-            nlohmann::json{{"config", info.config}, {"provenance", info.provenance}}.dump(2));
-
-  metrics_ = Open(dir_ / "metrics.jsonl");
-  WriteLine(metrics_, "metrics.jsonl",
+  WriteConfig(info);
+  Create(metrics_, "metrics.jsonl");
+  WriteLine(metrics_,
             nlohmann::json{{"schema",
                             {{"version", kSchemaVersion},
                              {"key", "step"},
@@ -68,27 +81,127 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                                "losses/target_mean", "losses/log_pi_mean", "eval/mean_return",
                                "eval/iqm_return"}}}}}
                 .dump());
-  timing_ = Open(dir_ / "timing.jsonl");
-  eval_ = Open(dir_ / "eval.csv");
-  WriteLine(eval_, "eval.csv", "step,episode,return,length");
-  episodes_ = Open(dir_ / "episodes.csv");
-  WriteLine(episodes_, "episodes.csv",
+  Create(timing_, "timing.jsonl");
+  Create(eval_, "eval.csv");
+  WriteLine(eval_, "step,episode,return,length");
+  Create(episodes_, "episodes.csv");
+  WriteLine(episodes_,
             fmt::format("#{}", nlohmann::json{{"t_start", static_cast<double>(std::time(nullptr))},
                                               {"env_id", info.env_id}}
                                    .dump()));
-  WriteLine(episodes_, "episodes.csv", "r,l,t");
+  WriteLine(episodes_, "r,l,t");
 }
 
-void RunWriter::WriteLine(std::ofstream& out, const char* file_name, const std::string& line) {
-  out << line << '\n';
-  if (!out) {
-    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / file_name).string(),
+namespace {
+
+// Cuts `path` after its first `lines` lines; returns the text of the last line kept.
+std::string KeepLines(const std::filesystem::path& path, int64_t lines) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    core::Fail(core::ErrorKind::kIo, "cannot resume: {} is missing ({})", path.string(),
                std::strerror(errno));
+  }
+  std::string line, last;
+  int64_t kept = 0;
+  std::streamoff bytes = 0;
+  while (kept < lines && std::getline(in, line)) {
+    if (in.eof()) break;  // a last line without its newline was cut by a crash: not kept
+    bytes = in.tellg();
+    last = line;
+    ++kept;
+  }
+  if (kept < lines) {
+    core::Fail(core::ErrorKind::kIo,
+               "cannot resume: {} has {} complete lines, the checkpoint expects {}", path.string(),
+               kept, lines);
+  }
+  in.close();
+  std::error_code ec;
+  std::filesystem::resize_file(path, static_cast<uintmax_t>(bytes), ec);
+  if (ec) core::Fail(core::ErrorKind::kIo, "cannot truncate {}: {}", path.string(), ec.message());
+  return last;
+}
+
+}  // namespace
+
+RunWriter RunWriter::Resume(const std::filesystem::path& dir, const RunInfo& info,
+                            int64_t log_every_updates, const State& state) {
+  RunWriter w(dir, log_every_updates);
+  w.WriteConfig(info);
+  const auto reopen = [&](File& file, const char* name, int64_t lines) {
+    const std::string last = KeepLines(dir / name, lines);
+    file.name = name;
+    file.lines = lines;
+    file.out.open(dir / name, std::ios::out | std::ios::app);
+    if (!file.out) {
+      core::Fail(core::ErrorKind::kIo, "cannot open {}: {}", (dir / name).string(),
+                 std::strerror(errno));
+    }
+    return last;
+  };
+  reopen(w.metrics_, "metrics.jsonl", state.metrics_lines);
+  reopen(w.eval_, "eval.csv", state.eval_lines);
+  // The clock goes on from the last time the files recorded (wall-clock figures only).
+  const std::string last_timing = reopen(w.timing_, "timing.jsonl", state.timing_lines);
+  const std::string last_episode = reopen(w.episodes_, "episodes.csv", state.episodes_lines);
+  if (state.timing_lines > 0) {
+    const auto j = nlohmann::json::parse(last_timing, nullptr, /*allow_exceptions=*/false);
+    if (j.is_object() && j.contains("time/elapsed_s") && j["time/elapsed_s"].is_number()) {
+      w.last_timing_seconds_ = j["time/elapsed_s"].get<double>();
+      w.elapsed_before_ = w.last_timing_seconds_;
+    }
+  }
+  if (state.episodes_lines > 2) {
+    const size_t comma = last_episode.rfind(',');
+    if (comma != std::string::npos) {
+      w.elapsed_before_ = std::max(w.elapsed_before_, std::atof(last_episode.c_str() + comma + 1));
+    }
+  }
+  w.last_timing_step_ = state.last_timing_step;
+  return w;
+}
+
+RunWriter::State RunWriter::CurrentState() {
+  FlushAll();
+  return {metrics_.lines, timing_.lines, eval_.lines, episodes_.lines, last_timing_step_};
+}
+
+void RunWriter::WriteConfig(const RunInfo& info) const {
+  const std::filesystem::path path = dir_ / "config.json";
+  std::ofstream out = Open(path);
+  out << nlohmann::json{{"config", info.config}, {"provenance", info.provenance}}.dump(2) << '\n';
+  if (!out.flush()) {
+    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", path.string(), std::strerror(errno));
+  }
+}
+
+void RunWriter::Create(File& file, const char* name) {
+  file.name = name;
+  file.out = Open(dir_ / name);
+}
+
+void RunWriter::WriteLine(File& file, const std::string& line) {
+  file.out << line << '\n';
+  if (!file.out) {
+    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / file.name).string(),
+               std::strerror(errno));
+  }
+  ++file.lines;
+}
+
+void RunWriter::FlushAll() {
+  for (File* f : {&metrics_, &timing_, &eval_, &episodes_}) {
+    f->out.flush();
+    if (!f->out) {
+      core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / f->name).string(),
+                 std::strerror(errno));
+    }
   }
 }
 
 double RunWriter::ElapsedSeconds() const {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  return elapsed_before_ +
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
 }
 
 void RunWriter::OnEpisode(const EpisodeRecord& e) {
@@ -96,9 +209,8 @@ void RunWriter::OnEpisode(const EpisodeRecord& e) {
                       {"charts/episodic_return", JsonNumber(e.episode_return)},
                       {"charts/episodic_length", e.length}};
   if (e.physics_reset) line["charts/physics_reset"] = 1;
-  WriteLine(metrics_, "metrics.jsonl", line.dump());
-  WriteLine(episodes_, "episodes.csv",
-            fmt::format("{},{},{:.6f}", e.episode_return, e.length, ElapsedSeconds()));
+  WriteLine(metrics_, line.dump());
+  WriteLine(episodes_, fmt::format("{},{},{:.6f}", e.episode_return, e.length, ElapsedSeconds()));
 }
 
 void RunWriter::OnUpdate(int64_t global_step, int64_t update,
@@ -116,13 +228,13 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
                             {"losses/qf_mean", JsonNumber(m.q_mean)},
                             {"losses/target_mean", JsonNumber(m.target_mean)},
                             {"losses/log_pi_mean", JsonNumber(m.log_pi_mean)}};
-  WriteLine(metrics_, "metrics.jsonl", line.dump());
+  WriteLine(metrics_, line.dump());
   const double now = ElapsedSeconds();
   const double sps = now > last_timing_seconds_
                          ? static_cast<double>(global_step - last_timing_step_) /
                                (now - last_timing_seconds_)
                          : 0.0;
-  WriteLine(timing_, "timing.jsonl",
+  WriteLine(timing_,
             nlohmann::json{{"step", global_step}, {"charts/SPS", sps}, {"time/elapsed_s", now}}
                 .dump());
   last_timing_step_ = global_step;
@@ -131,18 +243,14 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
 
 void RunWriter::OnEval(const EvalRecord& e) {
   for (size_t i = 0; i < e.returns.size(); ++i) {
-    WriteLine(eval_, "eval.csv",
-              fmt::format("{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i]));
+    WriteLine(eval_, fmt::format("{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i]));
   }
-  WriteLine(metrics_, "metrics.jsonl",
+  WriteLine(metrics_,
             nlohmann::json{{"step", e.global_step},
                            {"eval/mean_return", JsonNumber(e.mean_return())},
                            {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}}
                 .dump());
-  for (std::ofstream* f : {&metrics_, &timing_, &eval_, &episodes_}) {
-    f->flush();
-    if (!*f) core::Fail(core::ErrorKind::kIo, "cannot flush files in {}", dir_.string());
-  }
+  FlushAll();
 }
 
 nlohmann::json RunWriter::Finish(const TrainResult& result) {
@@ -164,9 +272,10 @@ nlohmann::json RunWriter::Finish(const TrainResult& result) {
       {"timing",
        {{"wall_time_s", wall},
         {"env_steps_per_s", wall > 0 ? static_cast<double>(result.env_steps) / wall : 0.0}}}};
-  std::ofstream out = Open(dir_ / "summary.json");
-  WriteLine(out, "summary.json", summary.dump(2));
-  for (std::ofstream* f : {&metrics_, &timing_, &eval_, &episodes_}) f->flush();
+  File out;
+  Create(out, "summary.json");
+  WriteLine(out, summary.dump(2));
+  FlushAll();
   return summary;
 }
 

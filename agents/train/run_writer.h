@@ -12,6 +12,12 @@
 // Non-finite numbers are written as the strings "nan", "inf", "-inf" (JSON has none), so a
 // diverging loss stays visible. Every write is checked: a failure throws core::Error(kIo)
 // naming the file. Files are flushed at every evaluation.
+//
+// Resume: CurrentState() flushes the files and returns how many lines each holds; a checkpoint
+// keeps it (line counts, unlike byte offsets, are the same in every run with the seed, so the
+// checkpoint stays byte-identical). RunWriter::Resume reopens the folder, cuts every file back
+// after that many lines (no row lost or duplicated: the resumed run writes the rest again),
+// continues the clock from the last time recorded in timing.jsonl / episodes.csv, and appends.
 #pragma once
 
 #include <chrono>
@@ -35,12 +41,28 @@ struct RunInfo {
 
 class RunWriter : public TrainSink {
  public:
+  // What a checkpoint keeps of the writer (no padding: equal states give equal bytes).
+  struct State {
+    int64_t metrics_lines, timing_lines, eval_lines, episodes_lines;  // headers included
+    int64_t last_timing_step;
+  };
+
   // Creates the folder (run_id = UTC time + hash of the config) and writes config.json and the
-  // file headers. Throws core::Error(kIo) if the folder or a file cannot be created.
+  // file headers. Throws core::Error(kUsage) if that folder exists already (the same config
+  // started twice within a second) unless `overwrite`, then replaces it; kIo if the folder or a
+  // file cannot be created.
   RunWriter(const std::filesystem::path& result_root, const RunInfo& info,
-            int64_t log_every_updates);
+            int64_t log_every_updates, bool overwrite = false);
+
+  // Reopens an existing run folder at a checkpoint's State: rewrites config.json (whitelisted
+  // keys may have changed), cuts the four files after their checkpointed line counts and
+  // appends. Throws core::Error(kIo) if a file is missing or has fewer lines.
+  static RunWriter Resume(const std::filesystem::path& dir, const RunInfo& info,
+                          int64_t log_every_updates, const State& state);
 
   const std::filesystem::path& dir() const { return dir_; }
+  // Flushes every file (kIo on failure, e.g. a full disk) and returns the line counts.
+  State CurrentState();
 
   void OnEpisode(const EpisodeRecord& episode) override;
   void OnUpdate(int64_t global_step, int64_t update,
@@ -50,16 +72,27 @@ class RunWriter : public TrainSink {
   nlohmann::json Finish(const TrainResult& result);
 
  private:
-  // file_name (inside dir_) is only for the error message.
-  void WriteLine(std::ofstream& out, const char* file_name, const std::string& line);
+  // One output file; every line goes through WriteLine, which counts it.
+  struct File {
+    const char* name = "";
+    std::ofstream out;
+    int64_t lines = 0;
+  };
+
+  RunWriter(std::filesystem::path dir, int64_t log_every_updates);
+  void WriteConfig(const RunInfo& info) const;
+  void Create(File& file, const char* name);
+  void WriteLine(File& file, const std::string& line);
+  void FlushAll();
   double ElapsedSeconds() const;
 
   std::filesystem::path dir_;
   int64_t log_every_updates_;
+  double elapsed_before_ = 0;  // seconds of the run before this process (resume)
   std::chrono::steady_clock::time_point start_;
   int64_t last_timing_step_ = 0;
   double last_timing_seconds_ = 0;
-  std::ofstream metrics_, timing_, eval_, episodes_;
+  File metrics_, timing_, eval_, episodes_;
 };
 
 // Fans one stream of events out to several sinks, in order.

@@ -8,6 +8,7 @@
 // Errors print one line "pbac: <message>" and exit with the code of their class
 // (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -152,6 +153,9 @@ int Main(int argc, char** argv) {
   export_cmd->add_option("--run", run_dir, "run folder")->required();
   export_cmd->add_option("--out", out_path, "output file (default: DIR/model.safetensors)");
 
+  // A file-size limit (ulimit -f) must fail the write (EFBIG, reported as a full disk: exit 4)
+  // rather than kill the process with SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,4 +1,5 @@
-// `pbac train [--config FILE.toml] [--section.key value ...]`: trains an agent and writes its
+// `pbac train [--config FILE.toml] [--resume auto|never|PATH] [--overwrite] [--no-space-check]
+// [--section.key value ...]`: trains an agent and writes its
 // run folder (see agents/train/run_writer.h). `pbac train --help-keys` lists every key.
 #pragma once
 

@@ -8,3 +8,11 @@ add_test(NAME train_learning_long_test COMMAND train_learning_test
 set_tests_properties(train_learning_long_test PROPERTIES LABELS learning-long TIMEOUT 3600)
 pbac_add_test(train_run_config_test SRCS run_config_test.cc DEPS pbac::train LABELS train)
 pbac_add_test(train_safetensors_test SRCS safetensors_test.cc DEPS pbac::train LABELS train)
+# pbac train killed (SIGTERM, SIGINT, SIGKILL) and resumed, damaged checkpoints, full disk,
+# space pre-flight, changed config: 10 kill points by default, 40 under the opt-in label.
+add_test(NAME train_resume_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 10)
+set_tests_properties(train_resume_test PROPERTIES LABELS train TIMEOUT 600)
+add_test(NAME train_resume_long_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 40)
+set_tests_properties(train_resume_long_test PROPERTIES LABELS faults-long TIMEOUT 1800)

@@ -1,0 +1,116 @@
+#include "agents/train/run_resume.h"
+
+#include <algorithm>
+#include <fstream>
+
+#include <fmt/format.h>
+
+#include "core/checkpoint_store.h"
+#include "core/error.h"
+
+namespace pbac::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+// section.key -> value of a Settings::ToJson() object.
+std::vector<std::pair<std::string, nlohmann::json>> Flatten(const nlohmann::json& config) {
+  std::vector<std::pair<std::string, nlohmann::json>> flat;
+  for (const auto& [section, entries] : config.items()) {
+    if (!entries.is_object()) {
+      flat.emplace_back(section, entries);
+      continue;
+    }
+    for (const auto& [key, value] : entries.items()) flat.emplace_back(section + "." + key, value);
+  }
+  std::sort(flat.begin(), flat.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  return flat;
+}
+
+}  // namespace
+
+bool ResumeMayChange(std::string_view key) {
+  return key == "training.max_steps" || key == "system.threads" || key.starts_with("logging.");
+}
+
+std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,
+                                           const nlohmann::json& config) {
+  const auto a = Flatten(run_config), b = Flatten(config);
+  std::vector<std::string> out;
+  size_t i = 0, j = 0;
+  while (i < a.size() || j < b.size()) {
+    const bool take_a = j == b.size() || (i < a.size() && a[i].first < b[j].first);
+    const bool take_b = i == a.size() || (j < b.size() && b[j].first < a[i].first);
+    if (take_a) {
+      if (!ResumeMayChange(a[i].first)) {
+        out.push_back(fmt::format("{}: the run has {}, this command does not have the key",
+                                  a[i].first, a[i].second.dump()));
+      }
+      ++i;
+    } else if (take_b) {
+      if (!ResumeMayChange(b[j].first)) {
+        out.push_back(fmt::format("{}: the run does not have the key, this command has {}",
+                                  b[j].first, b[j].second.dump()));
+      }
+      ++j;
+    } else {
+      if (a[i].second != b[j].second && !ResumeMayChange(a[i].first)) {
+        out.push_back(fmt::format("{}: the run has {}, this command {}", a[i].first,
+                                  a[i].second.dump(), b[j].second.dump()));
+      }
+      ++i;
+      ++j;
+    }
+  }
+  return out;
+}
+
+nlohmann::json WithoutResumableKeys(const nlohmann::json& config) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [key, value] : Flatten(config)) {
+    if (ResumeMayChange(key)) continue;
+    const size_t dot = key.find('.');
+    if (dot == std::string::npos) {
+      out[key] = value;
+    } else {
+      out[key.substr(0, dot)][key.substr(dot + 1)] = value;
+    }
+  }
+  return out;
+}
+
+nlohmann::json ReadRunConfig(const fs::path& dir) {
+  const fs::path path = dir / "config.json";
+  std::ifstream in(path);
+  if (!in) core::Fail(core::ErrorKind::kInputData, "{} is not a run folder: no config.json", dir.string());
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object() || !j.contains("config") || !j["config"].is_object()) {
+    core::Fail(core::ErrorKind::kInputData, "{} is not a pbac run config (no \"config\" object)",
+               path.string());
+  }
+  return j["config"];
+}
+
+std::optional<fs::path> FindResumableRun(const fs::path& seed_dir, const nlohmann::json& config) {
+  std::vector<fs::path> runs;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(seed_dir, ec)) {
+    if (entry.is_directory()) runs.push_back(entry.path());
+  }
+  // run ids start with the UTC time: newest first.
+  std::sort(runs.begin(), runs.end(), [](const fs::path& a, const fs::path& b) {
+    return a.filename().string() > b.filename().string();
+  });
+  for (const fs::path& dir : runs) {
+    try {
+      if (!ConfigDifferences(ReadRunConfig(dir), config).empty()) continue;
+    } catch (const core::Error&) {
+      continue;
+    }
+    if (fs::exists(dir / "summary.json")) continue;
+    if (!core::CheckpointStore(dir / "checkpoints", 1).List().empty()) return dir;
+  }
+  return std::nullopt;
+}
+
+}  // namespace pbac::train

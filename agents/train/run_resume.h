@@ -1,0 +1,42 @@
+// What `pbac train --resume` needs to find and check the run it continues.
+//
+// A run folder (runs/{env}/{algo}/seed_NNN/{run_id}/) is resumable when its config.json holds
+// the same configuration as the new command line, apart from the keys a resume may change (they
+// do not change anything the run computed up to its checkpoint): training.max_steps,
+// system.threads and every logging.* key.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace pbac::train {
+
+bool ResumeMayChange(std::string_view key);
+
+// One line per differing key ("model.num_critics: the run has 10, this command 5"), keys in
+// order, ResumeMayChange keys left out. Configs are Settings::ToJson() objects (section -> key
+// -> value).
+std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,
+                                           const nlohmann::json& config);
+
+// `config` without the ResumeMayChange keys: what a checkpoint records (so that it does not
+// depend on the result folder or the thread count).
+nlohmann::json WithoutResumableKeys(const nlohmann::json& config);
+
+// The "config" object of dir/config.json; throws core::Error(kInputData) naming the file when it
+// is missing or not such a file.
+nlohmann::json ReadRunConfig(const std::filesystem::path& dir);
+
+// The newest unfinished run folder under `seed_dir` (the folder of one env/algo/seed): same
+// config (ConfigDifferences empty), at least one checkpoint file in checkpoints/, and no
+// summary.json (a finished run; continue one with --resume PATH). Unreadable or foreign folders
+// are skipped.
+std::optional<std::filesystem::path> FindResumableRun(const std::filesystem::path& seed_dir,
+                                                      const nlohmann::json& config);
+
+}  // namespace pbac::train

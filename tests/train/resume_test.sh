@@ -1,0 +1,124 @@
+#!/usr/bin/env bash
+# `pbac train` interrupted and resumed as a user does it (ecosystem.md §3.2 F1, F2, F4, F5, C6, C7,
+# K1/K2 fallback): SIGTERM, SIGINT and SIGKILL at spread-out moments (some inside checkpoint
+# writes: a checkpoint every 100 steps), then `--resume auto`. The finished run's metrics.jsonl,
+# eval.csv and final checkpoint must be byte-identical to an uninterrupted run's.
+# Usage: resume_test.sh PATH_TO_PBAC [KILL_POINTS]   (default 10; the opt-in label runs more)
+set -u
+pbac="$1"
+points="${2:-10}"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+common=(--env-id hopper --training.eval_frequency 1000 --training.eval_episodes 2
+        --model.num_critics 3 --training.batch_size 32 --model.actor_hidden_dim 16
+        --model.critic_hidden_dim 16 --training.buffer_size 5000 --logging.log_every_updates 50
+        --logging.progress=false)
+run=(--total-timesteps 3000 --training.warmup_steps 500)
+args=("${common[@]}" "${run[@]}" --logging.checkpoint_every 100)
+final=checkpoints/ckpt_000000003000.pbac
+
+run_dir() { ls -d "$1"/hopper/pbac/seed_001/*/ 2>/dev/null | head -1; }
+same_as_reference() {  # same_as_reference <root> <what>
+  local dir; dir=$(run_dir "$1")
+  for f in metrics.jsonl eval.csv "$final"; do
+    cmp -s "$ref/$f" "$dir/$f" || fail "$2: $f differs from the uninterrupted run"
+  done
+}
+
+"$pbac" train "${args[@]}" --logging.result_path "$tmp/ref" >/dev/null 2>&1 || fail "reference run"
+ref=$(run_dir "$tmp/ref")
+[ -f "$ref/$final" ] || fail "reference run has no final checkpoint"
+
+# Kill points: signal and delay, spread over warm-up, training, evaluations and checkpoint writes.
+signals=(TERM KILL INT KILL TERM KILL TERM KILL INT KILL)
+for ((k = 0; k < points; ++k)); do
+  sig=${signals[$((k % ${#signals[@]}))]}
+  delay=$(awk -v k="$k" -v n="$points" 'BEGIN { printf "%.3f", 0.04 + 0.5 * k / n }')
+  root="$tmp/kill_$k"
+  "$pbac" train "${args[@]}" --logging.result_path "$root" --system.threads 2 >/dev/null 2>&1 &
+  pid=$!
+  sleep "$delay"
+  kill "-$sig" "$pid" 2>/dev/null
+  wait "$pid"; rc=$?
+  case "$sig" in
+    TERM) want=143 ;;
+    INT) want=130 ;;
+    KILL) want=137 ;;
+  esac
+  # A run that finished before the signal arrived exits 0: nothing to resume, still compared.
+  if [ "$rc" -ne "$want" ] && [ "$rc" -ne 0 ]; then fail "SIG$sig after ${delay}s: exit $rc (want $want)"; fi
+  if [ "$rc" -ne 0 ]; then
+    "$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/resume.log" 2>&1 \
+      || fail "resume after SIG$sig at ${delay}s: $(tail -1 "$tmp/resume.log")"
+    if [ "$sig" != KILL ] || [ -n "$(ls "$(run_dir "$root")"/checkpoints/*.pbac 2>/dev/null)" ]; then
+      grep -q "resuming" "$tmp/resume.log" || grep -q "starting a new run" "$tmp/resume.log" \
+        || fail "resume after SIG$sig: no resume message"
+    fi
+  fi
+  same_as_reference "$root" "SIG$sig after ${delay}s"
+done
+
+# K1/K2 at resume: the newest checkpoint truncated, the run goes on from the previous one.
+root="$tmp/damaged"
+"$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
+pid=$!; sleep 0.3; kill -TERM "$pid"; wait "$pid"
+dir=$(run_dir "$root")
+newest=$(ls "$dir"/checkpoints/ckpt_*.pbac | sort | tail -1)
+truncate -s -7 "$newest"
+"$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/damaged.log" 2>&1 \
+  || fail "resume past a damaged checkpoint: $(tail -1 "$tmp/damaged.log")"
+grep -q "skipping a damaged checkpoint: checkpoint .* is truncated" "$tmp/damaged.log" \
+  || fail "no message about the damaged checkpoint: $(cat "$tmp/damaged.log")"
+same_as_reference "$root" "resume past a truncated checkpoint"
+
+# C7: resuming with a changed config is refused, naming the key; whitelisted keys may change.
+err=$("$pbac" train "${args[@]}" --logging.result_path "$root" --resume "$dir" --training.gamma 0.9 2>&1 >/dev/null)
+rc=$?
+[ "$rc" -eq 2 ] && grep -q "training.gamma: the run has 0.99, this command 0.9" <<<"$err" \
+  || fail "changed config: exit $rc, $err"
+
+# C6: the same config started twice in one second lands in the same folder: refused.
+mkdir -p "$tmp/c6"
+"$pbac" train "${common[@]}" --total-timesteps 200 --training.warmup_steps 100 \
+  --logging.result_path "$tmp/c6" >/dev/null 2>&1 &
+"$pbac" train "${common[@]}" --total-timesteps 200 --training.warmup_steps 100 \
+  --logging.result_path "$tmp/c6" >/dev/null 2>"$tmp/c6.err"; rc2=$?
+wait
+if [ "$(ls "$tmp/c6/hopper/pbac/seed_001" | wc -l)" -eq 1 ] && [ "$rc2" -ne 0 ]; then
+  [ "$rc2" -eq 2 ] && grep -q "exists already; pass --resume auto" "$tmp/c6.err" \
+    || fail "existing run folder: exit $rc2, $(cat "$tmp/c6.err")"
+fi
+
+# F1: the file-size limit hit while writing a checkpoint: exit 4, the earlier checkpoints and the
+# metrics lines intact; with space back, --resume auto finishes identically.
+root="$tmp/full_disk"
+(ulimit -f 200; "$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 700 \
+   --logging.result_path "$root" >/dev/null 2>"$tmp/f1.err"); rc=$?
+[ "$rc" -eq 4 ] && grep -q "no space left writing" "$tmp/f1.err" \
+  || fail "disk full: exit $rc, $(cat "$tmp/f1.err")"
+dir=$(run_dir "$root")
+ls "$dir"/checkpoints/ckpt_*.pbac >/dev/null 2>&1 || fail "disk full: no earlier checkpoint kept"
+ls -a "$dir"/checkpoints | grep -q '\.tmp\.' && fail "disk full: a temp file was left"
+python3 - "$dir/metrics.jsonl" <<'EOF' || fail "disk full: metrics.jsonl has a broken line"
+import json, sys
+lines = open(sys.argv[1]).read().split("\n")
+for line in lines[:-1]:  # the last piece may be cut mid-line; the complete lines must parse
+    json.loads(line)
+EOF
+"$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 700 \
+  --logging.result_path "$root" --resume auto >"$tmp/f1.log" 2>&1 || fail "resume after disk full: $(tail -1 "$tmp/f1.log")"
+for f in metrics.jsonl eval.csv; do
+  cmp -s "$ref/$f" "$dir/$f" || fail "resume after disk full: $f differs"
+done
+
+# F2: not enough free space for the planned checkpoints: refused before anything is allocated.
+err=$("$pbac" train --env-id hopper --training.buffer_size 20000000 --logging.keep_checkpoints 1000 \
+  --logging.result_path "$tmp/f2" 2>&1 >/dev/null); rc=$?
+[ "$rc" -eq 4 ] && grep -q "not enough free space in .* for checkpoints: about" <<<"$err" \
+  || fail "space pre-flight: exit $rc, $err"
+
+if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
+echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2: all passed"
