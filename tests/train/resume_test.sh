@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # `pbac train` interrupted and resumed as a user does it (ecosystem.md §3.2 F1, F2, F4, F5, C6, C7,
-# K1/K2 fallback): SIGTERM, SIGINT and SIGKILL at spread-out moments (some inside checkpoint
+# L1, K1/K2 fallback): SIGTERM, SIGINT and SIGKILL at spread-out moments (some inside checkpoint
 # writes: a checkpoint every 100 steps), then `--resume auto`. The finished run's metrics.jsonl,
 # eval.csv and final checkpoint must be byte-identical to an uninterrupted run's.
 # Usage: resume_test.sh PATH_TO_PBAC [KILL_POINTS]   (default 10; the opt-in label runs more)
@@ -120,5 +120,16 @@ err=$("$pbac" train --env-id hopper --training.buffer_size 20000000 --logging.ke
 [ "$rc" -eq 4 ] && grep -q "not enough free space in .* for checkpoints: about" <<<"$err" \
   || fail "space pre-flight: exit $rc, $err"
 
+# L1: a diverging run (absurd learning rate) stops with exit 5 at its first update, naming the
+# gradient step; the checkpoints taken before stay valid.
+root="$tmp/diverge"
+err=$("$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 200 --model.critic_lr 1e30 \
+  --logging.result_path "$root" 2>&1 >/dev/null); rc=$?
+[ "$rc" -eq 5 ] && grep -q "diverged at gradient step 1: .* = -\?nan" <<<"$err" \
+  || fail "divergence: exit $rc, $err"
+dir=$(run_dir "$root")
+[ "$(ls "$dir"/checkpoints/ckpt_*.pbac 2>/dev/null | wc -l)" -eq 2 ] \
+  && [ -f "$dir/checkpoints/ckpt_000000000400.pbac" ] || fail "divergence: checkpoints 200 and 400 not kept"
+
 if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
-echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2: all passed"
+echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2, L1: all passed"
