@@ -12,6 +12,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev
   librandom123-dev zlib1g-dev  # zlib: CRC-32 of checkpoint sections
+  clang libclang-rt-14-dev     # the libFuzzer smoke test (tests/fuzz)
   libcairo2-dev                # pbac-bench: PNG plots (sweep.png)
 )
 

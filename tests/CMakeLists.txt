@@ -8,3 +8,8 @@ add_test(NAME apps_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps_cli_te
 add_subdirectory(bench)
 add_test(NAME pbac_bench_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench/pbac_bench_cli_test.sh $<TARGET_FILE:pbac-bench>)
 set_tests_properties(pbac_bench_cli_test PROPERTIES LABELS bench TIMEOUT 120)
+# The libFuzzer targets built with clang in their own folder and run briefly (10 s each).
+add_test(NAME fuzz_smoke_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_smoke_test.sh ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR}/fuzz 10)
+set_tests_properties(fuzz_smoke_test PROPERTIES LABELS fuzz TIMEOUT 900)
