@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # `pbac train` interrupted and resumed as a user does it (ecosystem.md §3.2 F1, F2, F4, F5, C6, C7,
-# L1, K1/K2 fallback): SIGTERM, SIGINT and SIGKILL at spread-out moments (some inside checkpoint
+# K6, L1, K1/K2 fallback): SIGTERM, SIGINT and SIGKILL at spread-out moments (some inside checkpoint
 # writes: a checkpoint every 100 steps), then `--resume auto`. The finished run's metrics.jsonl,
 # eval.csv and final checkpoint must be byte-identical to an uninterrupted run's.
 # Usage: resume_test.sh PATH_TO_PBAC [KILL_POINTS]   (default 10; the opt-in label runs more)
@@ -120,6 +120,42 @@ err=$("$pbac" train --env-id hopper --training.buffer_size 20000000 --logging.ke
 [ "$rc" -eq 4 ] && grep -q "not enough free space in .* for checkpoints: about" <<<"$err" \
   || fail "space pre-flight: exit $rc, $err"
 
+# K6: a checkpoint written by another MuJoCo build resumes, with one warning (the section is
+# rewritten with valid CRCs, as a real other build would have written it).
+root="$tmp/other_mujoco"
+"$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
+pid=$!; sleep 0.3; kill -TERM "$pid"; wait "$pid"
+dir=$(run_dir "$root")
+newest=$(ls "$dir"/checkpoints/ckpt_*.pbac | sort | tail -1)
+python3 - "$newest" <<'PY'
+import struct, sys, zlib
+path = sys.argv[1]
+data = open(path, "rb").read()
+count = struct.unpack_from("<I", data, 12)[0]
+sections = []
+for i in range(count):
+    entry = data[64 + 64 * i: 128 + 64 * i]
+    name = entry[:40].rstrip(b"\0").decode()
+    offset, size = struct.unpack_from("<QQ", entry, 40)
+    body = data[offset:offset + size]
+    sections.append((name, b"MuJoCo 9.9.9" if name == "run.mujoco" else body))
+offset = 64 + 64 * count
+table = b""
+for name, body in sections:
+    table += name.encode().ljust(40, b"\0") + struct.pack("<QQII", offset, len(body), zlib.crc32(body), 0)
+    offset += len(body)
+head = bytearray(64)
+head[:8] = b"PBACCKPT"
+struct.pack_into("<IIQQI", head, 8, 1, count, offset, 64, zlib.crc32(table))
+struct.pack_into("<I", head, 60, zlib.crc32(bytes(head[:60])))
+open(path, "wb").write(bytes(head) + table + b"".join(body for _, body in sections))
+PY
+"$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/k6.log" 2>&1 \
+  || fail "resume of another MuJoCo build's checkpoint: $(tail -1 "$tmp/k6.log")"
+[ "$(grep -c "warning: the checkpoint was written by MuJoCo 9.9.9" "$tmp/k6.log")" -eq 1 ] \
+  || fail "no single warning about the other MuJoCo build: $(cat "$tmp/k6.log")"
+same_as_reference "$root" "resume of a checkpoint from another MuJoCo build"
+
 # L1: a diverging run (absurd learning rate) stops with exit 5 at its first update, naming the
 # gradient step; the checkpoints taken before stay valid.
 root="$tmp/diverge"
@@ -132,4 +168,4 @@ dir=$(run_dir "$root")
   && [ -f "$dir/checkpoints/ckpt_000000000400.pbac" ] || fail "divergence: checkpoints 200 and 400 not kept"
 
 if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
-echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2, L1: all passed"
+echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2, K6, L1: all passed"
