@@ -180,22 +180,29 @@ void RunWriter::Create(File& file, const char* name) {
   file.out = Open(dir_ / name);
 }
 
+namespace {
+[[noreturn]] void FailFileWrite(const std::filesystem::path& path) {
+  const int err = errno;
+  if (err == ENOSPC || err == EFBIG || err == EDQUOT) {
+    core::Fail(core::ErrorKind::kIo,
+               "no space left writing {}: {}; the last checkpoint is intact: free space and "
+               "continue with --resume auto",
+               path.string(), std::strerror(err));
+  }
+  core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", path.string(), std::strerror(err));
+}
+}  // namespace
+
 void RunWriter::WriteLine(File& file, const std::string& line) {
   file.out << line << '\n';
-  if (!file.out) {
-    core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / file.name).string(),
-               std::strerror(errno));
-  }
+  if (!file.out) FailFileWrite(dir_ / file.name);
   ++file.lines;
 }
 
 void RunWriter::FlushAll() {
   for (File* f : {&metrics_, &timing_, &eval_, &episodes_}) {
     f->out.flush();
-    if (!f->out) {
-      core::Fail(core::ErrorKind::kIo, "cannot write {}: {}", (dir_ / f->name).string(),
-                 std::strerror(errno));
-    }
+    if (!f->out) FailFileWrite(dir_ / f->name);
   }
 }
 

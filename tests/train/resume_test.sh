@@ -114,6 +114,24 @@ for f in metrics.jsonl eval.csv; do
   cmp -s "$ref/$f" "$dir/$f" || fail "resume after disk full: $f differs"
 done
 
+# F1 while writing metrics: a 20 KB limit, checkpoints only at the end: metrics.jsonl (the
+# largest of the run files) hits it midway.
+root="$tmp/full_metrics"
+(ulimit -f 20; "$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 0 \
+   --logging.result_path "$root" >/dev/null 2>"$tmp/f1m.err"); rc=$?
+[ "$rc" -eq 4 ] && grep -q "no space left writing .*metrics.jsonl: File too large; the last checkpoint is intact" "$tmp/f1m.err" \
+  || fail "disk full while writing metrics: exit $rc, $(cat "$tmp/f1m.err")"
+
+# SIGUSR1: a checkpoint now, and the run goes on to the end.
+root="$tmp/usr1"
+"$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 0 --logging.result_path "$root" \
+  >/dev/null 2>&1 &
+pid=$!; sleep 0.25; kill -USR1 "$pid"; wait "$pid"; rc=$?
+dir=$(run_dir "$root")
+[ "$rc" -eq 0 ] && [ "$(ls "$dir"/checkpoints/ckpt_*.pbac | wc -l)" -eq 2 ] \
+  || fail "SIGUSR1: exit $rc, checkpoints: $(ls "$dir"/checkpoints)"
+for f in metrics.jsonl eval.csv; do cmp -s "$ref/$f" "$dir/$f" || fail "SIGUSR1: $f differs"; done
+
 # F2: not enough free space for the planned checkpoints: refused before anything is allocated.
 err=$("$pbac" train --env-id hopper --training.buffer_size 20000000 --logging.keep_checkpoints 1000 \
   --logging.result_path "$tmp/f2" 2>&1 >/dev/null); rc=$?
@@ -168,4 +186,4 @@ dir=$(run_dir "$root")
   && [ -f "$dir/checkpoints/ckpt_000000000400.pbac" ] || fail "divergence: checkpoints 200 and 400 not kept"
 
 if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
-echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1, F2, K6, L1: all passed"
+echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1 (checkpoint, metrics), F2, K6, L1, SIGUSR1: all passed"
