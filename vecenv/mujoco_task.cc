@@ -23,11 +23,47 @@ std::unique_ptr<EnvInstance> MujocoTask::MakeInstance() const {
   return std::make_unique<MujocoEnvInstance>(*this);
 }
 
+namespace {
+
+// The mjData fields a checkpoint keeps, in order: the inputs of one mj_step (time, qpos, qvel,
+// act, ctrl, qacc_warmstart, userdata), or the end state a rebuild is checked against (time,
+// qpos, qvel, act, qacc_warmstart).
+enum class Fields { kStepInputs, kEndState };
+
+template <typename Data, typename F>
+void ForEachField(const mjModel& m, Data* d, Fields which, F&& f) {
+  f(&d->time, 1);
+  f(d->qpos, m.nq);
+  f(d->qvel, m.nv);
+  f(d->act, m.na);
+  if (which == Fields::kStepInputs) f(d->ctrl, m.nu);
+  f(d->qacc_warmstart, m.nv);
+  if (which == Fields::kStepInputs) f(d->userdata, m.nuserdata);
+}
+
+// The number of values ForEachField visits.
+int FieldsSize(const mjModel& m, Fields which) {
+  return 1 + m.nq + 2 * m.nv + m.na + (which == Fields::kStepInputs ? m.nu + m.nuserdata : 0);
+}
+
+void Gather(const mjModel& m, const mjData* d, Fields which, double* out) {
+  ForEachField(m, d, which, [&](const mjtNum* field, int n) { out = std::copy_n(field, n, out); });
+}
+
+void Scatter(const mjModel& m, const double* in, Fields which, mjData* d) {
+  ForEachField(m, d, which, [&](mjtNum* field, int n) {
+    std::copy_n(in, n, field);
+    in += n;
+  });
+}
+
+}  // namespace
+
 bool MujocoTask::AdvancePhysics(mjData* d, double* last_substep_inputs) const noexcept {
   const mjModel* m = model_.get();
   for (int i = 0; i < spec().frame_skip; ++i) {
     if (last_substep_inputs != nullptr && i == spec().frame_skip - 1) {
-      CopyStepInputs(d, last_substep_inputs);
+      Gather(*m, d, Fields::kStepInputs, last_substep_inputs);
     }
     mj_step(m, d);
     if (PhysicsFaultWarnings(*d) != 0) [[unlikely]] return false;
@@ -44,39 +80,8 @@ void MujocoTask::RunPostStep(mjData* d) const noexcept {
   }
 }
 
-int MujocoTask::step_inputs_size() const {
-  const mjModel& m = *model_;
-  return 1 + m.nq + 2 * m.nv + m.na + m.nu + m.nuserdata;
-}
-
-void MujocoTask::CopyStepInputs(const mjData* d, double* out) const noexcept {
-  const mjModel& m = *model_;
-  *out++ = d->time;
-  out = std::copy_n(d->qpos, m.nq, out);
-  out = std::copy_n(d->qvel, m.nv, out);
-  out = std::copy_n(d->act, m.na, out);
-  out = std::copy_n(d->ctrl, m.nu, out);
-  out = std::copy_n(d->qacc_warmstart, m.nv, out);
-  std::copy_n(d->userdata, m.nuserdata, out);
-}
-
-void MujocoTask::SetStepInputs(mjData* d, const double* in) const noexcept {
-  const mjModel& m = *model_;
-  const auto take = [&in](int n, mjtNum* dst) {
-    std::copy_n(in, n, dst);
-    in += n;
-  };
-  d->time = *in++;
-  take(m.nq, d->qpos);
-  take(m.nv, d->qvel);
-  take(m.na, d->act);
-  take(m.nu, d->ctrl);
-  take(m.nv, d->qacc_warmstart);
-  take(m.nuserdata, d->userdata);
-}
-
 MujocoEnvInstance::MujocoEnvInstance(const MujocoTask& task)
-    : task_(task), data_(MakeData(task.model())), last_inputs_(task.step_inputs_size()) {}
+    : task_(task), data_(MakeData(task.model())), last_inputs_(FieldsSize(task.model(), Fields::kStepInputs)) {}
 
 void MujocoEnvInstance::Reset(core::RngStream& rng, float* obs) noexcept {
   reset_rng_before_ = rng.state();
@@ -95,39 +100,11 @@ StepOutcome MujocoEnvInstance::Step(const float* action, float* obs) noexcept {
 }
 
 // State record: u64 last op, the reset stream state, the last substep's inputs, the end state.
-int MujocoEnvInstance::end_state_size() const {
-  const mjModel& m = task_.model();
-  return 1 + m.nq + 2 * m.nv + m.na;
-}
-
 size_t MujocoEnvInstance::state_bytes() const {
   return sizeof(uint64_t) + sizeof(core::RngStream::State) +
-         sizeof(double) * (last_inputs_.size() + static_cast<size_t>(end_state_size()));
+         sizeof(double) * (last_inputs_.size() +
+                           static_cast<size_t>(FieldsSize(task_.model(), Fields::kEndState)));
 }
-
-namespace {
-
-void CopyEndState(const mjModel& m, const mjData* d, double* out) {
-  *out++ = d->time;
-  out = std::copy_n(d->qpos, m.nq, out);
-  out = std::copy_n(d->qvel, m.nv, out);
-  out = std::copy_n(d->act, m.na, out);
-  std::copy_n(d->qacc_warmstart, m.nv, out);
-}
-
-void SetEndState(const mjModel& m, const double* in, mjData* d) {
-  const auto take = [&in](int n, mjtNum* dst) {
-    std::copy_n(in, n, dst);
-    in += n;
-  };
-  d->time = *in++;
-  take(m.nq, d->qpos);
-  take(m.nv, d->qvel);
-  take(m.na, d->act);
-  take(m.nv, d->qacc_warmstart);
-}
-
-}  // namespace
 
 void MujocoEnvInstance::SaveState(std::span<std::byte> out) const {
   PBAC_CHECK(out.size() == state_bytes(), "env state needs {} bytes, got {}", state_bytes(),
@@ -140,8 +117,8 @@ void MujocoEnvInstance::SaveState(std::span<std::byte> out) const {
   p += sizeof reset_rng_before_;
   std::memcpy(p, last_inputs_.data(), sizeof(double) * last_inputs_.size());
   p += sizeof(double) * last_inputs_.size();
-  std::vector<double> end(end_state_size());
-  CopyEndState(task_.model(), data_.get(), end.data());
+  std::vector<double> end(FieldsSize(task_.model(), Fields::kEndState));
+  Gather(task_.model(), data_.get(), Fields::kEndState, end.data());
   std::memcpy(p, end.data(), sizeof(double) * end.size());
 }
 
@@ -157,7 +134,7 @@ bool MujocoEnvInstance::LoadState(std::span<const std::byte> in, const core::Str
   core::RngStream::State before;
   std::memcpy(&before, p, sizeof before);
   p += sizeof before;
-  std::vector<double> inputs(last_inputs_.size()), end(end_state_size());
+  std::vector<double> inputs(last_inputs_.size()), end(FieldsSize(m, Fields::kEndState));
   std::memcpy(inputs.data(), p, sizeof(double) * inputs.size());
   p += sizeof(double) * inputs.size();
   std::memcpy(end.data(), p, sizeof(double) * end.size());
@@ -183,16 +160,16 @@ bool MujocoEnvInstance::LoadState(std::span<const std::byte> in, const core::Str
     }
     case LastOp::kStep:
       mj_resetData(&m, d);
-      task_.SetStepInputs(d, inputs.data());
+      Scatter(m, inputs.data(), Fields::kStepInputs, d);
       mj_step(&m, d);
       task_.RunPostStep(d);
       break;
   }
   std::vector<double> rebuilt(end.size());
-  CopyEndState(m, d, rebuilt.data());
+  Gather(m, d, Fields::kEndState, rebuilt.data());
   if (std::memcmp(rebuilt.data(), end.data(), sizeof(double) * end.size()) == 0) return true;
   // Another MuJoCo build: set the saved end state itself; derived fields are recomputed.
-  SetEndState(m, end.data(), d);
+  Scatter(m, end.data(), Fields::kEndState, d);
   mj_forward(&m, d);
   return false;
 }

@@ -45,15 +45,12 @@ class MujocoTask : public Task {
   // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip, then the
   // PostStep call. False on a physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
   // env step below, and by benchmarks as the baseline that engine overhead is measured against.
-  // With last_substep_inputs (step_inputs_size() values), the inputs of the last mj_step are
-  // copied there first (for checkpoints).
+  // With last_substep_inputs (as many values as the inputs of one mj_step: time, qpos, qvel,
+  // act, ctrl, qacc_warmstart, userdata), those of the last mj_step are copied there first (for
+  // checkpoints).
   bool AdvancePhysics(mjData* d, double* last_substep_inputs = nullptr) const noexcept;
   void RunPostStep(mjData* d) const noexcept;
 
-  // The inputs of one mj_step: time, qpos, qvel, act, ctrl, qacc_warmstart, userdata.
-  int step_inputs_size() const;
-  void CopyStepInputs(const mjData* d, double* out) const noexcept;
-  void SetStepInputs(mjData* d, const double* in) const noexcept;
 
   // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
   virtual void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept = 0;
@@ -82,7 +79,6 @@ class MujocoEnvInstance final : public EnvInstance {
 
  private:
   enum class LastOp : uint64_t { kNone = 0, kReset = 1, kStep = 2 };
-  int end_state_size() const;  // time, qpos, qvel, act, qacc_warmstart: checked after a rebuild
 
   const MujocoTask& task_;
   DataPtr data_;
