@@ -128,6 +128,9 @@ RunWriter RunWriter::Resume(const std::filesystem::path& dir, const RunInfo& inf
                             int64_t log_every_updates, const State& state) {
   RunWriter w(dir, log_every_updates);
   w.WriteConfig(info);
+  // A finished run continued to more steps is unfinished again until its new end.
+  std::error_code removed;
+  std::filesystem::remove(dir / "summary.json", removed);
   const auto reopen = [&](File& file, const char* name, int64_t lines) {
     const std::string last = KeepLines(dir / name, lines);
     file.name = name;

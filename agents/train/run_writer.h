@@ -55,8 +55,8 @@ class RunWriter : public TrainSink {
             int64_t log_every_updates, bool overwrite = false);
 
   // Reopens an existing run folder at a checkpoint's State: rewrites config.json (whitelisted
-  // keys may have changed), cuts the four files after their checkpointed line counts and
-  // appends. Throws core::Error(kIo) if a file is missing or has fewer lines.
+  // keys may have changed), removes summary.json (written again at the new end), cuts the four
+  // files after their checkpointed line counts and appends. Throws core::Error(kIo) if a file is missing or has fewer lines.
   static RunWriter Resume(const std::filesystem::path& dir, const RunInfo& info,
                           int64_t log_every_updates, const State& state);
 
