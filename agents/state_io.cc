@@ -7,13 +7,6 @@ namespace pbac::agents {
 // The stored struct must have no padding: equal states give equal checkpoint bytes.
 static_assert(sizeof(core::RngStream::State) == 8 + 4 * 8 + 4 + 4 + 8);
 
-std::string SectionName(std::string_view prefix, std::string_view field) {
-  std::string name(prefix);
-  name += '.';
-  name += field;
-  return name;
-}
-
 void SaveAdam(core::CheckpointWriter& w, std::string_view prefix, const kernels::AdamState& adam) {
   core::AddArray(w, SectionName(prefix, "adam.m"), std::span<const float>(adam.m));
   core::AddArray(w, SectionName(prefix, "adam.v"), std::span<const float>(adam.v));

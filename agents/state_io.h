@@ -1,6 +1,6 @@
 // Checkpoint sections of the agent building blocks (core/checkpoint_file.h). Every component
 // that changes during training has SaveState(writer, prefix) / LoadState(reader, prefix); its
-// sections are named prefix + "." + field. Loading requires the same configuration (sizes are
+// sections are named core::SectionName(prefix, field). Loading requires the same configuration (sizes are
 // checked section by section: kInputData naming the section); the trainer refuses a changed
 // config before it gets here.
 #pragma once
@@ -15,7 +15,7 @@
 
 namespace pbac::agents {
 
-std::string SectionName(std::string_view prefix, std::string_view field);
+using core::SectionName;
 
 void SaveAdam(core::CheckpointWriter& w, std::string_view prefix, const kernels::AdamState& adam);
 void LoadAdam(const core::CheckpointReader& r, std::string_view prefix, kernels::AdamState& adam);

@@ -10,10 +10,11 @@
 // cent on the cheap tasks but leaves the medians alone. Rates (steps/s, updates/s) use the sums.
 #pragma once
 
-#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <vector>
+
+#include "bench/measure.h"
 
 namespace pbac::bench {
 
@@ -54,13 +55,6 @@ class SideBySide {
     double s = 0;
     for (double x : v) s += x;
     return s;
-  }
-  static double Median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-    std::nth_element(v.begin(), mid, v.end());
-    if (v.size() % 2 == 1) return *mid;
-    return (*mid + *std::max_element(v.begin(), mid)) / 2;
   }
 
   std::vector<double> ours_, baseline_;

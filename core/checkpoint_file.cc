@@ -66,7 +66,7 @@ class Fd {
 };
 
 [[noreturn]] void FailWrite(const std::filesystem::path& path, int err, uint64_t needed) {
-  if (err == ENOSPC || err == EFBIG || err == EDQUOT) {
+  if (IsOutOfSpace(err)) {
     Fail(ErrorKind::kIo, "no space left writing {}: {} (needed about {:.3g} MB)",
          PathText(path), std::strerror(err), static_cast<double>(needed) / 1e6);
   }
@@ -131,6 +131,13 @@ uint32_t Crc32(std::span<const std::byte> bytes, uint32_t crc) {
     bytes = bytes.subspan(n);
   }
   return static_cast<uint32_t>(c);
+}
+
+std::string SectionName(std::string_view prefix, std::string_view field) {
+  std::string name(prefix);
+  name += '.';
+  name += field;
+  return name;
 }
 
 void CheckpointWriter::AddSection(std::string_view name, std::span<const std::byte> bytes) {

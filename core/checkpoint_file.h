@@ -101,6 +101,9 @@ class CheckpointReader {
   std::vector<SectionInfo> sections_;
 };
 
+// prefix + "." + field: how components name their sections (SaveState(writer, prefix)).
+std::string SectionName(std::string_view prefix, std::string_view field);
+
 // Typed sections: arrays or single values of a trivially copyable T in host byte order (the
 // format is little-endian; other hosts are refused at compile time). T must have no padding, so
 // that equal states give equal files; callers static_assert the size of structs they store.

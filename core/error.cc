@@ -1,5 +1,7 @@
 #include "core/error.h"
 
+#include <cerrno>
+
 namespace pbac::core {
 
 std::string_view ErrorKindName(ErrorKind kind) {
@@ -27,5 +29,9 @@ void CheckFailed(const char* file, int line, const char* condition, const std::s
               fmt::format("{}:{}: check failed: {}: {}", file, line, condition, message));
 }
 }  // namespace internal
+
+bool IsOutOfSpace(int errno_value) {
+  return errno_value == ENOSPC || errno_value == EFBIG || errno_value == EDQUOT;
+}
 
 }  // namespace pbac::core

@@ -29,6 +29,10 @@ enum class ErrorKind : int {
 
 // The exit code a process should return for an error of this kind.
 constexpr int ExitCode(ErrorKind kind) { return static_cast<int>(kind); }
+
+// True for the errno values of a write that ran out of room: ENOSPC, EFBIG (a file-size limit,
+// `ulimit -f`) and EDQUOT. Writers report these as "no space left" (kIo).
+bool IsOutOfSpace(int errno_value);
 std::string_view ErrorKindName(ErrorKind kind);
 
 class Error : public std::runtime_error {

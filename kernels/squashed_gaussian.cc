@@ -248,7 +248,7 @@ void FillStandardNormal(const core::StreamKey& key, uint64_t draw_index, int64_t
                         int64_t cols, std::span<float> out, core::ThreadPool* pool) {
   PBAC_CHECK(rows >= 0 && cols >= 0 && out.size() == static_cast<size_t>(rows * cols),
              "FillStandardNormal: {} values for {}x{}", out.size(), rows, cols);
-  if (pool != nullptr && pool->num_threads() > 1) {
+  if (pool != nullptr) {
     constexpr int64_t kValuesPerChunk = 4096;  // ~50 µs of Box-Muller per pool task
     const int64_t rows_per_chunk = std::max<int64_t>(1, kValuesPerChunk / std::max<int64_t>(1, cols));
     pool->ParallelFor(rows, rows_per_chunk, [&](int64_t begin, int64_t end) {

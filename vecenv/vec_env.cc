@@ -199,10 +199,6 @@ struct SlotRecord {
   core::RngStream::State rng;
 };
 static_assert(sizeof(SlotRecord) == 5 * 8 + sizeof(core::RngStream::State));
-
-std::string Section(std::string_view prefix, std::string_view field) {
-  return std::string(prefix) + "." + std::string(field);
-}
 }  // namespace
 
 void VecEnv::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
@@ -210,7 +206,7 @@ void VecEnv::SaveState(core::CheckpointWriter& w, std::string_view prefix) const
   const size_t state_bytes = slots_.front().instance->state_bytes();
   const std::array<int64_t, 5> shape = {n, obs_dim, spec().act_dim,
                                         static_cast<int64_t>(state_bytes), was_reset_ ? 1 : 0};
-  core::AddValue(w, Section(prefix, "shape"), shape);
+  core::AddValue(w, core::SectionName(prefix, "shape"), shape);
   std::vector<SlotRecord> records;
   std::vector<float> last_obs;
   std::vector<std::byte> instances(state_bytes * n);
@@ -223,15 +219,15 @@ void VecEnv::SaveState(core::CheckpointWriter& w, std::string_view prefix) const
     last_obs.insert(last_obs.end(), row, row + obs_dim);
     s.instance->SaveState(std::span(instances).subspan(state_bytes * i, state_bytes));
   }
-  w.AddCopy(Section(prefix, "slots"), std::as_bytes(std::span<const SlotRecord>(records)));
-  w.AddCopy(Section(prefix, "last_obs"), std::as_bytes(std::span<const float>(last_obs)));
-  w.AddCopy(Section(prefix, "instances"), instances);
+  w.AddCopy(core::SectionName(prefix, "slots"), std::as_bytes(std::span<const SlotRecord>(records)));
+  w.AddCopy(core::SectionName(prefix, "last_obs"), std::as_bytes(std::span<const float>(last_obs)));
+  w.AddCopy(core::SectionName(prefix, "instances"), instances);
 }
 
 int VecEnv::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   const int n = num_envs(), obs_dim = spec().obs_dim;
   const size_t state_bytes = slots_.front().instance->state_bytes();
-  const auto shape = core::ReadValue<std::array<int64_t, 5>>(r, Section(prefix, "shape"));
+  const auto shape = core::ReadValue<std::array<int64_t, 5>>(r, core::SectionName(prefix, "shape"));
   if (shape[0] != n || shape[1] != obs_dim || shape[2] != spec().act_dim ||
       shape[3] != static_cast<int64_t>(state_bytes) || shape[4] < 0 || shape[4] > 1) {
     core::Fail(core::ErrorKind::kInputData,
@@ -241,14 +237,11 @@ int VecEnv::LoadState(const core::CheckpointReader& r, std::string_view prefix) 
                spec().act_dim, state_bytes, spec().id);
   }
   std::vector<SlotRecord> records(n);
-  core::ReadArray(r, Section(prefix, "slots"), std::span<SlotRecord>(records));
+  core::ReadArray(r, core::SectionName(prefix, "slots"), std::span<SlotRecord>(records));
   std::vector<float> last_obs(static_cast<size_t>(n) * obs_dim);
-  core::ReadArray(r, Section(prefix, "last_obs"), std::span<float>(last_obs));
-  const std::vector<std::byte> instances = r.ReadAll(Section(prefix, "instances"));
-  if (instances.size() != state_bytes * n) {
-    core::Fail(core::ErrorKind::kInputData, "checkpoint {}: section '{}' has {} bytes, expected {}",
-               r.path().string(), Section(prefix, "instances"), instances.size(), state_bytes * n);
-  }
+  core::ReadArray(r, core::SectionName(prefix, "last_obs"), std::span<float>(last_obs));
+  std::vector<std::byte> instances(state_bytes * n);
+  core::ReadArray(r, core::SectionName(prefix, "instances"), std::span<std::byte>(instances));
   int approximate = 0;
   for (int i = 0; i < n; ++i) {
     Slot& s = slots_[i];

@@ -186,7 +186,7 @@ void RunWriter::Create(File& file, const char* name) {
 namespace {
 [[noreturn]] void FailFileWrite(const std::filesystem::path& path) {
   const int err = errno;
-  if (err == ENOSPC || err == EFBIG || err == EDQUOT) {
+  if (core::IsOutOfSpace(err)) {
     core::Fail(core::ErrorKind::kIo,
                "no space left writing {}: {}; the last checkpoint is intact: free space and "
                "continue with --resume auto",
