@@ -15,11 +15,20 @@ namespace {
 
 constexpr int kEvalSamplesPerHead = 100;  // ObjectRL's eval-mode head: mean of 100 samples
 
-void RequireFinite(double value, const char* what, int64_t update) {
-  if (!std::isfinite(value)) {
-    core::Fail(core::ErrorKind::kNumerical, "diverged at gradient step {}: {} = {}", update, what,
-               value);
+const char* EvalActionName(EvalAction e) {
+  switch (e) {
+    case EvalAction::kMeanOfHeadMeans: return "mean_of_head_means";
+    case EvalAction::kMeanOfOneSamplePerHead: return "mean_of_one_sample_per_head";
+    case EvalAction::kMeanOfHeadEvalActions: return "mean_of_head_eval_actions";
   }
+  return "unknown";
+}
+
+std::array<Metric, 10> NamedMetrics(const PbacUpdateMetrics& m) {
+  return {{{"critic_loss", m.critic_loss}, {"emp", m.emp}, {"kl_term", m.kl_term},
+           {"var_offset", m.var_offset}, {"actor_loss", m.actor_loss},
+           {"alpha_loss", m.alpha_loss}, {"alpha", m.alpha}, {"qf_mean", m.q_mean},
+           {"target_mean", m.target_mean}, {"log_pi_mean", m.log_pi_mean}}};
 }
 
 }  // namespace
@@ -55,44 +64,87 @@ void PbacConfig::Validate() const {
   critic_network.Validate("model.critic");
 }
 
-Pbac::Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
-           uint64_t seed)
+void RegisterSettings(core::Settings& s, PbacConfig& p) {
+  RegisterLearningKeys(s, &p.batch_size, &p.gamma, &p.tau);
+  s.AddInt("model.num_critics", &p.num_critics, "K: critics and actor heads").Range(2, 1024);
+  s.AddDouble("model.bootstrap_rate", &p.bootstrap_rate, "κ: mask-out probability").Range(0, 1);
+  s.AddDouble("model.prior_variance", &p.prior_variance, "σ0²").Above(0);
+  s.AddDouble("model.variance_clamp", &p.variance_clamp, "lower clamp of the ensemble variance")
+      .Above(0);
+  s.AddInt("model.posterior_sampling_rate", &p.posterior_sampling_rate,
+           "policy steps between head resamples")
+      .Min(1);
+  s.AddDouble("model.actor_lr", &p.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &p.critic_lr, "critic Adam learning rate").Above(0);
+  s.AddDouble("model.alpha_lr", &p.alpha_lr, "log α Adam learning rate").Above(0);
+  s.AddDouble("model.init_alpha", &p.init_alpha, "initial entropy temperature α").Above(0);
+  s.AddBool("model.learn_alpha", &p.learn_alpha, "learn α towards the target entropy");
+  s.AddOptionalDouble("model.target_entropy", &p.target_entropy,
+                      "target entropy (default −act_dim)");
+  RegisterNetworkKeys(s, "model.actor", p.actor_network);
+  RegisterNetworkKeys(s, "model.critic", p.critic_network);
+  s.AddEnum("model.head_resample", &p.head_resample,
+            {{"psr_and_episode", HeadResample::kPsrAndEpisode},
+             {"every_call", HeadResample::kEveryCall}},
+            "when the acting head is resampled (every_call = ObjectRL)");
+  s.AddEnum("model.target_head", &p.target_head,
+            {{"active", TargetHead::kActive}, {"fresh_uniform", TargetHead::kFreshUniform}},
+            "which head feeds the Bellman target (fresh_uniform = ObjectRL)");
+  s.AddEnum("model.actor_loss", &p.actor_loss,
+            {{"per_head_own_critic", ActorLoss::kPerHeadOwnCritic},
+             {"single_random_head_min_all", ActorLoss::kSingleRandomHeadMinAll}},
+            "actor objective (single_random_head_min_all = ObjectRL)");
+  s.AddEnum("model.actor_kind", &p.actor_kind,
+            {{"soft", ActorKind::kSoft}, {"det", ActorKind::kDeterministic}},
+            "soft squashed-Gaussian or deterministic tanh heads (det = PAC)");
+  s.AddEnum("model.eval_action", &p.eval_action,
+            {{"mean_of_head_means", EvalAction::kMeanOfHeadMeans},
+             {"mean_of_one_sample_per_head", EvalAction::kMeanOfOneSamplePerHead},
+             {"mean_of_head_eval_actions", EvalAction::kMeanOfHeadEvalActions}},
+            "evaluation action: Bayesian model average of the heads");
+  s.AddEnum("model.target_init", &p.target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            "target critics start as copies or independent nets (independent = PAC/ADR)");
+}
+
+Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(obs_dim),
-      act_dim_(act_dim),
-      num_envs_(num_envs),
-      max_eval_batch_(max_eval_batch),
-      seed_(seed),
-      target_entropy_(config.target_entropy.value_or(-static_cast<double>(act_dim))),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      target_entropy_(config.target_entropy.value_or(-static_cast<double>(act_dim_))),
       critics_([&] {
-        core::RngStream init(seed, core::StreamPurpose::kParameterInit, 0);
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
         return CriticEnsemble({.num_critics = config.num_critics,
                                .network = config.critic_network,
                                .adam = {.lr = config.critic_lr},
                                .target_init = config.target_init},
-                              obs_dim, act_dim, config.batch_size, init);
+                              obs_dim_, act_dim_, config.batch_size, init);
       }()),
       actor_([&] {
-        core::RngStream init(seed, core::StreamPurpose::kParameterInit, 1);
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
         return MultiHeadActor({.num_heads = config.num_critics,
                                .network = config.actor_network,
                                .adam = {.lr = config.actor_lr},
                                .kind = config.actor_kind},
-                              obs_dim, act_dim,
-                              std::max({config.batch_size, num_envs, max_eval_batch}), init);
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
       }()),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
-                num_envs, seed),
-      target_head_rng_(seed, core::StreamPurpose::kTargetHead, 0),
+                num_envs_, seed_),
+      target_head_rng_(seed_, core::StreamPurpose::kTargetHead, 0),
       log_alpha_{static_cast<float>(std::log(config.init_alpha))},
-      alpha_adam_(kernels::MakeAdamState(1)) {
-  core::RequireConfig(num_envs >= 1, "env.num_envs", num_envs, "an integer >= 1");
-  for (int i = 0; i < num_envs; ++i) act_noise_.emplace_back(seed, core::StreamPurpose::kPolicyNoise, i);
-  eval_noise_.resize(max_eval_batch, core::RngStream(seed, core::StreamPurpose::kEvalNoise, 0));
+      alpha_adam_(kernels::MakeAdamState(1)),
+      metric_list_(NamedMetrics({})) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  for (int i = 0; i < num_envs_; ++i) act_noise_.emplace_back(seed_, core::StreamPurpose::kPolicyNoise, i);
+  eval_noise_.resize(max_eval_batch_, core::RngStream(seed_, core::StreamPurpose::kEvalNoise, 0));
   BeginEvaluation(0);
-  const size_t B = config.batch_size, K = config.num_critics, A = act_dim;
-  heads_.resize(std::max<size_t>(B, num_envs));
-  eps_row_.resize(std::max<size_t>(B, num_envs) * A);
+  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
+  heads_.resize(std::max<size_t>(B, num_envs_));
+  eps_row_.resize(std::max<size_t>(B, num_envs_) * A);
   next_action_.resize(B * A);
   next_log_pi_.resize(B);
   q_next_.resize(K * B);
@@ -109,7 +161,7 @@ Pbac::Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int
   d_a_.resize(B * K * A);
   d_log_pi_.resize(B * K);
   log_pi_selected_.resize(B * K);
-  const size_t act_rows = std::max<size_t>(num_envs, max_eval_batch);
+  const size_t act_rows = std::max<size_t>(num_envs_, max_eval_batch_);
   act_eps_.resize(act_rows * K * A);
   head_means_.resize(act_rows * K * A);
   action_sum_.resize(act_rows * A);
@@ -327,8 +379,8 @@ void Pbac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
 }
 
-PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                               core::PhaseTimer* timer) {
+std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
   PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
@@ -369,7 +421,39 @@ PbacUpdateMetrics Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch
   critics_.UpdateTargets(pool, config_.tau);
   PhaseTimer::Stop(timer);
   ++update_index_;
-  return m;
+  last_ = m;
+  metric_list_ = NamedMetrics(m);
+  return metric_list_;
+}
+
+ExportLayout Pbac::Export() {
+  ExportLayout layout{.algorithm = "pbac", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
+                     {"critic", critics_.mlp().shape(), critics_.params()},
+                     {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
+                      true}};
+  layout.arrays = {{"log_alpha", log_alpha_}};
+  layout.metadata = {
+      {"num_critics", std::to_string(config_.num_critics)},
+      {"actor_kind", config_.actor_kind == ActorKind::kSoft ? "soft" : "det"},
+  };
+  layout.informational = {{"eval_action", std::string(EvalActionName(config_.eval_action))}};
+  return layout;
+}
+
+std::vector<GemmPass> Pbac::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const int B = config_.batch_size;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},                 // a' at s'
+          {kPhaseTarget, critic, B, G::kForward},                // target critics
+          {kPhaseCriticForward, critic, B, G::kForward},         // online critics
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward},                  // ã at s
+          {kPhaseActor, critic, B, G::kForward},                 // Q_k(s, ã_k)
+          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, actor, B, G::kBackwardParams}};
 }
 
 }  // namespace pbac::agents

@@ -1,6 +1,6 @@
 // PBAC, the PAC-Bayesian actor-critic (algorithms.md §2), "PBAC-paper" by default (§2.8).
 //
-//   agents::Pbac agent(config, obs_dim, act_dim, num_envs, /*max_eval_batch=*/10, seed);
+//   agents::Pbac agent(config, {.obs_dim = 11, .act_dim = 3, .num_envs = 1, .max_eval_batch = 10});
 //   agent.Act(pool, obs, episode_start, actions);     // training: per-env posterior head
 //   agent.Update(pool, replay_batch);                 // one gradient step of everything
 //   agent.ActEval(pool, eval_obs, eval_actions);      // Bayesian model average of the heads
@@ -19,11 +19,13 @@
 // depend on the thread count. A non-finite loss throws core::Error(kNumerical) naming the update.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <string_view>
 #include <vector>
 
+#include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/head_schedule.h"
 #include "agents/multi_head_actor.h"
@@ -45,30 +47,37 @@ struct PbacUpdateMetrics {
   double q_mean = 0, target_mean = 0, log_pi_mean = 0;
 };
 
-class Pbac {
+class Pbac final : public Agent {
  public:
+  Pbac(const PbacConfig& config, const AgentDims& dims);
   Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
-       uint64_t seed);
+       uint64_t seed)
+      : Pbac(config, {obs_dim, act_dim, num_envs, max_eval_batch, seed}) {}
 
   // Training action for every env: obs [N x S] -> actions [N x A]; episode_start[i] marks the
   // first action of a new episode in env i (it triggers a head resample).
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions);
+           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
   // Evaluation action (config.eval_action) for up to max_eval_batch rows; row r's noise (when
   // the variant samples) comes from the stream (seed, kEvalNoise, (evaluation << 32) | r) of the
   // evaluation last begun (0 before any BeginEvaluation).
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions);
+               core::MatrixView<float> actions) override;
   // Starts evaluation number `evaluation`: its noise never depends on earlier (or abandoned)
   // evaluations, so an evaluation cut short by a signal can be rerun exactly after a resume.
-  void BeginEvaluation(uint64_t evaluation);
+  void BeginEvaluation(uint64_t evaluation) override;
   // One gradient step of critics, actor, α and targets on a replay batch. With a timer (of
   // kUpdatePhaseNames), each phase's wall time is added to it; the numbers are the same either way.
-  PbacUpdateMetrics Update(core::ThreadPool& pool, const SampledBatch& batch,
-                           core::PhaseTimer* timer = nullptr);
+  // Metrics: critic_loss, emp, kl_term, var_offset, actor_loss, alpha_loss, alpha, qf_mean,
+  // target_mean, log_pi_mean (last_metrics() has them typed).
+  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                 core::PhaseTimer* timer = nullptr) override;
+  const PbacUpdateMetrics& last_metrics() const { return last_; }
+  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
 
   const PbacConfig& config() const { return config_; }
-  int64_t num_updates() const { return update_index_; }
+  int batch_size() const override { return config_.batch_size; }
+  int64_t num_updates() const override { return update_index_; }
   double alpha() const;
   double target_entropy() const { return target_entropy_; }
   CriticEnsemble& critics() { return critics_; }
@@ -83,8 +92,13 @@ class Pbac {
   // and targets with Adam, actor with Adam, log α with its Adam, the head schedule, every noise
   // stream and the update count. After LoadState into an agent built with the same config,
   // dims and seed, the agent continues exactly as the saved one would have.
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
+
+  // actor (K heads in the last layer), critic.k, critic_target.k, log_alpha; metadata: dims,
+  // num_critics, actor_kind and both topologies; eval_action informs.
+  ExportLayout Export() override;
+  std::vector<GemmPass> UpdateGemms() const override;
 
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
@@ -103,6 +117,8 @@ class Pbac {
   std::vector<float> log_alpha_;
   kernels::AdamState alpha_adam_;
   int64_t update_index_ = 0;
+  PbacUpdateMetrics last_;
+  std::array<Metric, 10> metric_list_;  // last_ as named metrics
   // Update buffers, sized for batch_size.
   std::vector<int> heads_;
   std::vector<float> eps_row_, next_action_, next_log_pi_, q_next_, y_, q_, dq_;

@@ -17,6 +17,7 @@
 #include "agents/head_schedule.h"
 #include "agents/multi_head_actor.h"
 #include "agents/network_config.h"
+#include "core/settings.h"
 
 namespace pbac::agents {
 
@@ -63,5 +64,8 @@ struct PbacConfig {
 
   void Validate() const;  // throws core::Error(kUsage) naming the model.* key
 };
+
+// The model.* keys of PBAC (and training.batch_size / gamma / tau) bound to `c`.
+void RegisterSettings(core::Settings& s, PbacConfig& c);
 
 }  // namespace pbac::agents

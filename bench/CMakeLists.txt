@@ -2,7 +2,7 @@
 # google-benchmark micro-benchmarks (`make bench`): the raw physics loop, the GEMM-only floor of
 # an update, warm-up / repetitions / median-min-max, the env, update and train measurements and
 # the PNG plot.
-add_library(pbac_bench_lib STATIC measure.cc measure_env.cc measure_update.cc measure_train.cc
+add_library(pbac_bench_lib STATIC bench_agent.cc measure.cc measure_env.cc measure_update.cc measure_train.cc
             raw_physics.cc update_floor.cc gemm_floor_avx2.cc plot_png.cc)
 add_library(pbac::bench ALIAS pbac_bench_lib)
 # The GEMM floor uses Eigen: same ISA flags as the kernels' Eigen code.

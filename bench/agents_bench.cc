@@ -4,7 +4,7 @@
 // heads, batch 256, crelu + LayerNorm 3 x 256): target action and target critics, critic
 // forward, PAC-Bayes loss with drawn masks, critic backward and Adam, actor through the updated
 // critics (dQ/da only), actor backward and Adam, α, Polyak. Interleaved with it, exactly the
-// GEMMs of one such step through Eigen (bench::PbacUpdateFloor, performance.md §5.3, minimal
+// GEMMs of one such step through Eigen (bench::UpdateFloor of Pbac::UpdateGemms, performance.md §5.3, minimal
 // variant): actor fwd (s'), K target-critic fwd, K critic fwd, K critic bwd, actor fwd (s),
 // K critic fwd, K critic bwd to the action, actor bwd. Counters: updates_per_s, floor_updates_per_s, ratio_to_floor
 // (target <= 1.10), the GEMM rate of each, ms_<phase>: milliseconds per update in each phase
@@ -34,7 +34,7 @@ void BM_PbacUpdate(benchmark::State& state) {
   agents::SampledBatch batch(B, obs_dim, act_dim);
   bench::FillRandomBatch(batch);
 
-  bench::PbacUpdateFloor update_floor(config, obs_dim, act_dim);
+  bench::UpdateFloor update_floor(agent.UpdateGemms());
   core::PhaseTimer floor_phases(agents::kUpdatePhaseNames);
   auto run_floor = [&] { update_floor.Run(pool, &floor_phases); };
   core::PhaseTimer phases(agents::kUpdatePhaseNames);

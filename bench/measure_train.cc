@@ -28,22 +28,12 @@ train::TrainerConfig TrainerConfigFor(const TrainRequest& r, int64_t steps) {
   return c;
 }
 
-agents::PbacConfig PbacConfigFor(const TrainRequest& r) {
-  agents::PbacConfig c;
-  c.num_critics = r.num_critics;
-  c.batch_size = r.batch_size;
-  c.actor_network.hidden_dim = r.width;
-  c.critic_network.hidden_dim = r.width;
-  return c;
-}
 
 }  // namespace
 
 void ValidateTrainRequest(const TrainRequest& r) {
   using core::RequireConfig;
-  RequireConfig(r.num_critics >= 2, "--num-critics", r.num_critics, "an integer >= 2");
-  RequireConfig(r.batch_size >= 1, "--batch-size", r.batch_size, "an integer >= 1");
-  RequireConfig(r.width >= 1, "--width", r.width, "an integer >= 1");
+  (void)MakeBenchAgent(r.shape);
   RequireConfig(r.num_envs >= 1, "--num-envs", r.num_envs, "an integer >= 1");
   RequireConfig(r.updates_per_step > 0 && std::isfinite(r.updates_per_step),
                 "--updates-per-step", r.updates_per_step, "a finite value > 0");
@@ -61,12 +51,11 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
   options.Validate();
   ValidateTrainRequest(r);
   const auto task = vecenv::MakeTask(r.env);
-  const agents::PbacConfig pbac = PbacConfigFor(r);
-  pbac.Validate();
+  const BenchAgent agent = MakeBenchAgent(r.shape);
   core::ThreadPool pool(r.threads);
   if (options.warmup_s > 0) {
     const int64_t steps = std::min(r.steps, r.warmup_steps + 16 * int64_t{r.num_envs});
-    train::Trainer warmup(task, TrainerConfigFor(r, steps), pbac);
+    train::Trainer warmup(task, TrainerConfigFor(r, steps), *agent.config);
     warmup.Run(pool);
   }
   core::PhaseTimer timer(train::kTrainPhaseNames);
@@ -75,7 +64,7 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
   std::vector<std::vector<double>> ms(num_phases), share(num_phases);
   int64_t updates = 0, physics_resets = 0;
   for (int rep = 0; rep < options.repetitions; ++rep) {
-    train::Trainer trainer(task, TrainerConfigFor(r, r.steps), pbac);
+    train::Trainer trainer(task, TrainerConfigFor(r, r.steps), *agent.config);
     timer.Reset();
     train::TrainResult result;
     const double seconds = Seconds([&] { result = trainer.Run(pool, nullptr, &timer); });
@@ -98,10 +87,10 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
           {"env", r.env},
           {"obs_dim", task->spec().obs_dim},
           {"act_dim", task->spec().act_dim},
-          {"agent", "pbac"},
-          {"num_critics", r.num_critics},
-          {"batch_size", r.batch_size},
-          {"width", r.width},
+          {"agent", r.shape.agent},
+          {"num_critics", agent.num_critics > 0 ? nlohmann::json(agent.num_critics) : nullptr},
+          {"batch_size", agent.batch_size},
+          {"width", agent.width > 0 ? nlohmann::json(agent.width) : nullptr},
           {"num_envs", r.num_envs},
           {"threads", r.threads},
           {"updates_per_step", r.updates_per_step},

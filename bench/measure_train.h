@@ -12,15 +12,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bench/bench_agent.h"
 #include "bench/measure.h"
 
 namespace pbac::bench {
 
 struct TrainRequest {
+  AgentShape shape;
   std::string env = "hopper";
-  int num_critics = 10;
-  int batch_size = 256;
-  int width = 256;
   int threads = 1;
   int num_envs = 1;
   double updates_per_step = 1.0;

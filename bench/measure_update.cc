@@ -3,10 +3,11 @@
 #include <algorithm>
 #include <memory>
 
-#include "agents/pbac.h"
+#include "agents/registry.h"
 #include "agents/replay_buffer.h"
 #include "agents/train/provenance.h"
 #include "agents/update_phases.h"
+#include "bench/bench_agent.h"
 #include "bench/side_by_side.h"
 #include "bench/update_floor.h"
 #include "core/config.h"
@@ -20,72 +21,31 @@
 namespace pbac::bench {
 namespace {
 
-// What `update` times: one agent update on a fixed batch, and the floor of the same shapes.
+// One agent update on a fixed batch, and the floor of the same shapes.
 class UpdateSubject {
  public:
-  virtual ~UpdateSubject() = default;
-  virtual void Update(core::ThreadPool& pool, core::PhaseTimer* timer) = 0;
-  virtual void Floor(core::ThreadPool& pool, core::PhaseTimer* timer) = 0;
-  virtual double FloorFlops() const = 0;
-};
-
-class PbacSubject final : public UpdateSubject {
- public:
-  PbacSubject(const agents::PbacConfig& config, int obs_dim, int act_dim)
-      : agent_(config, obs_dim, act_dim, /*num_envs=*/1, /*max_eval_batch=*/1, /*seed=*/1),
-        batch_(config.batch_size, obs_dim, act_dim),
-        floor_(config, obs_dim, act_dim) {
+  UpdateSubject(const agents::AgentConfig& config, int obs_dim, int act_dim)
+      : agent_(config.Make({.obs_dim = obs_dim, .act_dim = act_dim})),
+        batch_(config.batch_size(), obs_dim, act_dim),
+        floor_(agent_->UpdateGemms()) {
     FillRandomBatch(batch_);
   }
-  void Update(core::ThreadPool& pool, core::PhaseTimer* timer) override {
-    last_loss_ = agent_.Update(pool, batch_, timer).critic_loss;
-  }
-  void Floor(core::ThreadPool& pool, core::PhaseTimer* timer) override { floor_.Run(pool, timer); }
-  double FloorFlops() const override { return floor_.Flops(); }
+  void Update(core::ThreadPool& pool, core::PhaseTimer* timer) { agent_->Update(pool, batch_, timer); }
+  void Floor(core::ThreadPool& pool, core::PhaseTimer* timer) { floor_.Run(pool, timer); }
+  double FloorFlops() const { return floor_.Flops(); }
 
  private:
-  agents::Pbac agent_;
+  std::unique_ptr<agents::Agent> agent_;
   agents::SampledBatch batch_;
-  PbacUpdateFloor floor_;
-  double last_loss_ = 0;
+  UpdateFloor floor_;
 };
-
-agents::PbacConfig PbacConfigFor(const UpdateRequest& r) {
-  agents::PbacConfig c;  // the paper settings, then the request's shape
-  c.num_critics = r.num_critics;
-  c.batch_size = r.batch_size;
-  c.actor_network.hidden_dim = r.width;
-  c.critic_network.hidden_dim = r.width;
-  return c;
-}
-
-// The one place agents are built.
-std::unique_ptr<UpdateSubject> MakeUpdateSubject(const UpdateRequest& r, int obs_dim,
-                                                 int act_dim) {
-  if (r.agent == "pbac") {
-    const agents::PbacConfig config = PbacConfigFor(r);
-    config.Validate();
-    return std::make_unique<PbacSubject>(config, obs_dim, act_dim);
-  }
-  ValidateUpdateRequest(r);  // names the known agents
-  PBAC_CHECK(false, "agent {} is known but not built", r.agent);
-  return nullptr;
-}
 
 }  // namespace
 
-std::vector<std::string> KnownAgents() { return {"pbac"}; }
+std::vector<std::string> KnownAgents() { return agents::AlgorithmNames(); }
 
 void ValidateUpdateRequest(const UpdateRequest& r) {
-  const std::vector<std::string> known = KnownAgents();
-  if (std::find(known.begin(), known.end(), r.agent) == known.end()) {
-    const std::string closest = core::ClosestMatch(r.agent, known);
-    core::Fail(core::ErrorKind::kUsage, "--agent = {}: unknown agent; known agents: {}{}", r.agent,
-               core::JoinComma(known), closest.empty() ? "" : "; did you mean " + closest + "?");
-  }
-  core::RequireConfig(r.num_critics >= 2, "--num-critics", r.num_critics, "an integer >= 2");
-  core::RequireConfig(r.batch_size >= 1, "--batch-size", r.batch_size, "an integer >= 1");
-  core::RequireConfig(r.width >= 1, "--width", r.width, "an integer >= 1");
+  (void)MakeBenchAgent(r.shape);  // unknown agents name the known ones
   core::ThreadPool::RequireValidThreadCount("--threads", r.threads);
   (void)vecenv::MakeTask(r.env);  // unknown ids name the closest one
 }
@@ -96,7 +56,8 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
   const auto task = vecenv::MakeTask(r.env);
   const int obs_dim = task->spec().obs_dim, act_dim = task->spec().act_dim;
   core::ThreadPool pool(r.threads);
-  const std::unique_ptr<UpdateSubject> subject = MakeUpdateSubject(r, obs_dim, act_dim);
+  const BenchAgent agent = MakeBenchAgent(r.shape);
+  const auto subject = std::make_unique<UpdateSubject>(*agent.config, obs_dim, act_dim);
   core::PhaseTimer phases(agents::kUpdatePhaseNames), floor_phases(agents::kUpdatePhaseNames);
   auto update = [&] { subject->Update(pool, &phases); };
   auto floor = [&] { subject->Floor(pool, &floor_phases); };
@@ -133,10 +94,10 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
           {"env", r.env},
           {"obs_dim", obs_dim},
           {"act_dim", act_dim},
-          {"agent", r.agent},
-          {"num_critics", r.num_critics},
-          {"batch_size", r.batch_size},
-          {"width", r.width},
+          {"agent", r.shape.agent},
+          {"num_critics", agent.num_critics > 0 ? nlohmann::json(agent.num_critics) : nullptr},
+          {"batch_size", agent.batch_size},
+          {"width", agent.width > 0 ? nlohmann::json(agent.width) : nullptr},
           {"num_envs", nullptr},
           {"threads", r.threads},
           {"updates_per_step", nullptr},

@@ -1,37 +1,58 @@
 #include "bench/update_floor.h"
 
-#include "agents/update_phases.h"
 #include "core/rng.h"
 
 namespace pbac::bench {
 
-PbacUpdateFloor::PbacUpdateFloor(const agents::PbacConfig& config, int obs_dim, int act_dim)
-    : act_dim_(act_dim),
-      critic_(config.critic_network.Shape(config.num_critics, obs_dim + act_dim, 1),
-              config.batch_size),
-      actor_(config.actor_network.Shape(1, obs_dim, config.num_critics * 2 * act_dim),
-             config.batch_size) {}
+namespace {
 
-void PbacUpdateFloor::Run(core::ThreadPool& pool, core::PhaseTimer* timer) {
+bool SameGemms(const agents::GemmPass& a, const agents::GemmPass& b) {
+  const kernels::EnsembleMlpShape &x = a.shape, &y = b.shape;
+  return a.rows == b.rows && x.num_members == y.num_members && x.in_dim == y.in_dim &&
+         x.hidden_dim == y.hidden_dim && x.num_layers == y.num_layers && x.out_dim == y.out_dim &&
+         x.activation == y.activation;
+}
+
+}  // namespace
+
+UpdateFloor::UpdateFloor(std::vector<agents::GemmPass> passes) : passes_(std::move(passes)) {
+  for (size_t i = 0; i < passes_.size(); ++i) {
+    size_t j = 0;
+    while (j < i && !SameGemms(passes_[j], passes_[i])) ++j;
+    if (j == i) floors_.push_back(std::make_shared<GemmFloor>(passes_[i].shape, passes_[i].rows));
+    floors_of_pass_.push_back(j == i ? floors_.back() : floors_of_pass_[j]);
+  }
+}
+
+void UpdateFloor::Run(core::ThreadPool& pool, core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  PhaseTimer::Switch(timer, agents::kPhaseTarget);
-  actor_.Forward(pool);   // a' at s'
-  critic_.Forward(pool);  // target critics
-  PhaseTimer::Switch(timer, agents::kPhaseCriticForward);
-  critic_.Forward(pool);  // online critics
-  PhaseTimer::Switch(timer, agents::kPhaseCriticBackward);
-  critic_.BackwardParams(pool);
-  PhaseTimer::Switch(timer, agents::kPhaseActor);
-  actor_.Forward(pool);   // ã at s
-  critic_.Forward(pool);  // Q_k(s, ã_k)
-  critic_.BackwardToInput(pool, act_dim_);
-  actor_.BackwardParams(pool);
+  for (size_t i = 0; i < passes_.size(); ++i) {
+    const agents::GemmPass& p = passes_[i];
+    PhaseTimer::Switch(timer, p.phase);
+    switch (p.kind) {
+      case agents::GemmPass::kForward: floors_of_pass_[i]->Forward(pool); break;
+      case agents::GemmPass::kBackwardParams: floors_of_pass_[i]->BackwardParams(pool); break;
+      case agents::GemmPass::kBackwardToInput:
+        floors_of_pass_[i]->BackwardToInput(pool, p.input_grad_cols);
+        break;
+    }
+  }
   PhaseTimer::Stop(timer);
 }
 
-double PbacUpdateFloor::Flops() const {
-  return 2 * actor_.ForwardFlops() + actor_.BackwardParamsFlops() + 3 * critic_.ForwardFlops() +
-         critic_.BackwardParamsFlops() + critic_.BackwardToInputFlops(act_dim_);
+double UpdateFloor::Flops() const {
+  double flops = 0;
+  for (size_t i = 0; i < passes_.size(); ++i) {
+    const agents::GemmPass& p = passes_[i];
+    switch (p.kind) {
+      case agents::GemmPass::kForward: flops += floors_of_pass_[i]->ForwardFlops(); break;
+      case agents::GemmPass::kBackwardParams: flops += floors_of_pass_[i]->BackwardParamsFlops(); break;
+      case agents::GemmPass::kBackwardToInput:
+        flops += floors_of_pass_[i]->BackwardToInputFlops(p.input_grad_cols);
+        break;
+    }
+  }
+  return flops;
 }
 
 void FillRandomBatch(agents::SampledBatch& batch, uint64_t seed) {

@@ -1,14 +1,18 @@
-// The GEMM-only floor of one PBAC update (performance.md §5.3, minimal variant): exactly the
-// matrix products of one update through Eigen (bench::GemmFloor), on the same shapes:
+// The GEMM-only floor of one agent update (performance.md §5.3, minimal variant): exactly the
+// matrix products the agent lists (agents::Agent::UpdateGemms) through Eigen (bench::GemmFloor),
+// on the same shapes and row counts, in the same order. PBAC's, for example:
 //   target:          actor fwd (s'), K target-critic fwd
 //   critic_forward:  K critic fwd
 //   critic_backward: K critic bwd (parameters)
 //   actor:           actor fwd (s), K critic fwd, K critic bwd to the action, actor bwd
-// With a timer (of agents::kUpdatePhaseNames) each group is timed under that phase name, so the
-// floor's phases line up with Pbac::Update's. Used by pbac_micro_bench and `pbac-bench update`.
+// With a timer (of agents::kUpdatePhaseNames) each pass is timed under its phase, so the
+// floor's phases line up with the update's. Used by pbac_micro_bench and `pbac-bench update`.
 #pragma once
 
-#include "agents/pbac_config.h"
+#include <memory>
+#include <vector>
+
+#include "agents/agent.h"
 #include "agents/replay_buffer.h"
 #include "bench/gemm_floor.h"
 #include "core/parallel.h"
@@ -16,16 +20,18 @@
 
 namespace pbac::bench {
 
-class PbacUpdateFloor {
+class UpdateFloor {
  public:
-  PbacUpdateFloor(const agents::PbacConfig& config, int obs_dim, int act_dim);
+  explicit UpdateFloor(std::vector<agents::GemmPass> passes);
   void Run(core::ThreadPool& pool, core::PhaseTimer* timer = nullptr);
   // GEMM flops of one Run.
   double Flops() const;
 
  private:
-  int act_dim_;
-  GemmFloor critic_, actor_;
+  std::vector<agents::GemmPass> passes_;
+  // One floor per distinct (shape, rows), shared by the passes on it, as the agent reuses one
+  // network's parameters for its passes.
+  std::vector<std::shared_ptr<GemmFloor>> floors_, floors_of_pass_;
 };
 
 // A synthetic replay batch: obs, next obs, actions and rewards uniform in [-1, 1], 2 % terminal

@@ -595,6 +595,11 @@ std::string Suggest(std::string_view word, const std::vector<Candidate>& candida
 
 }  // namespace
 
+std::string Settings::UnknownKeyNote(std::string_view key) const {
+  const std::string note = unknown_key_note_ ? unknown_key_note_(key) : std::string();
+  return note.empty() ? note : "; " + note;
+}
+
 // ---- TOML ---------------------------------------------------------------------------------------
 
 void Settings::LoadTomlFile(const std::string& path) {
@@ -694,6 +699,7 @@ void Settings::LoadTomlString(std::string_view text, std::string_view source_nam
     for (const Item& item : items) {
       const toml::source_position at = item.node->source().begin;
       if (item.what == What::kUnknown) {
+        if (ignore_unknown_) continue;
         std::vector<Candidate> candidates;
         std::vector<Candidate> by_name;
         for (const auto& e : entries_) {
@@ -703,9 +709,9 @@ void Settings::LoadTomlString(std::string_view text, std::string_view source_nam
         }
         for (const auto& [alias, target] : aliases_) candidates.push_back({Snake(alias), target});
         const std::string near = Suggest(item.full, candidates, by_name);
-        Fail(ErrorKind::kUsage, "unknown key {} in {}{}", item.full,
+        Fail(ErrorKind::kUsage, "unknown key {} in {}{}{}", item.full,
              Position(source_name, item.pos),
-             near.empty() ? "" : fmt::format("; did you mean {}?", near));
+             near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(item.full));
       }
       if (item.what == What::kNotTable) {
         Fail(ErrorKind::kUsage, "{} in {}: expected a section (table [{}]), got {}", item.full,
@@ -830,6 +836,10 @@ void Settings::ApplyFlags(std::span<const std::string> args) {
           }
         }
       }
+      if (!e && ignore_unknown_) {
+        if (!inline_value && i + 1 < args.size() && args[i + 1].rfind("--", 0) != 0) ++i;
+        continue;
+      }
       if (!e) {
         std::vector<Candidate> candidates;
         std::vector<Candidate> by_name;
@@ -840,8 +850,8 @@ void Settings::ApplyFlags(std::span<const std::string> args) {
         for (const auto& [alias, key] : aliases_)
           candidates.push_back({Snake(alias), "--" + alias});
         const std::string near = Suggest(name, candidates, by_name);
-        Fail(ErrorKind::kUsage, "unknown flag {}{}", flag,
-             near.empty() ? "" : fmt::format("; did you mean {}?", near));
+        Fail(ErrorKind::kUsage, "unknown flag {}{}{}", flag,
+             near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(Snake(name)));
       }
 
       for (const auto& [other, typed] : seen) {

@@ -125,6 +125,17 @@ class Settings {
   // "total-timesteps", "num-envs"). Aliases are for flags only, not for TOML files.
   void AddAlias(std::string alias, std::string key);
 
+  // Lenient reading, for a first pass that only needs a few keys (pbac train reads model.name
+  // before it knows which model.* keys exist): unknown keys in files and flags are skipped (an
+  // unknown flag without `=` also skips the next argument unless it starts with "--"). Errors
+  // in the registered keys are still errors.
+  void IgnoreUnknownKeys() { ignore_unknown_ = true; }
+  // Appends note(key) (when not empty) to the "unknown key/flag" error, e.g. "model.kappa is a
+  // key of pbac, not of model.name = sac".
+  void SetUnknownKeyNote(std::function<std::string(std::string_view key)> note) {
+    unknown_key_note_ = std::move(note);
+  }
+
   // ---- sources, in precedence order: defaults < files (in call order) < flags -----------------
   // Reads and applies a TOML file. Unreadable file, malformed TOML, duplicate key, unknown key,
   // wrong type or out-of-range value: core::Error(kUsage).
@@ -156,6 +167,9 @@ class Settings {
 
   std::vector<std::unique_ptr<settings_internal::Entry>> entries_;
   std::vector<std::pair<std::string, std::string>> aliases_;  // (alias, key)
+  bool ignore_unknown_ = false;
+  std::function<std::string(std::string_view)> unknown_key_note_;
+  std::string UnknownKeyNote(std::string_view key) const;
 };
 
 template <typename E>

@@ -2,23 +2,25 @@
 //
 //   train::RunConfig run;
 //   core::Settings settings;
-//   train::RegisterRunSettings(settings, run);   // every key, with defaults, ranges and help
-//   settings.LoadTomlFile(path);                 // optional; defaults < file < flags
-//   settings.ApplyFlags(args);
+//   train::LoadRunSettings(settings, run, toml_path, flags);  // defaults < file < flags
 //   run.Validate();                              // cross-key checks (e.g. warm-up <= max_steps)
 //
 // Keys follow ObjectRL's sections (env, training, system, logging, model) with CleanRL's
-// aliases (--env-id, --seed, --total-timesteps, --num-envs). Each component later receives only
-// its own struct (TrainerConfig, PbacConfig, TaskOptions).
+// aliases (--env-id, --seed, --total-timesteps, --num-envs). model.name picks the algorithm
+// (agents/registry.h), and with it which model.* keys exist and their defaults (and the
+// algorithm's training defaults, e.g. REDQ's 20 updates per step). Each component later
+// receives only its own struct (TrainerConfig, the algorithm's config, TaskOptions).
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "agents/pbac_config.h"
+#include "agents/agent.h"
 #include "agents/train/trainer.h"
 #include "core/settings.h"
 #include "vecenv/registry.h"
@@ -32,7 +34,7 @@ struct RunConfig {
   std::string model_file;  // env.model_file; Validate() copies it into task_options when non-empty
   // model
   std::string model_name = "pbac";
-  agents::PbacConfig pbac;
+  std::unique_ptr<agents::AgentConfig> model;  // of model_name, made by RegisterRunSettings
   // training (num_envs and seed live here too, set from env.num_envs and system.seed)
   TrainerConfig trainer;
   // system
@@ -49,8 +51,18 @@ struct RunConfig {
   void Validate();
 };
 
-// Registers every key of RunConfig on `settings` (the fields' current values are the defaults).
+// Registers every key of RunConfig for the algorithm run.model_name on `settings`: run.model
+// becomes that algorithm's default config, its training defaults are applied, then every
+// field's current value is its key's default. model.name itself is registered too, but changing
+// it afterwards is a bug (which keys exist depends on it): use LoadRunSettings.
 void RegisterRunSettings(core::Settings& settings, RunConfig& run);
+
+// Reads a run's configuration into `run` through `settings` (fresh): model.name first (flags >
+// file > default), because it decides which model.* keys exist, then every key strictly from
+// the TOML file (if toml_path is not empty) and the flags. A model.* key of another algorithm
+// is refused naming the algorithms that have it.
+void LoadRunSettings(core::Settings& settings, RunConfig& run, const std::string& toml_path,
+                     std::span<const std::string> flags);
 
 // The flags that reproduce a resolved configuration (core::Settings::ToJson(), as saved in a
 // run's config.json): "--section.key=value" for every key, so a saved run is re-read through the

@@ -69,17 +69,12 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
   if (ec) core::Fail(core::ErrorKind::kIo, "cannot create run folder {}: {}", dir_.string(), ec.message());
   WriteConfig(info);
   Create(metrics_, "metrics.jsonl");
+  std::vector<std::string> tags = {"charts/episodic_return", "charts/episodic_length",
+                                    "charts/physics_reset"};
+  for (const std::string& name : info.update_metrics) tags.push_back("losses/" + name);
+  tags.insert(tags.end(), {"eval/mean_return", "eval/iqm_return"});
   WriteLine(metrics_,
-            nlohmann::json{{"schema",
-                            {{"version", kSchemaVersion},
-                             {"key", "step"},
-                             {"tags",
-                              {"charts/episodic_return", "charts/episodic_length",
-                               "charts/physics_reset", "losses/critic_loss", "losses/emp",
-                               "losses/kl_term", "losses/var_offset", "losses/actor_loss",
-                               "losses/alpha_loss", "losses/alpha", "losses/qf_mean",
-                               "losses/target_mean", "losses/log_pi_mean", "eval/mean_return",
-                               "eval/iqm_return"}}}}}
+            nlohmann::json{{"schema", {{"version", kSchemaVersion}, {"key", "step"}, {"tags", tags}}}}
                 .dump());
   Create(timing_, "timing.jsonl");
   Create(eval_, "eval.csv");
@@ -224,20 +219,12 @@ void RunWriter::OnEpisode(const EpisodeRecord& e) {
 }
 
 void RunWriter::OnUpdate(int64_t global_step, int64_t update,
-                         const agents::PbacUpdateMetrics& m) {
+                         std::span<const agents::Metric> metrics) {
   if (log_every_updates_ <= 0 || update % log_every_updates_ != 0) return;
-  const nlohmann::json line{{"step", global_step},
-                            {"update", update},
-                            {"losses/critic_loss", JsonNumber(m.critic_loss)},
-                            {"losses/emp", JsonNumber(m.emp)},
-                            {"losses/kl_term", JsonNumber(m.kl_term)},
-                            {"losses/var_offset", JsonNumber(m.var_offset)},
-                            {"losses/actor_loss", JsonNumber(m.actor_loss)},
-                            {"losses/alpha_loss", JsonNumber(m.alpha_loss)},
-                            {"losses/alpha", JsonNumber(m.alpha)},
-                            {"losses/qf_mean", JsonNumber(m.q_mean)},
-                            {"losses/target_mean", JsonNumber(m.target_mean)},
-                            {"losses/log_pi_mean", JsonNumber(m.log_pi_mean)}};
+  nlohmann::json line{{"step", global_step}, {"update", update}};
+  for (const agents::Metric& m : metrics) {
+    line[fmt::format("losses/{}", m.name)] = JsonNumber(m.value);
+  }
   WriteLine(metrics_, line.dump());
   const double now = ElapsedSeconds();
   const double sps = now > last_timing_seconds_
@@ -292,7 +279,7 @@ nlohmann::json RunWriter::Finish(const TrainResult& result) {
 void MultiSink::OnEpisode(const EpisodeRecord& e) {
   for (TrainSink* s : sinks_) s->OnEpisode(e);
 }
-void MultiSink::OnUpdate(int64_t step, int64_t update, const agents::PbacUpdateMetrics& m) {
+void MultiSink::OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) {
   for (TrainSink* s : sinks_) s->OnUpdate(step, update, m);
 }
 void MultiSink::OnEval(const EvalRecord& e) {

@@ -24,6 +24,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -37,6 +38,7 @@ struct RunInfo {
   uint64_t seed = 0;
   nlohmann::json config;     // the resolved configuration
   nlohmann::json provenance; // versions, compiler, CPU, threads
+  std::vector<std::string> update_metrics;  // the agent's metric names (losses/<name> tags)
 };
 
 class RunWriter : public TrainSink {
@@ -66,7 +68,7 @@ class RunWriter : public TrainSink {
 
   void OnEpisode(const EpisodeRecord& episode) override;
   void OnUpdate(int64_t global_step, int64_t update,
-                const agents::PbacUpdateMetrics& metrics) override;
+                std::span<const agents::Metric> metrics) override;
   void OnEval(const EvalRecord& eval) override;
   // Writes summary.json and returns its contents.
   nlohmann::json Finish(const TrainResult& result);
@@ -100,7 +102,7 @@ class MultiSink : public TrainSink {
  public:
   void Add(TrainSink* sink) { sinks_.push_back(sink); }
   void OnEpisode(const EpisodeRecord& e) override;
-  void OnUpdate(int64_t step, int64_t update, const agents::PbacUpdateMetrics& m) override;
+  void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) override;
   void OnEval(const EvalRecord& e) override;
 
  private:

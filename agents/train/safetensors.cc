@@ -426,113 +426,84 @@ void SafetensorsFile::ReadF32(std::string_view name, std::span<const int64_t> sh
 }
 
 // ---------------------------------------------------------------------------------------------
-// PBAC
+// Agents
 
 namespace {
 
-enum class Part { kActor, kCritic, kTarget, kLogAlpha };
-
-struct PbacTensor {
+// One tensor of an export: a view into the agent's parameters.
+struct AgentTensor {
   std::string name;
   std::vector<int64_t> shape;
-  Part part;
-  int64_t offset;  // into the part's parameter array
-  int64_t count;
+  std::span<float> values;
 };
 
-std::vector<PbacTensor> PbacLayout(const agents::Pbac& agent) {
-  std::vector<PbacTensor> layout;
-  const auto add_network = [&](const std::string& prefix, const kernels::EnsembleMlpShape& s,
-                               int member, Part part) {
-    for (int l = 0; l < s.num_layers; ++l) {
-      const int64_t out = s.LayerOutDim(l), in = s.LayerInDim(l);
-      layout.push_back({fmt::format("{}.{}.weight", prefix, l), {out, in}, part,
-                        s.WeightOffset(l, member), out * in});
-      layout.push_back({fmt::format("{}.{}.bias", prefix, l), {out}, part, s.BiasOffset(l, member),
-                        out});
-    }
-  };
-  add_network("actor", agent.actor().mlp().shape(), 0, Part::kActor);
-  const kernels::EnsembleMlpShape& critic = agent.critics().mlp().shape();
-  for (Part part : {Part::kCritic, Part::kTarget}) {
-    for (int k = 0; k < critic.num_members; ++k) {
-      add_network(fmt::format("{}.{}", part == Part::kCritic ? "critic" : "critic_target", k),
-                  critic, k, part);
+std::vector<AgentTensor> TensorsOf(const agents::ExportLayout& layout) {
+  std::vector<AgentTensor> tensors;
+  for (const agents::ExportedNetwork& net : layout.networks) {
+    const kernels::EnsembleMlpShape& s = net.shape;
+    PBAC_CHECK(net.params.size() == static_cast<size_t>(s.NumParams()),
+               "export of {}: {} floats for {} parameters", net.name, net.params.size(),
+               s.NumParams());
+    PBAC_CHECK(net.member_names || s.num_members == 1, "export of {}: {} members need names",
+               net.name, s.num_members);
+    for (int k = 0; k < s.num_members; ++k) {
+      const std::string prefix = net.member_names ? fmt::format("{}.{}", net.name, k) : net.name;
+      for (int l = 0; l < s.num_layers; ++l) {
+        const int64_t out = s.LayerOutDim(l), in = s.LayerInDim(l);
+        tensors.push_back({fmt::format("{}.{}.weight", prefix, l), {out, in},
+                           net.params.subspan(s.WeightOffset(l, k), out * in)});
+        tensors.push_back({fmt::format("{}.{}.bias", prefix, l), {out},
+                           net.params.subspan(s.BiasOffset(l, k), out)});
+      }
     }
   }
-  layout.push_back({"log_alpha", {1}, Part::kLogAlpha, 0, 1});
-  return layout;
-}
-
-const char* ActivationName(kernels::Activation a) {
-  return a == kernels::Activation::kCrelu ? "crelu" : "relu";
-}
-
-const char* EvalActionName(agents::EvalAction e) {
-  switch (e) {
-    case agents::EvalAction::kMeanOfHeadMeans: return "mean_of_head_means";
-    case agents::EvalAction::kMeanOfOneSamplePerHead: return "mean_of_one_sample_per_head";
-    case agents::EvalAction::kMeanOfHeadEvalActions: return "mean_of_head_eval_actions";
+  for (const agents::ExportedArray& a : layout.arrays) {
+    tensors.push_back({a.name, {static_cast<int64_t>(a.values.size())}, a.values});
   }
-  return "unknown";
+  return tensors;
 }
 
-constexpr const char* kInformationalKeys[] = {"eval_action"};
-
-// The reserved metadata, in the order ImportPbac checks it.
-std::vector<std::pair<std::string, std::string>> PbacMetadata(const agents::Pbac& agent) {
-  const kernels::EnsembleMlpShape& actor = agent.actor().mlp().shape();
-  const kernels::EnsembleMlpShape& critic = agent.critics().mlp().shape();
+// The reserved metadata that must match, in the order ImportAgent checks it.
+std::vector<std::pair<std::string, std::string>> CheckedMetadata(
+    const agents::ExportLayout& layout) {
   const auto b = [](bool v) { return std::string(v ? "true" : "false"); };
-  return {
+  std::vector<std::pair<std::string, std::string>> meta = {
       {"format_version", kPbacSafetensorsFormat},
-      {"obs_dim", std::to_string(agent.critics().obs_dim())},
-      {"act_dim", std::to_string(agent.critics().act_dim())},
-      {"num_critics", std::to_string(agent.critics().num_critics())},
-      {"actor_kind", agent.actor().kind() == agents::ActorKind::kSoft ? "soft" : "det"},
-      {"actor_hidden_dim", std::to_string(actor.hidden_dim)},
-      {"actor_num_layers", std::to_string(actor.num_layers)},
-      {"actor_activation", ActivationName(actor.activation)},
-      {"actor_layer_norm", b(actor.layer_norm)},
-      {"critic_hidden_dim", std::to_string(critic.hidden_dim)},
-      {"critic_num_layers", std::to_string(critic.num_layers)},
-      {"critic_activation", ActivationName(critic.activation)},
-      {"critic_layer_norm", b(critic.layer_norm)},
-      {"eval_action", EvalActionName(agent.config().eval_action)},
-  };
-}
-
-bool IsInformational(std::string_view key) {
-  return std::find(std::begin(kInformationalKeys), std::end(kInformationalKeys), key) !=
-         std::end(kInformationalKeys);
+      {"algorithm", layout.algorithm},
+      {"obs_dim", std::to_string(layout.obs_dim)},
+      {"act_dim", std::to_string(layout.act_dim)}};
+  for (const agents::ExportedNetwork& net : layout.networks) {
+    if (net.is_target) continue;  // its topology is the online network's
+    const kernels::EnsembleMlpShape& s = net.shape;
+    meta.emplace_back(net.name + "_hidden_dim", std::to_string(s.hidden_dim));
+    meta.emplace_back(net.name + "_num_layers", std::to_string(s.num_layers));
+    meta.emplace_back(net.name + "_activation",
+                      s.activation == kernels::Activation::kCrelu ? "crelu" : "relu");
+    meta.emplace_back(net.name + "_layer_norm", b(s.layer_norm));
+  }
+  meta.insert(meta.end(), layout.metadata.begin(), layout.metadata.end());
+  return meta;
 }
 
 }  // namespace
 
-void ExportPbac(const agents::Pbac& agent, const fs::path& path,
-                const SafetensorsMetadata& metadata) {
+void ExportAgent(agents::Agent& agent, const fs::path& path, const SafetensorsMetadata& metadata) {
+  const agents::ExportLayout layout = agent.Export();
   SafetensorsMetadata all = metadata;
-  for (auto& [key, value] : PbacMetadata(agent)) {
+  std::vector<std::pair<std::string, std::string>> reserved = CheckedMetadata(layout);
+  reserved.insert(reserved.end(), layout.informational.begin(), layout.informational.end());
+  for (auto& [key, value] : reserved) {
     if (!all.emplace(key, value).second) {
       core::Fail(core::ErrorKind::kUsage, "{}: metadata key '{}' is reserved for the export",
                  path.string(), key);
     }
   }
   std::vector<SafetensorsF32> tensors;
-  for (const PbacTensor& t : PbacLayout(agent)) {
-    std::span<const float> source;
-    switch (t.part) {
-      case Part::kActor: source = agent.actor().params(); break;
-      case Part::kCritic: source = agent.critics().params(); break;
-      case Part::kTarget: source = agent.critics().target_params(); break;
-      case Part::kLogAlpha: source = agent.log_alpha(); break;
-    }
-    tensors.push_back({t.name, t.shape, source.subspan(t.offset, t.count)});
-  }
+  for (const AgentTensor& t : TensorsOf(layout)) tensors.push_back({t.name, t.shape, t.values});
   WriteSafetensors(path, tensors, all);
 }
 
-void ImportPbac(agents::Pbac& agent, const fs::path& path) {
+void ImportAgent(agents::Agent& agent, const fs::path& path) {
   const SafetensorsFile file = SafetensorsFile::Read(path);
   const SafetensorsMetadata& meta = file.metadata();
   const auto format = meta.find("format_version");
@@ -544,8 +515,8 @@ void ImportPbac(agents::Pbac& agent, const fs::path& path) {
     Refuse(path, "metadata format_version is \"{}\", expected \"{}\"", format->second,
            kPbacSafetensorsFormat);
   }
-  for (const auto& [key, expected] : PbacMetadata(agent)) {
-    if (IsInformational(key)) continue;
+  const agents::ExportLayout layout = agent.Export();
+  for (const auto& [key, expected] : CheckedMetadata(layout)) {
     const auto it = meta.find(key);
     if (it == meta.end()) Refuse(path, "metadata has no {} (the agent has {})", key, expected);
     if (it->second != expected) {
@@ -553,39 +524,28 @@ void ImportPbac(agents::Pbac& agent, const fs::path& path) {
     }
   }
 
-  const std::vector<PbacTensor> layout = PbacLayout(agent);
+  const std::vector<AgentTensor> tensors = TensorsOf(layout);
   std::set<std::string_view> expected_names;
-  for (const PbacTensor& t : layout) {
+  for (const AgentTensor& t : tensors) {
     if (file.Find(t.name) == nullptr) Refuse(path, "missing tensor '{}'", t.name);
     expected_names.insert(t.name);
   }
   for (const std::string& name : file.names()) {
     if (!expected_names.contains(name)) {
-      Refuse(path, "unexpected tensor '{}' (not part of a {} export)", name,
-             kPbacSafetensorsFormat);
+      Refuse(path, "unexpected tensor '{}' (not part of a {} {} export)", name,
+             layout.algorithm, kPbacSafetensorsFormat);
     }
   }
 
   // Stage everything, then commit: the agent is untouched if any tensor is refused.
-  const auto copy = [](std::span<const float> s) { return std::vector<float>(s.begin(), s.end()); };
-  std::vector<float> actor = copy(agent.actor().params());
-  std::vector<float> critic = copy(agent.critics().params());
-  std::vector<float> target = copy(agent.critics().target_params());
-  std::vector<float> log_alpha = copy(agent.log_alpha());
-  for (const PbacTensor& t : layout) {
-    std::vector<float>* dst = nullptr;
-    switch (t.part) {
-      case Part::kActor: dst = &actor; break;
-      case Part::kCritic: dst = &critic; break;
-      case Part::kTarget: dst = &target; break;
-      case Part::kLogAlpha: dst = &log_alpha; break;
-    }
-    file.ReadF32(t.name, t.shape, std::span<float>(*dst).subspan(t.offset, t.count));
+  std::vector<std::vector<float>> staged;
+  for (const AgentTensor& t : tensors) {
+    staged.emplace_back(t.values.size());
+    file.ReadF32(t.name, t.shape, staged.back());
   }
-  std::copy(actor.begin(), actor.end(), agent.actor().params().begin());
-  std::copy(critic.begin(), critic.end(), agent.critics().params().begin());
-  std::copy(target.begin(), target.end(), agent.critics().target_params().begin());
-  std::copy(log_alpha.begin(), log_alpha.end(), agent.log_alpha().begin());
+  for (size_t i = 0; i < tensors.size(); ++i) {
+    std::copy(staged[i].begin(), staged[i].end(), tensors[i].values.begin());
+  }
 }
 
 }  // namespace pbac::train

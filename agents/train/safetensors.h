@@ -1,8 +1,9 @@
 // safetensors files (https://github.com/huggingface/safetensors): a strict minimal writer and
-// reader, and the export / import of a PBAC agent's networks.
+// reader, and the export / import of an agent's networks (any algorithm: Agent::Export lists
+// them).
 //
-//   train::ExportPbac(agent, "policy.safetensors", {{"env_id", "hopper"}});
-//   train::ImportPbac(fresh_agent, "policy.safetensors");   // same config and dimensions
+//   train::ExportAgent(agent, "policy.safetensors", {{"env_id", "hopper"}});
+//   train::ImportAgent(fresh_agent, "policy.safetensors");   // same config and dimensions
 //
 //   # PyTorch
 //   from safetensors.torch import load_file
@@ -26,7 +27,10 @@
 // refuses missing tensors, other dtypes and shapes other than the caller's.
 //
 // ---------------------------------------------------------------------------------------------
-// PBAC export: tensor names and the PyTorch topology (one tensor per nn.Linear, 1:1).
+// Agent export: tensor names and the PyTorch topology (one tensor per nn.Linear, 1:1).
+// Every network of Agent::Export is written as <name>.{l}.weight / .bias (a single network) or
+// <name>.{k}.{l}.weight / .bias (member k of an ensemble), every array as <name>. PBAC's, in
+// full (the other algorithms' headers list theirs):
 //
 // Tensors (all F32; l = index of the Linear layer, 0 .. num_layers-1, not an nn.Sequential
 // index; k = critic, 0 .. num_critics-1):
@@ -71,12 +75,13 @@
 //       return torch.nn.Sequential(*mods)
 //   actor = mlp(t, "actor", D_actor, ...); critic_k = mlp(t, f"critic.{k}", D_critic, ...)
 //
-// Metadata (string values; written by ExportPbac, checked by ImportPbac except eval_action):
-//   format_version "pbac-safetensors-1", obs_dim, act_dim, num_critics, actor_kind ("soft" |
-//   "det"), actor_hidden_dim, actor_num_layers, actor_activation ("crelu" | "relu"),
-//   actor_layer_norm ("true" | "false"), critic_hidden_dim, critic_num_layers,
-//   critic_activation, critic_layer_norm, eval_action (informational). The caller's extra
-//   metadata (env id, step, ...) is stored alongside and ignored on import.
+// Metadata (string values; written by ExportAgent, checked by ImportAgent except the
+// informational ones): format_version "pbac-safetensors-1", algorithm ("pbac", "sac", ...),
+// obs_dim, act_dim, for every network that is not a target copy <name>_hidden_dim,
+// <name>_num_layers, <name>_activation ("crelu" | "relu"), <name>_layer_norm ("true" |
+// "false"), then the algorithm's own keys (PBAC: num_critics, actor_kind "soft" | "det"; and
+// eval_action, informational). The caller's extra metadata (env id, step, ...) is stored
+// alongside and ignored on import.
 // The export holds the networks and α only: no Adam moments, RNG state, replay buffer or update
 // count, so it is a policy / weights file, not a training checkpoint.
 #pragma once
@@ -91,7 +96,7 @@
 #include <string_view>
 #include <vector>
 
-#include "agents/pbac.h"
+#include "agents/agent.h"
 
 namespace pbac::train {
 
@@ -144,16 +149,16 @@ class SafetensorsFile {
   std::vector<std::byte> data_;
 };
 
-// Writes the agent's actor, critics, target critics and log α with the names and metadata
-// above, plus `metadata` (whose keys must not be the reserved ones: kUsage). Throws kIo on
-// write failure.
-void ExportPbac(const agents::Pbac& agent, const std::filesystem::path& path,
-                const SafetensorsMetadata& metadata = {});
+// Writes the agent's networks and arrays (Agent::Export) with the names and metadata above,
+// plus `metadata` (whose keys must not be the reserved ones: kUsage). Throws kIo on write
+// failure.
+void ExportAgent(agents::Agent& agent, const std::filesystem::path& path,
+                 const SafetensorsMetadata& metadata = {});
 
-// Loads an ExportPbac file into `agent`, which must have been built with the same dimensions
-// and network settings. Throws core::Error(kInputData) "<path>: ..." naming the first metadata
-// key, tensor or shape that differs, a missing or unexpected tensor, or a malformed file; the
-// agent is unchanged when it throws. Optimizer state is left as it is.
-void ImportPbac(agents::Pbac& agent, const std::filesystem::path& path);
+// Loads an ExportAgent file into `agent`, which must have been built with the same algorithm,
+// dimensions and network settings. Throws core::Error(kInputData) "<path>: ..." naming the
+// first metadata key, tensor or shape that differs, a missing or unexpected tensor, or a
+// malformed file; the agent is unchanged when it throws. Optimizer state is left as it is.
+void ImportAgent(agents::Agent& agent, const std::filesystem::path& path);
 
 }  // namespace pbac::train

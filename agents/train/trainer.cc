@@ -47,7 +47,7 @@ struct LoopState {
 
 struct Trainer::State {
   State(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& c,
-        const agents::PbacConfig& p)
+        const agents::AgentConfig& a)
       : config((c.Validate(), c)),
         spec(task->spec()),
         envs(task, {.num_envs = c.num_envs, .seed = c.seed}),
@@ -57,9 +57,13 @@ struct Trainer::State {
         buffers(envs),
         eval_buffers(eval_envs),
         replay({.capacity = c.buffer_size, .obs_dim = spec.obs_dim, .act_dim = spec.act_dim}),
-        batch(p.batch_size, spec.obs_dim, spec.act_dim),
+        batch(a.batch_size(), spec.obs_dim, spec.act_dim),
         sample_rng(c.seed, core::StreamPurpose::kReplaySample, 0),
-        agent(p, spec.obs_dim, spec.act_dim, c.num_envs, c.eval_episodes, c.seed) {
+        agent(a.Make({.obs_dim = spec.obs_dim,
+                      .act_dim = spec.act_dim,
+                      .num_envs = c.num_envs,
+                      .max_eval_batch = c.eval_episodes,
+                      .seed = c.seed})) {
     for (int i = 0; i < c.num_envs; ++i) {
       warmup_rng.emplace_back(c.seed, core::StreamPurpose::kWarmupActions, i);
     }
@@ -76,17 +80,17 @@ struct Trainer::State {
   agents::SampledBatch batch;
   core::RngStream sample_rng;
   std::vector<core::RngStream> warmup_rng;
-  agents::Pbac agent;
+  std::unique_ptr<agents::Agent> agent;
   LoopState loop;
 };
 
 Trainer::Trainer(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& config,
-                 const agents::PbacConfig& pbac_config)
-    : state_(std::make_unique<State>(std::move(task), config, pbac_config)) {}
+                 const agents::AgentConfig& agent_config)
+    : state_(std::make_unique<State>(std::move(task), config, agent_config)) {}
 
 Trainer::~Trainer() = default;
 
-agents::Pbac& Trainer::agent() { return state_->agent; }
+agents::Agent& Trainer::agent() { return *state_->agent; }
 
 int64_t Trainer::global_step() const { return state_->loop.step; }
 
@@ -94,7 +98,7 @@ namespace {
 
 // One evaluation; nullopt when `control` asked to stop midway (nothing of it is kept).
 std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& envs,
-                                        vecenv::StepBuffers& buffers, agents::Pbac& agent,
+                                        vecenv::StepBuffers& buffers, agents::Agent& agent,
                                         int64_t global_step, uint64_t evaluation,
                                         TrainControl* control) {
   const int n = envs.num_envs(), act_dim = envs.spec().act_dim;
@@ -126,7 +130,7 @@ std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& 
 
 EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation) {
   State& s = *state_;
-  return *RunEvaluation(pool, s.eval_envs, s.eval_buffers, s.agent, global_step, evaluation,
+  return *RunEvaluation(pool, s.eval_envs, s.eval_buffers, *s.agent, global_step, evaluation,
                         nullptr);
 }
 
@@ -150,7 +154,7 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     result.stopped = stopped;
     result.evals = L.evals;
     result.env_steps = L.step;
-    result.updates = s.agent.num_updates();
+    result.updates = s.agent->num_updates();
     result.episodes = L.episodes;
     result.physics_resets = s.envs.TotalCounters().physics_resets;
     return result;
@@ -168,16 +172,16 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
       PhaseTimer::Switch(timer, kTrainPhaseBuffer);
       s.replay.Sample(pool, s.batch.batch_size, s.sample_rng, s.batch);
       PhaseTimer::Switch(timer, kTrainPhaseUpdate);
-      const agents::PbacUpdateMetrics m = s.agent.Update(pool, s.batch);
+      const std::span<const agents::Metric> m = s.agent->Update(pool, s.batch);
       L.update_credit -= 1.0;
       PhaseTimer::Switch(timer, kTrainPhaseLogging);
-      sink->OnUpdate(L.step, s.agent.num_updates(), m);
+      sink->OnUpdate(L.step, s.agent->num_updates(), m);
     }
     // The evaluation owed: at step 0, after crossing a multiple of eval_frequency, at the end.
     const bool finished = L.step >= c.total_timesteps;
     if (L.eval_pending || finished) {
       PhaseTimer::Switch(timer, kTrainPhaseEval);
-      std::optional<EvalRecord> eval = RunEvaluation(pool, s.eval_envs, s.eval_buffers, s.agent,
+      std::optional<EvalRecord> eval = RunEvaluation(pool, s.eval_envs, s.eval_buffers, *s.agent,
                                                      L.step, L.evals.size(), control);
       if (!eval) return finish(true);
       L.evals.push_back(std::move(*eval));
@@ -201,7 +205,7 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
         }
       }
     } else {
-      s.agent.Act(pool, s.buffers.obs_view(), L.episode_start, {actions.data(), n, act_dim});
+      s.agent->Act(pool, s.buffers.obs_view(), L.episode_start, {actions.data(), n, act_dim});
     }
     PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     obs_before = s.buffers.obs;
@@ -272,7 +276,7 @@ void Trainer::SaveState(core::CheckpointWriter& w) const {
   w.AddCopy("trainer.eval_lengths", std::as_bytes(std::span<const int64_t>(eval_lengths)));
   s.envs.SaveState(w, "envs");
   s.replay.SaveState(w, "replay");
-  s.agent.SaveState(w, "agent");
+  s.agent->SaveState(w, "agent");
 }
 
 int Trainer::LoadState(const core::CheckpointReader& r) {
@@ -315,7 +319,7 @@ int Trainer::LoadState(const core::CheckpointReader& r) {
   }
   const int approximate = s.envs.LoadState(r, "envs");
   s.replay.LoadState(r, "replay");
-  s.agent.LoadState(r, "agent");
+  s.agent->LoadState(r, "agent");
   return approximate;
 }
 

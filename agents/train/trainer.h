@@ -1,6 +1,7 @@
-// The training loop: VecEnv + replay buffer + PBAC, with periodic evaluation.
+// The training loop: VecEnv + replay buffer + an agent (any algorithm of agents/registry.h),
+// with periodic evaluation.
 //
-//   train::Trainer trainer(task, trainer_config, pbac_config);
+//   train::Trainer trainer(task, trainer_config, *agents::MakeAgentConfig("pbac"));
 //   train::TrainResult result = trainer.Run(pool, &sink);
 //
 // One iteration steps every training env once (num_envs transitions):
@@ -14,7 +15,7 @@
 //      and once more at the end.
 // Evaluation e (0, 1, ...) runs eval_episodes envs side by side, one episode each, with the
 // agent's evaluation action (the Bayesian model average of the heads); its env resets and noise
-// come from streams keyed by e alone (VecEnv::ReseedResetStreams, Pbac::BeginEvaluation), so an
+// come from streams keyed by e alone (VecEnv::ReseedResetStreams, Agent::BeginEvaluation), so an
 // evaluation never depends on an earlier or abandoned one. Everything is deterministic for a
 // seed, whatever the thread count.
 //
@@ -30,8 +31,7 @@
 #include <memory>
 #include <vector>
 
-#include "agents/pbac.h"
-#include "agents/pbac_config.h"
+#include "agents/agent.h"
 #include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
@@ -75,7 +75,7 @@ class TrainSink {
   virtual ~TrainSink() = default;
   virtual void OnEpisode(const EpisodeRecord& /*episode*/) {}
   virtual void OnUpdate(int64_t /*global_step*/, int64_t /*update*/,
-                        const agents::PbacUpdateMetrics& /*metrics*/) {}
+                        std::span<const agents::Metric> /*metrics*/) {}
   virtual void OnEval(const EvalRecord& /*eval*/) {}
 };
 
@@ -90,9 +90,9 @@ struct TrainResult {
 
 // The phases of the loop a core::PhaseTimer passed to Run times (pbac-bench train):
 //   env      VecEnv::Step (and the first Reset)
-//   act      training actions: the warm-up's uniform draws or Pbac::Act
+//   act      training actions: the warm-up's uniform draws or Agent::Act
 //   buffer   replay-buffer insertion (with the copy of the pre-step observations) and sampling
-//   update   Pbac::Update
+//   update   Agent::Update
 //   eval     evaluation episodes
 //   logging  episode bookkeeping and every TrainSink call (the run folder, the progress line)
 enum TrainPhase : int {
@@ -124,7 +124,7 @@ class TrainControl {
 class Trainer {
  public:
   Trainer(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& config,
-          const agents::PbacConfig& pbac_config);
+          const agents::AgentConfig& agent_config);
   ~Trainer();
 
   // With a timer (of kTrainPhaseNames), the wall time of each phase is added to it; the timer
@@ -132,7 +132,7 @@ class Trainer {
   // Runs (or, after LoadState or a stop, continues) the loop to total_timesteps.
   TrainResult Run(core::ThreadPool& pool, TrainSink* sink = nullptr,
                   core::PhaseTimer* timer = nullptr, TrainControl* control = nullptr);
-  agents::Pbac& agent();
+  agents::Agent& agent();
   // Evaluates the current agent (eval_episodes episodes) as Run's evaluation number
   // `evaluation` would.
   EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation = 0);

@@ -1,8 +1,8 @@
 // pbac-bench: the profiler users tune with (README.md, "pbac-bench").
 //   pbac-bench env     --env ID --num-envs N --threads T      VecEnv steps/s, ratio to raw mj_step
-//   pbac-bench update  --agent pbac --env ID --num-critics K --batch-size B --width W --threads T
+//   pbac-bench update  --agent NAME --env ID --num-critics K --batch-size B --width W --threads T
 //                                                             updates/s, phases, ratio to the floor
-//   pbac-bench train   --env ID --steps N [--warmup-steps ...] env steps/s of real training, phases
+//   pbac-bench train   --agent NAME --env ID --steps N [...]  env steps/s of real training, phases
 //   pbac-bench sweep   --bench env|update|train --num-critics 2,5,10 ...  table, sweep.{json,csv,png}
 //   pbac-bench suggest --env ID --budget-hours H --steps N    settings that fit the budget
 // Common flags: --threads, --repetitions (5), --min-time (s per repetition), --warmup (s), --json,
@@ -20,8 +20,10 @@
 #include <nlohmann/json.hpp>
 
 #include "agents/train/provenance.h"
+#include "agents/registry.h"
 #include "apps/pbac-bench/report.h"
 #include "apps/pbac-bench/suggest.h"
+#include "core/strings.h"
 #include "bench/measure.h"
 #include "bench/measure_env.h"
 #include "bench/measure_train.h"
@@ -70,9 +72,9 @@ void AddCommon(CLI::App* cmd, Args& a, bool lists) {
 
 void AddShape(CLI::App* cmd, Args& a, bool lists) {
   for (auto [name, target, help] :
-       {std::tuple{"--num-critics", &a.num_critics, "K: critics and actor heads (>= 2; default 10)"},
-        std::tuple{"--batch-size", &a.batch_size, "minibatch size (default 256)"},
-        std::tuple{"--width", &a.width, "hidden width of critics and actor (default 256)"}}) {
+       {std::tuple{"--num-critics", &a.num_critics, "K: critics (model.num_critics; default: the agent's)"},
+        std::tuple{"--batch-size", &a.batch_size, "minibatch size (default: the agent's)"},
+        std::tuple{"--width", &a.width, "hidden width of every network (default: the agent's)"}}) {
     cmd->add_option(name, *target, lists ? std::string(help) + "; comma list" : help)->delimiter(',');
   }
 }
@@ -107,18 +109,24 @@ bench::EnvRequest EnvRequestFor(const Args& a) {
           .threads = One(a.threads, "--threads", 1)};
 }
 
+// What is not given stays the agent's default.
+bench::AgentShape AgentShapeFor(const Args& a) {
+  const auto given = [](const std::vector<int>& values, const char* flag) -> std::optional<int> {
+    if (values.empty()) return std::nullopt;
+    return One(values, flag, 0);
+  };
+  return {.agent = a.agent, .num_critics = given(a.num_critics, "--num-critics"),
+          .batch_size = given(a.batch_size, "--batch-size"), .width = given(a.width, "--width")};
+}
+
 bench::UpdateRequest UpdateRequestFor(const Args& a) {
-  return {.agent = a.agent, .env = a.env, .num_critics = One(a.num_critics, "--num-critics", 10),
-          .batch_size = One(a.batch_size, "--batch-size", 256),
-          .width = One(a.width, "--width", 256), .threads = One(a.threads, "--threads", 1)};
+  return {.shape = AgentShapeFor(a), .env = a.env, .threads = One(a.threads, "--threads", 1)};
 }
 
 bench::TrainRequest TrainRequestFor(const Args& a) {
   bench::TrainRequest r;
   r.env = a.env;
-  r.num_critics = One(a.num_critics, "--num-critics", 10);
-  r.batch_size = One(a.batch_size, "--batch-size", 256);
-  r.width = One(a.width, "--width", 256);
+  r.shape = AgentShapeFor(a);
   r.threads = One(a.threads, "--threads", 1);
   r.num_envs = One(a.num_envs, "--num-envs", 1);
   r.updates_per_step = One(a.updates_per_step, "--updates-per-step", 1.0);
@@ -213,13 +221,15 @@ int Run(int argc, char** argv) {
 
   CLI::App* update_cmd = app.add_subcommand(
       "update", "updates/s, time per phase, and the ratio to the GEMM-only floor");
-  update_cmd->add_option("--agent", a.agent, "agent (known: pbac)");
+  const std::string known_agents = "agent (" + core::JoinComma(agents::AlgorithmNames()) + ")";
+  update_cmd->add_option("--agent", a.agent, known_agents);
   update_cmd->add_option("--env", a.env, "task id: obs and action dims");
   AddShape(update_cmd, a, false);
   AddCommon(update_cmd, a, false);
 
   CLI::App* train_cmd = app.add_subcommand(
       "train", "env steps/s of real training: env / act / buffer / update / eval / logging");
+  train_cmd->add_option("--agent", a.agent, known_agents);
   train_cmd->add_option("--env", a.env, "task id");
   AddShape(train_cmd, a, false);
   AddTrain(train_cmd, a, false);
@@ -230,7 +240,7 @@ int Run(int argc, char** argv) {
   sweep_cmd->add_option("--bench", a.bench, "env, update or train")
       ->required()
       ->check(CLI::IsMember({"env", "update", "train"}));
-  sweep_cmd->add_option("--agent", a.agent, "agent (update; known: pbac)");
+  sweep_cmd->add_option("--agent", a.agent, known_agents + " (update, train)");
   sweep_cmd->add_option("--env", a.env, "task id");
   sweep_cmd->add_option("--out", a.out, "folder for sweep.json, sweep.csv, sweep.png");
   AddShape(sweep_cmd, a, true);

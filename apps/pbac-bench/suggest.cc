@@ -71,10 +71,11 @@ int RunSuggest(const SuggestArgs& a) {
       measured_env.push_back({{"num_envs", n}, {"threads", t}, {"env_steps_per_s", p["env_steps_per_s"]}});
     }
     for (int k : kCandidateK) {
-      const json p = bench::MeasureUpdate({.agent = "pbac", .env = a.env, .num_critics = k,
-                                           .batch_size = a.batch_size, .width = a.width,
-                                           .threads = t},
-                                          a.measure);
+      const json p = bench::MeasureUpdate(
+          {.shape = {.agent = "pbac", .num_critics = k, .batch_size = a.batch_size, .width = a.width},
+           .env = a.env,
+           .threads = t},
+          a.measure);
       update_rate.push_back({k, p["updates_per_s"]["median"].get<double>()});
       measured_update.push_back({{"num_critics", k}, {"batch_size", a.batch_size},
                                  {"width", a.width}, {"threads", t},

@@ -40,9 +40,8 @@ train::RunConfig LoadRunConfig(const fs::path& dir) {
   }
   train::RunConfig run;
   core::Settings settings;
-  train::RegisterRunSettings(settings, run);
   try {
-    settings.ApplyFlags(train::FlagsFromConfigJson(saved["config"]));
+    train::LoadRunSettings(settings, run, "", train::FlagsFromConfigJson(saved["config"]));
     run.Validate();
   } catch (core::Error& e) {
     throw core::Error(core::ErrorKind::kInputData, fmt::format("{}: {}", path.string(), e.what()));
@@ -52,10 +51,10 @@ train::RunConfig LoadRunConfig(const fs::path& dir) {
 
 // A trainer for the saved run with its final weights loaded (no training happens).
 std::unique_ptr<train::Trainer> LoadTrainedRun(const fs::path& dir, train::RunConfig& run) {
-  run.trainer.buffer_size = run.pbac.batch_size;  // evaluation stores no transitions
+  run.trainer.buffer_size = run.model->batch_size();  // evaluation stores no transitions
   auto task = vecenv::MakeTask(run.env_name, run.task_options);
-  auto trainer = std::make_unique<train::Trainer>(task, run.trainer, run.pbac);
-  train::ImportPbac(trainer->agent(), dir / "final_model.safetensors");
+  auto trainer = std::make_unique<train::Trainer>(task, run.trainer, *run.model);
+  train::ImportAgent(trainer->agent(), dir / "final_model.safetensors");
   return trainer;
 }
 
@@ -83,7 +82,7 @@ int RunExportCommand(const std::string& run_dir, const std::string& out_path) {
   train::RunConfig run = LoadRunConfig(run_dir);
   auto trainer = LoadTrainedRun(run_dir, run);
   const fs::path out = out_path.empty() ? fs::path(run_dir) / "model.safetensors" : fs::path(out_path);
-  train::ExportPbac(trainer->agent(), out, {{"env", run.env_name}, {"algo", run.model_name}});
+  train::ExportAgent(trainer->agent(), out, {{"env", run.env_name}, {"algo", run.model_name}});
   std::printf("wrote %s\n", out.string().c_str());
   return 0;
 }

@@ -41,7 +41,7 @@ class ProgressSink : public train::TrainSink {
         start_(Clock::now()), last_draw_(start_) {}
 
   void OnEpisode(const train::EpisodeRecord& e) override { Draw(e.global_step, false); }
-  void OnUpdate(int64_t step, int64_t, const agents::PbacUpdateMetrics&) override {
+  void OnUpdate(int64_t step, int64_t, std::span<const agents::Metric>) override {
     Draw(step, false);
   }
   void OnEval(const train::EvalRecord& e) override {
@@ -198,13 +198,11 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   }
   train::RunConfig run;
   core::Settings settings;
-  train::RegisterRunSettings(settings, run);
-  if (help_keys) {
+  train::LoadRunSettings(settings, run, config_path, flags);
+  if (help_keys) {  // the keys of the algorithm chosen (model.name), with the values given
     std::fputs(settings.HelpText().c_str(), stdout);
     return 0;
   }
-  if (!config_path.empty()) settings.LoadTomlFile(config_path);
-  settings.ApplyFlags(flags);
   run.Validate();
   const nlohmann::json config = settings.ToJson();
 
@@ -234,9 +232,9 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   core::ThreadPool pool(run.threads);
   const auto task = vecenv::MakeTask(run.env_name, run.task_options);
   if (space_check) RequireCheckpointSpace(run, task->spec(), run.result_path);  // before allocating
-  train::Trainer trainer(task, run.trainer, run.pbac);
+  train::Trainer trainer(task, run.trainer, *run.model);
   const train::RunInfo info{run.env_name, run.model_name, static_cast<uint64_t>(run.seed), config,
-                            train::Provenance(run.threads)};
+                            train::Provenance(run.threads), trainer.agent().MetricNames()};
   std::optional<train::RunWriter> writer;
   if (resume_dir) {
     const core::CheckpointStore store(*resume_dir / "checkpoints", run.keep_checkpoints);
@@ -296,7 +294,7 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                  sig, static_cast<long long>(result.env_steps), checkpoint.string().c_str());
     return core::SignalWatch::ExitCodeFor(sig);
   }
-  train::ExportPbac(trainer.agent(), writer->dir() / "final_model.safetensors",
+  train::ExportAgent(trainer.agent(), writer->dir() / "final_model.safetensors",
                     {{"env", run.env_name}, {"algo", run.model_name}});
   const nlohmann::json summary = writer->Finish(result);
   std::printf("%s\n", summary.dump(2).c_str());

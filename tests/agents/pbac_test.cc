@@ -56,6 +56,12 @@ bool SameBytes(std::span<const float> a, std::span<const float> b) {
 bool Contains(const std::string& haystack, const std::string& needle) {
   return haystack.find(needle) != std::string::npos;
 }
+// One update; its typed metrics.
+PbacUpdateMetrics UpdateAndReport(Pbac& agent, core::ThreadPool& pool, const SampledBatch& batch,
+                                  core::PhaseTimer* timer = nullptr) {
+  agent.Update(pool, batch, timer);
+  return agent.last_metrics();
+}
 
 // PBAC-paper with tiny networks; κ large enough that masks have zeros, γ, τ and α off their
 // defaults so each one is visible.
@@ -395,7 +401,7 @@ void CheckedUpdate(Pbac& agent, core::ThreadPool& pool, const SampledBatch& batc
   Vec critic_after = s.critic, cm = s.critic_m, cv = s.critic_v;
   AdamDouble({.lr = c.critic_lr}, s.critic_step + 1, critic_after, cm, cv, rc.grad);
 
-  const PbacUpdateMetrics m = agent.Update(pool, batch);
+  const PbacUpdateMetrics m = UpdateAndReport(agent, pool, batch);
   EXPECT_EQ(agent.num_updates(), t + 1);
 
   // (1) target and critic loss.
@@ -554,8 +560,8 @@ TEST(PbacUpdate, DeterministicActorHasNoAlphaAndNoEntropy) {
   EXPECT_EQ(a.alpha(), 0.0);
   for (int u = 0; u < 2; ++u) {
     const SampledBatch batch = MakeBatch(c.batch_size, 600 + u);
-    const PbacUpdateMetrics ma = a.Update(pool, batch);
-    const PbacUpdateMetrics mb = b.Update(pool, batch);
+    const PbacUpdateMetrics ma = UpdateAndReport(a, pool, batch);
+    const PbacUpdateMetrics mb = UpdateAndReport(b, pool, batch);
     EXPECT_EQ(ma.alpha, 0.0);
     EXPECT_EQ(ma.alpha_loss, 0.0);
     EXPECT_EQ(ma.log_pi_mean, 0.0);
@@ -575,7 +581,7 @@ TEST(PbacUpdate, OnlyTerminatedStopsBootstrapping) {
   Pbac agent(c, kObs, kAct, 1, 1, kSeed);
   ActAll(agent, pool, 1, 1, {1});
   const Snapshot s = Take(agent);
-  const PbacUpdateMetrics m = agent.Update(pool, batch);
+  const PbacUpdateMetrics m = UpdateAndReport(agent, pool, batch);
 
   // Terminated rows target exactly r (γ(1−d) multiplies the Q and the entropy part).
   const Vec y = RefTargets(md, s, batch, s.active_head0, 0, kSeed);
@@ -597,9 +603,9 @@ TEST(PbacUpdate, OnlyTerminatedStopsBootstrapping) {
   flipped_term.terminated[0] = 1;
   Pbac a1(c, kObs, kAct, 1, 1, kSeed), a2(c, kObs, kAct, 1, 1, kSeed), a3(c, kObs, kAct, 1, 1, kSeed);
   for (Pbac* a : {&a1, &a2, &a3}) ActAll(*a, pool, 1, 1, {1});
-  const PbacUpdateMetrics m1 = a1.Update(pool, batch);
-  const PbacUpdateMetrics m2 = a2.Update(pool, flipped_trunc);
-  const PbacUpdateMetrics m3 = a3.Update(pool, flipped_term);
+  const PbacUpdateMetrics m1 = UpdateAndReport(a1, pool, batch);
+  const PbacUpdateMetrics m2 = UpdateAndReport(a2, pool, flipped_trunc);
+  const PbacUpdateMetrics m3 = UpdateAndReport(a3, pool, flipped_term);
   EXPECT_EQ(m1.critic_loss, m.critic_loss);
   EXPECT_EQ(m1.critic_loss, m2.critic_loss);
   EXPECT_EQ(m1.target_mean, m2.target_mean);
@@ -618,7 +624,7 @@ TEST(PbacUpdate, MaskHasZerosAndMatters) {
   Pbac agent(c, kObs, kAct, 1, 1, kSeed);
   const SampledBatch batch = MakeBatch(c.batch_size, 701);
   const Snapshot s = Take(agent);
-  const PbacUpdateMetrics m = agent.Update(pool, batch);
+  const PbacUpdateMetrics m = UpdateAndReport(agent, pool, batch);
   const Vec y = RefTargets(md, s, batch, s.active_head0, 0, kSeed);
   RefCritic r = RefCriticLoss(md, s, batch, y, 0, kSeed);
   int zeros = 0;
@@ -927,8 +933,8 @@ TEST(PbacSwitches, ActorLossAndLearnAlphaLeaveTheCriticStepAlone) {
   Pbac a(base, kObs, kAct, 1, 1, kSeed), b(objectrl, kObs, kAct, 1, 1, kSeed),
       d(fixed_alpha, kObs, kAct, 1, 1, kSeed);
   const SampledBatch batch = MakeBatch(base.batch_size, 11);
-  const PbacUpdateMetrics ma = a.Update(pool, batch), mb = b.Update(pool, batch),
-                          md = d.Update(pool, batch);
+  const PbacUpdateMetrics ma = UpdateAndReport(a, pool, batch), mb = UpdateAndReport(b, pool, batch),
+                          md = UpdateAndReport(d, pool, batch);
   EXPECT_EQ(ma.critic_loss, mb.critic_loss);
   EXPECT_EQ(ma.critic_loss, md.critic_loss);
   EXPECT_TRUE(SameBytes(a.critics().params(), b.critics().params()));
@@ -966,7 +972,7 @@ AgentRun RunAgent(int threads, uint64_t seed) {
     std::vector<uint8_t> starts = {uint8_t(u == 0), uint8_t(u != 1), 0};
     agent.Act(pool, {obs.data(), kEnvs, kObs}, starts, {actions.data(), kEnvs, kAct});
     run.actions.insert(run.actions.end(), actions.begin(), actions.end());
-    run.metrics.push_back(agent.Update(pool, MakeBatch(c.batch_size, 60 + u)));
+    run.metrics.push_back(UpdateAndReport(agent, pool, MakeBatch(c.batch_size, 60 + u)));
   }
   const std::vector<float> obs = RandomObs(4, 99);
   std::vector<float> eval(4 * kAct);
@@ -1005,8 +1011,8 @@ TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
   constexpr int kUpdates = 3;
   for (int u = 0; u < kUpdates; ++u) {
     const SampledBatch batch = MakeBatch(c.batch_size, 70 + u);
-    const PbacUpdateMetrics a = timed.Update(pool, batch, &timer);
-    const PbacUpdateMetrics b = plain.Update(pool, batch);
+    const PbacUpdateMetrics a = UpdateAndReport(timed, pool, batch, &timer);
+    const PbacUpdateMetrics b = UpdateAndReport(plain, pool, batch);
     EXPECT_EQ(a.critic_loss, b.critic_loss);
     EXPECT_EQ(a.actor_loss, b.actor_loss);
     EXPECT_EQ(a.alpha_loss, b.alpha_loss);
@@ -1036,7 +1042,7 @@ TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
     std::vector<float> actions(kEnvs * kAct), eval(4 * kAct);
     const std::vector<uint8_t> starts = {uint8_t(u % 4 == 0), 0, uint8_t(u % 3 == 0)};
     agent.Act(pool, {obs.data(), kEnvs, kObs}, starts, {actions.data(), kEnvs, kAct});
-    const PbacUpdateMetrics m = agent.Update(pool, MakeBatch(c.batch_size, 60 + u));
+    const PbacUpdateMetrics m = UpdateAndReport(agent, pool, MakeBatch(c.batch_size, 60 + u));
     const std::vector<float> eval_obs = RandomObs(4, 90 + u);
     agent.ActEval(pool, {eval_obs.data(), 4, kObs}, {eval.data(), 4, kAct});
     trace.insert(trace.end(), actions.begin(), actions.end());

@@ -3,6 +3,8 @@
 // width 64, batch 128 — about 15 s on 2 cores. Random actions score about 4 here.
 #include <gtest/gtest.h>
 
+#include "agents/pbac.h"
+#include "agents/registry.h"
 #include "agents/train/trainer.h"
 #include "vecenv/registry.h"
 
@@ -19,7 +21,7 @@ TEST(Learning, SmallPbacSwingsUpTheCartpole) {
   pc.batch_size = 128;
   pc.actor_network.hidden_dim = 64;
   pc.critic_network.hidden_dim = 64;
-  Trainer trainer(task, tc, pc);
+  Trainer trainer(task, tc, agents::AgentConfigOf<agents::PbacConfig, agents::Pbac>("pbac", pc));
   core::ThreadPool pool(2);
   const TrainResult result = trainer.Run(pool);
   ASSERT_EQ(result.evals.size(), 2u);
@@ -45,7 +47,7 @@ TEST(LearningLong, PaperPbacOnCartpoleSwingup) {
   const TrainerConfig tc{.total_timesteps = 40000, .warmup_steps = 10000, .num_envs = 1,
                          .updates_per_step = 1.0, .eval_frequency = 10000, .eval_episodes = 10,
                          .buffer_size = 1000000, .seed = 1};
-  Trainer trainer(task, tc, agents::PbacConfig{});
+  Trainer trainer(task, tc, *agents::MakeAgentConfig("pbac"));
   core::ThreadPool pool(2);
   const TrainResult result = trainer.Run(pool);
   for (const EvalRecord& e : result.evals) {

@@ -8,6 +8,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include "agents/pbac.h"
 #include "agents/train/run_config.h"
 #include "core/error.h"
 
@@ -16,20 +20,33 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// A run configuration read through LoadRunSettings from `flags` and, when `toml` is not empty,
+// a file run.toml (in the test's temporary folder) holding it.
 struct Parsed {
   RunConfig run;
   core::Settings settings;
-  Parsed() { RegisterRunSettings(settings, run); }
+  explicit Parsed(const std::vector<std::string>& flags = {}, const std::string& toml = "") {
+    std::string path;
+    if (!toml.empty()) {
+      const fs::path dir = fs::temp_directory_path() / fmt::format("run_config_test_{}", getpid());
+      fs::create_directories(dir);
+      path = (dir / "run.toml").string();
+      std::ofstream(path) << toml;
+    }
+    LoadRunSettings(settings, run, path, flags);
+  }
+  const agents::PbacConfig& pbac() const {
+    return dynamic_cast<const agents::AgentConfigOf<agents::PbacConfig, agents::Pbac>&>(*run.model)
+        .config;
+  }
 };
 
 // Expects parsing `flags` (and optionally a TOML file with `toml`) to fail with kUsage and a
 // message containing `text`.
 void ExpectUsageError(const std::vector<std::string>& flags, const std::string& text,
                       const std::string& toml = "") {
-  Parsed p;
   try {
-    if (!toml.empty()) p.settings.LoadTomlString(toml, "run.toml");
-    p.settings.ApplyFlags(flags);
+    Parsed p(flags, toml);
     p.run.Validate();
     ADD_FAILURE() << "accepted; expected an error containing: " << text;
   } catch (const core::Error& e) {
@@ -42,66 +59,60 @@ TEST(RunConfig, DefaultsAreThePaperSettings) {
   Parsed p;
   p.run.Validate();
   EXPECT_EQ(p.run.env_name, "hopper");
-  EXPECT_EQ(p.run.pbac.num_critics, 10);
-  EXPECT_EQ(p.run.pbac.batch_size, 256);
-  EXPECT_DOUBLE_EQ(p.run.pbac.bootstrap_rate, 0.05);
-  EXPECT_EQ(p.run.pbac.posterior_sampling_rate, 5);
+  EXPECT_EQ(p.pbac().num_critics, 10);
+  EXPECT_EQ(p.pbac().batch_size, 256);
+  EXPECT_DOUBLE_EQ(p.pbac().bootstrap_rate, 0.05);
+  EXPECT_EQ(p.pbac().posterior_sampling_rate, 5);
   EXPECT_EQ(p.run.trainer.warmup_steps, 10000);
-  EXPECT_EQ(p.run.pbac.critic_network.hidden_dim, 256);
-  EXPECT_EQ(p.run.pbac.critic_network.activation, kernels::Activation::kCrelu);
+  EXPECT_EQ(p.pbac().critic_network.hidden_dim, 256);
+  EXPECT_EQ(p.pbac().critic_network.activation, kernels::Activation::kCrelu);
   const nlohmann::json j = p.settings.ToJson();
   EXPECT_EQ(j["model"]["actor_loss"], "per_head_own_critic");
   EXPECT_EQ(j["training"]["batch_size"], 256);
 }
 
 TEST(RunConfig, FileThenFlagsThenAliases) {
-  Parsed p;
-  p.settings.LoadTomlString(
-      "[training]\nbatch_size = 64\ngamma = 0.95\n[model]\nhead_resample = \"every_call\"\n",
-      "run.toml");
-  p.settings.ApplyFlags(std::vector<std::string>{"--training.batch_size", "32", "--env-id",
-                                                 "cartpole-swingup", "--seed", "7",
-                                                 "--total-timesteps", "50000", "--num-envs", "4",
-                                                 "--no-model.learn_alpha"});
+  Parsed p({"--training.batch_size", "32", "--env-id", "cartpole-swingup", "--seed", "7",
+            "--total-timesteps", "50000", "--num-envs", "4", "--no-model.learn_alpha"},
+           "[training]\nbatch_size = 64\ngamma = 0.95\n[model]\nhead_resample = \"every_call\"\n");
   p.run.Validate();
-  EXPECT_EQ(p.run.pbac.batch_size, 32);  // flag beats file
-  EXPECT_DOUBLE_EQ(p.run.pbac.gamma, 0.95);  // file beats default
-  EXPECT_EQ(p.run.pbac.head_resample, agents::HeadResample::kEveryCall);
+  EXPECT_EQ(p.pbac().batch_size, 32);  // flag beats file
+  EXPECT_DOUBLE_EQ(p.pbac().gamma, 0.95);  // file beats default
+  EXPECT_EQ(p.pbac().head_resample, agents::HeadResample::kEveryCall);
   EXPECT_EQ(p.run.env_name, "cartpole-swingup");
   EXPECT_EQ(p.run.trainer.seed, 7u);
   EXPECT_EQ(p.run.trainer.total_timesteps, 50000);
   EXPECT_EQ(p.run.trainer.num_envs, 4);
-  EXPECT_FALSE(p.run.pbac.learn_alpha);
+  EXPECT_FALSE(p.pbac().learn_alpha);
 }
 
 // A saved config.json reads back through the strict parser to the same configuration.
 TEST(RunConfig, SavedConfigRoundTrips) {
-  Parsed a;
-  a.settings.ApplyFlags(std::vector<std::string>{
-      "--env-id", "hopper-verysparse", "--env.delay", "1.5", "--model.variance_clamp", "1e-7",
-      "--model.actor_activation", "relu", "--no-model.critic_layer_norm", "--training.tau",
-      "0.01", "--model.target_entropy", "-2.5", "--logging.result_path", "/tmp/some where"});
+  Parsed a({"--env-id", "hopper-verysparse", "--env.delay", "1.5", "--model.variance_clamp",
+            "1e-7", "--model.actor_activation", "relu", "--no-model.critic_layer_norm",
+            "--training.tau", "0.01", "--model.target_entropy", "-2.5", "--logging.result_path",
+            "/tmp/some where"});
   const nlohmann::json saved = a.settings.ToJson();
-  Parsed b;
-  b.settings.ApplyFlags(FlagsFromConfigJson(saved));
+  Parsed b(FlagsFromConfigJson(saved));
   EXPECT_EQ(b.settings.ToJson(), saved);
   EXPECT_EQ(b.run.env_name, "hopper-verysparse");
   EXPECT_EQ(b.run.task_options.delay, 1.5);
   EXPECT_FALSE(b.run.task_options.ctrl_cost_weight.has_value());
-  EXPECT_EQ(b.run.pbac.variance_clamp, 1e-7);
-  EXPECT_FALSE(b.run.pbac.critic_network.layer_norm);
+  EXPECT_EQ(b.pbac().variance_clamp, 1e-7);
+  EXPECT_FALSE(b.pbac().critic_network.layer_norm);
   EXPECT_EQ(b.run.result_path, "/tmp/some where");
 }
 
 TEST(RunConfig, C1UnknownKeyNamesTheClosest) {
-  ExpectUsageError({}, "unknown key training.gama in run.toml:2:1; did you mean training.gamma?",
+  ExpectUsageError({}, "unknown key training.gama in", "[training]\ngama = 0.99\n");
+  ExpectUsageError({}, "run.toml:2:1; did you mean training.gamma?",
                    "[training]\ngama = 0.99\n");
   ExpectUsageError({"--training.gama", "0.9"},
                    "unknown flag --training.gama; did you mean --training.gamma?");
 }
 
 TEST(RunConfig, C2WrongType) {
-  ExpectUsageError({}, "training.batch_size in run.toml:2:14: expected an integer, got a string",
+  ExpectUsageError({}, "run.toml:2:14: expected an integer, got a string",
                    "[training]\nbatch_size = \"256\"\n");
   ExpectUsageError({"--system.seed", "1.5"}, "--system.seed: expected an integer");
   ExpectUsageError({}, "training.gamma", "[training]\ngamma = true\n");
@@ -129,7 +140,8 @@ TEST(RunConfig, C3OutOfRange) {
 
 TEST(RunConfig, C4MalformedOrDuplicateToml) {
   ExpectUsageError({}, "run.toml:3", "[system]\nseed = 1\nseed = 2\n");
-  ExpectUsageError({}, "invalid TOML in run.toml", "[training\nbatch_size = 1\n");
+  ExpectUsageError({}, "run.toml:1:10: error while parsing table header",
+                   "[training\nbatch_size = 1\n");
 }
 
 TEST(RunConfig, C5UnknownEnvOrAlgorithm) {

@@ -5,7 +5,7 @@
 //   contiguous offsets, metadata, values at the documented parameter positions, and a
 //   double-precision forward pass of the documented PyTorch topology from the file's tensors
 //   that reproduces ActEval (actor) and the critics' Q values (online and target).
-// - Every refusal of the reader and of ImportPbac is core::Error(kInputData), one line, naming
+// - Every refusal of the reader and of ImportAgent is core::Error(kInputData), one line, naming
 //   the file; atomic writes leave no .tmp behind; write failures are kIo.
 #include "agents/train/safetensors.h"
 
@@ -163,11 +163,11 @@ void ExpectError(const std::function<void()>& f, core::ErrorKind kind, const fs:
   }
 }
 
-// Both the reader and ImportPbac refuse the file with kInputData.
+// Both the reader and ImportAgent refuse the file with kInputData.
 void ExpectRefused(const fs::path& path, const std::string& needle, Pbac* agent = nullptr) {
   ExpectError([&] { SafetensorsFile::Read(path); }, core::ErrorKind::kInputData, path, needle);
   if (agent != nullptr) {
-    ExpectError([&] { ImportPbac(*agent, path); }, core::ErrorKind::kInputData, path, needle);
+    ExpectError([&] { ImportAgent(*agent, path); }, core::ErrorKind::kInputData, path, needle);
   }
 }
 
@@ -278,14 +278,14 @@ TEST_F(SafetensorsTest, RoundTripIsByteIdenticalAndActsTheSame) {
     Pbac source = TrainedAgent(config, 11, pool_);
     source.log_alpha()[0] += 0.125f;  // deterministic heads do not learn α
     const fs::path path = dir_ / "policy.safetensors";
-    ExportPbac(source, path, {{"env_id", "test-env"}, {"step", "123"}});
+    ExportAgent(source, path, {{"env_id", "test-env"}, {"step", "123"}});
     EXPECT_EQ(Listing(), std::vector<std::string>{"policy.safetensors"});  // no .tmp
 
     Pbac fresh(config, kObs, kAct, 1, kEvalRows, /*seed=*/99);
     ASSERT_FALSE(SameBytes(fresh.actor().params(), source.actor().params()));
     ASSERT_FALSE(SameBytes(fresh.critics().params(), source.critics().params()));
     ASSERT_FALSE(SameBytes(fresh.log_alpha(), source.log_alpha()));
-    ImportPbac(fresh, path);
+    ImportAgent(fresh, path);
     EXPECT_TRUE(SameBytes(fresh.actor().params(), source.actor().params()));
     EXPECT_TRUE(SameBytes(fresh.critics().params(), source.critics().params()));
     EXPECT_TRUE(SameBytes(fresh.critics().target_params(), source.critics().target_params()));
@@ -305,7 +305,7 @@ TEST_F(SafetensorsTest, RoundTripIsByteIdenticalAndActsTheSame) {
     const SafetensorsFile file = SafetensorsFile::Read(path);
     EXPECT_EQ(file.metadata().at("env_id"), "test-env");
     EXPECT_EQ(file.metadata().at("step"), "123");
-    ExportPbac(fresh, path);
+    ExportAgent(fresh, path);
     EXPECT_EQ(Listing(), std::vector<std::string>{"policy.safetensors"});
     EXPECT_EQ(SafetensorsFile::Read(path).metadata().count("env_id"), 0u);
   }
@@ -317,13 +317,14 @@ TEST_F(SafetensorsTest, FileLayoutParsedIndependently) {
     const PbacConfig config = SmallConfig(kind);
     Pbac agent = TrainedAgent(config, 23, pool_);
     const fs::path path = dir_ / "agent.safetensors";
-    ExportPbac(agent, path);
+    ExportAgent(agent, path);
     const RawFile f = ParseIndependently(path);
     const uint64_t file_size = fs::file_size(path);
 
     EXPECT_EQ((8 + f.header_length) % 8, 0u);  // data section 8-byte aligned
     const std::map<std::string, std::string> expected_metadata = {
         {"format_version", "pbac-safetensors-1"},
+        {"algorithm", "pbac"},
         {"obs_dim", "5"},
         {"act_dim", "2"},
         {"num_critics", "3"},
@@ -487,7 +488,7 @@ TEST_F(SafetensorsTest, GenericWriterAndReader) {
 TEST_F(SafetensorsTest, ReaderRefusesMalformedFiles) {
   Pbac agent(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 3);
   const fs::path good = dir_ / "good.safetensors";
-  ExportPbac(agent, good);
+  ExportAgent(agent, good);
   const std::string bytes = ReadBytes(good);
   const uint64_t n = ReadLength(bytes);
   const fs::path bad = dir_ / "bad.safetensors";
@@ -561,7 +562,7 @@ TEST_F(SafetensorsTest, ReaderRefusesMalformedFiles) {
     h.replace(h.find("F32", p), 3, "I32");  // same size: structurally valid, wrong type
     WriteBytes(bad, LengthField(n) + h + bytes.substr(8 + n));
     EXPECT_NO_THROW(SafetensorsFile::Read(bad));
-    ExpectError([&] { ImportPbac(agent, bad); }, core::ErrorKind::kInputData, bad,
+    ExpectError([&] { ImportAgent(agent, bad); }, core::ErrorKind::kInputData, bad,
                 "tensor 'actor.0.weight' has dtype I32, expected F32");
     h.replace(h.find("I32", p), 3, "F16");  // half the bytes the offsets hold
     WriteBytes(bad, LengthField(n) + h + bytes.substr(8 + n));
@@ -614,7 +615,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   const PbacConfig config = SmallConfig(ActorKind::kSoft);
   Pbac source = TrainedAgent(config, 5, pool_);
   const fs::path good = dir_ / "good.safetensors";
-  ExportPbac(source, good);
+  ExportAgent(source, good);
   const fs::path bad = dir_ / "bad.safetensors";
   Pbac target(config, kObs, kAct, 1, kEvalRows, 6);
   const std::vector<float> actor0 = Floats(target.actor().params());
@@ -628,7 +629,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
     EXPECT_TRUE(SameBytes(target.log_alpha(), alpha0));
   };
   const auto refused = [&](const std::string& needle) {
-    ExpectError([&] { ImportPbac(target, bad); }, core::ErrorKind::kInputData, bad, needle);
+    ExpectError([&] { ImportAgent(target, bad); }, core::ErrorKind::kInputData, bad, needle);
     expect_unchanged();
   };
 
@@ -670,7 +671,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   RewriteExport(good, bad, [](auto&, auto& m, auto&) { m["eval_action"] = "mean_of_head_eval_actions"; });
   {
     Pbac other(config, kObs, kAct, 1, kEvalRows, 6);
-    EXPECT_NO_THROW(ImportPbac(other, bad));
+    EXPECT_NO_THROW(ImportAgent(other, bad));
     EXPECT_TRUE(SameBytes(other.actor().params(), source.actor().params()));
   }
 
@@ -679,7 +680,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
                               const std::string& needle) {
     Pbac other(c, obs_dim, act_dim, 1, kEvalRows, 6);
     const std::vector<float> before = Floats(other.actor().params());
-    ExpectError([&] { ImportPbac(other, good); }, core::ErrorKind::kInputData, good, needle);
+    ExpectError([&] { ImportAgent(other, good); }, core::ErrorKind::kInputData, good, needle);
     EXPECT_TRUE(SameBytes(other.actor().params(), before));
   };
   refused_by(config, kObs + 1, kAct, "metadata obs_dim is \"5\", but the agent has \"6\"");
@@ -708,7 +709,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   c.actor_network.hidden_dim = 9;
   Pbac wider(c, kObs, kAct, 1, kEvalRows, 6);
   RewriteExport(good, bad, [](auto&, auto& m, auto&) { m["actor_hidden_dim"] = "9"; });
-  ExpectError([&] { ImportPbac(wider, bad); }, core::ErrorKind::kInputData, bad,
+  ExpectError([&] { ImportAgent(wider, bad); }, core::ErrorKind::kInputData, bad,
               "tensor 'actor.0.weight' has shape [8, 5], expected [9, 5]");
 }
 
@@ -716,22 +717,22 @@ TEST_F(SafetensorsTest, WritesAreAtomicAndFailuresAreIoErrors) {
   Pbac agent(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 3);
   // Into a folder that does not exist: kIo naming the file, nothing created.
   const fs::path nowhere = dir_ / "no" / "such" / "policy.safetensors";
-  ExpectError([&] { ExportPbac(agent, nowhere); }, core::ErrorKind::kIo, nowhere.string() + ".tmp",
+  ExpectError([&] { ExportAgent(agent, nowhere); }, core::ErrorKind::kIo, nowhere.string() + ".tmp",
               "cannot create");
   EXPECT_TRUE(Listing().empty());
   // Over an existing folder: the rename fails, the .tmp is removed.
   const fs::path folder = dir_ / "folder.safetensors";
   fs::create_directories(folder / "child");
-  ExpectError([&] { ExportPbac(agent, folder); }, core::ErrorKind::kIo, folder, "cannot rename");
+  ExpectError([&] { ExportAgent(agent, folder); }, core::ErrorKind::kIo, folder, "cannot rename");
   EXPECT_EQ(Listing(), std::vector<std::string>{"folder.safetensors"});
   // A stale .tmp from a crashed writer is replaced, and the final file is complete.
   const fs::path path = dir_ / "policy.safetensors";
   WriteBytes(fs::path(path.string() + ".tmp"), "garbage");
-  ExportPbac(agent, path);
+  ExportAgent(agent, path);
   EXPECT_EQ(Listing(), (std::vector<std::string>{"folder.safetensors", "policy.safetensors"}));
-  EXPECT_NO_THROW(ImportPbac(agent, path));
+  EXPECT_NO_THROW(ImportAgent(agent, path));
   // Reserved metadata keys are the caller's mistake.
-  ExpectError([&] { ExportPbac(agent, path, {{"obs_dim", "3"}}); }, core::ErrorKind::kUsage, path,
+  ExpectError([&] { ExportAgent(agent, path, {{"obs_dim", "3"}}); }, core::ErrorKind::kUsage, path,
               "metadata key 'obs_dim' is reserved");
   // Write failures (a full disk) are kIo naming the file.
   if (fs::exists("/dev/full")) {

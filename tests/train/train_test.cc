@@ -13,10 +13,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "agents/registry.h"
 #include "agents/train/run_writer.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
 #include "core/checkpoint_file.h"
+#include "core/settings.h"
 #include "vecenv/registry.h"
 
 namespace pbac::train {
@@ -52,14 +54,22 @@ TEST(Statistics, NormalizedAreaUnderCurve) {
   EXPECT_DOUBLE_EQ(NormalizedAreaUnderCurve(one_x, one_y), 3.0);
 }
 
-agents::PbacConfig SmallPbac() {
-  agents::PbacConfig c;
-  c.num_critics = 3;
-  c.batch_size = 32;
-  c.actor_network.hidden_dim = 16;
-  c.critic_network.hidden_dim = 16;
-  return c;
+// `algorithm` at its defaults with small networks: width 16, batch 32, 3 critics where the
+// count is a key.
+std::unique_ptr<agents::AgentConfig> SmallAgent(const std::string& algorithm = "pbac") {
+  std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(algorithm);
+  core::Settings settings;
+  config->Register(settings);
+  std::vector<std::string> flags = {"--training.batch_size=32"};
+  for (const std::string& key : settings.Keys()) {
+    if (key.ends_with("_hidden_dim")) flags.push_back("--" + key + "=16");
+    if (key == "model.num_critics") flags.push_back("--model.num_critics=3");
+  }
+  settings.ApplyFlags(flags);
+  config->Validate();
+  return config;
 }
+std::unique_ptr<agents::AgentConfig> SmallPbac() { return SmallAgent("pbac"); }
 
 // Trains briefly and returns the run folder.
 fs::path ShortRun(const fs::path& root, uint64_t seed, int threads, int64_t steps = 1200) {
@@ -67,7 +77,7 @@ fs::path ShortRun(const fs::path& root, uint64_t seed, int threads, int64_t step
   const TrainerConfig tc{.total_timesteps = steps, .warmup_steps = 400, .num_envs = 2,
                          .updates_per_step = 0.5, .eval_frequency = 600, .eval_episodes = 2,
                          .buffer_size = 5000, .seed = seed};
-  Trainer trainer(task, tc, SmallPbac());
+  Trainer trainer(task, tc, *SmallPbac());
   RunInfo info{"cartpole-swingup", "pbac", seed, {{"seed", seed}}, {{"threads", threads}}};
   RunWriter writer(root, info, /*log_every_updates=*/25);
   core::ThreadPool pool(threads);
@@ -163,7 +173,7 @@ TEST(TrainerPhaseTimer, TimedRunEqualsUntimedRun) {
                          .updates_per_step = 0.5, .eval_frequency = 300, .eval_episodes = 2,
                          .buffer_size = 1000, .seed = 7};
   core::ThreadPool pool(2);
-  Trainer untimed(task, tc, SmallPbac()), timed(task, tc, SmallPbac());
+  Trainer untimed(task, tc, *SmallPbac()), timed(task, tc, *SmallPbac());
   const TrainResult a = untimed.Run(pool);
   core::PhaseTimer timer(kTrainPhaseNames);
   const TrainResult b = timed.Run(pool, nullptr, &timer);
@@ -190,9 +200,10 @@ class RecordingSink : public TrainSink {
     Add(fmt::format("episode {} {} {:a} {} {}", e.global_step, e.env, e.episode_return, e.length,
                     e.physics_reset));
   }
-  void OnUpdate(int64_t step, int64_t update, const agents::PbacUpdateMetrics& m) override {
-    Add(fmt::format("update {} {} {:a} {:a} {:a}", step, update, m.critic_loss, m.actor_loss,
-                    m.alpha));
+  void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> metrics) override {
+    std::string line = fmt::format("update {} {}", step, update);
+    for (const agents::Metric& m : metrics) line += fmt::format(" {}={:a}", m.name, m.value);
+    Add(line);
   }
   void OnEval(const EvalRecord& e) override {
     std::string line = fmt::format("eval {}", e.global_step);
@@ -237,7 +248,7 @@ TEST(TrainerCheckpoint, StoppedSavedAndLoadedRunContinuesByteIdentically) {
   core::ThreadPool one(1), two(2);
   RecordingSink full_sink;
   StopAtPoll counter(0);
-  Trainer full(task, CheckpointTestConfig(), SmallPbac());
+  Trainer full(task, CheckpointTestConfig(), *SmallPbac());
   const TrainResult full_result = full.Run(one, &full_sink, nullptr, &counter);
   ASSERT_FALSE(full_result.stopped);
   const std::string full_state = SavedBytes(full, dir / "full.pbac");
@@ -249,11 +260,11 @@ TEST(TrainerCheckpoint, StoppedSavedAndLoadedRunContinuesByteIdentically) {
     SCOPED_TRACE(stop);
     RecordingSink sink;
     StopAtPoll control(stop);
-    Trainer first(task, CheckpointTestConfig(), SmallPbac());
+    Trainer first(task, CheckpointTestConfig(), *SmallPbac());
     ASSERT_TRUE(first.Run(one, &sink, nullptr, &control).stopped);
     const fs::path path = dir / "stopped.pbac";
     SavedBytes(first, path);
-    Trainer resumed(task, CheckpointTestConfig(), SmallPbac());
+    Trainer resumed(task, CheckpointTestConfig(), *SmallPbac());
     EXPECT_EQ(resumed.LoadState(core::CheckpointReader::Open(path)), 0);
     EXPECT_EQ(resumed.global_step(), first.global_step());
     const TrainResult result = resumed.Run(two, &sink);

@@ -1,0 +1,39 @@
+#include "agents/registry.h"
+
+#include "agents/pbac.h"
+#include "core/error.h"
+#include "core/strings.h"
+
+namespace pbac::agents {
+namespace {
+
+template <typename Config, typename AgentT>
+std::unique_ptr<AgentConfig> Make(std::string_view name) {
+  return std::make_unique<AgentConfigOf<Config, AgentT>>(name);
+}
+
+constexpr AlgorithmInfo kAlgorithms[] = {
+    {"pbac", "PAC-Bayesian actor-critic, PBAC-paper (algorithms.md §2)", &Make<PbacConfig, Pbac>},
+};
+
+}  // namespace
+
+std::span<const AlgorithmInfo> Algorithms() { return kAlgorithms; }
+
+std::vector<std::string> AlgorithmNames() {
+  std::vector<std::string> names;
+  for (const AlgorithmInfo& a : kAlgorithms) names.emplace_back(a.name);
+  return names;
+}
+
+std::unique_ptr<AgentConfig> MakeAgentConfig(std::string_view name) {
+  for (const AlgorithmInfo& a : kAlgorithms) {
+    if (a.name == name) return a.make_config(a.name);
+  }
+  const std::vector<std::string> known = AlgorithmNames();
+  const std::string closest = core::ClosestMatch(name, known);
+  core::Fail(core::ErrorKind::kUsage, "model.name = {}: unknown algorithm; known: {}{}", name,
+             core::JoinComma(known), closest.empty() ? "" : "; did you mean " + closest + "?");
+}
+
+}  // namespace pbac::agents
