@@ -89,6 +89,7 @@ struct GemmPass {
   int rows;
   Kind kind;
   int input_grad_cols = 0;  // kBackwardToInput: the gradient's columns (the action)
+  int every = 1;            // the pass runs in updates u with u % every == 0 (policy_delay)
 };
 
 class Agent {

@@ -26,6 +26,12 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
       loss_input_(static_cast<size_t>(max_batch) * (obs_dim + act_dim)),
       target_input_(loss_input_.size()),
       policy_input_(loss_input_.size() * config.num_critics) {
+  PBAC_CHECK(config.max_target_subset >= 0, "max_target_subset {}", config.max_target_subset);
+  for (int n = 1; n <= config.max_target_subset; ++n) {
+    subset_mlps_.emplace_back(kernels::SubsetShape(mlp_.shape(), n));
+  }
+  for (const kernels::EnsembleMlp& m : subset_mlps_) subset_ws_.emplace_back(m, max_batch);
+  if (!subset_mlps_.empty()) subset_params_.resize(subset_mlps_.back().num_params());
   mlp_.InitParameters(params_.data(), init_rng);
   if (config.target_init == TargetInit::kCopy) {
     target_params_ = params_;
@@ -64,6 +70,21 @@ void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const floa
   Concat(pool, next_obs, next_action.data, false, target_input_);
   mlp_.Forward(target_params_.data(), kernels::SharedInput(target_input_.data(), batch), q_next,
                &target_ws_, pool);
+}
+
+void CriticEnsemble::TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
+                                   core::MatrixView<const float> next_action, const int* members,
+                                   int count, float* q_next) {
+  PBAC_CHECK(count >= 1 && count <= config_.max_target_subset,
+             "TargetQSubset of {} members, configured for up to {}", count,
+             config_.max_target_subset);
+  const int batch = BatchOf(next_obs);
+  Concat(pool, next_obs, next_action.data, false, target_input_);
+  kernels::GatherMembers(mlp_.shape(), target_params_.data(), members, count,
+                         subset_params_.data());
+  subset_mlps_[count - 1].Forward(subset_params_.data(),
+                                  kernels::SharedInput(target_input_.data(), batch), q_next,
+                                  &subset_ws_[count - 1], pool);
 }
 
 void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,

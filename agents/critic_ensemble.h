@@ -2,6 +2,7 @@
 //
 //   agents::CriticEnsemble critics({.num_critics = 10, ...}, obs_dim, act_dim, batch, init_rng);
 //   critics.TargetQ(pool, next_obs, next_action, q_next);      // [K x B], target networks
+//   critics.TargetQSubset(pool, next_obs, next_action, ids, 2, q);  // [2 x B], members ids
 //   critics.ForwardForLoss(pool, obs, action, q);              // [K x B], online, cached
 //   critics.Backward(pool, dq);                                // dL/dq -> parameter gradients
 //   critics.Step(pool);                                        // one Adam step on them
@@ -36,6 +37,7 @@ struct CriticEnsembleConfig {
   NetworkConfig network;
   kernels::AdamConfig adam;
   TargetInit target_init = TargetInit::kCopy;
+  int max_target_subset = 0;  // most members TargetQSubset evaluates (0: it is not used)
 };
 
 class CriticEnsemble {
@@ -53,6 +55,11 @@ class CriticEnsemble {
   // Target networks at (s', a'): q_next [K x B].
   void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                core::MatrixView<const float> next_action, float* q_next);
+  // Target networks `members[0..count)` (count <= max_target_subset; repeats allowed) at
+  // (s', a'): q_next [count x B], row i for members[i]. Only those members are evaluated.
+  void TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
+                     core::MatrixView<const float> next_action, const int* members, int count,
+                     float* q_next);
   // Online networks at (s, a) with the cache for Backward: q [K x B].
   void ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
                       core::MatrixView<const float> action, float* q);
@@ -94,6 +101,10 @@ class CriticEnsemble {
   std::vector<float> params_, target_params_, grads_;
   kernels::AdamState adam_;
   kernels::EnsembleWorkspace loss_ws_, target_ws_, policy_ws_;
+  // TargetQSubset: per subset size n (index n - 1), an n-member network and its workspace.
+  std::vector<kernels::EnsembleMlp> subset_mlps_;
+  std::vector<kernels::EnsembleWorkspace> subset_ws_;
+  std::vector<float> subset_params_;
   std::vector<float> loss_input_, target_input_, policy_input_;
   int loss_batch_ = 0, policy_batch_ = 0;
   bool has_grads_ = false;  // Backward ran since the last Step

@@ -114,7 +114,6 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
       num_envs_(dims.num_envs),
       max_eval_batch_(dims.max_eval_batch),
       seed_(dims.seed),
-      target_entropy_(config.target_entropy.value_or(-static_cast<double>(act_dim_))),
       critics_([&] {
         core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
         return CriticEnsemble({.num_critics = config.num_critics,
@@ -135,13 +134,13 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 num_envs_, seed_),
       target_head_rng_(seed_, core::StreamPurpose::kTargetHead, 0),
-      log_alpha_{static_cast<float>(std::log(config.init_alpha))},
-      alpha_adam_(kernels::MakeAdamState(1)),
+      noise_(seed_, num_envs_, max_eval_batch_),
+      temperature_({.init_alpha = config.init_alpha,
+                    .lr = config.alpha_lr,
+                    .learn = config.learn_alpha && config.actor_kind == ActorKind::kSoft},
+                   config.target_entropy.value_or(-static_cast<double>(act_dim_))),
       metric_list_(NamedMetrics({})) {
   core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  for (int i = 0; i < num_envs_; ++i) act_noise_.emplace_back(seed_, core::StreamPurpose::kPolicyNoise, i);
-  eval_noise_.resize(max_eval_batch_, core::RngStream(seed_, core::StreamPurpose::kEvalNoise, 0));
-  BeginEvaluation(0);
   const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
   heads_.resize(std::max<size_t>(B, num_envs_));
   eps_row_.resize(std::max<size_t>(B, num_envs_) * A);
@@ -167,15 +166,10 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
   action_sum_.resize(act_rows * A);
 }
 
-void Pbac::BeginEvaluation(uint64_t evaluation) {
-  PBAC_CHECK(evaluation < (uint64_t{1} << 32), "evaluation index {} too large", evaluation);
-  for (size_t r = 0; r < eval_noise_.size(); ++r) {
-    eval_noise_[r] = core::RngStream(seed_, core::StreamPurpose::kEvalNoise, (evaluation << 32) | r);
-  }
-}
+void Pbac::BeginEvaluation(uint64_t evaluation) { noise_.BeginEvaluation(evaluation); }
 
 double Pbac::alpha() const {
-  return config_.actor_kind == ActorKind::kSoft ? std::exp(double{log_alpha_[0]}) : 0.0;
+  return config_.actor_kind == ActorKind::kSoft ? temperature_.alpha() : 0.0;
 }
 
 void Pbac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
@@ -186,7 +180,7 @@ void Pbac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
   for (int i = 0; i < num_envs_; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
   if (config_.actor_kind == ActorKind::kSoft) {
     for (int i = 0; i < num_envs_; ++i) {
-      kernels::FillStandardNormal(act_noise_[i], {&eps_row_[size_t(i) * act_dim_], size_t(act_dim_)});
+      kernels::FillStandardNormal(noise_.env(i), {&eps_row_[size_t(i) * act_dim_], size_t(act_dim_)});
     }
   }
   actor_.Forward(pool, obs);
@@ -211,7 +205,7 @@ void Pbac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
   for (int s = 0; s < samples; ++s) {
     if (sampled) {
       for (int r = 0; r < rows; ++r) {
-        kernels::FillStandardNormal(eval_noise_[r], {&act_eps_[size_t(r) * K * A], size_t(K) * A});
+        kernels::FillStandardNormal(noise_.eval(r), {&act_eps_[size_t(r) * K * A], size_t(K) * A});
       }
       actor_.SampleAllHeads(pool, act_eps_.data(), head_means_.data(), log_pi_all_.data());
     } else {
@@ -341,41 +335,28 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   double log_pi_sum = 0;
   for (int64_t i = 0; i < num_log_pi; ++i) log_pi_sum += log_pi_selected_[i];
   m.log_pi_mean = log_pi_sum / static_cast<double>(num_log_pi);
-  if (soft && config_.learn_alpha) {
-    const kernels::AlphaLossResult r = kernels::AlphaLoss(
-        log_alpha_[0], {log_pi_selected_.data(), size_t(num_log_pi)}, target_entropy_);
-    m.alpha_loss = r.loss;
-    const float grad = static_cast<float>(r.d_log_alpha);
-    PhaseTimer::Switch(timer, kPhaseOptimizers);
-    kernels::AdamStep({.lr = config_.alpha_lr}, alpha_adam_, log_alpha_, {&grad, 1});
-  }
   PhaseTimer::Switch(timer, kPhaseOptimizers);
+  m.alpha_loss = temperature_.Step({log_pi_selected_.data(), size_t(num_log_pi)});
   actor_.Step(pool);
 }
 
 void Pbac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
   critics_.SaveState(w, SectionName(prefix, "critic"));
   actor_.SaveState(w, SectionName(prefix, "actor"));
-  const std::string alpha = SectionName(prefix, "log_alpha");
-  core::AddArray(w, alpha, std::span<const float>(log_alpha_));
-  SaveAdam(w, alpha, alpha_adam_);
+  temperature_.SaveState(w, SectionName(prefix, "log_alpha"));
   schedule_.SaveState(w, SectionName(prefix, "heads"));
   SaveStreams(w, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
-  SaveStreams(w, SectionName(prefix, "act_noise"), act_noise_);
-  SaveStreams(w, SectionName(prefix, "eval_noise"), eval_noise_);
+  noise_.SaveState(w, prefix);
   core::AddValue(w, SectionName(prefix, "updates"), update_index_);
 }
 
 void Pbac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   critics_.LoadState(r, SectionName(prefix, "critic"));
   actor_.LoadState(r, SectionName(prefix, "actor"));
-  const std::string alpha = SectionName(prefix, "log_alpha");
-  core::ReadArray(r, alpha, std::span<float>(log_alpha_));
-  LoadAdam(r, alpha, alpha_adam_);
+  temperature_.LoadState(r, SectionName(prefix, "log_alpha"));
   schedule_.LoadState(r, SectionName(prefix, "heads"));
   LoadStreams(r, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
-  LoadStreams(r, SectionName(prefix, "act_noise"), act_noise_);
-  LoadStreams(r, SectionName(prefix, "eval_noise"), eval_noise_);
+  noise_.LoadState(r, prefix);
   update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
 }
 
@@ -432,7 +413,7 @@ ExportLayout Pbac::Export() {
                      {"critic", critics_.mlp().shape(), critics_.params()},
                      {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
                       true}};
-  layout.arrays = {{"log_alpha", log_alpha_}};
+  layout.arrays = {{"log_alpha", temperature_.log_alpha()}};
   layout.metadata = {
       {"num_critics", std::to_string(config_.num_critics)},
       {"actor_kind", config_.actor_kind == ActorKind::kSoft ? "soft" : "det"},

@@ -27,16 +27,17 @@
 
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
+#include "agents/entropy_temperature.h"
 #include "agents/head_schedule.h"
 #include "agents/multi_head_actor.h"
 #include "agents/pbac_config.h"
+#include "agents/policy_noise.h"
 #include "agents/replay_buffer.h"
 #include "agents/update_phases.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
 #include "core/rng.h"
 #include "core/tensor_view.h"
-#include "kernels/optimizers.h"
 
 namespace pbac::agents {
 
@@ -79,14 +80,14 @@ class Pbac final : public Agent {
   int batch_size() const override { return config_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
   double alpha() const;
-  double target_entropy() const { return target_entropy_; }
+  double target_entropy() const { return temperature_.target_entropy(); }
   CriticEnsemble& critics() { return critics_; }
   MultiHeadActor& actor() { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
-  std::span<float> log_alpha() { return log_alpha_; }
+  std::span<float> log_alpha() { return temperature_.log_alpha(); }
   const CriticEnsemble& critics() const { return critics_; }
   const MultiHeadActor& actor() const { return actor_; }
-  std::span<const float> log_alpha() const { return log_alpha_; }
+  std::span<const float> log_alpha() const { return temperature_.log_alpha(); }
 
   // Everything Update, Act and ActEval change, as checkpoint sections under `prefix`: critics
   // and targets with Adam, actor with Adam, log α with its Adam, the head schedule, every noise
@@ -108,14 +109,12 @@ class Pbac final : public Agent {
   PbacConfig config_;
   int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
   uint64_t seed_;
-  double target_entropy_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   HeadSchedule schedule_;
   core::RngStream target_head_rng_;
-  std::vector<core::RngStream> act_noise_, eval_noise_;
-  std::vector<float> log_alpha_;
-  kernels::AdamState alpha_adam_;
+  PolicyNoise noise_;
+  EntropyTemperature temperature_;
   int64_t update_index_ = 0;
   PbacUpdateMetrics last_;
   std::array<Metric, 10> metric_list_;  // last_ as named metrics

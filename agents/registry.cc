@@ -1,6 +1,8 @@
 #include "agents/registry.h"
 
 #include "agents/pbac.h"
+#include "agents/redq.h"
+#include "agents/sac.h"
 #include "core/error.h"
 #include "core/strings.h"
 
@@ -14,6 +16,8 @@ std::unique_ptr<AgentConfig> Make(std::string_view name) {
 
 constexpr AlgorithmInfo kAlgorithms[] = {
     {"pbac", "PAC-Bayesian actor-critic, PBAC-paper (algorithms.md §2)", &Make<PbacConfig, Pbac>},
+    {"sac", "soft actor-critic, ObjectRL's (§3)", &Make<SacConfig, Sac>},
+    {"redq", "REDQ: 10 critics, min of 2 drawn, 20 updates per step (§4)", &Make<RedqConfig, Sac>},
 };
 
 }  // namespace

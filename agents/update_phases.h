@@ -15,10 +15,12 @@ enum UpdatePhase : int {
   kPhaseActor,           // actor forward, critics at the actor's actions, dQ/da, actor backward, α loss
   kPhaseOptimizers,      // every Adam step (critics, actor, α)
   kPhasePolyak,          // target networks
+  kPhaseAuxiliary,       // networks besides actor and critics (DRND's predictor step)
   kNumUpdatePhases
 };
 
 inline constexpr std::array<const char*, kNumUpdatePhases> kUpdatePhaseNames = {
-    "target", "critic_forward", "critic_loss", "critic_backward", "actor", "optimizers", "polyak"};
+    "target",    "critic_forward", "critic_loss", "critic_backward",
+    "actor",     "optimizers",     "polyak",      "auxiliary"};
 
 }  // namespace pbac::agents

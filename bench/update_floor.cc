@@ -28,6 +28,7 @@ void UpdateFloor::Run(core::ThreadPool& pool, core::PhaseTimer* timer) {
   using core::PhaseTimer;
   for (size_t i = 0; i < passes_.size(); ++i) {
     const agents::GemmPass& p = passes_[i];
+    if (runs_ % p.every != 0) continue;
     PhaseTimer::Switch(timer, p.phase);
     switch (p.kind) {
       case agents::GemmPass::kForward: floors_of_pass_[i]->Forward(pool); break;
@@ -38,19 +39,22 @@ void UpdateFloor::Run(core::ThreadPool& pool, core::PhaseTimer* timer) {
     }
   }
   PhaseTimer::Stop(timer);
+  ++runs_;
 }
 
 double UpdateFloor::Flops() const {
   double flops = 0;
   for (size_t i = 0; i < passes_.size(); ++i) {
     const agents::GemmPass& p = passes_[i];
+    double pass = 0;
     switch (p.kind) {
-      case agents::GemmPass::kForward: flops += floors_of_pass_[i]->ForwardFlops(); break;
-      case agents::GemmPass::kBackwardParams: flops += floors_of_pass_[i]->BackwardParamsFlops(); break;
+      case agents::GemmPass::kForward: pass = floors_of_pass_[i]->ForwardFlops(); break;
+      case agents::GemmPass::kBackwardParams: pass = floors_of_pass_[i]->BackwardParamsFlops(); break;
       case agents::GemmPass::kBackwardToInput:
-        flops += floors_of_pass_[i]->BackwardToInputFlops(p.input_grad_cols);
+        pass = floors_of_pass_[i]->BackwardToInputFlops(p.input_grad_cols);
         break;
     }
+    flops += pass / p.every;
   }
   return flops;
 }

@@ -24,11 +24,12 @@ class UpdateFloor {
  public:
   explicit UpdateFloor(std::vector<agents::GemmPass> passes);
   void Run(core::ThreadPool& pool, core::PhaseTimer* timer = nullptr);
-  // GEMM flops of one Run.
+  // GEMM flops of one Run, on average (a pass with every = k runs in one Run of k).
   double Flops() const;
 
  private:
   std::vector<agents::GemmPass> passes_;
+  int64_t runs_ = 0;
   // One floor per distinct (shape, rows), shared by the passes on it, as the agent reuses one
   // network's parameters for its passes.
   std::vector<std::shared_ptr<GemmFloor>> floors_, floors_of_pass_;

@@ -32,6 +32,9 @@ enum class StreamPurpose : uint32_t {
   kEvalNoise = 10,      // index = env slot of an evaluation VecEnv
   kTargetHead = 11,     // index = 0; head draws made per update (not per env)
   kWarmupActions = 12,  // index = env slot: uniform actions before learning starts
+  kMemberDraw = 13,     // index = 0: members drawn per update (REDQ's target subset, DRND's
+                        // predictor target)
+  kExplorationNoise = 14,  // index = env slot: deterministic actors' Gaussian exploration noise
   kTest = 1000,         // tests only
 };
 

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <malloc.h>
+
 #include "core/config.h"
 #include "core/cpu_features.h"
 #include "core/error.h"
@@ -12,6 +14,18 @@
 
 namespace pbac::kernels {
 namespace {
+
+// Eigen's GEMM allocates its packing buffers (~256 KB for these shapes) on the heap at every
+// product. With glibc's default thresholds each free hands the top of the heap back to the
+// kernel (brk) and the next product faults fresh zeroed pages in again: a third of an update's
+// time was system time. Keeping freed memory in the process (no trim below 256 MB, no mmap
+// below 32 MB, glibc's maximum) makes those allocations plain reuse. Process-wide, set once
+// when the kernels are loaded; large buffers (replay, parameters) are allocated once anyway.
+const bool kAllocatorTuned = [] {
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  return true;
+}();
 
 // The AVX2 member kernels, or null when this CPU (or PBAC_ISA) rules them out.
 const internal::MemberKernels* FastKernels() {
@@ -35,6 +49,28 @@ void EnsembleMlpShape::Validate() const {
   core::RequireConfig(hidden_dim >= 1, "hidden_dim", hidden_dim, "an integer >= 1");
   core::RequireConfig(num_layers >= 1, "num_layers", num_layers, "an integer >= 1");
   core::RequireConfig(out_dim >= 1, "out_dim", out_dim, "an integer >= 1");
+}
+
+EnsembleMlpShape SubsetShape(const EnsembleMlpShape& full, int num_members) {
+  EnsembleMlpShape s = full;
+  s.num_members = num_members;
+  return s;
+}
+
+void GatherMembers(const EnsembleMlpShape& full, const float* params, const int* members,
+                   int num_members, float* out) {
+  const EnsembleMlpShape sub = SubsetShape(full, num_members);
+  for (int l = 0; l < full.num_layers; ++l) {
+    const int64_t w = int64_t{full.LayerOutDim(l)} * full.LayerInDim(l), b = full.LayerOutDim(l);
+    for (int i = 0; i < num_members; ++i) {
+      PBAC_CHECK(members[i] >= 0 && members[i] < full.num_members, "member {} of {}", members[i],
+                 full.num_members);
+      std::memcpy(out + sub.WeightOffset(l, i), params + full.WeightOffset(l, members[i]),
+                  sizeof(float) * w);
+      std::memcpy(out + sub.BiasOffset(l, i), params + full.BiasOffset(l, members[i]),
+                  sizeof(float) * b);
+    }
+  }
 }
 
 int64_t EnsembleMlpShape::LayerOffset(int layer) const {

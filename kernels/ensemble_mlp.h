@@ -93,6 +93,13 @@ struct InputGradRange {
   int size() const { return end - begin; }
 };
 
+// The parameters of members `members` (in that order, repeats allowed) of an ensemble of shape
+// `full`, laid out as an ensemble of members.size() members (REDQ's target subset, one DRND
+// target): out holds SubsetShape(full, n).NumParams() floats.
+EnsembleMlpShape SubsetShape(const EnsembleMlpShape& full, int num_members);
+void GatherMembers(const EnsembleMlpShape& full, const float* params, const int* members,
+                   int num_members, float* out);
+
 class EnsembleMlp;
 
 // What Forward keeps for Backward, plus Backward's scratch; sized for up to max_batch rows.

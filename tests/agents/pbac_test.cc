@@ -1020,6 +1020,10 @@ TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
   EXPECT_TRUE(SameBytes(Copy(timed.critics().params()), Copy(plain.critics().params())));
   EXPECT_TRUE(SameBytes(Copy(timed.actor().params()), Copy(plain.actor().params())));
   for (int p = 0; p < kNumUpdatePhases; ++p) {
+    if (p == kPhaseAuxiliary) {  // PBAC has no auxiliary networks
+      EXPECT_EQ(timer.count(p), 0) << timer.name(p);
+      continue;
+    }
     EXPECT_GE(timer.count(p), kUpdates) << timer.name(p);
     EXPECT_GT(timer.seconds(p), 0.0) << timer.name(p);
   }

@@ -1,0 +1,368 @@
+#include "agents/sac.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "agents/state_io.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+namespace {
+
+constexpr int kEvalSamples = 100;  // ObjectRL's eval-mode head: mean of 100 samples
+
+const char* EvalActionName(SacEvalAction e) {
+  return e == SacEvalAction::kMean ? "mean" : "sample_mean";
+}
+
+}  // namespace
+
+void SacConfig::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
+  RequireConfig(target_subset >= 0 && target_subset <= num_critics, "model.target_subset",
+                target_subset, "an integer in [0, model.num_critics] (0: all critics)");
+  RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
+  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
+  for (auto [key, lr] : {std::pair{"model.actor_lr", actor_lr},
+                         std::pair{"model.critic_lr", critic_lr},
+                         std::pair{"model.alpha_lr", alpha_lr}}) {
+    RequireConfig(lr > 0 && std::isfinite(lr), key, lr, "a finite value > 0");
+  }
+  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
+                "a finite value > 0");
+  if (target_entropy) {
+    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
+                  "a finite value");
+  }
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+void RegisterSettings(core::Settings& s, SacConfig& c) {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddInt("model.num_critics", &c.num_critics, "critics N").Range(1, 1024);
+  s.AddInt("model.target_subset", &c.target_subset,
+           "critics in the target's min, drawn per update (0: all; REDQ's M)")
+      .Range(0, 1024);
+  s.AddEnum("model.subset_draw", &c.subset_draw,
+            {{"distinct", SubsetDraw::kDistinct}, {"with_replacement", SubsetDraw::kWithReplacement}},
+            "how the target subset is drawn (with_replacement = ADR's REDQ)");
+  s.AddEnum("model.actor_reduce", &c.actor_reduce,
+            {{"min", CriticReduce::kMin}, {"mean", CriticReduce::kMean}},
+            "the actor objective over critics (mean = REDQ)");
+  s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor and α step").Min(1);
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
+  s.AddDouble("model.init_alpha", &c.init_alpha, "initial entropy temperature α").Above(0);
+  s.AddBool("model.learn_alpha", &c.learn_alpha, "learn α towards the target entropy");
+  s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
+                      "target entropy (default −act_dim)");
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  s.AddEnum("model.eval_action", &c.eval_action,
+            {{"mean", SacEvalAction::kMean}, {"sample_mean", SacEvalAction::kSampleMean}},
+            "evaluation action: tanh(μ), or the mean of 100 samples (ObjectRL)");
+  s.AddEnum("model.target_init", &c.target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            "target critics start as copies or independent nets (independent = ADR)");
+}
+
+Sac::Sac(const SacConfig& config, const AgentDims& dims)
+    : config_((config.Validate(), config)),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      critics_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = config.num_critics,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .target_init = config.target_init,
+                               .max_target_subset = config.target_subset},
+                              obs_dim_, act_dim_, config.batch_size, init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_heads = 1,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = ActorKind::kSoft},
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
+      }()),
+      temperature_({.init_alpha = config.init_alpha, .lr = config.alpha_lr,
+                    .learn = config.learn_alpha},
+                   config.target_entropy.value_or(-static_cast<double>(act_dim_))),
+      noise_(seed_, num_envs_, max_eval_batch_),
+      member_rng_(seed_, core::StreamPurpose::kMemberDraw, 0) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  const size_t B = config.batch_size, N = config.num_critics, A = act_dim_;
+  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+  target_members_.resize(config.target_subset > 0 ? config.target_subset : N);
+  std::iota(target_members_.begin(), target_members_.end(), 0);
+  permutation_.resize(N);
+  heads_.assign(rows, 0);
+  eps_.resize(rows * A);
+  next_action_.resize(B * A);
+  next_log_pi_.resize(B);
+  q_next_.resize(N * B);
+  penalty_.resize(B);
+  y_.resize(B);
+  q_.resize(N * B);
+  dq_.resize(N * B);
+  a_pi_.resize(B * A);
+  log_pi_.resize(B);
+  q_pi_.resize(N * B);
+  dq_pi_.resize(N * B);
+  d_a_.resize(B * A);
+  d_log_pi_.resize(B);
+  sample_.resize(rows * A);
+  action_sum_.resize(rows * A);
+  ListMetrics();
+}
+
+void Sac::ListMetrics() {
+  const SacUpdateMetrics& m = last_;
+  metric_list_ = {{"critic_loss", m.critic_loss}, {"actor_loss", m.actor_loss},
+                  {"alpha_loss", m.alpha_loss},   {"alpha", m.alpha},
+                  {"qf_mean", m.q_mean},          {"target_mean", m.target_mean},
+                  {"log_pi_mean", m.log_pi_mean}};
+  AppendMetrics(metric_list_);
+}
+
+void Sac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+              std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
+                 episode_start.size() == static_cast<size_t>(num_envs_),
+             "Act needs {} rows", num_envs_);
+  for (int i = 0; i < num_envs_; ++i) {
+    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * act_dim_], size_t(act_dim_)});
+  }
+  actor_.Forward(pool, obs);
+  actor_.SampleRowHeads(heads_.data(), eps_.data(), actions.data, nullptr);
+}
+
+void Sac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                  core::MatrixView<float> actions) {
+  const int rows = static_cast<int>(obs.rows), A = act_dim_;
+  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows && actions.cols == A,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  actor_.Forward(pool, obs);
+  if (config_.eval_action == SacEvalAction::kMean) {
+    actor_.HeadMeans(actions.data);
+    return;
+  }
+  std::fill(action_sum_.begin(), action_sum_.begin() + size_t(rows) * A, 0.0);
+  for (int s = 0; s < kEvalSamples; ++s) {
+    for (int r = 0; r < rows; ++r) {
+      kernels::FillStandardNormal(noise_.eval(r), {&eps_[size_t(r) * A], size_t(A)});
+    }
+    actor_.SampleRowHeads(heads_.data(), eps_.data(), sample_.data(), nullptr);
+    for (size_t i = 0; i < size_t(rows) * A; ++i) action_sum_[i] += sample_[i];
+  }
+  for (size_t i = 0; i < size_t(rows) * A; ++i) {
+    actions.data[i] = static_cast<float>(action_sum_[i] / kEvalSamples);
+  }
+}
+
+void Sac::DrawTargetMembers() {
+  if (config_.target_subset == 0) return;  // all critics, in order
+  const int N = config_.num_critics, M = config_.target_subset;
+  if (config_.subset_draw == SubsetDraw::kWithReplacement) {
+    for (int i = 0; i < M; ++i) target_members_[i] = static_cast<int>(member_rng_.UniformInt(N));
+    return;
+  }
+  // The first M of a uniform permutation (partial Fisher-Yates over 0..N-1).
+  std::iota(permutation_.begin(), permutation_.end(), 0);
+  for (int i = 0; i < M; ++i) {
+    const int j = i + static_cast<int>(member_rng_.UniformInt(N - i));
+    std::swap(permutation_[i], permutation_[j]);
+    target_members_[i] = permutation_[i];
+  }
+}
+
+void Sac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch) {
+  const int B = static_cast<int>(batch.batch_size), A = act_dim_;
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+                              static_cast<uint64_t>(update_index_), B, A,
+                              {eps_.data(), size_t(B) * A}, &pool);
+  actor_.Forward(pool, batch.next_obs_view());
+  actor_.SampleRowHeads(heads_.data(), eps_.data(), next_action_.data(), next_log_pi_.data());
+  DrawTargetMembers();
+  const int members = static_cast<int>(target_members_.size());
+  if (config_.target_subset > 0) {
+    critics_.TargetQSubset(pool, batch.next_obs_view(), {next_action_.data(), B, A},
+                           target_members_.data(), members, q_next_.data());
+  } else {
+    critics_.TargetQ(pool, batch.next_obs_view(), {next_action_.data(), B, A}, q_next_.data());
+  }
+  std::fill(penalty_.begin(), penalty_.end(), 0.0f);
+  if (has_target_penalty()) {
+    TargetPenalty(pool, batch.next_obs_view(), {next_action_.data(), B, A}, penalty_.data());
+  }
+  const double alpha = temperature_.alpha();
+  double sum = 0;
+  for (int b = 0; b < B; ++b) {
+    float q_min = q_next_[b];
+    for (int i = 1; i < members; ++i) q_min = std::min(q_min, q_next_[size_t(i) * B + b]);
+    const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+    const double soft_v = double{q_min} - alpha * next_log_pi_[b] - penalty_[b];
+    y_[b] = static_cast<float>(batch.reward[b] + config_.gamma * not_done * soft_v);
+    sum += y_[b];
+  }
+  last_.target_mean = sum / B;
+}
+
+void Sac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
+                              core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  PhaseTimer::Switch(timer, kPhaseActor);
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = act_dim_;
+  const double alpha = temperature_.alpha();
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+                              static_cast<uint64_t>(update_index_), B, A,
+                              {eps_.data(), size_t(B) * A}, &pool);
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, eps_.data(), a_pi_.data(), log_pi_.data());
+  critics_.PolicyQ(pool, batch.obs_view(), a_pi_.data(), /*shared=*/true, q_pi_.data());
+  std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
+  double loss = 0, log_pi_sum = 0;
+  for (int b = 0; b < B; ++b) {
+    double q_term = 0;
+    if (config_.actor_reduce == CriticReduce::kMin) {
+      int argmin = 0;
+      for (int k = 1; k < N; ++k) {
+        if (q_pi_[size_t(k) * B + b] < q_pi_[size_t(argmin) * B + b]) argmin = k;
+      }
+      q_term = q_pi_[size_t(argmin) * B + b];
+      dq_pi_[size_t(argmin) * B + b] = static_cast<float>(-1.0 / B);
+    } else {
+      for (int k = 0; k < N; ++k) {
+        q_term += q_pi_[size_t(k) * B + b];
+        dq_pi_[size_t(k) * B + b] = static_cast<float>(-1.0 / (double(N) * B));
+      }
+      q_term /= N;
+    }
+    loss += alpha * log_pi_[b] - q_term;
+    log_pi_sum += log_pi_[b];
+    d_log_pi_[b] = static_cast<float>(alpha / B);
+  }
+  last_.actor_loss = loss / B;
+  last_.log_pi_mean = log_pi_sum / B;
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
+  actor_.Backward(pool, d_a_.data(), d_log_pi_.data());
+  RequireFinite(last_.actor_loss, "actor loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
+  last_.alpha_loss = temperature_.Step({log_pi_.data(), size_t(B)});
+}
+
+std::span<const Metric> Sac::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                    core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics;
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
+             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
+             batch.act_dim, config_.batch_size, obs_dim_, act_dim_);
+  PhaseTimer::Switch(timer, kPhaseTarget);
+  ComputeTarget(pool, batch);
+
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  double loss = 0, q_sum = 0;
+  for (int k = 0; k < N; ++k) {
+    for (int b = 0; b < B; ++b) {
+      const double diff = double{q_[size_t(k) * B + b]} - y_[b];
+      loss += diff * diff;
+      q_sum += q_[size_t(k) * B + b];
+      dq_[size_t(k) * B + b] = static_cast<float>(2.0 * diff / B);
+    }
+  }
+  last_.critic_loss = loss / B;
+  last_.q_mean = q_sum / (double(N) * B);
+  RequireFinite(last_.critic_loss, "critic loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
+
+  last_.actor_updated = update_index_ % config_.policy_delay == 0;
+  if (last_.actor_updated) UpdateActorAndAlpha(pool, batch, timer);
+  last_.alpha = temperature_.alpha();
+  RequireFinite(last_.alpha, "alpha", update_index_);
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Switch(timer, kPhaseAuxiliary);
+  AuxiliaryUpdate(pool, batch);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Sac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  temperature_.SaveState(w, SectionName(prefix, "log_alpha"));
+  noise_.SaveState(w, prefix);
+  SaveStreams(w, SectionName(prefix, "member_rng"), {&member_rng_, 1});
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+  core::AddArray(w, SectionName(prefix, "last_actor_metrics"),
+                 std::span<const double>(std::array{last_.actor_loss, last_.alpha_loss,
+                                                    last_.log_pi_mean}));
+}
+
+void Sac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  temperature_.LoadState(r, SectionName(prefix, "log_alpha"));
+  noise_.LoadState(r, prefix);
+  LoadStreams(r, SectionName(prefix, "member_rng"), {&member_rng_, 1});
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+  std::array<double, 3> actor_metrics{};
+  core::ReadArray(r, SectionName(prefix, "last_actor_metrics"), std::span<double>(actor_metrics));
+  last_.actor_loss = actor_metrics[0];
+  last_.alpha_loss = actor_metrics[1];
+  last_.log_pi_mean = actor_metrics[2];
+}
+
+ExportLayout Sac::Export() {
+  ExportLayout layout{.algorithm = config_.algorithm, .obs_dim = obs_dim_, .act_dim = act_dim_};
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
+                     {"critic", critics_.mlp().shape(), critics_.params()},
+                     {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
+                      true}};
+  layout.arrays = {{"log_alpha", temperature_.log_alpha()}};
+  layout.metadata = {{"num_critics", std::to_string(config_.num_critics)}};
+  layout.informational = {{"eval_action", EvalActionName(config_.eval_action)}};
+  return layout;
+}
+
+std::vector<GemmPass> Sac::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const int B = config_.batch_size, d = config_.policy_delay;
+  const kernels::EnsembleMlpShape target =
+      config_.target_subset > 0 ? kernels::SubsetShape(critic, config_.target_subset) : critic;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, target, B, G::kForward},
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward, 0, d},
+          {kPhaseActor, critic, B, G::kForward, 0, d},
+          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_, d},
+          {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
+}
+
+}  // namespace pbac::agents
