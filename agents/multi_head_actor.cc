@@ -11,11 +11,7 @@
 namespace pbac::agents {
 namespace {
 
-constexpr float kDeterministicClamp = 0.9999f;  // PAC's ±0.9999 clamp of tanh heads
-
-float ClampedTanh(float o) {
-  return std::clamp(std::tanh(o), -kDeterministicClamp, kDeterministicClamp);
-}
+float ClampedTanh(float o, float clamp) { return std::clamp(std::tanh(o), -clamp, clamp); }
 
 }  // namespace
 
@@ -39,7 +35,10 @@ MultiHeadActor::MultiHeadActor(const ActorConfig& config, int obs_dim, int act_d
       row_out_(static_cast<size_t>(max_batch) * 2 * act_dim),
       row_u_(static_cast<size_t>(max_batch) * act_dim),
       row_log_pi_(max_batch) {
+  PBAC_CHECK(config.deterministic_clamp > 0 && config.deterministic_clamp <= 1,
+             "deterministic_clamp {}", config.deterministic_clamp);
   mlp_.InitParameters(params_.data(), init_rng);
+  if (config.with_target) target_params_ = params_;
 }
 
 void MultiHeadActor::Forward(core::ThreadPool& pool, core::MatrixView<const float> obs) {
@@ -49,12 +48,30 @@ void MultiHeadActor::Forward(core::ThreadPool& pool, core::MatrixView<const floa
   obs_ = obs;
   batch_ = static_cast<int>(obs.rows);
   sampled_all_ = false;
+  from_target_ = false;
   mlp_.Forward(params_.data(), kernels::SharedInput(obs.data, batch_), out_.data(), &ws_, pool);
+}
+
+void MultiHeadActor::ForwardTarget(core::ThreadPool& pool, core::MatrixView<const float> obs) {
+  PBAC_CHECK(config_.with_target, "ForwardTarget of an actor without a target");
+  PBAC_CHECK(obs.cols == obs_dim_ && obs.rows >= 1 && obs.rows <= max_batch_,
+             "actor input {}x{}, expected up to {} rows of {}", obs.rows, obs.cols, max_batch_,
+             obs_dim_);
+  batch_ = static_cast<int>(obs.rows);
+  sampled_all_ = false;
+  from_target_ = true;
+  mlp_.Forward(target_params_.data(), kernels::SharedInput(obs.data, batch_), out_.data(), &ws_,
+               pool);
+}
+
+void MultiHeadActor::UpdateTarget(core::ThreadPool& pool, double tau) {
+  PBAC_CHECK(config_.with_target, "UpdateTarget of an actor without a target");
+  kernels::PolyakUpdate(tau, params_, target_params_, pool);
 }
 
 void MultiHeadActor::SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a,
                                     float* log_pi) {
-  PBAC_CHECK(batch_ > 0, "SampleAllHeads before Forward");
+  PBAC_CHECK(batch_ > 0 && !from_target_, "SampleAllHeads needs Forward (online parameters)");
   const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
   if (config_.kind == ActorKind::kSoft) {
     const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
@@ -63,8 +80,8 @@ void MultiHeadActor::SampleAllHeads(core::ThreadPool& pool, const float* eps, fl
                                      {eps_.data(), size_t(n)}, {u_.data(), size_t(n)},
                                      {a, size_t(n)}, {log_pi, size_t(shape.log_pi_size())}, pool);
   } else {
-    for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i]);
-    std::fill(log_pi, log_pi + int64_t{batch_} * config_.num_heads, 0.0f);
+    for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i], config_.deterministic_clamp);
+    if (log_pi) std::fill(log_pi, log_pi + int64_t{batch_} * config_.num_heads, 0.0f);
   }
   sampled_all_ = true;
 }
@@ -83,7 +100,7 @@ void MultiHeadActor::Backward(core::ThreadPool& pool, const float* d_a, const fl
     // d/do clamp(tanh(o)) = 1 - tanh² inside the clamp, 0 where it is active.
     for (int64_t i = 0; i < n; ++i) {
       const float t = std::tanh(out_[i]);
-      d_out_[i] = std::abs(t) < kDeterministicClamp ? d_a[i] * (1.0f - t * t) : 0.0f;
+      d_out_[i] = std::abs(t) < config_.deterministic_clamp ? d_a[i] * (1.0f - t * t) : 0.0f;
     }
   }
   mlp_.Backward(params_.data(), kernels::SharedInput(obs_.data, batch_), ws_, d_out_.data(),
@@ -106,7 +123,7 @@ void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a
     PBAC_DCHECK(heads[b] >= 0 && heads[b] < config_.num_heads, "head {}", heads[b]);
     const float* src = &out_[b * row_width + int64_t{heads[b]} * per_head];
     if (config_.kind == ActorKind::kDeterministic) {
-      for (int j = 0; j < act_dim_; ++j) a[b * act_dim_ + j] = ClampedTanh(src[j]);
+      for (int j = 0; j < act_dim_; ++j) a[b * act_dim_ + j] = ClampedTanh(src[j], config_.deterministic_clamp);
       if (log_pi) log_pi[b] = 0.0f;
     } else {
       std::memcpy(&row_out_[size_t(b) * per_head], src, sizeof(float) * per_head);
@@ -123,11 +140,17 @@ void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a
 
 void MultiHeadActor::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
   core::AddArray(w, SectionName(prefix, "params"), std::span<const float>(params_));
+  if (config_.with_target) {
+    core::AddArray(w, SectionName(prefix, "target"), std::span<const float>(target_params_));
+  }
   SaveAdam(w, prefix, adam_);
 }
 
 void MultiHeadActor::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   core::ReadArray(r, SectionName(prefix, "params"), std::span<float>(params_));
+  if (config_.with_target) {
+    core::ReadArray(r, SectionName(prefix, "target"), std::span<float>(target_params_));
+  }
   LoadAdam(r, prefix, adam_);
 }
 
@@ -140,7 +163,7 @@ void MultiHeadActor::HeadMeans(float* a) const {
                                         {a, size_t(n)});
     return;
   }
-  for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i]);
+  for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i], config_.deterministic_clamp);
 }
 
 }  // namespace pbac::agents

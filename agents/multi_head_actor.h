@@ -10,7 +10,9 @@
 //   actor.Forward(pool, obs); actor.SampleRowHeads(heads, eps, a, log_pi);  // one head per row
 //
 // Soft heads: a = tanh(μ + σ ε), log σ clamped to [-18, 4.6] (kernels/squashed_gaussian.h).
-// Deterministic heads (PAC): a = clamp(tanh(o), ±0.9999), log π = 0, no noise.
+// Deterministic heads (PAC): a = clamp(tanh(o), ±0.9999), log π = 0, no noise (the clamp is
+// configurable). With a target (TD3): ForwardTarget evaluates the Polyak copy instead, for
+// SampleRowHeads / HeadMeans only.
 // Buffers are sized for max_batch rows at construction; nothing allocates afterwards.
 #pragma once
 
@@ -34,6 +36,10 @@ struct ActorConfig {
   NetworkConfig network;
   kernels::AdamConfig adam;
   ActorKind kind = ActorKind::kSoft;
+  // Deterministic heads: a = clamp(tanh(o), ±deterministic_clamp); PAC's 0.9999, 1 for a plain
+  // tanh (ObjectRL's TD3 actor).
+  float deterministic_clamp = 0.9999f;
+  bool with_target = false;  // a Polyak target copy (TD3), read by ForwardTarget
 };
 
 class MultiHeadActor {
@@ -49,9 +55,15 @@ class MultiHeadActor {
 
   // All heads' raw outputs for obs [B x S], kept for the following calls.
   void Forward(core::ThreadPool& pool, core::MatrixView<const float> obs);
+  // The same with the target parameters (with_target); SampleAllHeads and Backward refuse to
+  // follow it.
+  void ForwardTarget(core::ThreadPool& pool, core::MatrixView<const float> obs);
+  // target ← (1 − τ) target + τ online (with_target).
+  void UpdateTarget(core::ThreadPool& pool, double tau);
 
   // After Forward. eps [B x H x A] (ignored for deterministic heads); a [B x H x A];
-  // log_pi [B x H] (zeros for deterministic heads). Keeps what Backward needs.
+  // log_pi [B x H] (zeros for deterministic heads, which also take null). Keeps what Backward
+  // needs.
   void SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a, float* log_pi);
   // dL/da [B x H x A], dL/dlogπ [B x H] (may be null) after SampleAllHeads -> parameter
   // gradients (overwritten, not added).
@@ -68,9 +80,12 @@ class MultiHeadActor {
 
   std::span<float> params() { return params_; }
   std::span<const float> params() const { return params_; }
+  std::span<float> target_params() { return target_params_; }  // empty without a target
+  std::span<const float> target_params() const { return target_params_; }
   kernels::AdamState& adam_state() { return adam_; }
 
-  // Checkpoint sections prefix.{params, adam.*} (agents/state_io.h).
+  // Checkpoint sections prefix.{params, adam.*} and prefix.target with a target
+  // (agents/state_io.h).
   void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
   void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
@@ -78,7 +93,7 @@ class MultiHeadActor {
   ActorConfig config_;
   int obs_dim_, act_dim_, max_batch_;
   kernels::EnsembleMlp mlp_;
-  std::vector<float> params_, grads_;
+  std::vector<float> params_, target_params_, grads_;
   kernels::AdamState adam_;
   kernels::EnsembleWorkspace ws_;
   core::MatrixView<const float> obs_;      // input of the last Forward (caller-owned)
@@ -87,6 +102,7 @@ class MultiHeadActor {
   std::vector<float> row_out_, row_u_, row_log_pi_;  // SampleRowHeads scratch
   int batch_ = 0;
   bool sampled_all_ = false;
+  bool from_target_ = false;  // the last forward used the target parameters
   bool has_grads_ = false;  // Backward ran since the last Step
 };
 

@@ -25,4 +25,10 @@ struct NetworkConfig {
   }
 };
 
+// ObjectRL's networks (its SAC, REDQ, DRND and TD3): relu without LayerNorm, 3 x 256.
+inline NetworkConfig ReluNetwork() {
+  return {.hidden_dim = 256, .num_layers = 3, .activation = kernels::Activation::kRelu,
+          .layer_norm = false};
+}
+
 }  // namespace pbac::agents

@@ -1,8 +1,10 @@
 #include "agents/registry.h"
 
+#include "agents/drnd.h"
 #include "agents/pbac.h"
 #include "agents/redq.h"
 #include "agents/sac.h"
+#include "agents/td3.h"
 #include "core/error.h"
 #include "core/strings.h"
 
@@ -18,6 +20,9 @@ constexpr AlgorithmInfo kAlgorithms[] = {
     {"pbac", "PAC-Bayesian actor-critic, PBAC-paper (algorithms.md §2)", &Make<PbacConfig, Pbac>},
     {"sac", "soft actor-critic, ObjectRL's (§3)", &Make<SacConfig, Sac>},
     {"redq", "REDQ: 10 critics, min of 2 drawn, 20 updates per step (§4)", &Make<RedqConfig, Sac>},
+    {"td3", "TD3 with the target actor (§9)", &Make<Td3Config, Td3>},
+    {"drnd", "DRND: SAC with the distillation bonus subtracted in the target (§5)",
+     &Make<DrndConfig, Drnd>},
 };
 
 }  // namespace

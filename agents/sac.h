@@ -44,11 +44,6 @@ enum class SubsetDraw { kDistinct, kWithReplacement };  // REDQ: randperm (Objec
 enum class CriticReduce { kMin, kMean };                // the actor objective over critics
 enum class SacEvalAction { kMean, kSampleMean };        // tanh(μ); mean of 100 samples
 
-inline NetworkConfig ReluNetwork() {
-  return {.hidden_dim = 256, .num_layers = 3, .activation = kernels::Activation::kRelu,
-          .layer_norm = false};
-}
-
 struct SacConfig {
   const char* algorithm = "sac";  // the registry name (exports, messages); not a key
   int num_critics = 2;

@@ -1,0 +1,268 @@
+#include "agents/td3.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "agents/state_io.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+
+void Td3Config::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
+  RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
+  for (auto [key, v] : {std::pair{"model.exploration_noise", exploration_noise},
+                        std::pair{"model.target_noise", target_noise},
+                        std::pair{"model.target_noise_clip", target_noise_clip}}) {
+    RequireConfig(v >= 0 && std::isfinite(v), key, v, "a finite value >= 0");
+  }
+  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
+  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
+                "a finite value > 0");
+  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
+                "a finite value > 0");
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+void RegisterSettings(core::Settings& s, Td3Config& c) {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddInt("model.num_critics", &c.num_critics, "critics (the target takes their min)")
+      .Range(1, 1024);
+  s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor step").Min(1);
+  s.AddDouble("model.exploration_noise", &c.exploration_noise, "σ of the acting noise").Min(0);
+  s.AddDouble("model.target_noise", &c.target_noise, "σ of the target-policy smoothing noise")
+      .Min(0);
+  s.AddDouble("model.target_noise_clip", &c.target_noise_clip, "clip of the smoothing noise")
+      .Min(0);
+  s.AddEnum("model.target_policy", &c.target_policy,
+            {{"target_actor", TargetPolicy::kTargetActor},
+             {"online_actor", TargetPolicy::kOnlineActor}},
+            "actor of the Bellman target (online_actor = ObjectRL)");
+  s.AddEnum("model.target_update", &c.target_update,
+            {{"every_update", CriticTargetUpdate::kEveryUpdate},
+             {"with_actor", CriticTargetUpdate::kWithActor}},
+            "when the critic targets move (with_actor = the original TD3)");
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  s.AddEnum("model.target_init", &c.target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            "target critics start as copies or independent nets");
+}
+
+Td3::Td3(const Td3Config& config, const AgentDims& dims)
+    : config_((config.Validate(), config)),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      critics_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = config.num_critics,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .target_init = config.target_init},
+                              obs_dim_, act_dim_, config.batch_size, init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_heads = 1,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = ActorKind::kDeterministic,
+                               .deterministic_clamp = 1.0f,
+                               .with_target = true},
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
+      }()),
+      noise_(seed_, num_envs_, /*max_eval_rows=*/0) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  const size_t B = config.batch_size, N = config.num_critics, A = act_dim_;
+  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+  heads_.assign(rows, 0);
+  eps_.resize(rows * A);
+  next_action_.resize(B * A);
+  q_next_.resize(N * B);
+  y_.resize(B);
+  q_.resize(N * B);
+  dq_.resize(N * B);
+  a_pi_.resize(B * A);
+  q_pi_.resize(N * B);
+  dq_pi_.resize(N * B);
+  d_a_.resize(B * A);
+  ListMetrics();
+}
+
+void Td3::ListMetrics() {
+  metric_list_ = {{{"critic_loss", last_.critic_loss}, {"actor_loss", last_.actor_loss},
+                   {"qf_mean", last_.q_mean}, {"target_mean", last_.target_mean}}};
+}
+
+void Td3::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+              std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
+                 episode_start.size() == static_cast<size_t>(num_envs_),
+             "Act needs {} rows", num_envs_);
+  actor_.Forward(pool, obs);
+  actor_.SampleRowHeads(heads_.data(), nullptr, actions.data, nullptr);
+  for (int i = 0; i < num_envs_; ++i) {
+    float* a = actions.row(i);
+    kernels::FillStandardNormal(noise_.env(i), {eps_.data(), size_t(act_dim_)});
+    for (int j = 0; j < act_dim_; ++j) {
+      a[j] = std::clamp(a[j] + static_cast<float>(config_.exploration_noise) * eps_[j], -1.0f,
+                        1.0f);
+    }
+  }
+}
+
+void Td3::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                  core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows >= 1 && obs.rows <= max_eval_batch_ && actions.rows == obs.rows &&
+                 actions.cols == act_dim_,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  actor_.Forward(pool, obs);
+  actor_.HeadMeans(actions.data);
+}
+
+std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                    core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = act_dim_;
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
+             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
+             batch.act_dim, config_.batch_size, obs_dim_, A);
+  // 1. Target with the smoothed target policy.
+  PhaseTimer::Switch(timer, kPhaseTarget);
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+                              static_cast<uint64_t>(update_index_), B, A,
+                              {eps_.data(), size_t(B) * A}, &pool);
+  if (config_.target_policy == TargetPolicy::kTargetActor) {
+    actor_.ForwardTarget(pool, batch.next_obs_view());
+  } else {
+    actor_.Forward(pool, batch.next_obs_view());
+  }
+  actor_.SampleRowHeads(heads_.data(), nullptr, next_action_.data(), nullptr);
+  const float sigma = static_cast<float>(config_.target_noise);
+  const float clip = static_cast<float>(config_.target_noise_clip);
+  for (size_t i = 0; i < size_t(B) * A; ++i) {
+    next_action_[i] = std::clamp(next_action_[i] + std::clamp(sigma * eps_[i], -clip, clip),
+                                 -1.0f, 1.0f);
+  }
+  critics_.TargetQ(pool, batch.next_obs_view(), {next_action_.data(), B, A}, q_next_.data());
+  double y_sum = 0;
+  for (int b = 0; b < B; ++b) {
+    float q_min = q_next_[b];
+    for (int k = 1; k < N; ++k) q_min = std::min(q_min, q_next_[size_t(k) * B + b]);
+    const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+    y_[b] = static_cast<float>(batch.reward[b] + config_.gamma * not_done * q_min);
+    y_sum += y_[b];
+  }
+  last_.target_mean = y_sum / B;
+
+  // 2. Critics.
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  double loss = 0, q_sum = 0;
+  for (int k = 0; k < N; ++k) {
+    for (int b = 0; b < B; ++b) {
+      const double diff = double{q_[size_t(k) * B + b]} - y_[b];
+      loss += diff * diff;
+      q_sum += q_[size_t(k) * B + b];
+      dq_[size_t(k) * B + b] = static_cast<float>(2.0 * diff / B);
+    }
+  }
+  last_.critic_loss = loss / B;
+  last_.q_mean = q_sum / (double(N) * B);
+  RequireFinite(last_.critic_loss, "critic loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
+
+  // 3. Delayed actor: −mean_b Q_1(s, μ(s)). All critics are evaluated (one fused pass); only
+  // the first one's output carries a gradient.
+  last_.actor_updated = update_index_ % config_.policy_delay == 0;
+  if (last_.actor_updated) {
+    PhaseTimer::Switch(timer, kPhaseActor);
+    actor_.Forward(pool, batch.obs_view());
+    actor_.SampleAllHeads(pool, nullptr, a_pi_.data(), nullptr);
+    critics_.PolicyQ(pool, batch.obs_view(), a_pi_.data(), /*shared=*/true, q_pi_.data());
+    double actor_loss = 0;
+    for (int b = 0; b < B; ++b) actor_loss -= q_pi_[b];
+    last_.actor_loss = actor_loss / B;
+    RequireFinite(last_.actor_loss, "actor loss", update_index_);
+    std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
+    std::fill(dq_pi_.begin(), dq_pi_.begin() + B, static_cast<float>(-1.0 / B));
+    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
+    actor_.Backward(pool, d_a_.data(), nullptr);
+    PhaseTimer::Switch(timer, kPhaseOptimizers);
+    actor_.Step(pool);
+    PhaseTimer::Switch(timer, kPhasePolyak);
+    actor_.UpdateTarget(pool, config_.tau);
+  }
+  // 4. Critic targets.
+  if (last_.actor_updated || config_.target_update == CriticTargetUpdate::kEveryUpdate) {
+    PhaseTimer::Switch(timer, kPhasePolyak);
+    critics_.UpdateTargets(pool, config_.tau);
+  }
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Td3::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  noise_.SaveState(w, prefix);
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+  core::AddValue(w, SectionName(prefix, "last_actor_loss"), last_.actor_loss);
+}
+
+void Td3::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  noise_.LoadState(r, prefix);
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+  last_.actor_loss = core::ReadValue<double>(r, SectionName(prefix, "last_actor_loss"));
+}
+
+ExportLayout Td3::Export() {
+  ExportLayout layout{.algorithm = "td3", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
+                     {"actor_target", actor_.mlp().shape(), actor_.target_params(), false, true},
+                     {"critic", critics_.mlp().shape(), critics_.params()},
+                     {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
+                      true}};
+  layout.metadata = {{"num_critics", std::to_string(config_.num_critics)}};
+  layout.informational = {
+      {"target_policy",
+       config_.target_policy == TargetPolicy::kTargetActor ? "target_actor" : "online_actor"}};
+  return layout;
+}
+
+std::vector<GemmPass> Td3::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const int B = config_.batch_size, d = config_.policy_delay;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, critic, B, G::kForward},
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward, 0, d},
+          {kPhaseActor, critic, B, G::kForward, 0, d},
+          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_, d},
+          {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
+}
+
+}  // namespace pbac::agents

@@ -1,0 +1,107 @@
+// TD3, twin delayed DDPG (algorithms.md §9), on the shared critic ensemble and a deterministic
+// tanh actor with a Polyak target.
+//
+// One update u on a batch (s, a, r, s', d):
+//   1. target: ε ~ N(0, σ_t²) clipped to ±c (noise (seed, kTargetNoise, 0) at block u),
+//        a' = clip(μ̄(s') + ε, −1, 1),  y_b = r_b + γ(1 − d_b) min_k Q̄_k(s'_b, a'_b)
+//      with the target actor μ̄ (standard TD3; target_policy = online uses the online actor μ,
+//      as ObjectRL's act_target does);
+//   2. critic: L_Q = Σ_k (1/B) Σ_b (Q_k(s_b, a_b) − y_b)², one Adam step;
+//   3. every policy_delay-th update (u % policy_delay == 0): L_π = −mean_b Q_1(s_b, μ(s_b))
+//      (the first critic only), one Adam step, then the target actor's Polyak step;
+//   4. the critic targets' Polyak step: every update (ObjectRL, target_update = every_update) or
+//      with the actor step only (the original TD3, with_actor).
+// Acting: a = clip(μ(s) + N(0, σ_e²), −1, 1), noise from per-env streams (seed, kPolicyNoise,
+// env); evaluation: μ(s). Defaults: ObjectRL's: 2 critics, relu 3 x 256 without LayerNorm,
+// σ_e = 0.1, σ_t = 0.2, c = 0.5, policy_delay 2, the actor μ = tanh(o) without PAC's clamp.
+//
+// Export (safetensors): actor.{l} (out A: μ = tanh(out)), actor_target.{l}, critic.{k}.{l},
+// critic_target.{k}.{l}; metadata num_critics, target_policy.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "agents/agent.h"
+#include "agents/critic_ensemble.h"
+#include "agents/multi_head_actor.h"
+#include "agents/policy_noise.h"
+
+namespace pbac::agents {
+
+enum class TargetPolicy { kTargetActor, kOnlineActor };  // online = ObjectRL's quirk
+enum class CriticTargetUpdate { kEveryUpdate, kWithActor };  // every update = ObjectRL
+
+struct Td3Config {
+  int num_critics = 2;
+  int policy_delay = 2;
+  double exploration_noise = 0.1;  // σ_e
+  double target_noise = 0.2;       // σ_t
+  double target_noise_clip = 0.5;  // c
+  TargetPolicy target_policy = TargetPolicy::kTargetActor;
+  CriticTargetUpdate target_update = CriticTargetUpdate::kEveryUpdate;
+  double gamma = 0.99;
+  double tau = 0.005;
+  int batch_size = 256;
+  double actor_lr = 3e-4;
+  double critic_lr = 3e-4;
+  NetworkConfig actor_network = ReluNetwork();
+  NetworkConfig critic_network = ReluNetwork();
+  TargetInit target_init = TargetInit::kCopy;
+
+  void Validate() const;  // throws core::Error(kUsage) naming the key
+};
+
+void RegisterSettings(core::Settings& s, Td3Config& c);
+
+struct Td3UpdateMetrics {
+  double critic_loss = 0, actor_loss = 0, q_mean = 0, target_mean = 0;
+  bool actor_updated = false;  // false: actor_loss is the last actor step's
+};
+
+class Td3 final : public Agent {
+ public:
+  Td3(const Td3Config& config, const AgentDims& dims);
+
+  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
+  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
+  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+               core::MatrixView<float> actions) override;
+  // Metrics: critic_loss, actor_loss, qf_mean, target_mean.
+  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                 core::PhaseTimer* timer = nullptr) override;
+  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
+  int batch_size() const override { return config_.batch_size; }
+  int64_t num_updates() const override { return update_index_; }
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
+  ExportLayout Export() override;
+  std::vector<GemmPass> UpdateGemms() const override;
+
+  const Td3Config& config() const { return config_; }
+  const Td3UpdateMetrics& last_metrics() const { return last_; }
+  CriticEnsemble& critics() { return critics_; }
+  MultiHeadActor& actor() { return actor_; }
+
+ private:
+  void ListMetrics();
+
+  Td3Config config_;
+  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
+  uint64_t seed_;
+  CriticEnsemble critics_;
+  MultiHeadActor actor_;
+  PolicyNoise noise_;
+  int64_t update_index_ = 0;
+  Td3UpdateMetrics last_;
+  std::array<Metric, 4> metric_list_;
+  std::vector<int> heads_;
+  std::vector<float> eps_, next_action_, q_next_, y_, q_, dq_, a_pi_, q_pi_, dq_pi_, d_a_;
+};
+
+}  // namespace pbac::agents
