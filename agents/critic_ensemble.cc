@@ -38,6 +38,25 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
   } else {
     mlp_.InitParameters(target_params_.data(), init_rng);
   }
+  PBAC_CHECK(config.prior_scale >= 0, "prior_scale {}", config.prior_scale);
+  if (config.prior_scale > 0) {
+    prior_params_.resize(mlp_.num_params());
+    mlp_.InitParameters(prior_params_.data(), init_rng);
+    prior_ws_ = std::make_unique<kernels::EnsembleWorkspace>(mlp_, max_batch);
+    prior_policy_ws_ = std::make_unique<kernels::EnsembleWorkspace>(mlp_, max_batch);
+    prior_q_.resize(static_cast<size_t>(config.num_critics) * max_batch);
+    prior_d_actions_.resize(static_cast<size_t>(config.num_critics) * max_batch * act_dim);
+  }
+  if (config.per_critic_target_actions) target_per_critic_input_.resize(policy_input_.size());
+}
+
+void CriticEnsemble::AddPrior(core::ThreadPool& pool, const kernels::EnsembleInput& x, float* q,
+                              kernels::EnsembleWorkspace* ws) {
+  if (prior_params_.empty()) return;
+  mlp_.Forward(prior_params_.data(), x, prior_q_.data(), ws, pool);
+  const float beta = static_cast<float>(config_.prior_scale);
+  const int64_t n = int64_t{config_.num_critics} * x.batch_size;
+  for (int64_t i = 0; i < n; ++i) q[i] += beta * prior_q_[i];
 }
 
 int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
@@ -68,8 +87,20 @@ void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const floa
                              core::MatrixView<const float> next_action, float* q_next) {
   const int batch = BatchOf(next_obs);
   Concat(pool, next_obs, next_action.data, false, target_input_);
-  mlp_.Forward(target_params_.data(), kernels::SharedInput(target_input_.data(), batch), q_next,
-               &target_ws_, pool);
+  const kernels::EnsembleInput x = kernels::SharedInput(target_input_.data(), batch);
+  mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
+  AddPrior(pool, x, q_next, prior_ws_.get());
+}
+
+void CriticEnsemble::TargetQPerCritic(core::ThreadPool& pool,
+                                      core::MatrixView<const float> next_obs,
+                                      const float* next_actions, float* q_next) {
+  PBAC_CHECK(config_.per_critic_target_actions, "TargetQPerCritic needs per_critic_target_actions");
+  const int batch = BatchOf(next_obs);
+  Concat(pool, next_obs, next_actions, true, target_per_critic_input_);
+  const kernels::EnsembleInput x = kernels::PerMemberInput(target_per_critic_input_.data(), batch);
+  mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
+  AddPrior(pool, x, q_next, prior_ws_.get());
 }
 
 void CriticEnsemble::TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
@@ -91,8 +122,9 @@ void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<con
                                     core::MatrixView<const float> action, float* q) {
   loss_batch_ = BatchOf(obs);
   Concat(pool, obs, action.data, false, loss_input_);
-  mlp_.Forward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), q,
-               &loss_ws_, pool);
+  const kernels::EnsembleInput x = kernels::SharedInput(loss_input_.data(), loss_batch_);
+  mlp_.Forward(params_.data(), x, q, &loss_ws_, pool);
+  AddPrior(pool, x, q, prior_ws_.get());  // the prior is frozen: no cache kept for Backward
 }
 
 void CriticEnsemble::Backward(core::ThreadPool& pool, const float* dq) {
@@ -119,6 +151,7 @@ void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const floa
                                             : kernels::InputMode::kPerMember,
                                      policy_batch_};
   mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
+  AddPrior(pool, input, q, prior_policy_ws_.get());
 }
 
 void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions) {
@@ -127,8 +160,16 @@ void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, f
                                      policy_shared_ ? kernels::InputMode::kShared
                                                     : kernels::InputMode::kPerMember,
                                      policy_batch_};
-  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr,
-                {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
+  const kernels::InputGradRange action_cols{obs_dim_, obs_dim_ + act_dim_};
+  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr, action_cols,
+                d_actions, pool);
+  if (!prior_params_.empty()) {  // d(β p)/da = β dp/da
+    mlp_.Backward(prior_params_.data(), input, *prior_policy_ws_, dq, nullptr, action_cols,
+                  prior_d_actions_.data(), pool);
+    const int64_t n = int64_t{policy_shared_ ? 1 : config_.num_critics} * policy_batch_ * act_dim_;
+    const float beta = static_cast<float>(config_.prior_scale);
+    for (int64_t i = 0; i < n; ++i) d_actions[i] += beta * prior_d_actions_[i];
+  }
   policy_batch_ = 0;
 }
 

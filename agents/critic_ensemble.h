@@ -16,6 +16,7 @@
 // pool for the kernels.
 #pragma once
 
+#include <memory>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -38,6 +39,11 @@ struct CriticEnsembleConfig {
   kernels::AdamConfig adam;
   TargetInit target_init = TargetInit::kCopy;
   int max_target_subset = 0;  // most members TargetQSubset evaluates (0: it is not used)
+  // BootDQN-P's randomized priors: Q_k = f_k + prior_scale·p_k, p_k a frozen net of the same
+  // topology drawn after the online and target nets; online and target critics alike, and
+  // dQ/da includes the prior's. 0: no priors.
+  double prior_scale = 0.0;
+  bool per_critic_target_actions = false;  // TargetQ may take [K x B x A] actions
 };
 
 class CriticEnsemble {
@@ -55,6 +61,9 @@ class CriticEnsemble {
   // Target networks at (s', a'): q_next [K x B].
   void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                core::MatrixView<const float> next_action, float* q_next);
+  // Target network k at (s'_b, a'_kb): actions [K x B x A] (per_critic_target_actions).
+  void TargetQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
+                        const float* next_actions, float* q_next);
   // Target networks `members[0..count)` (count <= max_target_subset; repeats allowed) at
   // (s', a'): q_next [count x B], row i for members[i]. Only those members are evaluated.
   void TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
@@ -84,6 +93,8 @@ class CriticEnsemble {
   std::span<const float> params() const { return params_; }
   std::span<const float> target_params() const { return target_params_; }
   std::span<const float> grads() const { return grads_; }
+  std::span<float> prior_params() { return prior_params_; }  // empty: no priors
+  std::span<const float> prior_params() const { return prior_params_; }
 
   // Checkpoint sections prefix.{params, target, adam.*} (agents/state_io.h).
   void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
@@ -94,6 +105,9 @@ class CriticEnsemble {
   // Writes [s, a] rows into `dst` (B x (S + A)); actions per critic when per_critic.
   void Concat(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
               bool per_critic, std::vector<float>& dst) const;
+  // q += prior_scale · p(x) when there are priors; `ws` keeps the prior's cache.
+  void AddPrior(core::ThreadPool& pool, const kernels::EnsembleInput& x, float* q,
+                kernels::EnsembleWorkspace* ws);
 
   CriticEnsembleConfig config_;
   int obs_dim_, act_dim_, max_batch_;
@@ -105,6 +119,10 @@ class CriticEnsemble {
   std::vector<kernels::EnsembleMlp> subset_mlps_;
   std::vector<kernels::EnsembleWorkspace> subset_ws_;
   std::vector<float> subset_params_;
+  // Priors (prior_scale > 0): parameters, a workspace for forwards without backward, one for
+  // PolicyQ's (PolicyActionGrad goes through it), and scratch.
+  std::vector<float> prior_params_, prior_q_, prior_d_actions_, target_per_critic_input_;
+  std::unique_ptr<kernels::EnsembleWorkspace> prior_ws_, prior_policy_ws_;
   std::vector<float> loss_input_, target_input_, policy_input_;
   int loss_batch_ = 0, policy_batch_ = 0;
   bool has_grads_ = false;  // Backward ran since the last Step

@@ -148,8 +148,7 @@ void Drnd::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
   core::AddArray(w, SectionName(p, "params"), std::span<const float>(predictor_params_));
   SaveAdam(w, p, predictor_adam_);
   SaveStreams(w, SectionName(prefix, "drnd_rng"), {&predictor_rng_, 1});
-  core::AddArray(w, SectionName(prefix, "drnd_metrics"),
-                 std::span<const double>(std::array{bonus_mean_, predictor_loss_}));
+  core::AddValue(w, SectionName(prefix, "drnd_metrics"), std::array{bonus_mean_, predictor_loss_});
 }
 
 void Drnd::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
@@ -158,8 +157,7 @@ void Drnd::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   core::ReadArray(r, SectionName(p, "params"), std::span<float>(predictor_params_));
   LoadAdam(r, p, predictor_adam_);
   LoadStreams(r, SectionName(prefix, "drnd_rng"), {&predictor_rng_, 1});
-  std::array<double, 2> m{};
-  core::ReadArray(r, SectionName(prefix, "drnd_metrics"), std::span<double>(m));
+  const auto m = core::ReadValue<std::array<double, 2>>(r, SectionName(prefix, "drnd_metrics"));
   bonus_mean_ = m[0];
   predictor_loss_ = m[1];
   ListMetrics();

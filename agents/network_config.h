@@ -13,9 +13,9 @@ struct NetworkConfig {
   bool layer_norm = true;
 
   void Validate(const char* prefix) const {
-    core::RequireConfig(hidden_dim >= 1, std::string(prefix) + ".hidden_dim", hidden_dim,
+    core::RequireConfig(hidden_dim >= 1, std::string(prefix) + "_hidden_dim", hidden_dim,
                         "an integer >= 1");
-    core::RequireConfig(num_layers >= 1, std::string(prefix) + ".num_layers", num_layers,
+    core::RequireConfig(num_layers >= 1, std::string(prefix) + "_num_layers", num_layers,
                         "an integer >= 1");
   }
   kernels::EnsembleMlpShape Shape(int members, int in_dim, int out_dim) const {

@@ -13,6 +13,7 @@ PolicyNoise::PolicyNoise(uint64_t seed, int num_envs, int max_eval_rows) : seed_
 
 void PolicyNoise::BeginEvaluation(uint64_t evaluation) {
   PBAC_CHECK(evaluation < (uint64_t{1} << 32), "evaluation index {} too large", evaluation);
+  evaluation_ = evaluation;
   for (size_t r = 0; r < eval_.size(); ++r) {
     eval_[r] = core::RngStream(seed_, core::StreamPurpose::kEvalNoise, (evaluation << 32) | r);
   }
@@ -21,10 +22,12 @@ void PolicyNoise::BeginEvaluation(uint64_t evaluation) {
 void PolicyNoise::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
   SaveStreams(w, SectionName(prefix, "act_noise"), env_);
   SaveStreams(w, SectionName(prefix, "eval_noise"), eval_);
+  core::AddValue(w, SectionName(prefix, "evaluation"), evaluation_);
 }
 
 void PolicyNoise::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   LoadStreams(r, SectionName(prefix, "act_noise"), env_);
+  BeginEvaluation(core::ReadValue<uint64_t>(r, SectionName(prefix, "evaluation")));
   LoadStreams(r, SectionName(prefix, "eval_noise"), eval_);
 }
 

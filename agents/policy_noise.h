@@ -21,12 +21,14 @@ class PolicyNoise {
   core::RngStream& eval(int row) { return eval_[row]; }
   void BeginEvaluation(uint64_t evaluation);
 
-  // Sections prefix.act_noise and prefix.eval_noise.
+  // Sections prefix.act_noise, prefix.eval_noise and prefix.evaluation (the streams' key: a
+  // load rebuilds them for that evaluation, then restores their positions).
   void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
   void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
   uint64_t seed_;
+  uint64_t evaluation_ = 0;
   std::vector<core::RngStream> env_, eval_;
 };
 

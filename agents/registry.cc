@@ -1,5 +1,6 @@
 #include "agents/registry.h"
 
+#include "agents/bootdqnp.h"
 #include "agents/drnd.h"
 #include "agents/pbac.h"
 #include "agents/redq.h"
@@ -23,6 +24,8 @@ constexpr AlgorithmInfo kAlgorithms[] = {
     {"td3", "TD3 with the target actor (§9)", &Make<Td3Config, Td3>},
     {"drnd", "DRND: SAC with the distillation bonus subtracted in the target (§5)",
      &Make<DrndConfig, Drnd>},
+    {"bootdqnp", "BootDQN-P: K critics with frozen priors, head k with critic k (§6)",
+     &Make<BootDqnPConfig, BootDqnP>},
 };
 
 }  // namespace

@@ -317,9 +317,8 @@ void Sac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
   noise_.SaveState(w, prefix);
   SaveStreams(w, SectionName(prefix, "member_rng"), {&member_rng_, 1});
   core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-  core::AddArray(w, SectionName(prefix, "last_actor_metrics"),
-                 std::span<const double>(std::array{last_.actor_loss, last_.alpha_loss,
-                                                    last_.log_pi_mean}));
+  core::AddValue(w, SectionName(prefix, "last_actor_metrics"),
+                 std::array{last_.actor_loss, last_.alpha_loss, last_.log_pi_mean});
 }
 
 void Sac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
@@ -329,11 +328,12 @@ void Sac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
   noise_.LoadState(r, prefix);
   LoadStreams(r, SectionName(prefix, "member_rng"), {&member_rng_, 1});
   update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
-  std::array<double, 3> actor_metrics{};
-  core::ReadArray(r, SectionName(prefix, "last_actor_metrics"), std::span<double>(actor_metrics));
+  const auto actor_metrics =
+      core::ReadValue<std::array<double, 3>>(r, SectionName(prefix, "last_actor_metrics"));
   last_.actor_loss = actor_metrics[0];
   last_.alpha_loss = actor_metrics[1];
   last_.log_pi_mean = actor_metrics[2];
+  ListMetrics();
 }
 
 ExportLayout Sac::Export() {

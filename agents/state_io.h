@@ -20,7 +20,9 @@ using core::SectionName;
 void SaveAdam(core::CheckpointWriter& w, std::string_view prefix, const kernels::AdamState& adam);
 void LoadAdam(const core::CheckpointReader& r, std::string_view prefix, kernels::AdamState& adam);
 
-// The states of `streams`, in order, as one section.
+// The states of `streams`, in order, as one section. A state is a position, not a key: load
+// into streams built with the same keys (whoever re-keys streams saves what rebuilds the key,
+// as PolicyNoise does with its evaluation index).
 void SaveStreams(core::CheckpointWriter& w, std::string_view name,
                  std::span<const core::RngStream> streams);
 void LoadStreams(const core::CheckpointReader& r, std::string_view name,

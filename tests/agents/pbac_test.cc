@@ -2,7 +2,7 @@
 // double-precision computations (algorithms.md §2.3-§2.8, §1.2a, §1.5):
 // - Bellman target, critic loss and critic Adam step from the pre-update parameters, through the
 //   scalar oracles kernels::ref::EnsembleForward/EnsembleBackward<double> and ref::PbacLoss,
-//   with a squashed-Gaussian head, softplus log-prob and Adam written out here;
+//   with the squashed-Gaussian head, softplus log-prob and Adam of tests/agents/agent_reference.h;
 // - actor loss from the post-critic-step critics, its gradient by central finite differences of
 //   that loss (double), the actor's Adam step; α loss and the log α Adam step; Polyak;
 // - the head schedule (directly and through Act), evaluation averaging, the switches,
@@ -35,6 +35,7 @@
 #include "kernels/ref/ensemble_mlp_ref.h"
 #include "kernels/ref/pbac_loss_ref.h"
 #include "kernels/squashed_gaussian.h"
+#include "tests/agents/agent_reference.h"
 
 namespace pbac::agents {
 namespace {
@@ -42,20 +43,21 @@ namespace {
 using core::StreamPurpose;
 using kernels::Activation;
 using kernels::InputMode;
-using Vec = std::vector<double>;
+using test::AdamDouble;
+using test::CentralDifferences;
+using test::ConcatInput;
+using test::Contains;
+using test::Copy;
+using test::ExpectClose;
+using test::MaxAbs;
+using test::SameBytes;
+using test::ToDouble;
+using test::Vec;
 
 constexpr int kObs = 3;
 constexpr int kAct = 2;
 constexpr uint64_t kSeed = 20240611;
 
-Vec ToDouble(std::span<const float> x) { return Vec(x.begin(), x.end()); }
-std::vector<float> Copy(std::span<const float> x) { return {x.begin(), x.end()}; }
-bool SameBytes(std::span<const float> a, std::span<const float> b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-}
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 // One update; its typed metrics.
 PbacUpdateMetrics UpdateAndReport(Pbac& agent, core::ThreadPool& pool, const SampledBatch& batch,
                                   core::PhaseTimer* timer = nullptr) {
@@ -95,28 +97,8 @@ PbacConfig ObjectRlConfig(int K = 4, int B = 5) {
   return c;
 }
 
-// Rows b % 6: 1 terminated, 2 truncated, 4 both, 5 truncated.
-SampledBatch MakeBatch(int B, uint64_t salt) {
-  SampledBatch batch(B, kObs, kAct);
-  core::RngStream rng(salt, StreamPurpose::kTest, 7);
-  for (float& x : batch.obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
-  for (float& x : batch.action) x = static_cast<float>(rng.Uniform(-0.95, 0.95));
-  for (float& x : batch.reward) x = static_cast<float>(rng.Uniform(-1.0, 2.0));
-  for (float& x : batch.next_obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
-  for (int b = 0; b < B; ++b) {
-    batch.terminated[b] = (b % 6 == 1 || b % 6 == 4) ? 1 : 0;
-    batch.truncated[b] = (b % 6 == 2 || b % 6 == 4 || b % 6 == 5) ? 1 : 0;
-    batch.indices[b] = b;
-  }
-  return batch;
-}
-
-std::vector<float> RandomObs(int rows, uint64_t salt) {
-  std::vector<float> obs(static_cast<size_t>(rows) * kObs);
-  core::RngStream rng(salt, StreamPurpose::kTest, 8);
-  for (float& x : obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
-  return obs;
-}
+SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
+std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
 // ---------------------------------------------------------------------------------------------
 // An independent double-precision model of the agent's networks.
@@ -155,20 +137,7 @@ struct Model {
       for (int j = 0; j < A; ++j) a[j] = std::clamp(std::tanh(row_out[h * A + j]), -0.9999, 0.9999);
       return 0.0;
     }
-    double log_pi = 0;
-    for (int j = 0; j < A; ++j) {
-      const double mu = row_out[h * 2 * A + j];
-      const double log_std = std::clamp(row_out[h * 2 * A + A + j], -18.0, 4.6);
-      const double sigma = std::exp(log_std);
-      const double u = mu + sigma * double{eps[j]};
-      a[j] = std::tanh(u);
-      const double z = (u - mu) / sigma;
-      const double log_normal = -0.5 * z * z - log_std - 0.5 * std::log(2 * std::numbers::pi);
-      const double x = -2 * u;
-      const double softplus = x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
-      log_pi += log_normal - 2 * (std::log(2.0) - u - softplus);
-    }
-    return log_pi;
+    return test::SquashedSample(row_out + h * 2 * A, A, eps, a);
   }
   Vec HeadMean(const double* row_out, int h) const {
     Vec a(A);
@@ -179,68 +148,6 @@ struct Model {
     return a;
   }
 };
-
-// [copies x B x (S+A)] rows [s_b, a_(k)b].
-Vec ConcatInput(const float* obs, const Vec& actions, int B, int copies, int S, int A) {
-  Vec x(static_cast<size_t>(copies) * B * (S + A));
-  for (int k = 0; k < copies; ++k) {
-    for (int b = 0; b < B; ++b) {
-      double* row = &x[(static_cast<size_t>(k) * B + b) * (S + A)];
-      for (int i = 0; i < S; ++i) row[i] = obs[b * S + i];
-      for (int j = 0; j < A; ++j) row[S + j] = actions[(static_cast<size_t>(k) * B + b) * A + j];
-    }
-  }
-  return x;
-}
-
-// torch.optim.Adam, in double: the step being taken is t (>= 1).
-void AdamDouble(const kernels::AdamConfig& c, int64_t t, Vec& p, Vec& m, Vec& v, const Vec& g) {
-  const double bc1 = 1 - std::pow(c.beta1, static_cast<double>(t));
-  const double bc2 = 1 - std::pow(c.beta2, static_cast<double>(t));
-  for (size_t i = 0; i < p.size(); ++i) {
-    m[i] = c.beta1 * m[i] + (1 - c.beta1) * g[i];
-    v[i] = c.beta2 * v[i] + (1 - c.beta2) * g[i] * g[i];
-    p[i] -= (c.lr / bc1) * m[i] / (std::sqrt(v[i]) / std::sqrt(bc2) + c.eps);
-  }
-}
-
-Vec CentralDifferences(const std::function<double(const Vec&)>& f, Vec x, double h) {
-  Vec g(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double x0 = x[i];
-    x[i] = x0 + h;
-    const double fp = f(x);
-    x[i] = x0 - h;
-    const double fm = f(x);
-    x[i] = x0;
-    g[i] = (fp - fm) / (2 * h);
-  }
-  return g;
-}
-
-double MaxAbs(const Vec& v) {
-  double m = 0;
-  for (double x : v) m = std::max(m, std::abs(x));
-  return m;
-}
-
-// Elementwise |actual − expected| <= abs_tol + rel_tol·|expected|; reports the first misses.
-template <typename A>
-void ExpectClose(const A& actual, const Vec& expected, double abs_tol, double rel_tol,
-                 const std::string& what) {
-  ASSERT_EQ(actual.size(), expected.size()) << what;
-  int misses = 0;
-  for (size_t i = 0; i < expected.size(); ++i) {
-    const double d = std::abs(double{actual[i]} - expected[i]);
-    if (!(d <= abs_tol + rel_tol * std::abs(expected[i]))) {
-      if (++misses <= 5) {
-        ADD_FAILURE() << what << "[" << i << "]: " << double{actual[i]} << " vs " << expected[i]
-                      << " (diff " << d << ")";
-      }
-    }
-  }
-  EXPECT_EQ(misses, 0) << what << ": " << misses << " of " << expected.size() << " off";
-}
 
 // Everything an update reads, copied before it runs.
 struct Snapshot {

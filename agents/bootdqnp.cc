@@ -1,0 +1,280 @@
+#include "agents/bootdqnp.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "agents/state_io.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/pbac_loss.h"
+
+namespace pbac::agents {
+namespace {
+
+// [B x K x A] (head-major within a row, the actor's layout) <-> [K x B x A] (critic-major).
+void HeadsToCritics(const float* src, int B, int K, int A, float* dst) {
+  for (int b = 0; b < B; ++b) {
+    for (int k = 0; k < K; ++k) {
+      std::memcpy(&dst[(size_t(k) * B + b) * A], &src[(size_t(b) * K + k) * A], sizeof(float) * A);
+    }
+  }
+}
+void CriticsToHeads(const float* src, int B, int K, int A, float* dst) {
+  for (int b = 0; b < B; ++b) {
+    for (int k = 0; k < K; ++k) {
+      std::memcpy(&dst[(size_t(b) * K + k) * A], &src[(size_t(k) * B + b) * A], sizeof(float) * A);
+    }
+  }
+}
+
+}  // namespace
+
+void BootDqnPConfig::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
+  RequireConfig(prior_scale >= 0 && std::isfinite(prior_scale), "model.prior_scale", prior_scale,
+                "a finite value >= 0");
+  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate < 1, "model.bootstrap_rate",
+                bootstrap_rate, "a value in [0, 1)");
+  RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
+                posterior_sampling_rate, "an integer >= 1");
+  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
+  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
+                "a finite value > 0");
+  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
+                "a finite value > 0");
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddInt("model.num_critics", &c.num_critics, "K: critics, priors and actor heads")
+      .Range(1, 1024);
+  s.AddDouble("model.prior_scale", &c.prior_scale, "β: weight of the frozen prior nets").Min(0);
+  s.AddDouble("model.bootstrap_rate", &c.bootstrap_rate, "κ: mask-out probability")
+      .Min(0)
+      .Below(1);
+  s.AddInt("model.posterior_sampling_rate", &c.posterior_sampling_rate,
+           "policy steps between head resamples")
+      .Min(1);
+  s.AddEnum("model.head_resample", &c.head_resample,
+            {{"psr_and_episode", HeadResample::kPsrAndEpisode},
+             {"every_call", HeadResample::kEveryCall}},
+            "when the acting head is resampled");
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  s.AddEnum("model.target_init", &c.target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            "target critics start as copies or independent nets (independent = ADR)");
+}
+
+BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
+    : config_((config.Validate(), config)),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      critics_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = config.num_critics,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .target_init = config.target_init,
+                               .prior_scale = config.prior_scale,
+                               .per_critic_target_actions = true},
+                              obs_dim_, act_dim_, config.batch_size, init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_heads = config.num_critics,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = ActorKind::kDeterministic},
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
+      }()),
+      schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
+                num_envs_, seed_) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
+  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+  heads_.resize(rows);
+  mask_.resize(K * B);
+  head_actions_.resize(B * K * A);
+  critic_actions_.resize(K * B * A);
+  q_next_.resize(K * B);
+  y_.resize(K * B);
+  q_.resize(K * B);
+  dq_.resize(K * B);
+  q_pi_.resize(K * B);
+  dq_pi_.resize(K * B);
+  d_critic_actions_.resize(K * B * A);
+  d_head_actions_.resize(B * K * A);
+  head_means_.resize(rows * K * A);
+  ListMetrics();
+}
+
+void BootDqnP::ListMetrics() {
+  metric_list_ = {{{"critic_loss", last_.critic_loss}, {"actor_loss", last_.actor_loss},
+                   {"qf_mean", last_.q_mean}, {"target_mean", last_.target_mean},
+                   {"mask_fraction", last_.mask_fraction}}};
+}
+
+void BootDqnP::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                   std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
+                 episode_start.size() == static_cast<size_t>(num_envs_),
+             "Act needs {} rows", num_envs_);
+  for (int i = 0; i < num_envs_; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
+  actor_.Forward(pool, obs);
+  actor_.SampleRowHeads(heads_.data(), nullptr, actions.data, nullptr);
+}
+
+void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                       core::MatrixView<float> actions) {
+  const int rows = static_cast<int>(obs.rows), K = config_.num_critics, A = act_dim_;
+  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows && actions.cols == A,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  actor_.Forward(pool, obs);
+  actor_.HeadMeans(head_means_.data());
+  for (int r = 0; r < rows; ++r) {
+    for (int j = 0; j < A; ++j) {
+      double sum = 0;
+      for (int k = 0; k < K; ++k) sum += head_means_[(size_t(r) * K + k) * A + j];
+      actions.row(r)[j] = static_cast<float>(sum / K);
+    }
+  }
+}
+
+std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                         core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
+             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
+             batch.act_dim, config_.batch_size, obs_dim_, A);
+  const double KB = double(K) * B;
+  // 1. Target: critic k at its own head's action.
+  PhaseTimer::Switch(timer, kPhaseTarget);
+  actor_.Forward(pool, batch.next_obs_view());
+  actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
+  HeadsToCritics(head_actions_.data(), B, K, A, critic_actions_.data());
+  critics_.TargetQPerCritic(pool, batch.next_obs_view(), critic_actions_.data(), q_next_.data());
+  double y_sum = 0;
+  for (int k = 0; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+      const double y = batch.reward[b] + config_.gamma * not_done * q_next_[size_t(k) * B + b];
+      y_[size_t(k) * B + b] = static_cast<float>(y);
+      y_sum += y;
+    }
+  }
+  last_.target_mean = y_sum / KB;
+
+  // 2. Masked critic MSE.
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  kernels::DrawBootstrapMask({{seed_, core::StreamPurpose::kBootstrapMask, 0},
+                              static_cast<uint64_t>(update_index_), config_.bootstrap_rate},
+                             {mask_.data(), K, B});
+  double loss = 0, q_sum = 0;
+  int64_t kept = 0;
+  for (size_t i = 0; i < size_t(K) * B; ++i) {
+    const double diff = double{q_[i]} - y_[i];
+    const double m = mask_[i] ? 1.0 : 0.0;
+    loss += m * diff * diff;
+    q_sum += q_[i];
+    kept += mask_[i] ? 1 : 0;
+    dq_[i] = static_cast<float>(2.0 * m * diff / KB);
+  }
+  last_.critic_loss = loss / KB;
+  last_.q_mean = q_sum / KB;
+  last_.mask_fraction = static_cast<double>(kept) / KB;
+  RequireFinite(last_.critic_loss, "critic loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
+
+  // 3. Actor: head k scored by critic k (prior included).
+  PhaseTimer::Switch(timer, kPhaseActor);
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
+  HeadsToCritics(head_actions_.data(), B, K, A, critic_actions_.data());
+  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), /*shared=*/false, q_pi_.data());
+  double actor_loss = 0;
+  for (float q : q_pi_) actor_loss -= q;
+  last_.actor_loss = actor_loss / KB;
+  RequireFinite(last_.actor_loss, "actor loss", update_index_);
+  std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-1.0 / KB));
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
+  CriticsToHeads(d_critic_actions_.data(), B, K, A, d_head_actions_.data());
+  actor_.Backward(pool, d_head_actions_.data(), nullptr);
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
+
+  // 4. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void BootDqnP::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  schedule_.SaveState(w, SectionName(prefix, "heads"));
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+}
+
+void BootDqnP::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  schedule_.LoadState(r, SectionName(prefix, "heads"));
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+}
+
+ExportLayout BootDqnP::Export() {
+  ExportLayout layout{.algorithm = "bootdqnp", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
+                     {"critic", critic, critics_.params()},
+                     {"critic_target", critic, critics_.target_params(), true, true},
+                     {"critic_prior", critic, critics_.prior_params(), true, true}};
+  layout.metadata = {{"num_critics", std::to_string(config_.num_critics)},
+                     {"prior_scale", fmt::format("{}", config_.prior_scale)}};
+  return layout;
+}
+
+std::vector<GemmPass> BootDqnP::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const int B = config_.batch_size, A = act_dim_;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, critic, B, G::kForward},  // target nets
+          {kPhaseTarget, critic, B, G::kForward},  // priors
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward},
+          {kPhaseActor, critic, B, G::kForward},
+          {kPhaseActor, critic, B, G::kForward},
+          {kPhaseActor, critic, B, G::kBackwardToInput, A},
+          {kPhaseActor, critic, B, G::kBackwardToInput, A},
+          {kPhaseActor, actor, B, G::kBackwardParams}};
+}
+
+}  // namespace pbac::agents

@@ -1,0 +1,144 @@
+// Independent double-precision references and helpers shared by the agent tests (pbac_test.cc,
+// sac_test.cc): synthetic replay batches, the squashed-Gaussian sample and log-prob of §1.2a
+// written out, torch-style Adam, central finite differences and tolerance checks.
+// Header-only; everything here is computed without the agents' own helpers.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <functional>
+#include <numbers>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "agents/replay_buffer.h"
+#include "core/rng.h"
+#include "kernels/optimizers.h"
+
+namespace pbac::agents::test {
+
+using Vec = std::vector<double>;
+
+inline Vec ToDouble(std::span<const float> x) { return Vec(x.begin(), x.end()); }
+inline std::vector<float> Copy(std::span<const float> x) { return {x.begin(), x.end()}; }
+inline bool SameBytes(std::span<const float> a, std::span<const float> b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+inline bool Contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+
+// A synthetic replay batch from (salt, kTest, 7). Rows b % 6: 1 terminated, 2 truncated, 4 both,
+// 5 truncated.
+inline SampledBatch MakeBatch(int B, int obs_dim, int act_dim, uint64_t salt) {
+  SampledBatch batch(B, obs_dim, act_dim);
+  core::RngStream rng(salt, core::StreamPurpose::kTest, 7);
+  for (float& x : batch.obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
+  for (float& x : batch.action) x = static_cast<float>(rng.Uniform(-0.95, 0.95));
+  for (float& x : batch.reward) x = static_cast<float>(rng.Uniform(-1.0, 2.0));
+  for (float& x : batch.next_obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
+  for (int b = 0; b < B; ++b) {
+    batch.terminated[b] = (b % 6 == 1 || b % 6 == 4) ? 1 : 0;
+    batch.truncated[b] = (b % 6 == 2 || b % 6 == 4 || b % 6 == 5) ? 1 : 0;
+    batch.indices[b] = b;
+  }
+  return batch;
+}
+
+// rows x obs_dim observations from (salt, kTest, 8).
+inline std::vector<float> RandomObs(int rows, int obs_dim, uint64_t salt) {
+  std::vector<float> obs(static_cast<size_t>(rows) * obs_dim);
+  core::RngStream rng(salt, core::StreamPurpose::kTest, 8);
+  for (float& x : obs) x = static_cast<float>(rng.Uniform(-1.5, 1.5));
+  return obs;
+}
+
+// [copies x B x (S+A)] rows [s_b, a_(k)b]; actions [copies x B x A].
+inline Vec ConcatInput(const float* obs, const Vec& actions, int B, int copies, int S, int A) {
+  Vec x(static_cast<size_t>(copies) * B * (S + A));
+  for (int k = 0; k < copies; ++k) {
+    for (int b = 0; b < B; ++b) {
+      double* row = &x[(static_cast<size_t>(k) * B + b) * (S + A)];
+      for (int i = 0; i < S; ++i) row[i] = obs[b * S + i];
+      for (int j = 0; j < A; ++j) row[S + j] = actions[(static_cast<size_t>(k) * B + b) * A + j];
+    }
+  }
+  return x;
+}
+
+// One soft squashed-Gaussian head (§1.2a literally): mu_logstd_row holds μ[A] then log σ[A]
+// (log σ clamped to [-18, 4.6]); u = μ + σ ε, a = tanh(u) into a_out[A]; returns
+// log π = Σ_j [log N(u_j; μ_j, σ_j) − 2 (log 2 − u_j − softplus(−2 u_j))].
+inline double SquashedSample(const double* mu_logstd_row, int A, const float* eps, double* a_out) {
+  double log_pi = 0;
+  for (int j = 0; j < A; ++j) {
+    const double mu = mu_logstd_row[j];
+    const double log_std = std::clamp(mu_logstd_row[A + j], -18.0, 4.6);
+    const double sigma = std::exp(log_std);
+    const double u = mu + sigma * double{eps[j]};
+    a_out[j] = std::tanh(u);
+    const double z = (u - mu) / sigma;
+    const double log_normal = -0.5 * z * z - log_std - 0.5 * std::log(2 * std::numbers::pi);
+    const double x = -2 * u;
+    const double softplus = x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
+    log_pi += log_normal - 2 * (std::log(2.0) - u - softplus);
+  }
+  return log_pi;
+}
+
+// torch.optim.Adam, in double: the step being taken is t (>= 1).
+inline void AdamDouble(const kernels::AdamConfig& c, int64_t t, Vec& p, Vec& m, Vec& v,
+                       const Vec& g) {
+  const double bc1 = 1 - std::pow(c.beta1, static_cast<double>(t));
+  const double bc2 = 1 - std::pow(c.beta2, static_cast<double>(t));
+  for (size_t i = 0; i < p.size(); ++i) {
+    m[i] = c.beta1 * m[i] + (1 - c.beta1) * g[i];
+    v[i] = c.beta2 * v[i] + (1 - c.beta2) * g[i] * g[i];
+    p[i] -= (c.lr / bc1) * m[i] / (std::sqrt(v[i]) / std::sqrt(bc2) + c.eps);
+  }
+}
+
+inline Vec CentralDifferences(const std::function<double(const Vec&)>& f, Vec x, double h) {
+  Vec g(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double x0 = x[i];
+    x[i] = x0 + h;
+    const double fp = f(x);
+    x[i] = x0 - h;
+    const double fm = f(x);
+    x[i] = x0;
+    g[i] = (fp - fm) / (2 * h);
+  }
+  return g;
+}
+
+inline double MaxAbs(const Vec& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+// Elementwise |actual − expected| <= abs_tol + rel_tol·|expected|; reports the first misses.
+template <typename A>
+inline void ExpectClose(const A& actual, const Vec& expected, double abs_tol, double rel_tol,
+                        const std::string& what) {
+  ASSERT_EQ(actual.size(), expected.size()) << what;
+  int misses = 0;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    const double d = std::abs(double{actual[i]} - expected[i]);
+    if (!(d <= abs_tol + rel_tol * std::abs(expected[i]))) {
+      if (++misses <= 5) {
+        ADD_FAILURE() << what << "[" << i << "]: " << double{actual[i]} << " vs " << expected[i]
+                      << " (diff " << d << ")";
+      }
+    }
+  }
+  EXPECT_EQ(misses, 0) << what << ": " << misses << " of " << expected.size() << " off";
+}
+
+}  // namespace pbac::agents::test
