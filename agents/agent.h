@@ -113,6 +113,13 @@ class Agent {
   virtual int batch_size() const = 0;
   virtual int64_t num_updates() const = 0;
 
+  // Bytes of masks each stored transition carries (SUNRISE's per-member bootstrap masks, drawn
+  // once at insertion and kept in the replay buffer); 0 for most algorithms.
+  virtual int insertion_mask_width() const { return 0; }
+  // Draws the masks [rows x insertion_mask_width()] of `rows` new transitions (every
+  // transition of an env step, stored or not, so the draws do not depend on physics faults).
+  virtual void DrawInsertionMasks(int /*rows*/, std::span<uint8_t> /*masks*/) {}
+
   // Checkpoint sections under `prefix`.
   virtual void SaveState(core::CheckpointWriter& w, std::string_view prefix) const = 0;
   virtual void LoadState(const core::CheckpointReader& r, std::string_view prefix) = 0;

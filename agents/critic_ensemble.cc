@@ -15,7 +15,7 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
       obs_dim_(obs_dim),
       act_dim_(act_dim),
       max_batch_(max_batch),
-      mlp_(config.network.Shape(config.num_critics, obs_dim + act_dim, 1)),
+      mlp_(config.network.Shape(config.num_critics, obs_dim + act_dim, config.outputs)),
       params_(mlp_.num_params()),
       target_params_(mlp_.num_params()),
       grads_(mlp_.num_params()),
@@ -30,8 +30,14 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
   for (int n = 1; n <= config.max_target_subset; ++n) {
     subset_mlps_.emplace_back(kernels::SubsetShape(mlp_.shape(), n));
   }
-  for (const kernels::EnsembleMlp& m : subset_mlps_) subset_ws_.emplace_back(m, max_batch);
-  if (!subset_mlps_.empty()) subset_params_.resize(subset_mlps_.back().num_params());
+  for (const kernels::EnsembleMlp& m : subset_mlps_) {
+    subset_ws_.emplace_back(m, max_batch);
+    policy_subset_ws_.emplace_back(m, max_batch);
+  }
+  if (!subset_mlps_.empty()) {
+    subset_params_.resize(subset_mlps_.back().num_params());
+    policy_subset_params_.resize(subset_params_.size());
+  }
   mlp_.InitParameters(params_.data(), init_rng);
   if (config.target_init == TargetInit::kCopy) {
     target_params_ = params_;
@@ -44,7 +50,7 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
     mlp_.InitParameters(prior_params_.data(), init_rng);
     prior_ws_ = std::make_unique<kernels::EnsembleWorkspace>(mlp_, max_batch);
     prior_policy_ws_ = std::make_unique<kernels::EnsembleWorkspace>(mlp_, max_batch);
-    prior_q_.resize(static_cast<size_t>(config.num_critics) * max_batch);
+    prior_q_.resize(static_cast<size_t>(config.num_critics) * max_batch * config.outputs);
     prior_d_actions_.resize(static_cast<size_t>(config.num_critics) * max_batch * act_dim);
   }
   if (config.per_critic_target_actions) target_per_critic_input_.resize(policy_input_.size());
@@ -55,7 +61,7 @@ void CriticEnsemble::AddPrior(core::ThreadPool& pool, const kernels::EnsembleInp
   if (prior_params_.empty()) return;
   mlp_.Forward(prior_params_.data(), x, prior_q_.data(), ws, pool);
   const float beta = static_cast<float>(config_.prior_scale);
-  const int64_t n = int64_t{config_.num_critics} * x.batch_size;
+  const int64_t n = int64_t{config_.num_critics} * x.batch_size * config_.outputs;
   for (int64_t i = 0; i < n; ++i) q[i] += beta * prior_q_[i];
 }
 
@@ -145,6 +151,7 @@ void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const floa
                              const float* actions, bool shared, float* q) {
   policy_batch_ = BatchOf(obs);
   policy_shared_ = shared;
+  policy_subset_ = 0;
   Concat(pool, obs, actions, !shared, policy_input_);
   const kernels::EnsembleInput input{policy_input_.data(),
                                      shared ? kernels::InputMode::kShared
@@ -154,8 +161,35 @@ void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const floa
   AddPrior(pool, input, q, prior_policy_ws_.get());
 }
 
+void CriticEnsemble::PolicyQSubset(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                                   const float* actions, const int* members, int count,
+                                   float* q) {
+  PBAC_CHECK(count >= 1 && count <= config_.max_target_subset && prior_params_.empty(),
+             "PolicyQSubset of {} members, configured for up to {} (and no priors)", count,
+             config_.max_target_subset);
+  policy_batch_ = BatchOf(obs);
+  policy_shared_ = true;
+  policy_subset_ = count;
+  Concat(pool, obs, actions, false, policy_input_);
+  kernels::GatherMembers(mlp_.shape(), params_.data(), members, count,
+                         policy_subset_params_.data());
+  subset_mlps_[count - 1].Forward(policy_subset_params_.data(),
+                                  kernels::SharedInput(policy_input_.data(), policy_batch_), q,
+                                  &policy_subset_ws_[count - 1], pool);
+}
+
 void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions) {
   PBAC_CHECK(policy_batch_ > 0, "PolicyActionGrad without PolicyQ");
+  if (policy_subset_ > 0) {
+    const int n = policy_subset_;
+    subset_mlps_[n - 1].Backward(policy_subset_params_.data(),
+                                 kernels::SharedInput(policy_input_.data(), policy_batch_),
+                                 policy_subset_ws_[n - 1], dq, nullptr,
+                                 {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
+    policy_batch_ = 0;
+    policy_subset_ = 0;
+    return;
+  }
   const kernels::EnsembleInput input{policy_input_.data(),
                                      policy_shared_ ? kernels::InputMode::kShared
                                                     : kernels::InputMode::kPerMember,

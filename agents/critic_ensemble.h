@@ -10,6 +10,7 @@
 //   critics.PolicyActionGrad(pool, dq_pi, d_actions);          // dQ/da for the actor loss
 //   critics.UpdateTargets(pool, tau);                          // Polyak
 //
+// With outputs = O > 1 (BEN), every q and dq above is [K x B x O] instead of [K x B].
 // All K critics live in one kernels::EnsembleMlp (one fused pass, no per-critic loop). Inputs
 // are concatenated [s, a] rows (state first). Buffers are sized for `max_batch` rows at
 // construction; nothing allocates afterwards. Not thread-safe: one update at a time, using the
@@ -38,7 +39,8 @@ struct CriticEnsembleConfig {
   NetworkConfig network;
   kernels::AdamConfig adam;
   TargetInit target_init = TargetInit::kCopy;
-  int max_target_subset = 0;  // most members TargetQSubset evaluates (0: it is not used)
+  int outputs = 1;            // per member (BEN's critics output mean and log-variance: 2)
+  int max_target_subset = 0;  // most members TargetQSubset / PolicyQSubset take (0: unused)
   // BootDQN-P's randomized priors: Q_k = f_k + prior_scale·p_k, p_k a frozen net of the same
   // topology drawn after the online and target nets; online and target critics alike, and
   // dQ/da includes the prior's. 0: no priors.
@@ -81,6 +83,11 @@ class CriticEnsemble {
   // PolicyActionGrad. With shared = true, actions is [B x A] and every critic sees it.
   void PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
                bool shared, float* q);
+  // Only online members `members[0..count)` (count <= max_target_subset) at the shared actions
+  // [B x A]: q [count x B], cached for PolicyActionGrad (whose dq is then [count x B]). TD3's
+  // first critic, BEN's deterministic member: the others are not evaluated.
+  void PolicyQSubset(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                     const float* actions, const int* members, int count, float* q);
   // d(Σ dq ⊙ Q)/da after PolicyQ: [K x B x A] per-critic, or [B x A] summed when shared.
   // No parameter gradients are computed (the actor step does not change the critics).
   void PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions);
@@ -118,7 +125,9 @@ class CriticEnsemble {
   // TargetQSubset: per subset size n (index n - 1), an n-member network and its workspace.
   std::vector<kernels::EnsembleMlp> subset_mlps_;
   std::vector<kernels::EnsembleWorkspace> subset_ws_;
-  std::vector<float> subset_params_;
+  std::vector<float> subset_params_, policy_subset_params_;
+  std::vector<kernels::EnsembleWorkspace> policy_subset_ws_;
+  int policy_subset_ = 0;  // members of the last PolicyQSubset (0: the last policy pass was PolicyQ)
   // Priors (prior_scale > 0): parameters, a workspace for forwards without backward, one for
   // PolicyQ's (PolicyActionGrad goes through it), and scratch.
   std::vector<float> prior_params_, prior_q_, prior_d_actions_, target_per_critic_input_;

@@ -21,16 +21,16 @@ MultiHeadActor::MultiHeadActor(const ActorConfig& config, int obs_dim, int act_d
       obs_dim_(obs_dim),
       act_dim_(act_dim),
       max_batch_(max_batch),
-      mlp_(config.network.Shape(1, obs_dim,
+      mlp_(config.network.Shape(config.num_members, obs_dim,
                                 config.num_heads *
                                     (config.kind == ActorKind::kSoft ? 2 * act_dim : act_dim))),
       params_(mlp_.num_params()),
       grads_(mlp_.num_params()),
       adam_(kernels::MakeAdamState(mlp_.num_params())),
       ws_(mlp_, max_batch),
-      out_(static_cast<size_t>(max_batch) * mlp_.shape().out_dim),
+      out_(static_cast<size_t>(max_batch) * config.num_members * mlp_.shape().out_dim),
       d_out_(out_.size()),
-      eps_(static_cast<size_t>(max_batch) * config.num_heads * act_dim),
+      eps_(static_cast<size_t>(max_batch) * config.num_members * config.num_heads * act_dim),
       u_(eps_.size()),
       row_out_(static_cast<size_t>(max_batch) * 2 * act_dim),
       row_u_(static_cast<size_t>(max_batch) * act_dim),
@@ -72,25 +72,25 @@ void MultiHeadActor::UpdateTarget(core::ThreadPool& pool, double tau) {
 void MultiHeadActor::SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a,
                                     float* log_pi) {
   PBAC_CHECK(batch_ > 0 && !from_target_, "SampleAllHeads needs Forward (online parameters)");
-  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  const int64_t n = int64_t{rows()} * config_.num_heads * act_dim_;
   if (config_.kind == ActorKind::kSoft) {
-    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    const kernels::SquashedGaussianShape shape{rows(), config_.num_heads, act_dim_};
     std::memcpy(eps_.data(), eps, sizeof(float) * n);
     kernels::SquashedGaussianForward(shape, {out_.data(), size_t(shape.out_size())},
                                      {eps_.data(), size_t(n)}, {u_.data(), size_t(n)},
                                      {a, size_t(n)}, {log_pi, size_t(shape.log_pi_size())}, pool);
   } else {
     for (int64_t i = 0; i < n; ++i) a[i] = ClampedTanh(out_[i], config_.deterministic_clamp);
-    if (log_pi) std::fill(log_pi, log_pi + int64_t{batch_} * config_.num_heads, 0.0f);
+    if (log_pi) std::fill(log_pi, log_pi + int64_t{rows()} * config_.num_heads, 0.0f);
   }
   sampled_all_ = true;
 }
 
 void MultiHeadActor::Backward(core::ThreadPool& pool, const float* d_a, const float* d_log_pi) {
   PBAC_CHECK(sampled_all_, "Backward needs SampleAllHeads after Forward");
-  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  const int64_t n = int64_t{rows()} * config_.num_heads * act_dim_;
   if (config_.kind == ActorKind::kSoft) {
-    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    const kernels::SquashedGaussianShape shape{rows(), config_.num_heads, act_dim_};
     const size_t n_log_pi = d_log_pi ? size_t(shape.log_pi_size()) : 0;
     kernels::SquashedGaussianBackward(shape, {out_.data(), size_t(shape.out_size())},
                                       {eps_.data(), size_t(n)}, {u_.data(), size_t(n)},
@@ -116,7 +116,8 @@ void MultiHeadActor::Step(core::ThreadPool& pool) {
 }
 
 void MultiHeadActor::SampleRowHeads(const int* heads, const float* eps, float* a, float* log_pi) {
-  PBAC_CHECK(batch_ > 0, "SampleRowHeads before Forward");
+  PBAC_CHECK(batch_ > 0 && config_.num_members == 1,
+             "SampleRowHeads needs a Forward of a single-member actor");
   const int per_head = outputs_per_head();
   const int64_t row_width = int64_t{config_.num_heads} * per_head;
   for (int b = 0; b < batch_; ++b) {
@@ -156,9 +157,9 @@ void MultiHeadActor::LoadState(const core::CheckpointReader& r, std::string_view
 
 void MultiHeadActor::HeadMeans(float* a) const {
   PBAC_CHECK(batch_ > 0, "HeadMeans before Forward");
-  const int64_t n = int64_t{batch_} * config_.num_heads * act_dim_;
+  const int64_t n = int64_t{rows()} * config_.num_heads * act_dim_;
   if (config_.kind == ActorKind::kSoft) {
-    const kernels::SquashedGaussianShape shape{batch_, config_.num_heads, act_dim_};
+    const kernels::SquashedGaussianShape shape{rows(), config_.num_heads, act_dim_};
     kernels::SquashedGaussianMeanAction(shape, {out_.data(), size_t(shape.out_size())},
                                         {a, size_t(n)});
     return;

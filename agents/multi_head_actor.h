@@ -32,6 +32,7 @@ namespace pbac::agents {
 enum class ActorKind { kSoft, kDeterministic };
 
 struct ActorConfig {
+  int num_members = 1;  // independent networks (SUNRISE's ensemble); heads share one trunk
   int num_heads = 10;
   NetworkConfig network;
   kernels::AdamConfig adam;
@@ -47,6 +48,7 @@ class MultiHeadActor {
   MultiHeadActor(const ActorConfig& config, int obs_dim, int act_dim, int max_batch,
                  core::RngStream& init_rng);
 
+  int num_members() const { return config_.num_members; }
   int num_heads() const { return config_.num_heads; }
   int act_dim() const { return act_dim_; }
   ActorKind kind() const { return config_.kind; }
@@ -63,7 +65,7 @@ class MultiHeadActor {
 
   // After Forward. eps [B x H x A] (ignored for deterministic heads); a [B x H x A];
   // log_pi [B x H] (zeros for deterministic heads, which also take null). Keeps what Backward
-  // needs.
+  // needs. With M members every array has a leading member axis: [M x B x H x A], [M x B x H].
   void SampleAllHeads(core::ThreadPool& pool, const float* eps, float* a, float* log_pi);
   // dL/da [B x H x A], dL/dlogπ [B x H] (may be null) after SampleAllHeads -> parameter
   // gradients (overwritten, not added).
@@ -71,11 +73,11 @@ class MultiHeadActor {
   // One Adam step with the gradients of the last Backward.
   void Step(core::ThreadPool& pool);
 
-  // After Forward: row b acts with head heads[b]. eps [B x A] (soft); a [B x A]; log_pi [B]
-  // (may be null). No cache is kept for a backward.
+  // After Forward (one member): row b acts with head heads[b]. eps [B x A] (soft); a [B x A];
+  // log_pi [B] (may be null). No cache is kept for a backward.
   void SampleRowHeads(const int* heads, const float* eps, float* a, float* log_pi);
   // After Forward: the deterministic action of every head, tanh(μ_h) (soft) or the clamped
-  // tanh (deterministic): [B x H x A].
+  // tanh (deterministic): [B x H x A] ([M x B x H x A] with M members).
   void HeadMeans(float* a) const;
 
   std::span<float> params() { return params_; }
@@ -101,6 +103,7 @@ class MultiHeadActor {
   std::vector<float> eps_, u_;             // [B x H x A] of the last SampleAllHeads
   std::vector<float> row_out_, row_u_, row_log_pi_;  // SampleRowHeads scratch
   int batch_ = 0;
+  int rows() const { return batch_ * config_.num_members; }  // sampled rows of the last forward
   bool sampled_all_ = false;
   bool from_target_ = false;  // the last forward used the target parameters
   bool has_grads_ = false;  // Backward ran since the last Step

@@ -1,10 +1,12 @@
 #include "agents/registry.h"
 
+#include "agents/ben.h"
 #include "agents/bootdqnp.h"
 #include "agents/drnd.h"
 #include "agents/pbac.h"
 #include "agents/redq.h"
 #include "agents/sac.h"
+#include "agents/sunrise.h"
 #include "agents/td3.h"
 #include "core/error.h"
 #include "core/strings.h"
@@ -26,6 +28,10 @@ constexpr AlgorithmInfo kAlgorithms[] = {
      &Make<DrndConfig, Drnd>},
     {"bootdqnp", "BootDQN-P: K critics with frozen priors, head k with critic k (§6)",
      &Make<BootDqnPConfig, BootDqnP>},
+    {"ben", "BEN as the authors adapted it: Gaussian critics + one deterministic (§7)",
+     &Make<BenConfig, Ben>},
+    {"sunrise", "SUNRISE: 5 SAC members, weighted backups, UCB acting (§8)",
+     &Make<SunriseConfig, Sunrise>},
 };
 
 }  // namespace

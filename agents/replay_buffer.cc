@@ -90,6 +90,7 @@ void ReplayBufferConfig::Validate() const {
   core::RequireConfig(capacity >= 1, "capacity", capacity, ">= 1");
   core::RequireConfig(obs_dim >= 1, "obs_dim", obs_dim, ">= 1");
   core::RequireConfig(act_dim >= 1, "act_dim", act_dim, ">= 1");
+  core::RequireConfig(mask_width >= 0, "mask_width", mask_width, ">= 0");
   const int64_t bytes = ReplayBuffer::BytesNeeded(*this);
   if (bytes == kInt64Max) {
     core::Fail(core::ErrorKind::kUsage,
@@ -107,8 +108,8 @@ void ReplayBufferConfig::Validate() const {
   }
 }
 
-SampledBatch::SampledBatch(int64_t batch_size_, int obs_dim_, int act_dim_)
-    : batch_size(batch_size_), obs_dim(obs_dim_), act_dim(act_dim_) {
+SampledBatch::SampledBatch(int64_t batch_size_, int obs_dim_, int act_dim_, int mask_width_)
+    : batch_size(batch_size_), obs_dim(obs_dim_), act_dim(act_dim_), mask_width(mask_width_) {
   PBAC_CHECK(batch_size_ >= 1 && obs_dim_ >= 1 && act_dim_ >= 1,
              "SampledBatch({}, {}, {}): every size must be >= 1", batch_size_, obs_dim_,
              act_dim_);
@@ -120,6 +121,7 @@ SampledBatch::SampledBatch(int64_t batch_size_, int obs_dim_, int act_dim_)
   terminated.resize(b);
   truncated.resize(b);
   indices.resize(b);
+  masks.resize(b * static_cast<size_t>(mask_width_));
 }
 
 int64_t ReplayBuffer::BytesNeeded(const ReplayBufferConfig& config) {
@@ -130,7 +132,7 @@ int64_t ReplayBuffer::BytesNeeded(const ReplayBufferConfig& config) {
   const int64_t floats_per_row = 2 * obs + act + 1;
   // obs, act < 2^31: no overflow here.
   const int64_t bytes_per_row = static_cast<int64_t>(sizeof(float)) * floats_per_row +
-                                2 * static_cast<int64_t>(sizeof(uint8_t));
+                                2 + std::max(config.mask_width, 0);
   return SaturatingMul(cap, bytes_per_row);
 }
 
@@ -143,12 +145,13 @@ ReplayBuffer::ReplayBuffer(const ReplayBufferConfig& config) : config_(config) {
   next_obs_.resize(cap * static_cast<size_t>(config_.obs_dim));
   terminated_.resize(cap);
   truncated_.resize(cap);
+  masks_.resize(cap * static_cast<size_t>(config_.mask_width));
 }
 
 void ReplayBuffer::Add(core::MatrixView<const float> obs, core::MatrixView<const float> action,
                        std::span<const float> reward, core::MatrixView<const float> next_obs,
                        std::span<const uint8_t> terminated, std::span<const uint8_t> truncated,
-                       std::span<const uint8_t> keep) {
+                       std::span<const uint8_t> keep, std::span<const uint8_t> masks) {
   const int64_t n = obs.rows;
   PBAC_CHECK(obs.cols == config_.obs_dim && next_obs.cols == config_.obs_dim &&
                  action.cols == config_.act_dim,
@@ -159,11 +162,13 @@ void ReplayBuffer::Add(core::MatrixView<const float> obs, core::MatrixView<const
                  static_cast<int64_t>(reward.size()) == n &&
                  static_cast<int64_t>(terminated.size()) == n &&
                  static_cast<int64_t>(truncated.size()) == n &&
-                 (keep.empty() || static_cast<int64_t>(keep.size()) == n),
+                 (keep.empty() || static_cast<int64_t>(keep.size()) == n) &&
+                 static_cast<int64_t>(masks.size()) == n * config_.mask_width,
              "replay Add: rows obs {} action {} next_obs {} reward {} terminated {} truncated {} "
-             "keep {} must all match",
+             "keep {} masks {} (of {}) must all match",
              n, action.rows, next_obs.rows, reward.size(), terminated.size(), truncated.size(),
-             keep.size());
+             keep.size(), masks.size(), config_.mask_width);
+  const size_t mask_bytes = static_cast<size_t>(config_.mask_width);
   const size_t obs_bytes = sizeof(float) * static_cast<size_t>(config_.obs_dim);
   const size_t act_bytes = sizeof(float) * static_cast<size_t>(config_.act_dim);
   for (int64_t i = 0; i < n; ++i) {
@@ -175,6 +180,7 @@ void ReplayBuffer::Add(core::MatrixView<const float> obs, core::MatrixView<const
     std::memcpy(next_obs_.data() + w * config_.obs_dim, next_obs.row(i), obs_bytes);
     terminated_[w] = terminated[i] != 0 ? 1 : 0;
     truncated_[w] = truncated[i] != 0 ? 1 : 0;
+    if (mask_bytes > 0) std::memcpy(&masks_[w * mask_bytes], &masks[i * mask_bytes], mask_bytes);
     cursor_.write_index = (w + 1 == config_.capacity) ? 0 : w + 1;
     if (cursor_.size < config_.capacity) ++cursor_.size;
     ++cursor_.num_added;
@@ -189,7 +195,8 @@ void ReplayBuffer::DrawIndices(int64_t batch_size, core::RngStream& rng, Sampled
                batch_size);
   }
   PBAC_CHECK(batch_size >= 1 && out.batch_size == batch_size &&
-                 out.obs_dim == config_.obs_dim && out.act_dim == config_.act_dim,
+                 out.obs_dim == config_.obs_dim && out.act_dim == config_.act_dim &&
+                 out.mask_width == config_.mask_width,
              "replay Sample: batch of {} into a SampledBatch of {} x (obs {}, act {}); buffer has "
              "obs {}, act {}",
              batch_size, out.batch_size, out.obs_dim, out.act_dim, config_.obs_dim,
@@ -220,6 +227,8 @@ void ReplayBuffer::Gather(int64_t begin, int64_t end, SampledBatch& out) const {
     std::memcpy(out.next_obs.data() + k * od, next_obs_.data() + r * od, obs_bytes);
     out.terminated[k] = terminated_[r];
     out.truncated[k] = truncated_[r];
+    const size_t m = static_cast<size_t>(config_.mask_width);
+    if (m > 0) std::memcpy(&out.masks[k * m], &masks_[r * m], m);
   }
 }
 
@@ -258,6 +267,9 @@ void ReplayBuffer::SaveState(core::CheckpointWriter& w, std::string_view prefix)
   core::AddArray(w, SectionName(prefix, "next_obs"), FirstRows(next_obs_, n, config_.obs_dim));
   core::AddArray(w, SectionName(prefix, "terminated"), FirstRows(terminated_, n, 1));
   core::AddArray(w, SectionName(prefix, "truncated"), FirstRows(truncated_, n, 1));
+  if (config_.mask_width > 0) {
+    core::AddArray(w, SectionName(prefix, "masks"), FirstRows(masks_, n, config_.mask_width));
+  }
 }
 
 void ReplayBuffer::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
@@ -281,6 +293,9 @@ void ReplayBuffer::LoadState(const core::CheckpointReader& r, std::string_view p
   core::ReadArray(r, SectionName(prefix, "next_obs"), FirstRows(next_obs_, n, config_.obs_dim));
   core::ReadArray(r, SectionName(prefix, "terminated"), FirstRows(terminated_, n, 1));
   core::ReadArray(r, SectionName(prefix, "truncated"), FirstRows(truncated_, n, 1));
+  if (config_.mask_width > 0) {
+    core::ReadArray(r, SectionName(prefix, "masks"), FirstRows(masks_, n, config_.mask_width));
+  }
   Restore(cursor);
 }
 

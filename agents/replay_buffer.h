@@ -48,6 +48,9 @@ struct ReplayBufferConfig {
   int64_t capacity = 1'000'000;  // rows
   int obs_dim = 0;
   int act_dim = 0;
+  // Bytes of per-member masks stored with each transition (SUNRISE's bootstrap masks, drawn
+  // at insertion); 0: none.
+  int mask_width = 0;
 
   // Throws core::Error(kUsage) for capacity < 1, obs_dim < 1, act_dim < 1, or a buffer whose
   // BytesNeeded exceeds the memory of this machine (MachineMemory), before anything is allocated.
@@ -65,9 +68,9 @@ MachineMemoryInfo MachineMemory();
 // One sampled minibatch, SoA like the buffer, owned by the caller and allocated once.
 struct SampledBatch {
   SampledBatch() = default;
-  SampledBatch(int64_t rows, int obs_width, int act_width);
+  SampledBatch(int64_t rows, int obs_width, int act_width, int mask_width = 0);
   SampledBatch(int64_t rows, const ReplayBufferConfig& config)
-      : SampledBatch(rows, config.obs_dim, config.act_dim) {}
+      : SampledBatch(rows, config.obs_dim, config.act_dim, config.mask_width) {}
 
   int64_t batch_size = 0;
   int obs_dim = 0;
@@ -79,6 +82,8 @@ struct SampledBatch {
   std::vector<uint8_t> terminated;    // batch_size, 0 or 1
   std::vector<uint8_t> truncated;     // batch_size, 0 or 1
   std::vector<int64_t> indices;       // batch_size: the buffer row each sample came from
+  int mask_width = 0;
+  std::vector<uint8_t> masks;         // batch_size x mask_width (the rows' insertion masks)
 
   core::MatrixView<const float> obs_view() const { return {obs.data(), batch_size, obs_dim}; }
   core::MatrixView<const float> action_view() const {
@@ -112,11 +117,12 @@ class ReplayBuffer {
   // keep[i] == 0 when keep is not empty. obs, action and next_obs must have the same number of
   // rows n and the config's widths; reward, terminated, truncated (and keep, if given) have n
   // entries. More rows than capacity in one call is allowed: later rows overwrite earlier ones,
-  // exactly as with n calls of one row. A shape mismatch is a bug: core::Error(kInternal).
+  // exactly as with n calls of one row. masks [n x mask_width] when mask_width > 0 (else
+  // empty). A shape mismatch is a bug: core::Error(kInternal).
   void Add(core::MatrixView<const float> obs, core::MatrixView<const float> action,
            std::span<const float> reward, core::MatrixView<const float> next_obs,
            std::span<const uint8_t> terminated, std::span<const uint8_t> truncated,
-           std::span<const uint8_t> keep = {});
+           std::span<const uint8_t> keep = {}, std::span<const uint8_t> masks = {});
 
   // Draws batch_size row indices uniformly with replacement from [0, size()), in order, each with
   // rng.UniformInt(size()), and gathers those rows into out (which must have been built with
@@ -146,6 +152,7 @@ class ReplayBuffer {
   std::span<const float> next_obs() const { return next_obs_; }
   std::span<const uint8_t> terminated() const { return terminated_; }
   std::span<const uint8_t> truncated() const { return truncated_; }
+  std::span<const uint8_t> masks() const { return masks_; }  // capacity x mask_width
 
   // Sets the ring position after the arrays were loaded. Throws core::Error(kInputData) unless
   // 0 <= size <= capacity, 0 <= write_index < capacity, write_index == size when size < capacity
@@ -154,7 +161,7 @@ class ReplayBuffer {
   void Restore(const Cursor& cursor);
 
   // Checkpoint sections prefix.{shape, cursor, obs, action, reward, next_obs, terminated,
-  // truncated}, the arrays holding the filled rows only. LoadState refuses (kInputData) a
+  // truncated} and prefix.masks with masks, the arrays holding the filled rows only. LoadState refuses (kInputData) a
   // checkpoint of another capacity or dims and checks the cursor as Restore does; after an
   // error the rows are unspecified (a failed load ends the run).
   void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
@@ -167,7 +174,7 @@ class ReplayBuffer {
   ReplayBufferConfig config_;
   Cursor cursor_;
   std::vector<float> obs_, action_, reward_, next_obs_;
-  std::vector<uint8_t> terminated_, truncated_;
+  std::vector<uint8_t> terminated_, truncated_, masks_;
 };
 
 }  // namespace pbac::agents

@@ -69,7 +69,8 @@ Td3::Td3(const Td3Config& config, const AgentDims& dims)
         return CriticEnsemble({.num_critics = config.num_critics,
                                .network = config.critic_network,
                                .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init},
+                               .target_init = config.target_init,
+                               .max_target_subset = 1},  // the actor's first critic
                               obs_dim_, act_dim_, config.batch_size, init);
       }()),
       actor_([&] {
@@ -188,19 +189,18 @@ std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& 
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics_.Step(pool);
 
-  // 3. Delayed actor: −mean_b Q_1(s, μ(s)). All critics are evaluated (one fused pass); only
-  // the first one's output carries a gradient.
+  // 3. Delayed actor: −mean_b Q_1(s, μ(s)), the first critic alone.
   last_.actor_updated = update_index_ % config_.policy_delay == 0;
   if (last_.actor_updated) {
     PhaseTimer::Switch(timer, kPhaseActor);
     actor_.Forward(pool, batch.obs_view());
     actor_.SampleAllHeads(pool, nullptr, a_pi_.data(), nullptr);
-    critics_.PolicyQ(pool, batch.obs_view(), a_pi_.data(), /*shared=*/true, q_pi_.data());
+    constexpr int kFirstCritic = 0;
+    critics_.PolicyQSubset(pool, batch.obs_view(), a_pi_.data(), &kFirstCritic, 1, q_pi_.data());
     double actor_loss = 0;
     for (int b = 0; b < B; ++b) actor_loss -= q_pi_[b];
     last_.actor_loss = actor_loss / B;
     RequireFinite(last_.actor_loss, "actor loss", update_index_);
-    std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
     std::fill(dq_pi_.begin(), dq_pi_.begin() + B, static_cast<float>(-1.0 / B));
     critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
     actor_.Backward(pool, d_a_.data(), nullptr);
@@ -254,14 +254,15 @@ std::vector<GemmPass> Td3::UpdateGemms() const {
   const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   const int B = config_.batch_size, d = config_.policy_delay;
+  const kernels::EnsembleMlpShape first = kernels::SubsetShape(critic, 1);
   using G = GemmPass;
   return {{kPhaseTarget, actor, B, G::kForward},
           {kPhaseTarget, critic, B, G::kForward},
           {kPhaseCriticForward, critic, B, G::kForward},
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward, 0, d},
-          {kPhaseActor, critic, B, G::kForward, 0, d},
-          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_, d},
+          {kPhaseActor, first, B, G::kForward, 0, d},
+          {kPhaseActor, first, B, G::kBackwardToInput, act_dim_, d},
           {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
 }
 

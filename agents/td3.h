@@ -101,7 +101,7 @@ class Td3 final : public Agent {
   Td3UpdateMetrics last_;
   std::array<Metric, 4> metric_list_;
   std::vector<int> heads_;
-  std::vector<float> eps_, next_action_, q_next_, y_, q_, dq_, a_pi_, q_pi_, dq_pi_, d_a_;
+  std::vector<float> eps_, next_action_, q_next_, y_, q_, dq_, a_pi_, q_pi_, dq_pi_, d_a_;  // q_pi_, dq_pi_: [B], the first critic
 };
 
 }  // namespace pbac::agents

@@ -26,7 +26,7 @@ class UpdateSubject {
  public:
   UpdateSubject(const agents::AgentConfig& config, int obs_dim, int act_dim)
       : agent_(config.Make({.obs_dim = obs_dim, .act_dim = act_dim})),
-        batch_(config.batch_size(), obs_dim, act_dim),
+        batch_(config.batch_size(), obs_dim, act_dim, agent_->insertion_mask_width()),
         floor_(agent_->UpdateGemms()) {
     FillRandomBatch(batch_);
   }

@@ -66,6 +66,7 @@ void FillRandomBatch(agents::SampledBatch& batch, uint64_t seed) {
   for (float& v : batch.action) v = static_cast<float>(rng.Uniform(-1, 1));
   for (float& v : batch.reward) v = static_cast<float>(rng.Uniform(-1, 1));
   for (auto& d : batch.terminated) d = rng.Bernoulli(0.02);
+  for (auto& m : batch.masks) m = rng.Bernoulli(0.5);
 }
 
 }  // namespace pbac::bench

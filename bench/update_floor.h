@@ -35,8 +35,8 @@ class UpdateFloor {
   std::vector<std::shared_ptr<GemmFloor>> floors_, floors_of_pass_;
 };
 
-// A synthetic replay batch: obs, next obs, actions and rewards uniform in [-1, 1], 2 % terminal
-// (stream (seed, kTest, 0)). Updates on it cost what updates on real data cost.
+// A synthetic replay batch: obs, next obs, actions and rewards uniform in [-1, 1], 2 % terminal,
+// insertion masks Bernoulli(0.5) (stream (seed, kTest, 0)). Updates on it cost what updates on real data cost.
 void FillRandomBatch(agents::SampledBatch& batch, uint64_t seed = 1);
 
 }  // namespace pbac::bench

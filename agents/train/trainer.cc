@@ -56,14 +56,18 @@ struct Trainer::State {
                          .reset_stream = core::StreamPurpose::kEvalEnvReset}),
         buffers(envs),
         eval_buffers(eval_envs),
-        replay({.capacity = c.buffer_size, .obs_dim = spec.obs_dim, .act_dim = spec.act_dim}),
-        batch(a.batch_size(), spec.obs_dim, spec.act_dim),
-        sample_rng(c.seed, core::StreamPurpose::kReplaySample, 0),
         agent(a.Make({.obs_dim = spec.obs_dim,
                       .act_dim = spec.act_dim,
                       .num_envs = c.num_envs,
                       .max_eval_batch = c.eval_episodes,
-                      .seed = c.seed})) {
+                      .seed = c.seed})),
+        replay({.capacity = c.buffer_size,
+                .obs_dim = spec.obs_dim,
+                .act_dim = spec.act_dim,
+                .mask_width = agent->insertion_mask_width()}),
+        batch(a.batch_size(), replay.config()),
+        sample_rng(c.seed, core::StreamPurpose::kReplaySample, 0),
+        masks(static_cast<size_t>(c.num_envs) * agent->insertion_mask_width()) {
     for (int i = 0; i < c.num_envs; ++i) {
       warmup_rng.emplace_back(c.seed, core::StreamPurpose::kWarmupActions, i);
     }
@@ -76,11 +80,12 @@ struct Trainer::State {
   vecenv::TaskSpec spec;
   vecenv::VecEnv envs, eval_envs;
   vecenv::StepBuffers buffers, eval_buffers;
+  std::unique_ptr<agents::Agent> agent;
   agents::ReplayBuffer replay;
   agents::SampledBatch batch;
   core::RngStream sample_rng;
+  std::vector<uint8_t> masks;  // the insertion masks of one step's transitions
   std::vector<core::RngStream> warmup_rng;
-  std::unique_ptr<agents::Agent> agent;
   LoopState loop;
 };
 
@@ -213,9 +218,10 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     s.envs.Step(pool, {actions.data(), n, act_dim}, s.buffers.view());
     PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     for (int i = 0; i < n; ++i) keep[i] = !s.buffers.physics_reset[i];
+    if (!s.masks.empty()) s.agent->DrawInsertionMasks(n, s.masks);
     s.replay.Add({obs_before.data(), n, obs_dim}, {actions.data(), n, act_dim},
                  s.buffers.reward, {s.buffers.final_obs.data(), n, obs_dim},
-                 s.buffers.terminated, s.buffers.truncated, keep);
+                 s.buffers.terminated, s.buffers.truncated, keep, s.masks);
     PhaseTimer::Switch(timer, kTrainPhaseLogging);
     const int64_t step_before = L.step;
     L.step += n;

@@ -1,0 +1,336 @@
+#include "agents/ben.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "agents/state_io.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/pbac_loss.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+namespace {
+
+constexpr float kActionClamp = 0.9999f;
+constexpr double kVarianceMin = 1e-4, kVarianceMax = 10.0;        // V_q, V_y, var_a
+constexpr double kTargetVarMin = 0.01, kTargetVarMax = 100.0;     // y_v
+
+}  // namespace
+
+void BenConfig::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
+                "an integer >= 2 (K−1 Gaussian members and a deterministic one)");
+  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate < 1, "model.bootstrap_rate",
+                bootstrap_rate, "a value in [0, 1)");
+  RequireConfig(exploration_noise >= 0 && std::isfinite(exploration_noise),
+                "model.exploration_noise", exploration_noise, "a finite value >= 0");
+  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
+  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
+                "a finite value > 0");
+  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
+                "a finite value > 0");
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+void RegisterSettings(core::Settings& s, BenConfig& c) {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddInt("model.num_critics", &c.num_critics,
+           "K: K−1 Gaussian critics and one deterministic Q-network")
+      .Range(2, 1024);
+  s.AddDouble("model.bootstrap_rate", &c.bootstrap_rate, "κ: mask-out probability")
+      .Min(0)
+      .Below(1);
+  s.AddDouble("model.exploration_noise", &c.exploration_noise,
+              "σ of the noise added to tanh outputs when training")
+      .Min(0);
+  s.AddEnum("model.target_variance", &c.target_variance,
+            {{"exp_of_variance", BenTargetVariance::kExpOfVariance},
+             {"variance", BenTargetVariance::kVariance}},
+            "V_y: clip(exp(y_v)) as the code has it, or clip(y_v)");
+  s.AddEnum("model.kl_log_ratio", &c.kl_log_ratio,
+            {{"no_half", BenKlLogRatio::kNoHalf}, {"half", BenKlLogRatio::kHalf}},
+            "log-ratio term of the KL: without ½ as coded, or the Gaussian KL's ½");
+  s.AddEnum("model.target_policy", &c.target_policy,
+            {{"online_noisy", BenTargetPolicy::kOnlineNoisy},
+             {"target_actor", BenTargetPolicy::kTargetActor}},
+            "actor of the Bellman target (the code's target actor is never read)");
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  s.AddEnum("model.target_init", &c.target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            "target critics start as copies or independent nets (independent = ADR)");
+}
+
+Ben::Ben(const BenConfig& config, const AgentDims& dims)
+    : config_((config.Validate(), config)),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      critics_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = config.num_critics,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .target_init = config.target_init,
+                               .outputs = 2,
+                               .max_target_subset = 1},  // the actor's deterministic member
+                              obs_dim_, act_dim_, config.batch_size, init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_heads = 1,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = ActorKind::kDeterministic,
+                               .deterministic_clamp = 1.0f,  // the clamp comes after the noise
+                               .with_target = true},
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
+      }()),
+      noise_(seed_, num_envs_, /*max_eval_rows=*/0) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
+  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+  heads_.assign(rows, 0);
+  mask_.resize((K - 1) * B);
+  keep_.resize(rows * A);
+  eps_.resize(rows * A);
+  next_action_.resize(B * A);
+  out_next_.resize(K * B * 2);
+  y_mu_.resize(B);
+  v_y_.resize(B);
+  out_.resize(K * B * 2);
+  d_out_.resize(K * B * 2);
+  a_pi_.resize(B * A);
+  q_pi_.resize(B * 2);
+  dq_pi_.resize(B * 2);
+  d_a_.resize(B * A);
+  ListMetrics();
+}
+
+void Ben::ListMetrics() {
+  const BenUpdateMetrics& m = last_;
+  metric_list_ = {{{"critic_loss", m.critic_loss}, {"kl_loss", m.kl_loss},
+                   {"consistency_loss", m.consistency_loss}, {"actor_loss", m.actor_loss},
+                   {"qf_mean", m.q_mean}, {"target_mean", m.target_mean},
+                   {"target_variance", m.target_variance}}};
+}
+
+void Ben::NoisyActions(const float* eps, int rows, float* a, uint8_t* keep) {
+  actor_.SampleRowHeads(heads_.data(), nullptr, a, nullptr);  // tanh(o)
+  const float sigma = static_cast<float>(config_.exploration_noise);
+  for (size_t i = 0; i < size_t(rows) * act_dim_; ++i) {
+    const float noisy = a[i] + sigma * eps[i];
+    if (keep) keep[i] = std::abs(noisy) <= kActionClamp;  // torch.clamp passes the bounds
+    a[i] = std::clamp(noisy, -kActionClamp, kActionClamp);
+  }
+}
+
+void Ben::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+              std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
+                 episode_start.size() == static_cast<size_t>(num_envs_),
+             "Act needs {} rows", num_envs_);
+  for (int i = 0; i < num_envs_; ++i) {
+    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * act_dim_], size_t(act_dim_)});
+  }
+  actor_.Forward(pool, obs);
+  NoisyActions(eps_.data(), num_envs_, actions.data, nullptr);
+}
+
+void Ben::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                  core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows >= 1 && obs.rows <= max_eval_batch_ && actions.rows == obs.rows &&
+                 actions.cols == act_dim_,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  actor_.Forward(pool, obs);
+  actor_.HeadMeans(actions.data);  // tanh(o): no noise, no clamp
+}
+
+std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                    core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const int G = K - 1;  // Gaussian members
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
+             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
+             batch.act_dim, config_.batch_size, obs_dim_, A);
+  const auto mu = [B](const std::vector<float>& out, int k, int b) {
+    return double{out[(size_t(k) * B + b) * 2]};
+  };
+  const auto log_var = [B](const std::vector<float>& out, int k, int b) {
+    return double{out[(size_t(k) * B + b) * 2 + 1]};
+  };
+  // 1. Target moments from the K−1 Gaussian target members.
+  PhaseTimer::Switch(timer, kPhaseTarget);
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+                              static_cast<uint64_t>(update_index_), B, A,
+                              {eps_.data(), size_t(B) * A}, &pool);
+  if (config_.target_policy == BenTargetPolicy::kTargetActor) {
+    actor_.ForwardTarget(pool, batch.next_obs_view());
+  } else {
+    actor_.Forward(pool, batch.next_obs_view());
+  }
+  NoisyActions(eps_.data(), B, next_action_.data(), nullptr);
+  critics_.TargetQ(pool, batch.next_obs_view(), {next_action_.data(), B, A}, out_next_.data());
+  const double g2 = config_.gamma * config_.gamma;
+  double y_sum = 0, v_sum = 0;
+  for (int b = 0; b < B; ++b) {
+    double mean = 0, second = 0, aleatoric = 0;
+    for (int k = 0; k < G; ++k) {
+      const double m = mu(out_next_, k, b);
+      mean += m;
+      second += m * m;
+      aleatoric += std::clamp(std::exp(log_var(out_next_, k, b)), kVarianceMin, kVarianceMax);
+    }
+    mean /= G;
+    const double epistemic = second / G - mean * mean;
+    aleatoric /= G;
+    const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+    const double y_mu = batch.reward[b] + config_.gamma * not_done * mean;
+    const double y_v =
+        std::clamp(g2 * not_done * (epistemic + aleatoric), kTargetVarMin, kTargetVarMax);
+    y_mu_[b] = static_cast<float>(y_mu);
+    const double v = config_.target_variance == BenTargetVariance::kExpOfVariance
+                         ? std::exp(y_v)
+                         : y_v;
+    v_y_[b] = static_cast<float>(std::clamp(v, kVarianceMin, kVarianceMax));
+    y_sum += y_mu;
+    v_sum += y_v;
+  }
+  last_.target_mean = y_sum / B;
+  last_.target_variance = v_sum / B;
+
+  // 2. Masked KL of the Gaussian members + consistency of the deterministic one.
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), out_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  kernels::DrawBootstrapMask({{seed_, core::StreamPurpose::kBootstrapMask, 0},
+                              static_cast<uint64_t>(update_index_), config_.bootstrap_rate},
+                             {mask_.data(), G, B});
+  const double c = config_.kl_log_ratio == BenKlLogRatio::kHalf ? 0.5 : 1.0;
+  const double kl_scale = 1.0 / (double(G) * B);
+  double kl = 0, consistency = 0, q_sum = 0;
+  std::fill(d_out_.begin(), d_out_.end(), 0.0f);
+  for (int b = 0; b < B; ++b) {
+    const double v_y = v_y_[b];
+    double mean_all = 0;
+    for (int k = 0; k < K; ++k) mean_all += mu(out_, k, b);
+    mean_all /= K;
+    for (int k = 0; k < G; ++k) {
+      if (!mask_[size_t(k) * B + b]) continue;
+      const double e = std::exp(log_var(out_, k, b));
+      const double v_q = std::clamp(e, kVarianceMin, kVarianceMax);
+      const double d = double{y_mu_[b]} - mu(out_, k, b);
+      kl += c * (std::log(v_q) - std::log(v_y)) + (v_y + d * d) / (2 * v_q) - 0.5;
+      float* grad = &d_out_[(size_t(k) * B + b) * 2];
+      grad[0] = static_cast<float>(kl_scale * (-d / v_q));
+      const double d_vq = c / v_q - (v_y + d * d) / (2 * v_q * v_q);
+      const bool inside = e >= kVarianceMin && e <= kVarianceMax;  // torch.clamp's gradient
+      grad[1] = static_cast<float>(inside ? kl_scale * d_vq * e : 0.0);
+    }
+    const double det = mu(out_, G, b);
+    consistency += (mean_all - det) * (mean_all - det);
+    d_out_[(size_t(G) * B + b) * 2] = static_cast<float>(-2.0 * (mean_all - det) / B);
+    q_sum += det;
+  }
+  last_.kl_loss = kl * kl_scale;
+  last_.consistency_loss = consistency / B;
+  last_.critic_loss = last_.kl_loss + last_.consistency_loss;
+  last_.q_mean = q_sum / B;
+  RequireFinite(last_.critic_loss, "critic loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, d_out_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
+
+  // 3. Actor through the deterministic member at the noisy action.
+  PhaseTimer::Switch(timer, kPhaseActor);
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+                              static_cast<uint64_t>(update_index_), B, A,
+                              {eps_.data(), size_t(B) * A}, &pool);
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, nullptr, a_pi_.data(), nullptr);  // tanh(o), cached for Backward
+  const float sigma = static_cast<float>(config_.exploration_noise);
+  for (size_t i = 0; i < size_t(B) * A; ++i) {
+    const float noisy = a_pi_[i] + sigma * eps_[i];
+    keep_[i] = std::abs(noisy) <= kActionClamp;
+    a_pi_[i] = std::clamp(noisy, -kActionClamp, kActionClamp);
+  }
+  const int det_member = G;
+  critics_.PolicyQSubset(pool, batch.obs_view(), a_pi_.data(), &det_member, 1, q_pi_.data());
+  double actor_loss = 0;
+  for (int b = 0; b < B; ++b) {
+    actor_loss -= q_pi_[size_t(b) * 2];
+    dq_pi_[size_t(b) * 2] = static_cast<float>(-1.0 / B);
+    dq_pi_[size_t(b) * 2 + 1] = 0.0f;
+  }
+  last_.actor_loss = actor_loss / B;
+  RequireFinite(last_.actor_loss, "actor loss", update_index_);
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
+  for (size_t i = 0; i < size_t(B) * A; ++i) d_a_[i] = keep_[i] ? d_a_[i] : 0.0f;
+  actor_.Backward(pool, d_a_.data(), nullptr);
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
+
+  // 4. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  actor_.UpdateTarget(pool, config_.tau);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Ben::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  noise_.SaveState(w, prefix);
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+}
+
+void Ben::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  noise_.LoadState(r, prefix);
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+}
+
+ExportLayout Ben::Export() {
+  ExportLayout layout{.algorithm = "ben", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
+                     {"actor_target", actor_.mlp().shape(), actor_.target_params(), false, true},
+                     {"critic", critic, critics_.params()},
+                     {"critic_target", critic, critics_.target_params(), true, true}};
+  layout.metadata = {{"num_critics", std::to_string(config_.num_critics)}};
+  return layout;
+}
+
+std::vector<GemmPass> Ben::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const kernels::EnsembleMlpShape det = kernels::SubsetShape(critic, 1);
+  const int B = config_.batch_size;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, critic, B, G::kForward},
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward},
+          {kPhaseActor, det, B, G::kForward},
+          {kPhaseActor, det, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, actor, B, G::kBackwardParams}};
+}
+
+}  // namespace pbac::agents

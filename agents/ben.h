@@ -1,0 +1,123 @@
+// BEN as the authors implemented it for continuous control (algorithms.md §7, ADR's
+// models/ben.py): a simplified actor-critic adaptation of Bayesian exploration networks, not
+// the normalising-flow BEN of Fellows et al.
+//
+// Critics: K members MLP(S+A -> 2) giving (μ_k, log v_k); members 0..K−2 are a Gaussian
+// ensemble, member K−1 a deterministic Q-network (its log-variance is ignored). Actor: a tanh
+// net (crelu + LayerNorm) with "smooth" exploration a = clamp(tanh(o) + N(0, σ²), ±0.9999)
+// (σ = 0.1) when training, tanh(o) for evaluation. One update u:
+//   1. target at a' = the noisy online action at s' (kTargetNoise, block u), from the K−1
+//      target members: μ_e = mean μ̄_k, var_e = mean μ̄_k² − μ_e², var_a = mean clip(e^{lv̄_k},
+//      1e-4, 10); y_μ = r + γ(1−d) μ_e, y_v = clip(γ²(1−d)(var_e + var_a), 0.01, 100);
+//   2. critic loss with a fresh mask m ~ Bernoulli(1 − κ)^{(K−1) x B} (κ = 0.05):
+//        mean_{k<K−1,b} m·KL_kb + mean_b (sg(mean_{k<K} μ_kb) − μ_{K−1,b})²,
+//        KL = c·(log V_q − log V_y) + (V_y + (y_μ − μ)²)/(2 V_q) − ½,
+//        V_q = clip(e^{lv}, 1e-4, 10), V_y = clip(e^{y_v}, 1e-4, 10);
+//      one Adam step;
+//   3. actor: L_π = −mean_b μ_{K−1}(s_b, a_b) at the noisy action (kActorNoise, block u), the
+//      deterministic member alone; one Adam step, then the target actor's Polyak step;
+//   4. Polyak τ on the target critics.
+// The quirks of the code, each a switch with the code's behaviour as default:
+//   target_variance = exp_of_variance: V_y exponentiates a variance (variance: V_y = clip(y_v));
+//   kl_log_ratio = no_half: c = 1, where the Gaussian KL has c = ½ (half);
+//   target_policy = online_noisy: the target actor is kept by Polyak but never read
+//     (target_actor reads it, with the same smoothing noise).
+// K defaults to 10 (ADR's CLI default is 2; the runs compared with PBAC's K = 10 used more).
+//
+// Export: actor.{l}, actor_target.{l}, critic.{k}.{l} (out 2: μ, log v), critic_target.{k}.{l};
+// metadata num_critics.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "agents/agent.h"
+#include "agents/critic_ensemble.h"
+#include "agents/multi_head_actor.h"
+#include "agents/policy_noise.h"
+
+namespace pbac::agents {
+
+enum class BenTargetVariance { kExpOfVariance, kVariance };
+enum class BenKlLogRatio { kNoHalf, kHalf };
+enum class BenTargetPolicy { kOnlineNoisy, kTargetActor };
+
+struct BenConfig {
+  int num_critics = 10;  // K (>= 2): K−1 Gaussian members and the deterministic one
+  double bootstrap_rate = 0.05;
+  double exploration_noise = 0.1;  // σ
+  BenTargetVariance target_variance = BenTargetVariance::kExpOfVariance;
+  BenKlLogRatio kl_log_ratio = BenKlLogRatio::kNoHalf;
+  BenTargetPolicy target_policy = BenTargetPolicy::kOnlineNoisy;
+  double gamma = 0.99;
+  double tau = 0.005;
+  int batch_size = 256;
+  double actor_lr = 3e-4;
+  double critic_lr = 3e-4;
+  NetworkConfig actor_network;  // crelu + LayerNorm 3 x 256 (ADR)
+  NetworkConfig critic_network;
+  TargetInit target_init = TargetInit::kIndependent;
+
+  void Validate() const;  // throws core::Error(kUsage) naming the key
+};
+
+void RegisterSettings(core::Settings& s, BenConfig& c);
+
+struct BenUpdateMetrics {
+  double critic_loss = 0, kl_loss = 0, consistency_loss = 0, actor_loss = 0;
+  double q_mean = 0, target_mean = 0, target_variance = 0;
+};
+
+class Ben final : public Agent {
+ public:
+  Ben(const BenConfig& config, const AgentDims& dims);
+
+  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
+  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
+  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+               core::MatrixView<float> actions) override;
+  // Metrics: critic_loss (= kl_loss + consistency_loss), kl_loss, consistency_loss,
+  // actor_loss, qf_mean (the deterministic member at (s, a)), target_mean (y_μ),
+  // target_variance (y_v).
+  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                 core::PhaseTimer* timer = nullptr) override;
+  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
+  int batch_size() const override { return config_.batch_size; }
+  int64_t num_updates() const override { return update_index_; }
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
+  ExportLayout Export() override;
+  std::vector<GemmPass> UpdateGemms() const override;
+
+  const BenConfig& config() const { return config_; }
+  const BenUpdateMetrics& last_metrics() const { return last_; }
+  CriticEnsemble& critics() { return critics_; }
+  MultiHeadActor& actor() { return actor_; }
+  std::span<const uint8_t> last_mask() const { return mask_; }
+
+ private:
+  void ListMetrics();
+  // a = clamp(tanh(o) + σ ε, ±0.9999) after an actor forward; keep[i] = inside the clamp.
+  void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
+
+  BenConfig config_;
+  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
+  uint64_t seed_;
+  CriticEnsemble critics_;
+  MultiHeadActor actor_;
+  PolicyNoise noise_;
+  int64_t update_index_ = 0;
+  BenUpdateMetrics last_;
+  std::array<Metric, 7> metric_list_;
+  std::vector<int> heads_;
+  std::vector<uint8_t> mask_, keep_;
+  std::vector<float> eps_, next_action_, out_next_, y_mu_, v_y_, out_, d_out_, a_pi_, q_pi_,
+      dq_pi_, d_a_;
+};
+
+}  // namespace pbac::agents

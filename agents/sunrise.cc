@@ -1,0 +1,402 @@
+#include "agents/sunrise.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "agents/state_io.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "kernels/squashed_gaussian.h"
+
+namespace pbac::agents {
+
+void SunriseConfig::Validate() const {
+  using core::RequireConfig;
+  RequireConfig(num_members >= 1, "model.num_members", num_members, "an integer >= 1");
+  RequireConfig(temperature >= 0 && std::isfinite(temperature), "model.temperature",
+                temperature, "a finite value >= 0");
+  RequireConfig(ucb_lambda >= 0 && std::isfinite(ucb_lambda), "model.ucb_lambda", ucb_lambda,
+                "a finite value >= 0");
+  RequireConfig(mask_probability > 0 && mask_probability <= 1, "model.mask_probability",
+                mask_probability, "a value in (0, 1]");
+  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
+  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
+  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
+  for (auto [key, lr] : {std::pair{"model.actor_lr", actor_lr},
+                         std::pair{"model.critic_lr", critic_lr},
+                         std::pair{"model.alpha_lr", alpha_lr}}) {
+    RequireConfig(lr > 0 && std::isfinite(lr), key, lr, "a finite value > 0");
+  }
+  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
+                "a finite value > 0");
+  if (target_entropy) {
+    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
+                  "a finite value");
+  }
+  actor_network.Validate("model.actor");
+  critic_network.Validate("model.critic");
+}
+
+void RegisterSettings(core::Settings& s, SunriseConfig& c) {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddInt("model.num_members", &c.num_members, "N: SAC agents in the ensemble").Range(1, 512);
+  s.AddDouble("model.temperature", &c.temperature, "T of the weighted Bellman backup").Min(0);
+  s.AddDouble("model.ucb_lambda", &c.ucb_lambda,
+              "λ of UCB action selection (0: one random member per episode)")
+      .Min(0);
+  s.AddDouble("model.mask_probability", &c.mask_probability,
+              "Bernoulli mean of the insertion masks")
+      .Above(0)
+      .Max(1);
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
+  s.AddDouble("model.init_alpha", &c.init_alpha, "initial entropy temperature α").Above(0);
+  s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
+                      "target entropy (default −act_dim)");
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+}
+
+Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
+    : config_((config.Validate(), config)),
+      obs_dim_(dims.obs_dim),
+      act_dim_(dims.act_dim),
+      num_envs_(dims.num_envs),
+      max_eval_batch_(dims.max_eval_batch),
+      seed_(dims.seed),
+      target_entropy_(config.target_entropy.value_or(-static_cast<double>(dims.act_dim))),
+      critics_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
+        return CriticEnsemble({.num_critics = 2 * config.num_members,
+                               .network = config.critic_network,
+                               .adam = {.lr = config.critic_lr},
+                               .per_critic_target_actions = true},
+                              obs_dim_, act_dim_,
+                              std::max(config.batch_size, config.num_members * num_envs_), init);
+      }()),
+      actor_([&] {
+        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
+        return MultiHeadActor({.num_members = config.num_members,
+                               .num_heads = 1,
+                               .network = config.actor_network,
+                               .adam = {.lr = config.actor_lr},
+                               .kind = ActorKind::kSoft},
+                              obs_dim_, act_dim_,
+                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
+      }()),
+      noise_(seed_, num_envs_, /*max_eval_rows=*/0),
+      episode_member_(config.num_members, std::numeric_limits<int>::max(),
+                      HeadResample::kPsrAndEpisode, num_envs_, seed_),
+      mask_rng_(seed_, core::StreamPurpose::kBootstrapMask, 1),
+      log_alpha_(config.num_members, static_cast<float>(std::log(config.init_alpha))),
+      alpha_adam_(kernels::MakeAdamState(config.num_members)) {
+  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
+  const size_t N = config.num_members, B = config.batch_size, A = act_dim_;
+  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+  acting_.resize(num_envs_);
+  eps_.resize(N * rows * A);
+  a_all_.resize(N * rows * A);
+  log_pi_.resize(N * rows);
+  critic_actions_.resize(2 * N * B * A);
+  q_next_.resize(2 * N * B);
+  q_.resize(2 * N * std::max(B, N * num_envs_));
+  y_.resize(N * B);
+  dq_.resize(2 * N * B);
+  weights_.resize(B);
+  obs_rep_.resize(N * num_envs_ * obs_dim_);
+  q_act_.resize(2 * N * B);
+  d_critic_actions_.resize(2 * N * B * A);
+  d_a_.resize(N * B * A);
+  d_log_pi_.resize(N * B);
+  alpha_grad_.resize(N);
+  head_means_.resize(N * rows * A);
+  denominators_.resize(N);
+  ListMetrics();
+}
+
+void Sunrise::ListMetrics() {
+  const SunriseUpdateMetrics& m = last_;
+  metric_list_ = {{{"critic_loss", m.critic_loss}, {"actor_loss", m.actor_loss},
+                   {"alpha_loss", m.alpha_loss}, {"alpha", m.alpha}, {"qf_mean", m.q_mean},
+                   {"target_mean", m.target_mean}, {"weight_mean", m.weight_mean},
+                   {"log_pi_mean", m.log_pi_mean}}};
+}
+
+void Sunrise::DrawInsertionMasks(int rows, std::span<uint8_t> masks) {
+  const int N = config_.num_members;
+  PBAC_CHECK(masks.size() == size_t(rows) * N, "DrawInsertionMasks: {} bytes for {} rows",
+             masks.size(), rows);
+  for (int r = 0; r < rows; ++r) {
+    uint8_t* m = &masks[size_t(r) * N];
+    bool any = false;
+    for (int i = 0; i < N; ++i) {
+      m[i] = mask_rng_.Bernoulli(config_.mask_probability) ? 1 : 0;
+      any = any || m[i];
+    }
+    if (!any) m[mask_rng_.UniformInt(N)] = 1;
+  }
+}
+
+void Sunrise::PerCriticActions(const float* member_actions, int B) {
+  const size_t block = size_t(B) * act_dim_;
+  for (int i = 0; i < config_.num_members; ++i) {
+    for (int j = 0; j < 2; ++j) {
+      std::memcpy(&critic_actions_[(2 * size_t(i) + j) * block], member_actions + i * block,
+                  sizeof(float) * block);
+    }
+  }
+}
+
+void Sunrise::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                  std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  const int E = num_envs_, N = config_.num_members, A = act_dim_, S = obs_dim_;
+  PBAC_CHECK(obs.rows == E && actions.rows == E && actions.cols == A &&
+                 episode_start.size() == static_cast<size_t>(E),
+             "Act needs {} rows", E);
+  // Member i's noise for env e comes from env e's stream: [N x E x A].
+  for (int e = 0; e < E; ++e) {
+    for (int i = 0; i < N; ++i) {
+      kernels::FillStandardNormal(noise_.env(e), {&eps_[(size_t(i) * E + e) * A], size_t(A)});
+    }
+  }
+  actor_.Forward(pool, obs);
+  actor_.SampleAllHeads(pool, eps_.data(), a_all_.data(), log_pi_.data());
+  if (config_.ucb_lambda > 0) {
+    // Every member's proposal under all 2N online critics: rows i·E + e.
+    for (int i = 0; i < N; ++i) {
+      for (int e = 0; e < E; ++e) {
+        std::memcpy(&obs_rep_[(size_t(i) * E + e) * S], obs.row(e), sizeof(float) * S);
+      }
+    }
+    const int rows = N * E;
+    critics_.PolicyQ(pool, {obs_rep_.data(), rows, S}, a_all_.data(), /*shared=*/true, q_.data());
+    for (int e = 0; e < E; ++e) {
+      double best = -std::numeric_limits<double>::infinity();
+      for (int i = 0; i < N; ++i) {
+        double sum = 0, sq = 0;
+        for (int k = 0; k < 2 * N; ++k) {
+          const double q = q_[size_t(k) * rows + size_t(i) * E + e];
+          sum += q;
+          sq += q * q;
+        }
+        const double mean = sum / (2 * N);
+        const double std = std::sqrt(std::max(0.0, sq / (2 * N) - mean * mean));
+        const double score = mean + config_.ucb_lambda * std;
+        if (score > best) {
+          best = score;
+          acting_[e] = i;
+        }
+      }
+    }
+  } else {
+    for (int e = 0; e < E; ++e) acting_[e] = episode_member_.Next(e, episode_start[e] != 0);
+  }
+  for (int e = 0; e < E; ++e) {
+    std::memcpy(actions.row(e), &a_all_[(size_t(acting_[e]) * E + e) * A], sizeof(float) * A);
+  }
+}
+
+void Sunrise::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                      core::MatrixView<float> actions) {
+  const int R = static_cast<int>(obs.rows), N = config_.num_members, A = act_dim_;
+  PBAC_CHECK(R >= 1 && R <= max_eval_batch_ && actions.rows == R && actions.cols == A,
+             "ActEval takes up to {} rows", max_eval_batch_);
+  actor_.Forward(pool, obs);
+  actor_.HeadMeans(head_means_.data());  // [N x R x A]
+  for (int r = 0; r < R; ++r) {
+    for (int j = 0; j < A; ++j) {
+      double sum = 0;
+      for (int i = 0; i < N; ++i) sum += head_means_[(size_t(i) * R + r) * A + j];
+      actions.row(r)[j] = static_cast<float>(sum / N);
+    }
+  }
+}
+
+std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                        core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = act_dim_;
+  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A &&
+                 batch.mask_width == N,
+             "replay batch {}x({}, {}, masks {}) does not fit the agent ({}x({}, {}, masks {}))",
+             B, batch.obs_dim, batch.act_dim, batch.mask_width, config_.batch_size, obs_dim_, A,
+             N);
+  const auto mask = [&](int b, int i) { return batch.masks[size_t(b) * N + i] ? 1.0 : 0.0; };
+  for (int i = 0; i < N; ++i) {
+    double count = 0;
+    for (int b = 0; b < B; ++b) count += mask(b, i);
+    denominators_[i] = count + 1;
+  }
+  // 1. Weighted Bellman targets.
+  PhaseTimer::Switch(timer, kPhaseTarget);
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+                              static_cast<uint64_t>(update_index_), int64_t{N} * B, A,
+                              {eps_.data(), size_t(N) * B * A}, &pool);
+  actor_.Forward(pool, batch.next_obs_view());
+  actor_.SampleAllHeads(pool, eps_.data(), a_all_.data(), log_pi_.data());
+  PerCriticActions(a_all_.data(), B);
+  critics_.TargetQPerCritic(pool, batch.next_obs_view(), critic_actions_.data(), q_next_.data());
+  double y_sum = 0, w_sum = 0;
+  for (int b = 0; b < B; ++b) {
+    double sum = 0, sq = 0;
+    for (int k = 0; k < 2 * N; ++k) {
+      const double q = q_next_[size_t(k) * B + b];
+      sum += q;
+      sq += q * q;
+    }
+    const double mean = sum / (2 * N);
+    const double sigma = std::sqrt(std::max(0.0, sq / (2 * N) - mean * mean));
+    const double w = 1.0 / (1.0 + std::exp(config_.temperature * sigma)) + 0.5;  // sigmoid(−Tσ)
+    weights_[b] = static_cast<float>(w);
+    w_sum += w;
+    const double not_done = batch.terminated[b] ? 0.0 : 1.0;
+    for (int i = 0; i < N; ++i) {
+      const double q_min = std::min(q_next_[(2 * size_t(i)) * B + b],
+                                    q_next_[(2 * size_t(i) + 1) * B + b]);
+      const double alpha = std::exp(double{log_alpha_[i]});
+      const double y = batch.reward[b] +
+                       config_.gamma * not_done * (q_min - alpha * log_pi_[size_t(i) * B + b]);
+      y_[size_t(i) * B + b] = static_cast<float>(y);
+      y_sum += y;
+    }
+  }
+  last_.target_mean = y_sum / (double(N) * B);
+  last_.weight_mean = w_sum / B;
+
+  // 2. Masked, weighted critic losses.
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  double loss = 0, q_sum = 0;
+  for (int k = 0; k < 2 * N; ++k) {
+    const int i = k / 2;
+    for (int b = 0; b < B; ++b) {
+      const double q = q_[size_t(k) * B + b];
+      const double diff = q - y_[size_t(i) * B + b];
+      const double mw = mask(b, i) * weights_[b];
+      loss += mw * diff * diff / denominators_[i];
+      dq_[size_t(k) * B + b] = static_cast<float>(2.0 * mw * diff / denominators_[i]);
+      q_sum += q;
+    }
+  }
+  last_.critic_loss = loss / N;
+  last_.q_mean = q_sum / (2.0 * N * B);
+  RequireFinite(last_.critic_loss, "critic loss", update_index_);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics_.Backward(pool, dq_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics_.Step(pool);
+
+  // 3. Actors, each against the min of its own two critics, masked.
+  PhaseTimer::Switch(timer, kPhaseActor);
+  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+                              static_cast<uint64_t>(update_index_), int64_t{N} * B, A,
+                              {eps_.data(), size_t(N) * B * A}, &pool);
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, eps_.data(), a_all_.data(), log_pi_.data());
+  PerCriticActions(a_all_.data(), B);
+  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), /*shared=*/false,
+                   q_act_.data());
+  std::fill(dq_.begin(), dq_.end(), 0.0f);
+  double actor_loss = 0, log_pi_sum = 0, alpha_loss = 0;
+  for (int i = 0; i < N; ++i) {
+    const double alpha = std::exp(double{log_alpha_[i]});
+    double grad_log_alpha = 0;
+    for (int b = 0; b < B; ++b) {
+      const size_t c0 = (2 * size_t(i)) * B + b, c1 = c0 + B;
+      const size_t argmin = q_act_[c1] < q_act_[c0] ? c1 : c0;
+      const double m = mask(b, i) / denominators_[i];
+      const double log_pi = log_pi_[size_t(i) * B + b];
+      actor_loss += m * (alpha * log_pi - q_act_[argmin]);
+      dq_[argmin] = static_cast<float>(-m);
+      d_log_pi_[size_t(i) * B + b] = static_cast<float>(m * alpha);
+      grad_log_alpha -= m * (log_pi + target_entropy_);
+      log_pi_sum += log_pi;
+    }
+    alpha_grad_[i] = static_cast<float>(grad_log_alpha);
+    alpha_loss += log_alpha_[i] * grad_log_alpha;  // L_α,i = log α_i · dL_α,i/dlog α_i
+  }
+  last_.actor_loss = actor_loss / N;
+  last_.alpha_loss = alpha_loss / N;
+  last_.log_pi_mean = log_pi_sum / (double(N) * B);
+  RequireFinite(last_.actor_loss, "actor loss", update_index_);
+  critics_.PolicyActionGrad(pool, dq_.data(), d_critic_actions_.data());
+  const size_t block = size_t(B) * A;
+  for (int i = 0; i < N; ++i) {
+    const float* d0 = &d_critic_actions_[(2 * size_t(i)) * block];
+    const float* d1 = d0 + block;
+    for (size_t x = 0; x < block; ++x) d_a_[size_t(i) * block + x] = d0[x] + d1[x];
+  }
+  actor_.Backward(pool, d_a_.data(), d_log_pi_.data());
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
+  // 4. Temperatures.
+  kernels::AdamStep({.lr = config_.alpha_lr}, alpha_adam_, log_alpha_, alpha_grad_);
+  double alpha_sum = 0;
+  for (float la : log_alpha_) alpha_sum += std::exp(double{la});
+  last_.alpha = alpha_sum / N;
+  RequireFinite(last_.alpha, "alpha", update_index_);
+
+  // 5. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Sunrise::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
+  critics_.SaveState(w, SectionName(prefix, "critic"));
+  actor_.SaveState(w, SectionName(prefix, "actor"));
+  const std::string alpha = SectionName(prefix, "log_alpha");
+  core::AddArray(w, alpha, std::span<const float>(log_alpha_));
+  SaveAdam(w, alpha, alpha_adam_);
+  noise_.SaveState(w, prefix);
+  episode_member_.SaveState(w, SectionName(prefix, "episode_member"));
+  SaveStreams(w, SectionName(prefix, "mask_rng"), {&mask_rng_, 1});
+  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
+}
+
+void Sunrise::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
+  critics_.LoadState(r, SectionName(prefix, "critic"));
+  actor_.LoadState(r, SectionName(prefix, "actor"));
+  const std::string alpha = SectionName(prefix, "log_alpha");
+  core::ReadArray(r, alpha, std::span<float>(log_alpha_));
+  LoadAdam(r, alpha, alpha_adam_);
+  noise_.LoadState(r, prefix);
+  episode_member_.LoadState(r, SectionName(prefix, "episode_member"));
+  LoadStreams(r, SectionName(prefix, "mask_rng"), {&mask_rng_, 1});
+  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+}
+
+ExportLayout Sunrise::Export() {
+  ExportLayout layout{.algorithm = "sunrise", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  layout.networks = {{"actor", actor_.mlp().shape(), actor_.params()},
+                     {"critic", critic, critics_.params()},
+                     {"critic_target", critic, critics_.target_params(), true, true}};
+  layout.arrays = {{"log_alpha", log_alpha_}};
+  layout.metadata = {{"num_members", std::to_string(config_.num_members)}};
+  return layout;
+}
+
+std::vector<GemmPass> Sunrise::UpdateGemms() const {
+  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
+  const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
+  const int B = config_.batch_size;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, critic, B, G::kForward},
+          {kPhaseCriticForward, critic, B, G::kForward},
+          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward},
+          {kPhaseActor, critic, B, G::kForward},
+          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, actor, B, G::kBackwardParams}};
+}
+
+}  // namespace pbac::agents
