@@ -209,6 +209,8 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   }
   last_.target_mean = y_sum / B;
   last_.target_variance = v_sum / B;
+  // Masked-out rows never reach the KL: a non-finite target must not hide there.
+  RequireFinite(last_.target_mean, "Bellman target", update_index_);
 
   // 2. Masked KL of the Gaussian members + consistency of the deterministic one.
   PhaseTimer::Switch(timer, kPhaseCriticForward);

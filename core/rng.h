@@ -23,7 +23,7 @@ enum class StreamPurpose : uint32_t {
   kEnvReset = 1,        // index = env slot of a training VecEnv
   kEvalEnvReset = 2,    // index = env slot of an evaluation VecEnv
   kReplaySample = 3,    // index = 0
-  kBootstrapMask = 4,   // index = network id
+  kBootstrapMask = 4,   // index 0: masks drawn per update; 1: SUNRISE's insertion masks
   kPolicyNoise = 5,     // index = env slot or batch id
   kHeadSchedule = 6,    // index = env slot
   kParameterInit = 7,   // index = network id
@@ -32,9 +32,8 @@ enum class StreamPurpose : uint32_t {
   kEvalNoise = 10,      // index = env slot of an evaluation VecEnv
   kTargetHead = 11,     // index = 0; head draws made per update (not per env)
   kWarmupActions = 12,  // index = env slot: uniform actions before learning starts
-  kMemberDraw = 13,     // index = 0: members drawn per update (REDQ's target subset, DRND's
-                        // predictor target)
-  kExplorationNoise = 14,  // index = env slot: deterministic actors' Gaussian exploration noise
+  kMemberDraw = 13,     // members drawn per update; index 0: REDQ's target subset, 1: DRND's
+                        // predictor target
   kTest = 1000,         // tests only
 };
 

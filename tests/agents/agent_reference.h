@@ -1,6 +1,7 @@
 // Independent double-precision references and helpers shared by the agent tests (pbac_test.cc,
-// sac_test.cc): synthetic replay batches, the squashed-Gaussian sample and log-prob of §1.2a
-// written out, torch-style Adam, central finite differences and tolerance checks.
+// sac_test.cc, td3_test.cc, drnd_test.cc, bootdqnp_test.cc): synthetic replay batches, the
+// squashed-Gaussian sample and log-prob of §1.2a written out, torch-style Adam, reference
+// forwards and gradients of the ensemble MLP, Polyak, central finite differences and tolerances.
 // Header-only; everything here is computed without the agents' own helpers.
 #pragma once
 
@@ -18,7 +19,9 @@
 
 #include "agents/replay_buffer.h"
 #include "core/rng.h"
+#include "kernels/ensemble_mlp.h"
 #include "kernels/optimizers.h"
+#include "kernels/ref/ensemble_mlp_ref.h"
 
 namespace pbac::agents::test {
 
@@ -121,6 +124,58 @@ inline double MaxAbs(const Vec& v) {
   double m = 0;
   for (double x : v) m = std::max(m, std::abs(x));
   return m;
+}
+
+inline double MeanOf(const Vec& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+// The ensemble reference forward in double: out [K x rows x out_dim].
+inline Vec RefForward(const kernels::EnsembleMlpShape& shape, const Vec& params, const Vec& x,
+                      kernels::InputMode mode, int rows) {
+  Vec out(static_cast<size_t>(shape.num_members) * rows * shape.out_dim);
+  kernels::ref::EnsembleForward<double>(shape, params.data(), x.data(), mode, rows, out.data());
+  return out;
+}
+
+// The parameter gradient of Σ d_out ⊙ out in double.
+inline Vec RefParamGrad(const kernels::EnsembleMlpShape& shape, const Vec& params, const Vec& x,
+                        kernels::InputMode mode, int rows, const Vec& d_out) {
+  Vec grad(params.size());
+  kernels::ref::EnsembleBackward<double>(shape, params.data(), x.data(), mode, rows, d_out.data(),
+                                         grad.data(), {}, nullptr);
+  return grad;
+}
+
+// (1 − τ) target + τ online.
+inline Vec Polyak(const Vec& target, std::span<const float> online, double tau) {
+  Vec out(target.size());
+  for (size_t i = 0; i < out.size(); ++i) out[i] = (1 - tau) * target[i] + tau * online[i];
+  return out;
+}
+
+// The gradient an Adam step used, recovered from its first moment (float β1 = 0.9):
+// m_t = β1 m_{t−1} + (1 − β1) g.
+inline Vec GradFromAdamMoment(std::span<const float> m_new, const Vec& m_old) {
+  Vec g(m_new.size());
+  for (size_t i = 0; i < g.size(); ++i) {
+    g[i] = (double{m_new[i]} - double{0.9f} * m_old[i]) / double{0.1f};
+  }
+  return g;
+}
+
+// Adds `delta` to every weight and bias of ensemble member `member`.
+inline void ShiftMember(const kernels::EnsembleMlpShape& shape, std::span<float> params,
+                        int member, float delta) {
+  for (int l = 0; l < shape.num_layers; ++l) {
+    const int64_t w = shape.WeightOffset(l, member), b = shape.BiasOffset(l, member);
+    for (int64_t i = 0; i < int64_t{shape.LayerOutDim(l)} * shape.LayerInDim(l); ++i) {
+      params[w + i] += delta;
+    }
+    for (int64_t i = 0; i < shape.LayerOutDim(l); ++i) params[b + i] += delta;
+  }
 }
 
 // Elementwise |actual − expected| <= abs_tol + rel_tol·|expected|; reports the first misses.

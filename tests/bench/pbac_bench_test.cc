@@ -161,4 +161,37 @@ TEST_F(PbacBenchTest, TrainReportsThePhaseBreakdown) {
   ExpectMachine(p);
 }
 
+// `update --agent NAME` for every algorithm pbac train knows (the list comes from pbac train
+// itself): updates/s, the floor of the agent's own GEMMs, a ratio, every phase; the agent's
+// critic count where it has one (null for SUNRISE, whose 2 critics per member are fixed).
+TEST_F(PbacBenchTest, UpdateMeasuresEveryAlgorithm) {
+  const std::string help = Run("update --help");
+  for (const char* agent : {"pbac", "sac", "redq", "td3", "drnd", "bootdqnp", "ben", "sunrise"}) {
+    SCOPED_TRACE(agent);
+    EXPECT_NE(help.find(agent), std::string::npos) << "--agent help lists it";
+    const json p = json::parse(Run(std::string("update --agent ") + agent +
+                                   " --env pendulum --width 8 --batch-size 16 --repetitions 1 "
+                                   "--min-time 0.01 --warmup 0 --json"));
+    EXPECT_EQ(p["agent"], agent);
+    EXPECT_EQ(p["batch_size"], 16);
+    ExpectStat(p["updates_per_s"], "updates_per_s");
+    ExpectStat(p["floor_updates_per_s"], "floor_updates_per_s");
+    ExpectStat(p["ratio_to_floor"], "ratio_to_floor");
+    for (const char* phase : {"target", "critic_forward", "critic_loss", "critic_backward", "actor",
+                              "optimizers", "polyak", "auxiliary"}) {
+      EXPECT_TRUE(p["phases"].contains(phase)) << phase;
+    }
+    EXPECT_GT(p["floor_phases"]["critic_backward"].get<double>(), 0);
+    if (std::string(agent) == "sunrise") {
+      EXPECT_TRUE(p["num_critics"].is_null());
+    } else {
+      EXPECT_GE(p["num_critics"].get<int>(), 2);
+    }
+  }
+  const json drnd = json::parse(Run("update --agent drnd --env pendulum --width 8 --batch-size 16 "
+                                    "--repetitions 1 --min-time 0.01 --warmup 0 --json"));
+  EXPECT_GT(drnd["phases"]["auxiliary"].get<double>(), 0);  // the predictor step
+  EXPECT_GT(drnd["floor_phases"]["auxiliary"].get<double>(), 0);
+}
+
 }  // namespace

@@ -1,11 +1,18 @@
-// PBAC learns: a small fixed-seed PBAC on cartpole-swingup ends far above a random policy.
-// Budget: 12,000 env steps (2,000 warm-up), 10,000 updates of K = 5 critics and heads,
-// width 64, batch 128 — about 15 s on 2 cores. Random actions score about 4 here.
+// The agents learn. Default run: a small fixed-seed PBAC on cartpole-swingup ends far above a
+// random policy (12,000 env steps, 2,000 warm-up, 10,000 updates of K = 5 critics and heads,
+// width 64, batch 128 — about 15 s on 2 cores; random actions score about 4 here), and a small
+// SAC swings the pendulum up. Opt-in (label learning-long): PBAC at the paper settings on
+// cartpole-swingup, and every baseline at its default settings on pendulum.
 #include <gtest/gtest.h>
 
 #include "agents/pbac.h"
 #include "agents/registry.h"
+#include <map>
+#include <string>
+#include <vector>
+
 #include "agents/train/trainer.h"
+#include "core/settings.h"
 #include "vecenv/registry.h"
 
 namespace pbac::train {
@@ -32,11 +39,85 @@ TEST(Learning, SmallPbacSwingsUpTheCartpole) {
   EXPECT_GT(after, 150.0);
 }
 
+// `algorithm` at its defaults with `flags` (model.* / training.batch_size keys) applied.
+std::unique_ptr<agents::AgentConfig> Configured(const std::string& algorithm,
+                                                const std::vector<std::string>& flags) {
+  std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(algorithm);
+  core::Settings settings;
+  config->Register(settings);
+  settings.ApplyFlags(flags);
+  config->Validate();
+  return config;
+}
+
+// Mean evaluation return at each evaluation, printed as the curve.
+std::vector<double> Curve(const TrainResult& result, const std::string& what) {
+  std::vector<double> curve;
+  for (const EvalRecord& e : result.evals) {
+    curve.push_back(e.mean_return());
+    std::printf("%s: step %lld: eval return %.1f\n", what.c_str(),
+                static_cast<long long>(e.global_step), e.mean_return());
+  }
+  return curve;
+}
+
+// SAC (ObjectRL's, relu) in the small-network regime: 3 Linear layers of width 64, batch 100,
+// on pendulum, seed 1: 10,000 env steps with 1,000 warm-up = 9,000 updates, 10 evaluation
+// episodes every 2,000 steps; about 4 s on one core. Seen: -1409 at 0, -272 at 8k, -197 at 10k.
+// Random actions score about -1400 (-1200 .. -1700); the task is solved near -150.
+TEST(Learning, SmallSacSwingsUpThePendulum) {
+  auto task = vecenv::MakeTask("pendulum");
+  const TrainerConfig tc{.total_timesteps = 10000, .warmup_steps = 1000, .num_envs = 1,
+                         .updates_per_step = 1.0, .eval_frequency = 2000, .eval_episodes = 10,
+                         .buffer_size = 100000, .seed = 1};
+  Trainer trainer(task, tc,
+                  *Configured("sac", {"--training.batch_size=100", "--model.actor_hidden_dim=64",
+                                      "--model.critic_hidden_dim=64"}));
+  core::ThreadPool pool(2);
+  const std::vector<double> curve = Curve(trainer.Run(pool), "sac");
+  ASSERT_EQ(curve.size(), 6u);
+  EXPECT_LT(curve.front(), -1000.0);
+  EXPECT_GT(curve.back(), -400.0);
+}
+
 }  // namespace
 }  // namespace pbac::train
 
 namespace pbac::train {
 namespace {
+
+// Opt-in: every baseline at its default model settings (networks, K, learning rates, REDQ's 20
+// updates per step, ...) on pendulum, seed 1, 2 threads: 1,000 warm-up steps, then 9,000 env
+// steps (REDQ: 3,000, since it makes 20 updates per step), 10 evaluation episodes every 2,000
+// steps. The bound is the last evaluation's; the figures seen are in kPendulumSeen.
+struct PendulumCase {
+  const char* algorithm;
+  int64_t steps;
+  double final_above;
+};
+class PendulumLearning : public ::testing::TestWithParam<PendulumCase> {};
+
+TEST_P(PendulumLearning, DefaultSettingsSwingUp) {
+  const PendulumCase& c = GetParam();
+  auto task = vecenv::MakeTask("pendulum");
+  const std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(c.algorithm);
+  const TrainerConfig tc{.total_timesteps = c.steps, .warmup_steps = 1000, .num_envs = 1,
+                         .updates_per_step = config->training_defaults().updates_per_step,
+                         .eval_frequency = 2000, .eval_episodes = 10, .buffer_size = 1000000,
+                         .seed = 1};
+  Trainer trainer(task, tc, *config);
+  core::ThreadPool pool(2);
+  const std::vector<double> curve = Curve(trainer.Run(pool), c.algorithm);
+  EXPECT_GT(curve.back(), c.final_above);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    LearningLong, PendulumLearning,
+    ::testing::Values(PendulumCase{"sac", 10000, -400}, PendulumCase{"td3", 10000, -400},
+                      PendulumCase{"redq", 4000, -400}, PendulumCase{"drnd", 10000, -400},
+                      PendulumCase{"bootdqnp", 10000, -400}, PendulumCase{"ben", 10000, -400},
+                      PendulumCase{"sunrise", 10000, -400}),
+    [](const ::testing::TestParamInfo<PendulumCase>& p) { return std::string(p.param.algorithm); });
 
 // Opt-in (ctest label learning-long, `make learn-check`): PBAC at the paper settings (K = 10,
 // crelu + LayerNorm 3 x 256, batch 256, 10,000 warm-up steps, κ = 0.05, PSR 5, learned α) on

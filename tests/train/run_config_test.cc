@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "agents/pbac.h"
+#include "agents/registry.h"
 #include "agents/train/run_config.h"
 #include "core/error.h"
 
@@ -144,9 +145,59 @@ TEST(RunConfig, C4MalformedOrDuplicateToml) {
                    "[training\nbatch_size = 1\n");
 }
 
+// model.name picks the algorithm's keys and defaults, from a flag or the file.
+TEST(RunConfig, ModelNameSelectsTheAlgorithmsKeysAndDefaults) {
+  Parsed sac({"--model.name", "sac", "--model.num_critics", "3"});
+  sac.run.Validate();
+  EXPECT_EQ(sac.run.model->algorithm(), "sac");
+  const nlohmann::json j = sac.settings.ToJson();
+  EXPECT_EQ(j["model"]["num_critics"], 3);
+  EXPECT_EQ(j["model"]["critic_activation"], "relu");  // ObjectRL's SAC networks
+  EXPECT_EQ(j["model"]["critic_layer_norm"], false);
+  EXPECT_FALSE(j["model"].contains("bootstrap_rate"));
+  EXPECT_EQ(sac.run.trainer.updates_per_step, 1.0);
+
+  // REDQ asks for 20 updates per env step; a flag still wins, and so does a file.
+  Parsed redq({"--model.name=redq"});
+  EXPECT_EQ(redq.run.trainer.updates_per_step, 20.0);
+  EXPECT_EQ(redq.settings.ToJson()["model"]["target_subset"], 2);
+  Parsed redq_objectrl({"--model.name", "redq", "--training.updates_per_step", "1"});
+  EXPECT_EQ(redq_objectrl.run.trainer.updates_per_step, 1.0);
+  Parsed from_file({}, "[model]\nname = \"redq\"\n[training]\nupdates_per_step = 5\n");
+  EXPECT_EQ(from_file.run.model->algorithm(), "redq");
+  EXPECT_EQ(from_file.run.trainer.updates_per_step, 5.0);
+  // The flag beats the file for model.name too.
+  Parsed flag_wins({"--model.name", "td3"}, "[model]\nname = \"redq\"\n");
+  EXPECT_EQ(flag_wins.run.model->algorithm(), "td3");
+
+  // Every registered algorithm parses at its defaults and round-trips through its config.json.
+  for (const std::string& name : agents::AlgorithmNames()) {
+    SCOPED_TRACE(name);
+    Parsed a({"--model.name", name});
+    a.run.Validate();
+    EXPECT_EQ(a.run.model->algorithm(), name);
+    const nlohmann::json saved = a.settings.ToJson();
+    Parsed b(FlagsFromConfigJson(saved));
+    EXPECT_EQ(b.settings.ToJson(), saved);
+  }
+}
+
+// A model key of another algorithm names the algorithms that have it.
+TEST(RunConfig, KeyOfAnotherAlgorithmSaysWhose) {
+  ExpectUsageError({"--model.name", "sac", "--model.bootstrap_rate", "0.1"},
+                   "unknown flag --model.bootstrap_rate; model.bootstrap_rate is a key of pbac, "
+                   "bootdqnp, ben, not of model.name = sac");
+  ExpectUsageError({"--model.name", "td3"},
+                   "model.temperature is a key of sunrise, not of model.name = td3",
+                   "[model]\ntemperature = 3.0\n");
+  ExpectUsageError({"--model.name", "pbac", "--model.policy_delay", "2"},
+                   "model.policy_delay is a key of sac, redq, td3, drnd, not of model.name = pbac");
+}
+
 TEST(RunConfig, C5UnknownEnvOrAlgorithm) {
   ExpectUsageError({"--env.name", "hoper"}, "got \"hoper\"; did you mean hopper?");
   ExpectUsageError({"--model.name", "pbca"}, "got \"pbca\"; did you mean pbac?");
+  ExpectUsageError({}, "got \"sacc\"; did you mean sac?", "[model]\nname = \"sacc\"\n");
 }
 
 }  // namespace

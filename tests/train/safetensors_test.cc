@@ -29,7 +29,9 @@
 #include <nlohmann/json.hpp>
 
 #include "agents/pbac.h"
+#include "agents/registry.h"
 #include "core/error.h"
+#include "core/settings.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 
@@ -744,6 +746,71 @@ TEST_F(SafetensorsTest, WritesAreAtomicAndFailuresAreIoErrors) {
     fs::create_symlink("/dev/full", full.string() + ".tmp");
     ExpectError([&] { WriteSafetensors(full, tensors); }, core::ErrorKind::kIo, full,
                 "cannot ");
+  }
+}
+
+// Every registered algorithm: export after a few updates, import into an agent of another seed,
+// and the import acts exactly as the exporter (ActEval, deterministic for every default
+// evaluation action) and re-exports the same bytes; another algorithm's file is refused naming
+// the algorithm.
+std::unique_ptr<agents::AgentConfig> SmallAlgorithm(const std::string& name) {
+  std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(name);
+  core::Settings settings;
+  config->Register(settings);
+  std::vector<std::string> flags = {"--training.batch_size=" + std::to_string(kBatch)};
+  for (const std::string& key : settings.Keys()) {
+    if (key.ends_with("_hidden_dim")) flags.push_back("--" + key + "=8");
+  }
+  settings.ApplyFlags(flags);
+  return config;
+}
+
+TEST_F(SafetensorsTest, EveryAlgorithmRoundTrips) {
+  const std::vector<float> obs = [] {
+    std::vector<float> x(kEvalRows * kObs);
+    core::RngStream rng(3, core::StreamPurpose::kTest, 1);
+    for (float& v : x) v = static_cast<float>(rng.Uniform(-1, 1));
+    return x;
+  }();
+  for (const std::string& name : agents::AlgorithmNames()) {
+    SCOPED_TRACE(name);
+    const std::unique_ptr<agents::AgentConfig> config = SmallAlgorithm(name);
+    const agents::AgentDims dims{.obs_dim = kObs, .act_dim = kAct, .num_envs = 1,
+                                 .max_eval_batch = kEvalRows, .seed = 11};
+    std::unique_ptr<agents::Agent> source = config->Make(dims);
+    agents::SampledBatch batch(kBatch, kObs, kAct, source->insertion_mask_width());
+    core::RngStream rng(4, core::StreamPurpose::kTest, 2);
+    for (float& v : batch.obs) v = static_cast<float>(rng.Uniform(-1, 1));
+    for (float& v : batch.next_obs) v = static_cast<float>(rng.Uniform(-1, 1));
+    for (float& v : batch.action) v = static_cast<float>(rng.Uniform(-1, 1));
+    for (float& v : batch.reward) v = static_cast<float>(rng.Uniform(-1, 1));
+    for (auto& m : batch.masks) m = 1;
+    for (int u = 0; u < 3; ++u) source->Update(pool_, batch);
+    const fs::path path = dir_ / (name + ".safetensors");
+    ExportAgent(*source, path, {{"env_id", "test"}});
+    EXPECT_EQ(SafetensorsFile::Read(path).metadata().at("algorithm"), name);
+
+    agents::AgentDims other = dims;
+    other.seed = 12;
+    std::unique_ptr<agents::Agent> fresh = config->Make(other);
+    std::vector<float> a(kEvalRows * kAct), b(kEvalRows * kAct);
+    source->ActEval(pool_, {obs.data(), kEvalRows, kObs}, {a.data(), kEvalRows, kAct});
+    fresh->ActEval(pool_, {obs.data(), kEvalRows, kObs}, {b.data(), kEvalRows, kAct});
+    EXPECT_FALSE(SameBytes(a, b)) << "another seed acts the same before the import";
+    ImportAgent(*fresh, path);
+    fresh->ActEval(pool_, {obs.data(), kEvalRows, kObs}, {b.data(), kEvalRows, kAct});
+    EXPECT_TRUE(SameBytes(a, b));
+    const fs::path again = dir_ / (name + "_again.safetensors");
+    ExportAgent(*fresh, again, {{"env_id", "test"}});
+    EXPECT_EQ(ReadBytes(again), ReadBytes(path));
+  }
+  // A SAC export into TD3 (and into PBAC) is refused at the algorithm key.
+  const fs::path sac = dir_ / "sac.safetensors";
+  for (const char* other : {"td3", "pbac"}) {
+    std::unique_ptr<agents::Agent> agent = SmallAlgorithm(other)->Make(
+        {.obs_dim = kObs, .act_dim = kAct, .num_envs = 1, .max_eval_batch = kEvalRows});
+    ExpectError([&] { ImportAgent(*agent, sac); }, core::ErrorKind::kInputData, sac,
+                fmt::format("metadata algorithm is \"sac\", but the agent has \"{}\"", other));
   }
 }
 

@@ -277,6 +277,67 @@ TEST(TrainerCheckpoint, StoppedSavedAndLoadedRunContinuesByteIdentically) {
   fs::remove_all(dir);
 }
 
+// Every registered algorithm through the same loop (G1 of ecosystem.md): run files
+// byte-identical for 1 and 2 threads and for a repeated run, another seed differs; a run
+// stopped mid-way, saved and loaded continues to the same events and the same final state.
+// Small networks (width 16, batch 32, 3 critics where the count is a key), 2 envs, hopper
+// (short episodes), 0.5 updates per transition after 300 warm-up steps.
+class EveryAlgorithm : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(EveryAlgorithm, DeterministicAcrossThreadsAndResumesExactly) {
+  const std::string algorithm = GetParam();
+  const fs::path dir = fs::temp_directory_path() /
+                       fmt::format("pbac_every_algorithm_{}_{}", ::getpid(), algorithm);
+  fs::remove_all(dir);
+  auto task = vecenv::MakeTask("hopper");
+  const std::unique_ptr<agents::AgentConfig> config = SmallAgent(algorithm);
+  TrainerConfig tc = CheckpointTestConfig();
+  tc.total_timesteps = 900;
+  const auto run = [&](uint64_t seed, int threads, TrainControl* control, Trainer* into) {
+    TrainerConfig c = tc;
+    c.seed = seed;
+    RecordingSink sink;
+    core::ThreadPool pool(threads);
+    if (into != nullptr) {
+      into->Run(pool, &sink, nullptr, control);
+      return sink.text;
+    }
+    Trainer trainer(task, c, *config);
+    const TrainResult result = trainer.Run(pool, &sink, nullptr, control);
+    EXPECT_EQ(result.updates, (tc.total_timesteps - tc.warmup_steps) / 2);
+    return sink.text;
+  };
+  const std::string one = run(5, 1, nullptr, nullptr);
+  EXPECT_GT(one.size(), 2000u);
+  EXPECT_NE(one.find("update 302 1 critic_loss="), std::string::npos) << one.substr(0, 400);
+  EXPECT_EQ(run(5, 2, nullptr, nullptr), one) << "1 vs 2 threads";
+  EXPECT_EQ(run(5, 2, nullptr, nullptr), one) << "repeated";
+  EXPECT_NE(run(6, 1, nullptr, nullptr), one) << "another seed";
+
+  // Stopped among the updates, saved, loaded into a fresh trainer, continued on 2 threads.
+  fs::create_directories(dir);
+  Trainer first(task, tc, *config);
+  StopAtPoll stop(400);
+  RecordingSink sink;
+  {
+    core::ThreadPool pool(1);
+    ASSERT_TRUE(first.Run(pool, &sink, nullptr, &stop).stopped);
+  }
+  SavedBytes(first, dir / "stopped.pbac");
+  Trainer resumed(task, tc, *config);
+  EXPECT_EQ(resumed.LoadState(core::CheckpointReader::Open(dir / "stopped.pbac")), 0);
+  sink.text += run(5, 2, nullptr, &resumed);
+  EXPECT_EQ(sink.text, one);
+  Trainer full(task, tc, *config);
+  run(5, 1, nullptr, &full);
+  EXPECT_EQ(SavedBytes(resumed, dir / "a.pbac"), SavedBytes(full, dir / "b.pbac"));
+  fs::remove_all(dir);
+}
+
+INSTANTIATE_TEST_SUITE_P(Registry, EveryAlgorithm,
+                         ::testing::ValuesIn(agents::AlgorithmNames()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
 TEST(JsonNumber, NonFiniteValuesStayVisible) {
   EXPECT_EQ(JsonNumber(std::nan("")), "nan");
   EXPECT_EQ(JsonNumber(INFINITY), "inf");
