@@ -184,12 +184,5 @@ class AgentConfigOf final : public AgentConfig {
 
 std::vector<std::string> NamesOf(std::span<const Metric> metrics);
 
-// core::Error(kNumerical) "diverged at gradient step <update>: <what> = <value>" unless finite.
-void RequireFinite(double value, const char* what, int64_t update);
-
-// Keys every algorithm has, bound to its fields (shared so that names, ranges and help agree).
-void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau);
-// model.<prefix>_hidden_dim / _num_layers / _activation / _layer_norm.
-void RegisterNetworkKeys(core::Settings& s, const std::string& prefix, NetworkConfig& network);
 
 }  // namespace pbac::agents

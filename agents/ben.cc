@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -20,25 +21,17 @@ constexpr double kTargetVarMin = 0.01, kTargetVarMax = 100.0;     // y_v
 
 void BenConfig::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
                 "an integer >= 2 (K−1 Gaussian members and a deterministic one)");
   RequireConfig(bootstrap_rate >= 0 && bootstrap_rate < 1, "model.bootstrap_rate",
                 bootstrap_rate, "a value in [0, 1)");
   RequireConfig(exploration_noise >= 0 && std::isfinite(exploration_noise),
                 "model.exploration_noise", exploration_noise, "a finite value >= 0");
-  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
-  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
-                "a finite value > 0");
-  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
-                "a finite value > 0");
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
 }
 
 void RegisterSettings(core::Settings& s, BenConfig& c) {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterActorCriticKeys(s, c, " (independent = ADR)");
   s.AddInt("model.num_critics", &c.num_critics,
            "K: K−1 Gaussian critics and one deterministic Q-network")
       .Range(2, 1024);
@@ -59,47 +52,29 @@ void RegisterSettings(core::Settings& s, BenConfig& c) {
             {{"online_noisy", BenTargetPolicy::kOnlineNoisy},
              {"target_actor", BenTargetPolicy::kTargetActor}},
             "actor of the Bellman target (the code's target actor is never read)");
-  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
-  RegisterNetworkKeys(s, "model.actor", c.actor_network);
-  RegisterNetworkKeys(s, "model.critic", c.critic_network);
-  s.AddEnum("model.target_init", &c.target_init,
-            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
-            "target critics start as copies or independent nets (independent = ADR)");
 }
 
 Ben::Ben(const BenConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = config.num_critics,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init,
-                               .outputs = 2,
-                               .max_target_subset = 1},  // the actor's deterministic member
-                              obs_dim_, act_dim_, config.batch_size, init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_heads = 1,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = ActorKind::kDeterministic,
-                               .deterministic_clamp = 1.0f,  // the clamp comes after the noise
-                               .with_target = true},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
-      noise_(seed_, num_envs_, /*max_eval_rows=*/0) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
-  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+      dims_(dims),
+      critics_(MakeCritics({.num_critics = config.num_critics,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .target_init = config.target_init,
+                            .outputs = 2,
+                            .max_target_subset = 1},  // the actor's deterministic member
+                           dims, config.batch_size)),
+      actor_(MakeActor({.num_heads = 1,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = ActorKind::kDeterministic,
+                         .deterministic_clamp = 1.0f,  // the clamp comes after the noise
+                         .with_target = true},
+                       dims, ActorRows(dims, config.batch_size))),
+      noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.assign(rows, 0);
   mask_.resize((K - 1) * B);
   keep_.resize(rows * A);
@@ -128,7 +103,7 @@ void Ben::ListMetrics() {
 void Ben::NoisyActions(const float* eps, int rows, float* a, uint8_t* keep) {
   actor_.SampleRowHeads(heads_.data(), nullptr, a, nullptr);  // tanh(o)
   const float sigma = static_cast<float>(config_.exploration_noise);
-  for (size_t i = 0; i < size_t(rows) * act_dim_; ++i) {
+  for (size_t i = 0; i < size_t(rows) * dims_.act_dim; ++i) {
     const float noisy = a[i] + sigma * eps[i];
     if (keep) keep[i] = std::abs(noisy) <= kActionClamp;  // torch.clamp passes the bounds
     a[i] = std::clamp(noisy, -kActionClamp, kActionClamp);
@@ -137,21 +112,17 @@ void Ben::NoisyActions(const float* eps, int rows, float* a, uint8_t* keep) {
 
 void Ben::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
               std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
-                 episode_start.size() == static_cast<size_t>(num_envs_),
-             "Act needs {} rows", num_envs_);
-  for (int i = 0; i < num_envs_; ++i) {
-    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * act_dim_], size_t(act_dim_)});
+  CheckActShapes(dims_, obs, episode_start, actions);
+  for (int i = 0; i < dims_.num_envs; ++i) {
+    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * dims_.act_dim], size_t(dims_.act_dim)});
   }
   actor_.Forward(pool, obs);
-  NoisyActions(eps_.data(), num_envs_, actions.data, nullptr);
+  NoisyActions(eps_.data(), dims_.num_envs, actions.data, nullptr);
 }
 
 void Ben::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                   core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows >= 1 && obs.rows <= max_eval_batch_ && actions.rows == obs.rows &&
-                 actions.cols == act_dim_,
-             "ActEval takes up to {} rows", max_eval_batch_);
+  CheckEvalShapes(dims_, obs, actions);
   actor_.Forward(pool, obs);
   actor_.HeadMeans(actions.data);  // tanh(o): no noise, no clamp
 }
@@ -159,11 +130,9 @@ void Ben::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   const int G = K - 1;  // Gaussian members
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
-             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
-             batch.act_dim, config_.batch_size, obs_dim_, A);
+  CheckBatch(dims_, config_.batch_size, 0, batch);
   const auto mu = [B](const std::vector<float>& out, int k, int b) {
     return double{out[(size_t(k) * B + b) * 2]};
   };
@@ -172,7 +141,7 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   };
   // 1. Target moments from the K−1 Gaussian target members.
   PhaseTimer::Switch(timer, kPhaseTarget);
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
                               {eps_.data(), size_t(B) * A}, &pool);
   if (config_.target_policy == BenTargetPolicy::kTargetActor) {
@@ -216,7 +185,7 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), out_.data());
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  kernels::DrawBootstrapMask({{seed_, core::StreamPurpose::kBootstrapMask, 0},
+  kernels::DrawBootstrapMask({{dims_.seed, core::StreamPurpose::kBootstrapMask, 0},
                               static_cast<uint64_t>(update_index_), config_.bootstrap_rate},
                              {mask_.data(), G, B});
   const double c = config_.kl_log_ratio == BenKlLogRatio::kHalf ? 0.5 : 1.0;
@@ -257,7 +226,7 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
 
   // 3. Actor through the deterministic member at the noisy action.
   PhaseTimer::Switch(timer, kPhaseActor);
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
                               {eps_.data(), size_t(B) * A}, &pool);
   actor_.Forward(pool, batch.obs_view());
@@ -309,7 +278,7 @@ void Ben::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
 }
 
 ExportLayout Ben::Export() {
-  ExportLayout layout{.algorithm = "ben", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = "ben", .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"actor_target", actor_.mlp().shape(), actor_.target_params(), false, true},
@@ -331,7 +300,7 @@ std::vector<GemmPass> Ben::UpdateGemms() const {
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward},
           {kPhaseActor, det, B, G::kForward},
-          {kPhaseActor, det, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, det, B, G::kBackwardToInput, dims_.act_dim},
           {kPhaseActor, actor, B, G::kBackwardParams}};
 }
 

@@ -106,8 +106,7 @@ class Ben final : public Agent {
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
 
   BenConfig config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   PolicyNoise noise_;

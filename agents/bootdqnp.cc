@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -34,6 +35,7 @@ void CriticsToHeads(const float* src, int B, int K, int A, float* dst) {
 
 void BootDqnPConfig::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
   RequireConfig(prior_scale >= 0 && std::isfinite(prior_scale), "model.prior_scale", prior_scale,
                 "a finite value >= 0");
@@ -41,19 +43,10 @@ void BootDqnPConfig::Validate() const {
                 bootstrap_rate, "a value in [0, 1)");
   RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
                 posterior_sampling_rate, "an integer >= 1");
-  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
-  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
-                "a finite value > 0");
-  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
-                "a finite value > 0");
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
 }
 
 void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterActorCriticKeys(s, c, " (independent = ADR)");
   s.AddInt("model.num_critics", &c.num_critics, "K: critics, priors and actor heads")
       .Range(1, 1024);
   s.AddDouble("model.prior_scale", &c.prior_scale, "β: weight of the frozen prior nets").Min(0);
@@ -67,46 +60,28 @@ void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
             {{"psr_and_episode", HeadResample::kPsrAndEpisode},
              {"every_call", HeadResample::kEveryCall}},
             "when the acting head is resampled");
-  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
-  RegisterNetworkKeys(s, "model.actor", c.actor_network);
-  RegisterNetworkKeys(s, "model.critic", c.critic_network);
-  s.AddEnum("model.target_init", &c.target_init,
-            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
-            "target critics start as copies or independent nets (independent = ADR)");
 }
 
 BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = config.num_critics,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init,
-                               .prior_scale = config.prior_scale,
-                               .per_critic_target_actions = true},
-                              obs_dim_, act_dim_, config.batch_size, init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_heads = config.num_critics,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = ActorKind::kDeterministic},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
+      dims_(dims),
+      critics_(MakeCritics({.num_critics = config.num_critics,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .target_init = config.target_init,
+                            .prior_scale = config.prior_scale,
+                            .per_critic_target_actions = true},
+                           dims, config.batch_size)),
+      actor_(MakeActor({.num_heads = config.num_critics,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = ActorKind::kDeterministic},
+                       dims, ActorRows(dims, config.batch_size))),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
-                num_envs_, seed_) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
-  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+                dims_.num_envs, dims_.seed) {
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.resize(rows);
   mask_.resize(K * B);
   head_actions_.resize(B * K * A);
@@ -131,19 +106,16 @@ void BootDqnP::ListMetrics() {
 
 void BootDqnP::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
                    std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
-                 episode_start.size() == static_cast<size_t>(num_envs_),
-             "Act needs {} rows", num_envs_);
-  for (int i = 0; i < num_envs_; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
+  CheckActShapes(dims_, obs, episode_start, actions);
+  for (int i = 0; i < dims_.num_envs; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
   actor_.Forward(pool, obs);
   actor_.SampleRowHeads(heads_.data(), nullptr, actions.data, nullptr);
 }
 
 void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                        core::MatrixView<float> actions) {
-  const int rows = static_cast<int>(obs.rows), K = config_.num_critics, A = act_dim_;
-  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows && actions.cols == A,
-             "ActEval takes up to {} rows", max_eval_batch_);
+  const int rows = static_cast<int>(obs.rows), K = config_.num_critics, A = dims_.act_dim;
+  CheckEvalShapes(dims_, obs, actions);
   actor_.Forward(pool, obs);
   actor_.HeadMeans(head_means_.data());
   for (int r = 0; r < rows; ++r) {
@@ -158,10 +130,8 @@ void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs
 std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                          core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
-             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
-             batch.act_dim, config_.batch_size, obs_dim_, A);
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
+  CheckBatch(dims_, config_.batch_size, 0, batch);
   const double KB = double(K) * B;
   // 1. Target: critic k at its own head's action.
   PhaseTimer::Switch(timer, kPhaseTarget);
@@ -184,7 +154,7 @@ std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBa
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  kernels::DrawBootstrapMask({{seed_, core::StreamPurpose::kBootstrapMask, 0},
+  kernels::DrawBootstrapMask({{dims_.seed, core::StreamPurpose::kBootstrapMask, 0},
                               static_cast<uint64_t>(update_index_), config_.bootstrap_rate},
                              {mask_.data(), K, B});
   double loss = 0, q_sum = 0;
@@ -247,7 +217,7 @@ void BootDqnP::LoadState(const core::CheckpointReader& r, std::string_view prefi
 }
 
 ExportLayout BootDqnP::Export() {
-  ExportLayout layout{.algorithm = "bootdqnp", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = "bootdqnp", .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"critic", critic, critics_.params()},
@@ -261,7 +231,7 @@ ExportLayout BootDqnP::Export() {
 std::vector<GemmPass> BootDqnP::UpdateGemms() const {
   const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size, A = act_dim_;
+  const int B = config_.batch_size, A = dims_.act_dim;
   using G = GemmPass;
   return {{kPhaseTarget, actor, B, G::kForward},
           {kPhaseTarget, critic, B, G::kForward},  // target nets

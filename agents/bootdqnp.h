@@ -90,8 +90,7 @@ class BootDqnP final : public Agent {
   void ListMetrics();
 
   BootDqnPConfig config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   HeadSchedule schedule_;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -20,8 +21,7 @@ void DrndConfig::Validate() const {
                 "a value in [0, 1]");
   RequireConfig(bonus_coef >= 0 && std::isfinite(bonus_coef), "model.bonus_coef", bonus_coef,
                 "a finite value >= 0");
-  RequireConfig(predictor_lr > 0 && std::isfinite(predictor_lr), "model.predictor_lr",
-                predictor_lr, "a finite value > 0");
+  RequirePositiveFinite("model.predictor_lr", predictor_lr);
 }
 
 void RegisterSettings(core::Settings& s, DrndConfig& c) {
@@ -88,7 +88,7 @@ Drnd::Drnd(const DrndConfig& config, const AgentDims& dims)
 }
 
 void Drnd::ConcatInput(core::MatrixView<const float> obs, const float* actions) {
-  const int S = obs_dim(), A = act_dim();
+  const int S = dims().obs_dim, A = dims().act_dim;
   for (int64_t b = 0; b < obs.rows; ++b) {
     std::memcpy(&input_[size_t(b) * (S + A)], obs.row(b), sizeof(float) * S);
     std::memcpy(&input_[size_t(b) * (S + A) + S], actions + b * A, sizeof(float) * A);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -35,37 +36,20 @@ std::array<Metric, 10> NamedMetrics(const PbacUpdateMetrics& m) {
 
 void PbacConfig::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
                 "an integer >= 2 (the ensemble variance divides by K - 1)");
   RequireConfig(bootstrap_rate >= 0 && bootstrap_rate <= 1, "model.bootstrap_rate",
                 bootstrap_rate, "a value in [0, 1]");
-  RequireConfig(prior_variance > 0 && std::isfinite(prior_variance), "model.prior_variance",
-                prior_variance, "a finite value > 0");
-  RequireConfig(variance_clamp > 0 && std::isfinite(variance_clamp), "model.variance_clamp",
-                variance_clamp, "a finite value > 0");
+  RequirePositiveFinite("model.prior_variance", prior_variance);
+  RequirePositiveFinite("model.variance_clamp", variance_clamp);
   RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
                 posterior_sampling_rate, "an integer >= 1");
-  RequireConfig(gamma >= 0 && gamma < 1, "model.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "model.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "model.batch_size", batch_size, "an integer >= 1");
-  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
-                "a finite value > 0");
-  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
-                "a finite value > 0");
-  RequireConfig(alpha_lr > 0 && std::isfinite(alpha_lr), "model.alpha_lr", alpha_lr,
-                "a finite value > 0");
-  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
-                "a finite value > 0");
-  if (target_entropy) {
-    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
-                  "a finite value");
-  }
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
+  ValidateEntropy(*this);
 }
 
 void RegisterSettings(core::Settings& s, PbacConfig& p) {
-  RegisterLearningKeys(s, &p.batch_size, &p.gamma, &p.tau);
+  RegisterActorCriticKeys(s, p, " (independent = PAC/ADR)");
   s.AddInt("model.num_critics", &p.num_critics, "K: critics and actor heads").Range(2, 1024);
   s.AddDouble("model.bootstrap_rate", &p.bootstrap_rate, "κ: mask-out probability").Range(0, 1);
   s.AddDouble("model.prior_variance", &p.prior_variance, "σ0²").Above(0);
@@ -74,15 +58,7 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
   s.AddInt("model.posterior_sampling_rate", &p.posterior_sampling_rate,
            "policy steps between head resamples")
       .Min(1);
-  s.AddDouble("model.actor_lr", &p.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &p.critic_lr, "critic Adam learning rate").Above(0);
-  s.AddDouble("model.alpha_lr", &p.alpha_lr, "log α Adam learning rate").Above(0);
-  s.AddDouble("model.init_alpha", &p.init_alpha, "initial entropy temperature α").Above(0);
-  s.AddBool("model.learn_alpha", &p.learn_alpha, "learn α towards the target entropy");
-  s.AddOptionalDouble("model.target_entropy", &p.target_entropy,
-                      "target entropy (default −act_dim)");
-  RegisterNetworkKeys(s, "model.actor", p.actor_network);
-  RegisterNetworkKeys(s, "model.critic", p.critic_network);
+  RegisterEntropyKeys(s, p);
   s.AddEnum("model.head_resample", &p.head_resample,
             {{"psr_and_episode", HeadResample::kPsrAndEpisode},
              {"every_call", HeadResample::kEveryCall}},
@@ -102,48 +78,34 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
              {"mean_of_one_sample_per_head", EvalAction::kMeanOfOneSamplePerHead},
              {"mean_of_head_eval_actions", EvalAction::kMeanOfHeadEvalActions}},
             "evaluation action: Bayesian model average of the heads");
-  s.AddEnum("model.target_init", &p.target_init,
-            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
-            "target critics start as copies or independent nets (independent = PAC/ADR)");
 }
 
 Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = config.num_critics,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init},
-                              obs_dim_, act_dim_, config.batch_size, init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_heads = config.num_critics,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = config.actor_kind},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
+      dims_(dims),
+      critics_(MakeCritics({.num_critics = config.num_critics,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .target_init = config.target_init},
+                           dims, config.batch_size)),
+      actor_(MakeActor({.num_heads = config.num_critics,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = config.actor_kind},
+                       dims, ActorRows(dims, config.batch_size))),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
-                num_envs_, seed_),
-      target_head_rng_(seed_, core::StreamPurpose::kTargetHead, 0),
-      noise_(seed_, num_envs_, max_eval_batch_),
+                dims_.num_envs, dims_.seed),
+      target_head_rng_(dims_.seed, core::StreamPurpose::kTargetHead, 0),
+      noise_(dims_.seed, dims_.num_envs, dims_.max_eval_batch),
       temperature_({.init_alpha = config.init_alpha,
                     .lr = config.alpha_lr,
                     .learn = config.learn_alpha && config.actor_kind == ActorKind::kSoft},
-                   config.target_entropy.value_or(-static_cast<double>(act_dim_))),
+                   config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),
       metric_list_(NamedMetrics({})) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t B = config.batch_size, K = config.num_critics, A = act_dim_;
-  heads_.resize(std::max<size_t>(B, num_envs_));
-  eps_row_.resize(std::max<size_t>(B, num_envs_) * A);
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  heads_.resize(std::max<size_t>(B, dims_.num_envs));
+  eps_row_.resize(std::max<size_t>(B, dims_.num_envs) * A);
   next_action_.resize(B * A);
   next_log_pi_.resize(B);
   q_next_.resize(K * B);
@@ -160,7 +122,7 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
   d_a_.resize(B * K * A);
   d_log_pi_.resize(B * K);
   log_pi_selected_.resize(B * K);
-  const size_t act_rows = std::max<size_t>(num_envs_, max_eval_batch_);
+  const size_t act_rows = std::max<size_t>(dims_.num_envs, dims_.max_eval_batch);
   act_eps_.resize(act_rows * K * A);
   head_means_.resize(act_rows * K * A);
   action_sum_.resize(act_rows * A);
@@ -174,13 +136,11 @@ double Pbac::alpha() const {
 
 void Pbac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
                std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
-                 episode_start.size() == static_cast<size_t>(num_envs_),
-             "Act needs {} rows", num_envs_);
-  for (int i = 0; i < num_envs_; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
+  CheckActShapes(dims_, obs, episode_start, actions);
+  for (int i = 0; i < dims_.num_envs; ++i) heads_[i] = schedule_.Next(i, episode_start[i] != 0);
   if (config_.actor_kind == ActorKind::kSoft) {
-    for (int i = 0; i < num_envs_; ++i) {
-      kernels::FillStandardNormal(noise_.env(i), {&eps_row_[size_t(i) * act_dim_], size_t(act_dim_)});
+    for (int i = 0; i < dims_.num_envs; ++i) {
+      kernels::FillStandardNormal(noise_.env(i), {&eps_row_[size_t(i) * dims_.act_dim], size_t(dims_.act_dim)});
     }
   }
   actor_.Forward(pool, obs);
@@ -190,10 +150,8 @@ void Pbac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
 void Pbac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                    core::MatrixView<float> actions) {
   const int rows = static_cast<int>(obs.rows);
-  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows &&
-                 actions.cols == act_dim_,
-             "ActEval takes up to {} rows", max_eval_batch_);
-  const int K = config_.num_critics, A = act_dim_;
+  CheckEvalShapes(dims_, obs, actions);
+  const int K = config_.num_critics, A = dims_.act_dim;
   actor_.Forward(pool, obs);
   std::fill(action_sum_.begin(), action_sum_.begin() + size_t(rows) * A, 0.0);
   const bool sampled = config_.eval_action != EvalAction::kMeanOfHeadMeans &&
@@ -229,13 +187,13 @@ void Pbac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 
 void Pbac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
                          PbacUpdateMetrics& m) {
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   const int head = config_.target_head == TargetHead::kActive
                        ? schedule_.active_head(0)
                        : static_cast<int>(target_head_rng_.UniformInt(K));
   std::fill(heads_.begin(), heads_.begin() + B, head);
   if (config_.actor_kind == ActorKind::kSoft) {
-    kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+    kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                                 static_cast<uint64_t>(update_index_), B, A,
                                 {eps_row_.data(), size_t(B) * A}, &pool);
   }
@@ -260,11 +218,11 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
                                PbacUpdateMetrics& m, core::PhaseTimer* timer) {
   using core::PhaseTimer;
   PhaseTimer::Switch(timer, kPhaseActor);
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = act_dim_;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   const bool soft = config_.actor_kind == ActorKind::kSoft;
   const double alpha = this->alpha();
   if (soft) {
-    kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+    kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
                                 static_cast<uint64_t>(update_index_), B, int64_t{K} * A,
                                 {eps_all_.data(), size_t(B) * K * A}, &pool);
   }
@@ -364,9 +322,7 @@ std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch&
                                      core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
-             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
-             batch.act_dim, config_.batch_size, obs_dim_, act_dim_);
+  CheckBatch(dims_, config_.batch_size, 0, batch);
   PbacUpdateMetrics m;
   PhaseTimer::Switch(timer, kPhaseTarget);
   ComputeTarget(pool, batch, m);
@@ -376,7 +332,7 @@ std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch&
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
   const kernels::PbacLossTerms terms = kernels::PbacLossDrawnMask(
       {q_.data(), K, B}, {y_.data(), K, B},
-      {{seed_, core::StreamPurpose::kBootstrapMask, 0}, static_cast<uint64_t>(update_index_),
+      {{dims_.seed, core::StreamPurpose::kBootstrapMask, 0}, static_cast<uint64_t>(update_index_),
        config_.bootstrap_rate},
       {config_.gamma, config_.prior_variance, config_.variance_clamp}, {dq_.data(), K, B}, {},
       pool);
@@ -408,7 +364,7 @@ std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch&
 }
 
 ExportLayout Pbac::Export() {
-  ExportLayout layout{.algorithm = "pbac", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = "pbac", .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"critic", critics_.mlp().shape(), critics_.params()},
                      {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
@@ -433,7 +389,7 @@ std::vector<GemmPass> Pbac::UpdateGemms() const {
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward},                  // ã at s
           {kPhaseActor, critic, B, G::kForward},                 // Q_k(s, ã_k)
-          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim},
           {kPhaseActor, actor, B, G::kBackwardParams}};
 }
 

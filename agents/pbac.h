@@ -107,8 +107,7 @@ class Pbac final : public Agent {
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);
 
   PbacConfig config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   HeadSchedule schedule_;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -22,30 +23,16 @@ const char* EvalActionName(SacEvalAction e) {
 
 void SacConfig::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
   RequireConfig(target_subset >= 0 && target_subset <= num_critics, "model.target_subset",
                 target_subset, "an integer in [0, model.num_critics] (0: all critics)");
   RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
-  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
-  for (auto [key, lr] : {std::pair{"model.actor_lr", actor_lr},
-                         std::pair{"model.critic_lr", critic_lr},
-                         std::pair{"model.alpha_lr", alpha_lr}}) {
-    RequireConfig(lr > 0 && std::isfinite(lr), key, lr, "a finite value > 0");
-  }
-  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
-                "a finite value > 0");
-  if (target_entropy) {
-    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
-                  "a finite value");
-  }
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
+  ValidateEntropy(*this);
 }
 
 void RegisterSettings(core::Settings& s, SacConfig& c) {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterActorCriticKeys(s, c, " (independent = ADR)");
   s.AddInt("model.num_critics", &c.num_critics, "critics N").Range(1, 1024);
   s.AddInt("model.target_subset", &c.target_subset,
            "critics in the target's min, drawn per update (0: all; REDQ's M)")
@@ -57,56 +44,34 @@ void RegisterSettings(core::Settings& s, SacConfig& c) {
             {{"min", CriticReduce::kMin}, {"mean", CriticReduce::kMean}},
             "the actor objective over critics (mean = REDQ)");
   s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor and α step").Min(1);
-  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
-  s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
-  s.AddDouble("model.init_alpha", &c.init_alpha, "initial entropy temperature α").Above(0);
-  s.AddBool("model.learn_alpha", &c.learn_alpha, "learn α towards the target entropy");
-  s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
-                      "target entropy (default −act_dim)");
-  RegisterNetworkKeys(s, "model.actor", c.actor_network);
-  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  RegisterEntropyKeys(s, c);
   s.AddEnum("model.eval_action", &c.eval_action,
             {{"mean", SacEvalAction::kMean}, {"sample_mean", SacEvalAction::kSampleMean}},
             "evaluation action: tanh(μ), or the mean of 100 samples (ObjectRL)");
-  s.AddEnum("model.target_init", &c.target_init,
-            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
-            "target critics start as copies or independent nets (independent = ADR)");
 }
 
 Sac::Sac(const SacConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = config.num_critics,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init,
-                               .max_target_subset = config.target_subset},
-                              obs_dim_, act_dim_, config.batch_size, init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_heads = 1,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = ActorKind::kSoft},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
+      dims_(dims),
+      critics_(MakeCritics({.num_critics = config.num_critics,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .target_init = config.target_init,
+                            .max_target_subset = config.target_subset},
+                           dims, config.batch_size)),
+      actor_(MakeActor({.num_heads = 1,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = ActorKind::kSoft},
+                       dims, ActorRows(dims, config.batch_size))),
       temperature_({.init_alpha = config.init_alpha, .lr = config.alpha_lr,
                     .learn = config.learn_alpha},
-                   config.target_entropy.value_or(-static_cast<double>(act_dim_))),
-      noise_(seed_, num_envs_, max_eval_batch_),
-      member_rng_(seed_, core::StreamPurpose::kMemberDraw, 0) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t B = config.batch_size, N = config.num_critics, A = act_dim_;
-  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+                   config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),
+      noise_(dims_.seed, dims_.num_envs, dims_.max_eval_batch),
+      member_rng_(dims_.seed, core::StreamPurpose::kMemberDraw, 0) {
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;
+  const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   target_members_.resize(config.target_subset > 0 ? config.target_subset : N);
   std::iota(target_members_.begin(), target_members_.end(), 0);
   permutation_.resize(N);
@@ -141,11 +106,9 @@ void Sac::ListMetrics() {
 
 void Sac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
               std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
-                 episode_start.size() == static_cast<size_t>(num_envs_),
-             "Act needs {} rows", num_envs_);
-  for (int i = 0; i < num_envs_; ++i) {
-    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * act_dim_], size_t(act_dim_)});
+  CheckActShapes(dims_, obs, episode_start, actions);
+  for (int i = 0; i < dims_.num_envs; ++i) {
+    kernels::FillStandardNormal(noise_.env(i), {&eps_[size_t(i) * dims_.act_dim], size_t(dims_.act_dim)});
   }
   actor_.Forward(pool, obs);
   actor_.SampleRowHeads(heads_.data(), eps_.data(), actions.data, nullptr);
@@ -153,9 +116,8 @@ void Sac::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
 
 void Sac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                   core::MatrixView<float> actions) {
-  const int rows = static_cast<int>(obs.rows), A = act_dim_;
-  PBAC_CHECK(rows >= 1 && rows <= max_eval_batch_ && actions.rows == rows && actions.cols == A,
-             "ActEval takes up to {} rows", max_eval_batch_);
+  const int rows = static_cast<int>(obs.rows), A = dims_.act_dim;
+  CheckEvalShapes(dims_, obs, actions);
   actor_.Forward(pool, obs);
   if (config_.eval_action == SacEvalAction::kMean) {
     actor_.HeadMeans(actions.data);
@@ -191,8 +153,8 @@ void Sac::DrawTargetMembers() {
 }
 
 void Sac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch) {
-  const int B = static_cast<int>(batch.batch_size), A = act_dim_;
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+  const int B = static_cast<int>(batch.batch_size), A = dims_.act_dim;
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
                               {eps_.data(), size_t(B) * A}, &pool);
   actor_.Forward(pool, batch.next_obs_view());
@@ -226,9 +188,9 @@ void Sac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                               core::PhaseTimer* timer) {
   using core::PhaseTimer;
   PhaseTimer::Switch(timer, kPhaseActor);
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = act_dim_;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = dims_.act_dim;
   const double alpha = temperature_.alpha();
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
                               {eps_.data(), size_t(B) * A}, &pool);
   actor_.Forward(pool, batch.obs_view());
@@ -270,26 +232,15 @@ std::span<const Metric> Sac::Update(core::ThreadPool& pool, const SampledBatch& 
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), N = config_.num_critics;
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == act_dim_,
-             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
-             batch.act_dim, config_.batch_size, obs_dim_, act_dim_);
+  CheckBatch(dims_, config_.batch_size, 0, batch);
   PhaseTimer::Switch(timer, kPhaseTarget);
   ComputeTarget(pool, batch);
 
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  double loss = 0, q_sum = 0;
-  for (int k = 0; k < N; ++k) {
-    for (int b = 0; b < B; ++b) {
-      const double diff = double{q_[size_t(k) * B + b]} - y_[b];
-      loss += diff * diff;
-      q_sum += q_[size_t(k) * B + b];
-      dq_[size_t(k) * B + b] = static_cast<float>(2.0 * diff / B);
-    }
-  }
-  last_.critic_loss = loss / B;
-  last_.q_mean = q_sum / (double(N) * B);
+  last_.critic_loss = SummedCriticMse({q_.data(), size_t(N) * B}, {y_.data(), size_t(B)}, N,
+                                      dq_.data(), &last_.q_mean);
   RequireFinite(last_.critic_loss, "critic loss", update_index_);
   PhaseTimer::Switch(timer, kPhaseCriticBackward);
   critics_.Backward(pool, dq_.data());
@@ -337,7 +288,7 @@ void Sac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
 }
 
 ExportLayout Sac::Export() {
-  ExportLayout layout{.algorithm = config_.algorithm, .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = config_.algorithm, .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"critic", critics_.mlp().shape(), critics_.params()},
                      {"critic_target", critics_.mlp().shape(), critics_.target_params(), true,
@@ -361,7 +312,7 @@ std::vector<GemmPass> Sac::UpdateGemms() const {
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward, 0, d},
           {kPhaseActor, critic, B, G::kForward, 0, d},
-          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_, d},
+          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim, d},
           {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
 }
 

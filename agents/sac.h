@@ -123,10 +123,8 @@ class Sac : public Agent {
 
   // For subclasses' constructors: call once the subclass's metrics can be listed.
   void ListMetrics();
-  uint64_t seed() const { return seed_; }
+  const AgentDims& dims() const { return dims_; }
   int64_t update_index() const { return update_index_; }
-  int obs_dim() const { return obs_dim_; }
-  int act_dim() const { return act_dim_; }
 
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch);
@@ -135,8 +133,7 @@ class Sac : public Agent {
   void DrawTargetMembers();
 
   SacConfig config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   EntropyTemperature temperature_;

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -14,6 +15,7 @@ namespace pbac::agents {
 
 void SunriseConfig::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_members >= 1, "model.num_members", num_members, "an integer >= 1");
   RequireConfig(temperature >= 0 && std::isfinite(temperature), "model.temperature",
                 temperature, "a finite value >= 0");
@@ -21,26 +23,11 @@ void SunriseConfig::Validate() const {
                 "a finite value >= 0");
   RequireConfig(mask_probability > 0 && mask_probability <= 1, "model.mask_probability",
                 mask_probability, "a value in (0, 1]");
-  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
-  for (auto [key, lr] : {std::pair{"model.actor_lr", actor_lr},
-                         std::pair{"model.critic_lr", critic_lr},
-                         std::pair{"model.alpha_lr", alpha_lr}}) {
-    RequireConfig(lr > 0 && std::isfinite(lr), key, lr, "a finite value > 0");
-  }
-  RequireConfig(init_alpha > 0 && std::isfinite(init_alpha), "model.init_alpha", init_alpha,
-                "a finite value > 0");
-  if (target_entropy) {
-    RequireConfig(std::isfinite(*target_entropy), "model.target_entropy", *target_entropy,
-                  "a finite value");
-  }
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
+  ValidateEntropy(*this);
 }
 
 void RegisterSettings(core::Settings& s, SunriseConfig& c) {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterActorCriticKeys(s, c);
   s.AddInt("model.num_members", &c.num_members, "N: SAC agents in the ensemble").Range(1, 512);
   s.AddDouble("model.temperature", &c.temperature, "T of the weighted Bellman backup").Min(0);
   s.AddDouble("model.ucb_lambda", &c.ucb_lambda,
@@ -50,63 +37,44 @@ void RegisterSettings(core::Settings& s, SunriseConfig& c) {
               "Bernoulli mean of the insertion masks")
       .Above(0)
       .Max(1);
-  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
-  s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
-  s.AddDouble("model.init_alpha", &c.init_alpha, "initial entropy temperature α").Above(0);
-  s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
-                      "target entropy (default −act_dim)");
-  RegisterNetworkKeys(s, "model.actor", c.actor_network);
-  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  RegisterEntropyKeys(s, c);
 }
 
 Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
+      dims_(dims),
       target_entropy_(config.target_entropy.value_or(-static_cast<double>(dims.act_dim))),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = 2 * config.num_members,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .per_critic_target_actions = true},
-                              obs_dim_, act_dim_,
-                              std::max(config.batch_size, config.num_members * num_envs_), init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_members = config.num_members,
-                               .num_heads = 1,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = ActorKind::kSoft},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
-      noise_(seed_, num_envs_, /*max_eval_rows=*/0),
+      critics_(MakeCritics({.num_critics = 2 * config.num_members,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .per_critic_target_actions = true},
+                           dims, std::max(config.batch_size, config.num_members * dims_.num_envs))),
+      actor_(MakeActor({.num_members = config.num_members,
+                         .num_heads = 1,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = ActorKind::kSoft},
+                       dims, ActorRows(dims, config.batch_size))),
+      noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0),
       episode_member_(config.num_members, std::numeric_limits<int>::max(),
-                      HeadResample::kPsrAndEpisode, num_envs_, seed_),
-      mask_rng_(seed_, core::StreamPurpose::kBootstrapMask, 1),
+                      HeadResample::kPsrAndEpisode, dims_.num_envs, dims_.seed),
+      mask_rng_(dims_.seed, core::StreamPurpose::kBootstrapMask, 1),
       log_alpha_(config.num_members, static_cast<float>(std::log(config.init_alpha))),
       alpha_adam_(kernels::MakeAdamState(config.num_members)) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t N = config.num_members, B = config.batch_size, A = act_dim_;
-  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
-  acting_.resize(num_envs_);
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t N = config.num_members, B = config.batch_size, A = dims_.act_dim;
+  const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
+  acting_.resize(dims_.num_envs);
   eps_.resize(N * rows * A);
   a_all_.resize(N * rows * A);
   log_pi_.resize(N * rows);
   critic_actions_.resize(2 * N * B * A);
   q_next_.resize(2 * N * B);
-  q_.resize(2 * N * std::max(B, N * num_envs_));
+  q_.resize(2 * N * std::max(B, N * dims_.num_envs));
   y_.resize(N * B);
   dq_.resize(2 * N * B);
   weights_.resize(B);
-  obs_rep_.resize(N * num_envs_ * obs_dim_);
+  obs_rep_.resize(N * dims_.num_envs * dims_.obs_dim);
   q_act_.resize(2 * N * B);
   d_critic_actions_.resize(2 * N * B * A);
   d_a_.resize(N * B * A);
@@ -141,7 +109,7 @@ void Sunrise::DrawInsertionMasks(int rows, std::span<uint8_t> masks) {
 }
 
 void Sunrise::PerCriticActions(const float* member_actions, int B) {
-  const size_t block = size_t(B) * act_dim_;
+  const size_t block = size_t(B) * dims_.act_dim;
   for (int i = 0; i < config_.num_members; ++i) {
     for (int j = 0; j < 2; ++j) {
       std::memcpy(&critic_actions_[(2 * size_t(i) + j) * block], member_actions + i * block,
@@ -152,10 +120,8 @@ void Sunrise::PerCriticActions(const float* member_actions, int B) {
 
 void Sunrise::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
                   std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  const int E = num_envs_, N = config_.num_members, A = act_dim_, S = obs_dim_;
-  PBAC_CHECK(obs.rows == E && actions.rows == E && actions.cols == A &&
-                 episode_start.size() == static_cast<size_t>(E),
-             "Act needs {} rows", E);
+  const int E = dims_.num_envs, N = config_.num_members, A = dims_.act_dim, S = dims_.obs_dim;
+  CheckActShapes(dims_, obs, episode_start, actions);
   // Member i's noise for env e comes from env e's stream: [N x E x A].
   for (int e = 0; e < E; ++e) {
     for (int i = 0; i < N; ++i) {
@@ -201,9 +167,8 @@ void Sunrise::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
 
 void Sunrise::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                       core::MatrixView<float> actions) {
-  const int R = static_cast<int>(obs.rows), N = config_.num_members, A = act_dim_;
-  PBAC_CHECK(R >= 1 && R <= max_eval_batch_ && actions.rows == R && actions.cols == A,
-             "ActEval takes up to {} rows", max_eval_batch_);
+  const int R = static_cast<int>(obs.rows), N = config_.num_members, A = dims_.act_dim;
+  CheckEvalShapes(dims_, obs, actions);
   actor_.Forward(pool, obs);
   actor_.HeadMeans(head_means_.data());  // [N x R x A]
   for (int r = 0; r < R; ++r) {
@@ -218,12 +183,8 @@ void Sunrise::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                         core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = act_dim_;
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A &&
-                 batch.mask_width == N,
-             "replay batch {}x({}, {}, masks {}) does not fit the agent ({}x({}, {}, masks {}))",
-             B, batch.obs_dim, batch.act_dim, batch.mask_width, config_.batch_size, obs_dim_, A,
-             N);
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;
+  CheckBatch(dims_, config_.batch_size, N, batch);
   const auto mask = [&](int b, int i) { return batch.masks[size_t(b) * N + i] ? 1.0 : 0.0; };
   for (int i = 0; i < N; ++i) {
     double count = 0;
@@ -232,7 +193,7 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
   }
   // 1. Weighted Bellman targets.
   PhaseTimer::Switch(timer, kPhaseTarget);
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                               static_cast<uint64_t>(update_index_), int64_t{N} * B, A,
                               {eps_.data(), size_t(N) * B * A}, &pool);
   actor_.Forward(pool, batch.next_obs_view());
@@ -292,7 +253,7 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
 
   // 3. Actors, each against the min of its own two critics, masked.
   PhaseTimer::Switch(timer, kPhaseActor);
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kActorNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
                               static_cast<uint64_t>(update_index_), int64_t{N} * B, A,
                               {eps_.data(), size_t(N) * B * A}, &pool);
   actor_.Forward(pool, batch.obs_view());
@@ -374,7 +335,7 @@ void Sunrise::LoadState(const core::CheckpointReader& r, std::string_view prefix
 }
 
 ExportLayout Sunrise::Export() {
-  ExportLayout layout{.algorithm = "sunrise", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = "sunrise", .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params()},
                      {"critic", critic, critics_.params()},
@@ -395,7 +356,7 @@ std::vector<GemmPass> Sunrise::UpdateGemms() const {
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward},
           {kPhaseActor, critic, B, G::kForward},
-          {kPhaseActor, critic, B, G::kBackwardToInput, act_dim_},
+          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim},
           {kPhaseActor, actor, B, G::kBackwardParams}};
 }
 

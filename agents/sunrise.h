@@ -110,8 +110,7 @@ class Sunrise final : public Agent {
   void PerCriticActions(const float* member_actions, int B);
 
   SunriseConfig config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   double target_entropy_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "agents/common.h"
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -12,6 +13,7 @@ namespace pbac::agents {
 
 void Td3Config::Validate() const {
   using core::RequireConfig;
+  ValidateActorCritic(*this);
   RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
   RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
   for (auto [key, v] : {std::pair{"model.exploration_noise", exploration_noise},
@@ -19,19 +21,10 @@ void Td3Config::Validate() const {
                         std::pair{"model.target_noise_clip", target_noise_clip}}) {
     RequireConfig(v >= 0 && std::isfinite(v), key, v, "a finite value >= 0");
   }
-  RequireConfig(gamma >= 0 && gamma < 1, "training.gamma", gamma, "a value in [0, 1)");
-  RequireConfig(tau > 0 && tau <= 1, "training.tau", tau, "a value in (0, 1]");
-  RequireConfig(batch_size >= 1, "training.batch_size", batch_size, "an integer >= 1");
-  RequireConfig(actor_lr > 0 && std::isfinite(actor_lr), "model.actor_lr", actor_lr,
-                "a finite value > 0");
-  RequireConfig(critic_lr > 0 && std::isfinite(critic_lr), "model.critic_lr", critic_lr,
-                "a finite value > 0");
-  actor_network.Validate("model.actor");
-  critic_network.Validate("model.critic");
 }
 
 void RegisterSettings(core::Settings& s, Td3Config& c) {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterActorCriticKeys(s, c);
   s.AddInt("model.num_critics", &c.num_critics, "critics (the target takes their min)")
       .Range(1, 1024);
   s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor step").Min(1);
@@ -48,46 +41,28 @@ void RegisterSettings(core::Settings& s, Td3Config& c) {
             {{"every_update", CriticTargetUpdate::kEveryUpdate},
              {"with_actor", CriticTargetUpdate::kWithActor}},
             "when the critic targets move (with_actor = the original TD3)");
-  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
-  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
-  RegisterNetworkKeys(s, "model.actor", c.actor_network);
-  RegisterNetworkKeys(s, "model.critic", c.critic_network);
-  s.AddEnum("model.target_init", &c.target_init,
-            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
-            "target critics start as copies or independent nets");
 }
 
 Td3::Td3(const Td3Config& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
-      obs_dim_(dims.obs_dim),
-      act_dim_(dims.act_dim),
-      num_envs_(dims.num_envs),
-      max_eval_batch_(dims.max_eval_batch),
-      seed_(dims.seed),
-      critics_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 0);
-        return CriticEnsemble({.num_critics = config.num_critics,
-                               .network = config.critic_network,
-                               .adam = {.lr = config.critic_lr},
-                               .target_init = config.target_init,
-                               .max_target_subset = 1},  // the actor's first critic
-                              obs_dim_, act_dim_, config.batch_size, init);
-      }()),
-      actor_([&] {
-        core::RngStream init(seed_, core::StreamPurpose::kParameterInit, 1);
-        return MultiHeadActor({.num_heads = 1,
-                               .network = config.actor_network,
-                               .adam = {.lr = config.actor_lr},
-                               .kind = ActorKind::kDeterministic,
-                               .deterministic_clamp = 1.0f,
-                               .with_target = true},
-                              obs_dim_, act_dim_,
-                              std::max({config.batch_size, num_envs_, max_eval_batch_}), init);
-      }()),
-      noise_(seed_, num_envs_, /*max_eval_rows=*/0) {
-  core::RequireConfig(num_envs_ >= 1, "env.num_envs", num_envs_, "an integer >= 1");
-  const size_t B = config.batch_size, N = config.num_critics, A = act_dim_;
-  const size_t rows = std::max<size_t>({B, size_t(num_envs_), size_t(max_eval_batch_)});
+      dims_(dims),
+      critics_(MakeCritics({.num_critics = config.num_critics,
+                            .network = config.critic_network,
+                            .adam = {.lr = config.critic_lr},
+                            .target_init = config.target_init,
+                            .max_target_subset = 1},  // the actor's first critic
+                           dims, config.batch_size)),
+      actor_(MakeActor({.num_heads = 1,
+                         .network = config.actor_network,
+                         .adam = {.lr = config.actor_lr},
+                         .kind = ActorKind::kDeterministic,
+                         .deterministic_clamp = 1.0f,
+                         .with_target = true},
+                       dims, ActorRows(dims, config.batch_size))),
+      noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
+  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+  const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;
+  const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.assign(rows, 0);
   eps_.resize(rows * A);
   next_action_.resize(B * A);
@@ -109,15 +84,13 @@ void Td3::ListMetrics() {
 
 void Td3::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
               std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows == num_envs_ && actions.rows == num_envs_ && actions.cols == act_dim_ &&
-                 episode_start.size() == static_cast<size_t>(num_envs_),
-             "Act needs {} rows", num_envs_);
+  CheckActShapes(dims_, obs, episode_start, actions);
   actor_.Forward(pool, obs);
   actor_.SampleRowHeads(heads_.data(), nullptr, actions.data, nullptr);
-  for (int i = 0; i < num_envs_; ++i) {
+  for (int i = 0; i < dims_.num_envs; ++i) {
     float* a = actions.row(i);
-    kernels::FillStandardNormal(noise_.env(i), {eps_.data(), size_t(act_dim_)});
-    for (int j = 0; j < act_dim_; ++j) {
+    kernels::FillStandardNormal(noise_.env(i), {eps_.data(), size_t(dims_.act_dim)});
+    for (int j = 0; j < dims_.act_dim; ++j) {
       a[j] = std::clamp(a[j] + static_cast<float>(config_.exploration_noise) * eps_[j], -1.0f,
                         1.0f);
     }
@@ -126,9 +99,7 @@ void Td3::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
 
 void Td3::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                   core::MatrixView<float> actions) {
-  PBAC_CHECK(obs.rows >= 1 && obs.rows <= max_eval_batch_ && actions.rows == obs.rows &&
-                 actions.cols == act_dim_,
-             "ActEval takes up to {} rows", max_eval_batch_);
+  CheckEvalShapes(dims_, obs, actions);
   actor_.Forward(pool, obs);
   actor_.HeadMeans(actions.data);
 }
@@ -136,13 +107,11 @@ void Td3::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = act_dim_;
-  PBAC_CHECK(B == config_.batch_size && batch.obs_dim == obs_dim_ && batch.act_dim == A,
-             "replay batch {}x({}, {}) does not fit the agent ({}x({}, {}))", B, batch.obs_dim,
-             batch.act_dim, config_.batch_size, obs_dim_, A);
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = dims_.act_dim;
+  CheckBatch(dims_, config_.batch_size, 0, batch);
   // 1. Target with the smoothed target policy.
   PhaseTimer::Switch(timer, kPhaseTarget);
-  kernels::FillStandardNormal({seed_, core::StreamPurpose::kTargetNoise, 0},
+  kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
                               {eps_.data(), size_t(B) * A}, &pool);
   if (config_.target_policy == TargetPolicy::kTargetActor) {
@@ -172,17 +141,8 @@ std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& 
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  double loss = 0, q_sum = 0;
-  for (int k = 0; k < N; ++k) {
-    for (int b = 0; b < B; ++b) {
-      const double diff = double{q_[size_t(k) * B + b]} - y_[b];
-      loss += diff * diff;
-      q_sum += q_[size_t(k) * B + b];
-      dq_[size_t(k) * B + b] = static_cast<float>(2.0 * diff / B);
-    }
-  }
-  last_.critic_loss = loss / B;
-  last_.q_mean = q_sum / (double(N) * B);
+  last_.critic_loss = SummedCriticMse({q_.data(), size_t(N) * B}, {y_.data(), size_t(B)}, N,
+                                      dq_.data(), &last_.q_mean);
   RequireFinite(last_.critic_loss, "critic loss", update_index_);
   PhaseTimer::Switch(timer, kPhaseCriticBackward);
   critics_.Backward(pool, dq_.data());
@@ -237,7 +197,7 @@ void Td3::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
 }
 
 ExportLayout Td3::Export() {
-  ExportLayout layout{.algorithm = "td3", .obs_dim = obs_dim_, .act_dim = act_dim_};
+  ExportLayout layout{.algorithm = "td3", .obs_dim = dims_.obs_dim, .act_dim = dims_.act_dim};
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"actor_target", actor_.mlp().shape(), actor_.target_params(), false, true},
                      {"critic", critics_.mlp().shape(), critics_.params()},
@@ -262,7 +222,7 @@ std::vector<GemmPass> Td3::UpdateGemms() const {
           {kPhaseCriticBackward, critic, B, G::kBackwardParams},
           {kPhaseActor, actor, B, G::kForward, 0, d},
           {kPhaseActor, first, B, G::kForward, 0, d},
-          {kPhaseActor, first, B, G::kBackwardToInput, act_dim_, d},
+          {kPhaseActor, first, B, G::kBackwardToInput, dims_.act_dim, d},
           {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
 }
 

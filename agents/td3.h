@@ -92,8 +92,7 @@ class Td3 final : public Agent {
   void ListMetrics();
 
   Td3Config config_;
-  int obs_dim_, act_dim_, num_envs_, max_eval_batch_;
-  uint64_t seed_;
+  AgentDims dims_;
   CriticEnsemble critics_;
   MultiHeadActor actor_;
   PolicyNoise noise_;

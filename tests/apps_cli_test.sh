@@ -29,6 +29,18 @@ expect 2 "cannot read config file" train --config "$tmp/missing.toml"
 expect 2 "unknown env 'hoper'" rollout --env hoper
 expect 2 "--steps = 0" rollout --steps 0
 expect 2 "" no-such-command
+expect 2 "got \"sacc\"; did you mean sac?" train --model.name sacc
+expect 2 "model.bootstrap_rate is a key of pbac, bootdqnp, ben, not of model.name = sac" \
+  train --model.name sac --model.bootstrap_rate 0.1
+
+# Every algorithm is listed, and --help-keys shows the chosen one's keys and defaults.
+algorithms=$("$pbac" algorithms)
+for a in pbac sac redq td3 drnd bootdqnp ben sunrise; do
+  grep -q "^$a " <<<"$algorithms" || { echo "FAIL: pbac algorithms lacks $a"; failures=$((failures + 1)); }
+done
+"$pbac" train --model.name redq --help-keys | grep -qF -- '--training.updates_per_step NUM' \
+  && "$pbac" train --model.name redq --help-keys | grep -F -- '--training.updates_per_step' | grep -qF '(default 20' \
+  || { echo "FAIL: redq --help-keys: updates_per_step default 20"; failures=$((failures + 1)); }
 
 json=$("$pbac" envs --json) || { echo "FAIL: pbac envs --json"; failures=$((failures + 1)); }
 # Every task with its dims (environments.md §15).
@@ -58,6 +70,15 @@ eval1=$("$pbac" eval --run "$run" | grep mean_return) && eval2=$("$pbac" eval --
   && [ "$eval1" = "$eval2" ] || { echo "FAIL: pbac eval not reproducible: $eval1 vs $eval2"; failures=$((failures + 1)); }
 "$pbac" export --run "$run" --out "$tmp/model.safetensors" >/dev/null && [ -s "$tmp/model.safetensors" ] \
   || { echo "FAIL: pbac export"; failures=$((failures + 1)); }
+# A baseline through the same run folder, eval and export (SUNRISE: masks in the replay).
+"$pbac" train --model.name sunrise --env-id pendulum --total-timesteps 600 --training.warmup_steps 300 \
+  --training.eval_frequency 600 --training.eval_episodes 2 --model.actor_hidden_dim 16 \
+  --model.critic_hidden_dim 16 --training.batch_size 32 --logging.result_path "$tmp/runs" \
+  --no-logging.progress >"$tmp/train2.out" 2>&1 \
+  || { echo "FAIL: pbac train sunrise: $(tail -3 "$tmp/train2.out")"; failures=$((failures + 1)); }
+run2=$(ls -d "$tmp"/runs/pendulum/sunrise/seed_001/* 2>/dev/null | head -1)
+[ -s "$run2/final_model.safetensors" ] && "$pbac" eval --run "$run2" | grep -q mean_return \
+  || { echo "FAIL: sunrise run folder / eval"; failures=$((failures + 1)); }
 expect 3 "cannot read the run's config" eval --run "$tmp/no-such-run"
 printf 'junk' > "$run/final_model.safetensors"
 expect 3 "final_model.safetensors" eval --run "$run"

@@ -1,5 +1,6 @@
 // pbac: the command-line front end.
 //   pbac envs [--json]                 list every task
+//   pbac algorithms [--json]           list every algorithm (--model.name)
 //   pbac rollout --env ID ...          vectorized rollout with uniform random actions; prints
 //                                      env steps/s
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
@@ -17,6 +18,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "agents/registry.h"
 #include "apps/pbac/model_commands.h"
 #include "apps/pbac/train_command.h"
 #include "core/config.h"
@@ -25,6 +27,7 @@
 #include "core/log.h"
 #include "core/parallel.h"
 #include "core/rng.h"
+#include "core/settings.h"
 #include "vecenv/mujoco_model.h"
 #include "vecenv/registry.h"
 #include "vecenv/task.h"
@@ -32,6 +35,29 @@
 
 namespace pbac {
 namespace {
+
+// Name, summary, model.* keys and training defaults of every registered algorithm.
+void ListAlgorithms(bool as_json) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const agents::AlgorithmInfo& a : agents::Algorithms()) {
+    const std::unique_ptr<agents::AgentConfig> config = a.make_config(a.name);
+    core::Settings settings;
+    config->Register(settings);
+    rows.push_back({{"name", a.name},
+                    {"summary", a.summary},
+                    {"updates_per_step", config->training_defaults().updates_per_step},
+                    {"keys", settings.ToJson()}});
+  }
+  if (as_json) {
+    std::cout << rows.dump(2) << "\n";
+    return;
+  }
+  for (const auto& r : rows) {
+    std::printf("%-9s %s\n", r["name"].get<std::string>().c_str(),
+                r["summary"].get<std::string>().c_str());
+  }
+  std::printf("\n`pbac train --model.name NAME --help-keys` lists an algorithm's keys.\n");
+}
 
 void ListEnvs(bool as_json) {
   nlohmann::json rows = nlohmann::json::array();
@@ -123,6 +149,10 @@ int Main(int argc, char** argv) {
   CLI::App* envs_cmd = app.add_subcommand("envs", "List every task");
   envs_cmd->add_flag("--json", as_json, "JSON array instead of a table");
 
+  CLI::App* algorithms_cmd =
+      app.add_subcommand("algorithms", "List every algorithm (--model.name)");
+  algorithms_cmd->add_flag("--json", as_json, "JSON array (with each one's keys and defaults)");
+
   RolloutArgs rollout;
   CLI::App* rollout_cmd =
       app.add_subcommand("rollout", "Vectorized rollout with random actions; prints env steps/s");
@@ -166,6 +196,7 @@ int Main(int argc, char** argv) {
   try {
     core::InitLogging(core::ParseLogLevel(log_level));
     if (*envs_cmd) ListEnvs(as_json);
+    if (*algorithms_cmd) ListAlgorithms(as_json);
     if (*rollout_cmd) Rollout(rollout);
     if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
     if (*eval_cmd) return app::RunEvalCommand(run_dir, eval_episodes, eval_threads);

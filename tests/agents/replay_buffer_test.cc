@@ -604,6 +604,60 @@ TEST(ReplayBufferCheckpoint, RefusesAnotherShapeAndBadFlags) {
   EXPECT_TRUE(Contains(flag_msg, "truncated[1] = 2")) << flag_msg;
 }
 
+// SUNRISE's insertion masks: stored with their row (kept rows only), overwritten with it,
+// gathered with it, checkpointed with it; their bytes count in BytesNeeded.
+TEST(ReplayBufferMasks, TravelWithTheirRows) {
+  constexpr int kWidth = 3;
+  ReplayBufferConfig config = SmallConfig(5);
+  const int64_t without = ReplayBuffer::BytesNeeded(config);
+  config.mask_width = kWidth;
+  EXPECT_EQ(ReplayBuffer::BytesNeeded(config), without + 5 * kWidth);
+  ReplayBuffer rb(config);
+  const auto mask_of = [](int64_t t, int i) { return static_cast<uint8_t>((t >> i) & 1); };
+  const auto add = [&](int64_t first, int64_t count, std::span<const uint8_t> keep) {
+    const Rows rows = MakeRows(first, count);
+    std::vector<uint8_t> masks;
+    for (int64_t t = first; t < first + count; ++t) {
+      for (int i = 0; i < kWidth; ++i) masks.push_back(mask_of(t, i));
+    }
+    rb.Add({rows.obs.data(), rows.n, kObs}, {rows.action.data(), rows.n, kAct}, rows.reward,
+           {rows.next_obs.data(), rows.n, kObs}, rows.terminated, rows.truncated, keep, masks);
+  };
+  const std::vector<uint8_t> keep = {1, 0, 1, 1};
+  add(0, 4, keep);  // rows 0, 1, 2 hold transitions 0, 2, 3
+  add(4, 4, {});    // 4 -> row 3, 5 -> row 4, 6 -> row 0, 7 -> row 1 (ring)
+  const std::vector<int64_t> held = {6, 7, 3, 4, 5};
+  for (int64_t r = 0; r < 5; ++r) {
+    ExpectRowIs(rb, r, held[r]);
+    for (int i = 0; i < kWidth; ++i) EXPECT_EQ(rb.masks()[r * kWidth + i], mask_of(held[r], i));
+  }
+  SampledBatch batch(16, rb.config());
+  core::RngStream rng(2, core::StreamPurpose::kReplaySample, 0);
+  rb.Sample(16, rng, batch);
+  for (int64_t k = 0; k < 16; ++k) {
+    for (int i = 0; i < kWidth; ++i) {
+      EXPECT_EQ(batch.masks[k * kWidth + i], mask_of(held[batch.indices[k]], i));
+    }
+  }
+  TempCheckpoint file;
+  core::CheckpointWriter w;
+  rb.SaveState(w, "replay");
+  w.Commit(file.path());
+  ReplayBuffer loaded(config);
+  loaded.LoadState(core::CheckpointReader::Open(file.path()), "replay");
+  EXPECT_EQ(std::vector<uint8_t>(loaded.masks().begin(), loaded.masks().end()),
+            std::vector<uint8_t>(rb.masks().begin(), rb.masks().end()));
+  // Masks of the wrong size are a caller bug.
+  const Rows rows = MakeRows(0, 2);
+  const std::vector<uint8_t> short_masks(2 * kWidth - 1, 1);
+  EXPECT_EQ(KindOf([&] {
+              rb.Add({rows.obs.data(), 2, kObs}, {rows.action.data(), 2, kAct}, rows.reward,
+                     {rows.next_obs.data(), 2, kObs}, rows.terminated, rows.truncated, {},
+                     short_masks);
+            }),
+            ErrorKind::kInternal);
+}
+
 TEST(ReplayBufferRestore, RefusesInconsistentCursorsAndFlags) {
   ReplayBuffer rb(SmallConfig(5));
   MakeRows(0, 3).AddTo(rb);

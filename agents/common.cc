@@ -1,0 +1,95 @@
+#include "agents/common.h"
+
+#include "core/error.h"
+
+namespace pbac::agents {
+
+void RequireFinite(double value, const char* what, int64_t update) {
+  if (!std::isfinite(value)) {
+    core::Fail(core::ErrorKind::kNumerical, "diverged at gradient step {}: {} = {}", update, what,
+               value);
+  }
+}
+
+void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau) {
+  s.AddInt("training.batch_size", batch_size, "minibatch size").Range(1, 65536);
+  s.AddDouble("training.gamma", gamma, "discount").Min(0).Below(1);
+  s.AddDouble("training.tau", tau, "Polyak rate of the target networks").Above(0).Max(1);
+}
+
+void RegisterNetworkKeys(core::Settings& s, const std::string& prefix, NetworkConfig& network) {
+  s.AddInt(prefix + "_hidden_dim", &network.hidden_dim, "hidden width").Range(1, 65536);
+  s.AddInt(prefix + "_num_layers", &network.num_layers, "Linear layers").Range(1, 64);
+  s.AddEnum(prefix + "_activation", &network.activation,
+            {{"crelu", kernels::Activation::kCrelu}, {"relu", kernels::Activation::kRelu}},
+            "hidden activation");
+  s.AddBool(prefix + "_layer_norm", &network.layer_norm,
+            "LayerNorm (no affine) before activations");
+}
+
+void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const char* help) {
+  s.AddEnum("model.target_init", target_init,
+            {{"copy", TargetInit::kCopy}, {"independent", TargetInit::kIndependent}},
+            std::string("target critics start as copies or independent nets") + help);
+}
+
+void RequirePositiveFinite(const char* key, double value) {
+  core::RequireConfig(value > 0 && std::isfinite(value), key, value, "a finite value > 0");
+}
+
+CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& dims,
+                           int max_batch) {
+  core::RngStream init(dims.seed, core::StreamPurpose::kParameterInit, 0);
+  return CriticEnsemble(config, dims.obs_dim, dims.act_dim, max_batch, init);
+}
+
+MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int max_batch) {
+  core::RngStream init(dims.seed, core::StreamPurpose::kParameterInit, 1);
+  return MultiHeadActor(config, dims.obs_dim, dims.act_dim, max_batch, init);
+}
+
+int ActorRows(const AgentDims& dims, int batch_size) {
+  return std::max({batch_size, dims.num_envs, dims.max_eval_batch});
+}
+
+void CheckActShapes(const AgentDims& dims, core::MatrixView<const float> obs,
+                    std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows == dims.num_envs && obs.cols == dims.obs_dim &&
+                 actions.rows == dims.num_envs && actions.cols == dims.act_dim &&
+                 episode_start.size() == static_cast<size_t>(dims.num_envs),
+             "Act needs {} rows of {} observations and {} actions", dims.num_envs, dims.obs_dim,
+             dims.act_dim);
+}
+
+void CheckEvalShapes(const AgentDims& dims, core::MatrixView<const float> obs,
+                     core::MatrixView<float> actions) {
+  PBAC_CHECK(obs.rows >= 1 && obs.rows <= dims.max_eval_batch && obs.cols == dims.obs_dim &&
+                 actions.rows == obs.rows && actions.cols == dims.act_dim,
+             "ActEval takes up to {} rows of {} observations", dims.max_eval_batch, dims.obs_dim);
+}
+
+void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const SampledBatch& batch) {
+  PBAC_CHECK(batch.batch_size == batch_size && batch.obs_dim == dims.obs_dim &&
+                 batch.act_dim == dims.act_dim && batch.mask_width == mask_width,
+             "replay batch {}x(obs {}, act {}, masks {}) does not fit the agent ({}x({}, {}, {}))",
+             batch.batch_size, batch.obs_dim, batch.act_dim, batch.mask_width, batch_size,
+             dims.obs_dim, dims.act_dim, mask_width);
+}
+
+double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,
+                       float* dq, double* q_mean) {
+  const size_t B = y.size();
+  double loss = 0, q_sum = 0;
+  for (int k = 0; k < num_critics; ++k) {
+    for (size_t b = 0; b < B; ++b) {
+      const double diff = double{q[k * B + b]} - y[b];
+      loss += diff * diff;
+      q_sum += q[k * B + b];
+      dq[k * B + b] = static_cast<float>(2.0 * diff / static_cast<double>(B));
+    }
+  }
+  *q_mean = q_sum / (static_cast<double>(num_critics) * static_cast<double>(B));
+  return loss / static_cast<double>(B);
+}
+
+}  // namespace pbac::agents

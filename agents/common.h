@@ -1,0 +1,108 @@
+// What the algorithm files share besides the Agent interface: the keys and checks of the parts
+// every actor-critic has, the streams its networks are drawn from, and the shape checks of
+// acting. Each algorithm's config struct keeps its own fields (batch_size, gamma, tau,
+// actor_lr, critic_lr, actor_network, critic_network and, where it has one, target_init); the
+// templates below read them by name.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "agents/agent.h"
+#include "agents/critic_ensemble.h"
+#include "agents/multi_head_actor.h"
+#include "core/config.h"
+#include "core/settings.h"
+#include "core/tensor_view.h"
+
+namespace pbac::agents {
+
+// core::Error(kNumerical) "diverged at gradient step <update>: <what> = <value>" unless finite.
+void RequireFinite(double value, const char* what, int64_t update);
+
+// Keys every algorithm has, bound to its fields (shared so that names, ranges and help agree).
+void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau);
+// model.<prefix>_hidden_dim / _num_layers / _activation / _layer_norm.
+void RegisterNetworkKeys(core::Settings& s, const std::string& prefix, NetworkConfig& network);
+void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const char* help);
+
+// training.batch_size / gamma / tau, model.actor_lr / critic_lr, both networks and (if the
+// config has one) model.target_init.
+template <typename Config>
+void RegisterActorCriticKeys(core::Settings& s, Config& c, const char* target_init_help = "") {
+  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
+  s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
+  RegisterNetworkKeys(s, "model.actor", c.actor_network);
+  RegisterNetworkKeys(s, "model.critic", c.critic_network);
+  if constexpr (requires { c.target_init; }) {
+    RegisterTargetInitKey(s, &c.target_init, target_init_help);
+  }
+}
+
+// core::Error(kUsage) "<key> = <value>: expected a finite value > 0" unless it is (learning
+// rates, α, variances).
+void RequirePositiveFinite(const char* key, double value);
+
+// The checks of the keys RegisterActorCriticKeys registers (kUsage naming the key).
+template <typename Config>
+void ValidateActorCritic(const Config& c) {
+  using core::RequireConfig;
+  RequireConfig(c.gamma >= 0 && c.gamma < 1, "training.gamma", c.gamma, "a value in [0, 1)");
+  RequireConfig(c.tau > 0 && c.tau <= 1, "training.tau", c.tau, "a value in (0, 1]");
+  RequireConfig(c.batch_size >= 1, "training.batch_size", c.batch_size, "an integer >= 1");
+  RequirePositiveFinite("model.actor_lr", c.actor_lr);
+  RequirePositiveFinite("model.critic_lr", c.critic_lr);
+  c.actor_network.Validate("model.actor");
+  c.critic_network.Validate("model.critic");
+}
+
+// The learned temperature's keys of the soft actors: model.alpha_lr, init_alpha, target_entropy
+// and (if the config has it) learn_alpha; and their checks.
+template <typename Config>
+void RegisterEntropyKeys(core::Settings& s, Config& c) {
+  s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
+  s.AddDouble("model.init_alpha", &c.init_alpha, "initial entropy temperature α").Above(0);
+  if constexpr (requires { c.learn_alpha; }) {
+    s.AddBool("model.learn_alpha", &c.learn_alpha, "learn α towards the target entropy");
+  }
+  s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
+                      "target entropy (default −act_dim)");
+}
+template <typename Config>
+void ValidateEntropy(const Config& c) {
+  RequirePositiveFinite("model.alpha_lr", c.alpha_lr);
+  RequirePositiveFinite("model.init_alpha", c.init_alpha);
+  if (c.target_entropy) {
+    core::RequireConfig(std::isfinite(*c.target_entropy), "model.target_entropy",
+                        *c.target_entropy, "a finite value");
+  }
+}
+
+// Every algorithm draws its critics from (seed, kParameterInit, 0) and its actor from
+// (seed, kParameterInit, 1) (further networks: 2, 3, ...), so that two algorithms with the
+// same networks start from the same parameters.
+CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& dims,
+                           int max_batch);
+MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int max_batch);
+// Rows an actor serves: updates (batch), acting (num_envs), evaluation (max_eval_batch).
+int ActorRows(const AgentDims& dims, int batch_size);
+
+// Act's and ActEval's contracts (PBAC_CHECK: a caller bug).
+void CheckActShapes(const AgentDims& dims, core::MatrixView<const float> obs,
+                    std::span<const uint8_t> episode_start, core::MatrixView<float> actions);
+void CheckEvalShapes(const AgentDims& dims, core::MatrixView<const float> obs,
+                     core::MatrixView<float> actions);
+// The update batch fits (B, obs and action widths, insertion masks).
+void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const SampledBatch& batch);
+
+// Σ_k (1/B) Σ_b (q_kb − y_b)² over K critics of the same per-sample target y [B]; dq = its
+// gradient [K x B]; q_mean = mean of q. The critic loss of SAC, REDQ, DRND and TD3.
+double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,
+                       float* dq, double* q_mean);
+
+}  // namespace pbac::agents
