@@ -18,6 +18,8 @@
 #include <gtest/gtest.h>
 
 #include "agents/replay_buffer.h"
+#include "core/error.h"
+#include "core/parallel.h"
 #include "core/rng.h"
 #include "kernels/ensemble_mlp.h"
 #include "kernels/optimizers.h"
@@ -194,6 +196,30 @@ inline void ExpectClose(const A& actual, const Vec& expected, double abs_tol, do
     }
   }
   EXPECT_EQ(misses, 0) << what << ": " << misses << " of " << expected.size() << " off";
+}
+
+
+// Two updates on good batches, then one whose row 3 has a NaN, +inf or -inf reward: each time a
+// fresh agent (make_agent()) throws core::Error(kNumerical) naming gradient step 2 and `what`.
+template <typename MakeAgent, typename MakeBatchFn>
+void ExpectNonFiniteRewardDiverges(MakeAgent make_agent, MakeBatchFn make_batch,
+                                   const std::string& what) {
+  core::ThreadPool pool(1);
+  for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+    auto agent = make_agent();
+    agent.Update(pool, make_batch(1));
+    agent.Update(pool, make_batch(2));
+    SampledBatch batch = make_batch(3);
+    batch.reward[3] = bad;
+    try {
+      agent.Update(pool, batch);
+      ADD_FAILURE() << "no error for reward " << bad;
+    } catch (const core::Error& e) {
+      EXPECT_EQ(e.kind(), core::ErrorKind::kNumerical);
+      EXPECT_TRUE(Contains(e.what(), "diverged at gradient step 2")) << e.what();
+      EXPECT_TRUE(Contains(e.what(), what)) << e.what();
+    }
+  }
 }
 
 }  // namespace pbac::agents::test

@@ -44,16 +44,7 @@ namespace {
 using core::StreamPurpose;
 using kernels::Activation;
 using kernels::InputMode;
-using test::AdamDouble;
-using test::CentralDifferences;
-using test::ConcatInput;
-using test::Contains;
-using test::Copy;
-using test::ExpectClose;
-using test::MaxAbs;
-using test::SameBytes;
-using test::ToDouble;
-using test::Vec;
+using namespace test;  // the shared references (agent_reference.h)
 
 constexpr int kObs = 3;
 constexpr int kAct = 2;
@@ -604,25 +595,12 @@ TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
   std::filesystem::remove(path);
 }
 
+// Row 3 alone is enough, even where the mask drops it from the KL: the target is checked.
 TEST(BenDivergence, NonFiniteRewardThrowsNumerical) {
   const BenConfig c = SmallBen(6);
-  core::ThreadPool pool(1);
-  for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
-    Ben agent(c, Dims(1, 1, kSeed));
-    agent.Update(pool, MakeBatch(c.batch_size, 1));
-    agent.Update(pool, MakeBatch(c.batch_size, 2));
-    SampledBatch batch = MakeBatch(c.batch_size, 3);
-    // One row is enough, even where the mask drops it from the KL: the target is checked.
-    batch.reward[3] = bad;
-    try {
-      agent.Update(pool, batch);
-      ADD_FAILURE() << "no error for reward " << bad;
-    } catch (const core::Error& e) {
-      EXPECT_EQ(e.kind(), core::ErrorKind::kNumerical);
-      EXPECT_TRUE(Contains(e.what(), "diverged at gradient step 2")) << e.what();
-      EXPECT_TRUE(Contains(e.what(), "Bellman target")) << e.what();
-    }
-  }
+  ExpectNonFiniteRewardDiverges([&] { return Ben(c, Dims(1, 1, kSeed)); },
+                                [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
+                                "Bellman target");
 }
 
 TEST(BenConfigValidation, BadValuesThrowUsageNamingTheKey) {

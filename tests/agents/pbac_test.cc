@@ -43,16 +43,7 @@ namespace {
 using core::StreamPurpose;
 using kernels::Activation;
 using kernels::InputMode;
-using test::AdamDouble;
-using test::CentralDifferences;
-using test::ConcatInput;
-using test::Contains;
-using test::Copy;
-using test::ExpectClose;
-using test::MaxAbs;
-using test::SameBytes;
-using test::ToDouble;
-using test::Vec;
+using namespace test;  // the shared references (agent_reference.h)
 
 constexpr int kObs = 3;
 constexpr int kAct = 2;

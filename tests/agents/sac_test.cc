@@ -44,17 +44,7 @@ namespace {
 using core::StreamPurpose;
 using kernels::Activation;
 using kernels::InputMode;
-using test::AdamDouble;
-using test::CentralDifferences;
-using test::ConcatInput;
-using test::Contains;
-using test::Copy;
-using test::ExpectClose;
-using test::MaxAbs;
-using test::SameBytes;
-using test::SquashedSample;
-using test::ToDouble;
-using test::Vec;
+using namespace test;  // the shared references (agent_reference.h)
 
 constexpr int kObs = 3;
 constexpr int kAct = 2;
@@ -851,22 +841,9 @@ TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
 
 TEST(SacDivergence, NonFiniteRewardThrowsNumerical) {
   const SacConfig c = SmallRedq(5, 2, 6);
-  core::ThreadPool pool(1);
-  for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
-    Sac agent(c, Dims(1, 1, kSeed));
-    agent.Update(pool, MakeBatch(c.batch_size, 1));
-    agent.Update(pool, MakeBatch(c.batch_size, 2));
-    SampledBatch batch = MakeBatch(c.batch_size, 3);
-    batch.reward[3] = bad;
-    try {
-      agent.Update(pool, batch);
-      ADD_FAILURE() << "no error for reward " << bad;
-    } catch (const core::Error& e) {
-      EXPECT_EQ(e.kind(), core::ErrorKind::kNumerical);
-      EXPECT_TRUE(Contains(e.what(), "diverged at gradient step 2")) << e.what();
-      EXPECT_TRUE(Contains(e.what(), "critic loss")) << e.what();
-    }
-  }
+  ExpectNonFiniteRewardDiverges([&] { return Sac(c, Dims(1, 1, kSeed)); },
+                                [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
+                                "critic loss");
 }
 
 // ---------------------------------------------------------------------------------------------

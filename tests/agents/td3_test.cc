@@ -39,21 +39,7 @@ namespace {
 using core::StreamPurpose;
 using kernels::Activation;
 using kernels::InputMode;
-using test::AdamDouble;
-using test::CentralDifferences;
-using test::ConcatInput;
-using test::Contains;
-using test::Copy;
-using test::ExpectClose;
-using test::GradFromAdamMoment;
-using test::MaxAbs;
-using test::MeanOf;
-using test::Polyak;
-using test::RefForward;
-using test::RefParamGrad;
-using test::SameBytes;
-using test::ToDouble;
-using test::Vec;
+using namespace test;  // the shared references (agent_reference.h)
 
 constexpr int kObs = 3;
 constexpr int kAct = 2;
@@ -528,22 +514,9 @@ TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
 
 TEST(Td3Divergence, NonFiniteRewardThrowsNumerical) {
   const Td3Config c = SmallTd3();
-  core::ThreadPool pool(1);
-  for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
-    Td3 agent(c, Dims(1, 1, kSeed));
-    agent.Update(pool, MakeBatch(c.batch_size, 1));
-    agent.Update(pool, MakeBatch(c.batch_size, 2));
-    SampledBatch batch = MakeBatch(c.batch_size, 3);
-    batch.reward[3] = bad;
-    try {
-      agent.Update(pool, batch);
-      ADD_FAILURE() << "no error for reward " << bad;
-    } catch (const core::Error& e) {
-      EXPECT_EQ(e.kind(), core::ErrorKind::kNumerical);
-      EXPECT_TRUE(Contains(e.what(), "diverged at gradient step 2")) << e.what();
-      EXPECT_TRUE(Contains(e.what(), "critic loss")) << e.what();
-    }
-  }
+  ExpectNonFiniteRewardDiverges([&] { return Td3(c, Dims(1, 1, kSeed)); },
+                                [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
+                                "critic loss");
 }
 
 // ---------------------------------------------------------------------------------------------
