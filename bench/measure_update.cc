@@ -42,8 +42,6 @@ class UpdateSubject {
 
 }  // namespace
 
-std::vector<std::string> KnownAgents() { return agents::AlgorithmNames(); }
-
 void ValidateUpdateRequest(const UpdateRequest& r) {
   (void)MakeBenchAgent(r.shape);  // unknown agents name the known ones
   core::ThreadPool::RequireValidThreadCount("--threads", r.threads);

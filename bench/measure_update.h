@@ -21,8 +21,6 @@ struct UpdateRequest {
   int threads = 1;
 };
 
-// Agent names `update` accepts.
-std::vector<std::string> KnownAgents();
 // Throws core::Error(kUsage) for an unknown agent (naming the known ones), a shape the agent
 // refuses, a bad thread count, or an unknown env id.
 void ValidateUpdateRequest(const UpdateRequest& request);
