@@ -89,7 +89,11 @@ namespace {
 // Opt-in: every baseline at its default model settings (networks, K, learning rates, REDQ's 20
 // updates per step, ...) on pendulum, seed 1, 2 threads: 1,000 warm-up steps, then 9,000 env
 // steps (REDQ: 3,000, since it makes 20 updates per step), 10 evaluation episodes every 2,000
-// steps. The bound is the last evaluation's; the figures seen are in kPendulumSeen.
+// steps. The bound is the last evaluation's. Seen (2 threads on the 2-core machine, 47 min in
+// all, part of it beside a CI build), evaluation return at 0 / 4k / the end, and minutes:
+//   sac -1210 / -233 / -168 (2.6)   td3 -1287 / -973 / -156 (2.4)   redq -1210 / -178 at 4k (15)
+//   drnd -1210 / -259 / -168 (3.8)  bootdqnp -1361 / -178 / -156 (16.5)
+//   ben -1069 / -288 / -163 (3.6)   sunrise -1162 / -1121 / -170 (3.2)
 struct PendulumCase {
   const char* algorithm;
   int64_t steps;
