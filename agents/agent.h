@@ -171,8 +171,7 @@ class AgentConfigOf final : public AgentConfig {
     }
   }
   std::unique_ptr<Agent> Make(const AgentDims& dims) const override {
-    config.Validate();
-    return std::make_unique<AgentT>(config, dims);
+    return std::make_unique<AgentT>(config, dims);  // the agent validates its config
   }
   std::unique_ptr<AgentConfig> Clone() const override {
     return std::make_unique<AgentConfigOf>(*this);

@@ -289,19 +289,9 @@ ExportLayout Ben::Export() {
 }
 
 std::vector<GemmPass> Ben::UpdateGemms() const {
-  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const kernels::EnsembleMlpShape det = kernels::SubsetShape(critic, 1);
-  const int B = config_.batch_size;
-  using G = GemmPass;
-  return {{kPhaseTarget, actor, B, G::kForward},
-          {kPhaseTarget, critic, B, G::kForward},
-          {kPhaseCriticForward, critic, B, G::kForward},
-          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
-          {kPhaseActor, actor, B, G::kForward},
-          {kPhaseActor, det, B, G::kForward},
-          {kPhaseActor, det, B, G::kBackwardToInput, dims_.act_dim},
-          {kPhaseActor, actor, B, G::kBackwardParams}};
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, kernels::SubsetShape(critic, 1),
+                          config_.batch_size, dims_.act_dim);
 }
 
 }  // namespace pbac::agents

@@ -76,6 +76,23 @@ void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const Sam
              dims.obs_dim, dims.act_dim, mask_width);
 }
 
+std::vector<GemmPass> ActorCriticGemms(const kernels::EnsembleMlpShape& actor,
+                                       const kernels::EnsembleMlpShape& target_critics,
+                                       const kernels::EnsembleMlpShape& critics,
+                                       const kernels::EnsembleMlpShape& policy_critics,
+                                       int batch_size, int act_dim, int actor_every) {
+  const int B = batch_size, d = actor_every;
+  using G = GemmPass;
+  return {{kPhaseTarget, actor, B, G::kForward},
+          {kPhaseTarget, target_critics, B, G::kForward},
+          {kPhaseCriticForward, critics, B, G::kForward},
+          {kPhaseCriticBackward, critics, B, G::kBackwardParams},
+          {kPhaseActor, actor, B, G::kForward, 0, d},
+          {kPhaseActor, policy_critics, B, G::kForward, 0, d},
+          {kPhaseActor, policy_critics, B, G::kBackwardToInput, act_dim, d},
+          {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
+}
+
 double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,
                        float* dq, double* q_mean) {
   const size_t B = y.size();

@@ -100,6 +100,16 @@ void CheckEvalShapes(const AgentDims& dims, core::MatrixView<const float> obs,
 // The update batch fits (B, obs and action widths, insertion masks).
 void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const SampledBatch& batch);
 
+// The GEMM passes of an actor-critic update (Agent::UpdateGemms): target: the actor at s' and
+// `target_critics`; critic_forward / critic_backward: `critics` at (s, a) and their parameter
+// gradients; actor, every `actor_every`-th update: the actor at s, `policy_critics` at its
+// actions, their action gradient (act_dim columns) and the actor's parameter gradients.
+std::vector<GemmPass> ActorCriticGemms(const kernels::EnsembleMlpShape& actor,
+                                       const kernels::EnsembleMlpShape& target_critics,
+                                       const kernels::EnsembleMlpShape& critics,
+                                       const kernels::EnsembleMlpShape& policy_critics,
+                                       int batch_size, int act_dim, int actor_every = 1);
+
 // Σ_k (1/B) Σ_b (q_kb − y_b)² over K critics of the same per-sample target y [B]; dq = its
 // gradient [K x B]; q_mean = mean of q. The critic loss of SAC, REDQ, DRND and TD3.
 double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,

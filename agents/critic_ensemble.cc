@@ -72,21 +72,26 @@ int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
   return static_cast<int>(obs.rows);
 }
 
-void CriticEnsemble::Concat(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                            const float* actions, bool per_critic, std::vector<float>& dst) const {
-  const int64_t batch = obs.rows;
-  const int width = obs_dim_ + act_dim_;
-  const int64_t rows = (per_critic ? config_.num_critics : 1) * batch;  // row k·B + b
-  // A plain copy: any split gives the same bytes. Chunks of ~64 KB keep the pool overhead small.
+void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                        const float* actions, int act_dim, int copies, float* dst) {
+  const int64_t batch = obs.rows, obs_dim = obs.cols;
+  const int64_t width = obs_dim + act_dim;
+  const int64_t rows = int64_t{copies} * batch;  // row c·B + b
+  // Chunks of ~64 KB keep the pool overhead small.
   const int64_t rows_per_chunk = std::max<int64_t>(1, 16384 / width);
   pool.ParallelFor(rows, rows_per_chunk, [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) {
-      float* row = &dst[static_cast<size_t>(i) * width];
-      std::memcpy(row, obs.row(i % batch), sizeof(float) * obs_dim_);
-      std::memcpy(row + obs_dim_, actions + static_cast<size_t>(i) * act_dim_,
-                  sizeof(float) * act_dim_);
+      float* row = dst + i * width;
+      std::memcpy(row, obs.row(i % batch), sizeof(float) * obs_dim);
+      std::memcpy(row + obs_dim, actions + i * act_dim, sizeof(float) * act_dim);
     }
   });
+}
+
+void CriticEnsemble::Concat(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                            const float* actions, bool per_critic, std::vector<float>& dst) const {
+  ConcatStateActions(pool, obs, actions, act_dim_, per_critic ? config_.num_critics : 1,
+                     dst.data());
 }
 
 void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,

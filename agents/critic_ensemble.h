@@ -34,6 +34,12 @@ namespace pbac::agents {
 
 enum class TargetInit { kCopy, kIndependent };
 
+// Rows [s_b, a_cb] (state first) of `copies` copies of the batch, copy-major: dst row c·B + b
+// gets obs row b and actions row c·B + b ([copies x B x A]). A plain copy on the pool: any
+// split gives the same bytes. The input of every (s, a) network (critics, DRND's bonus nets).
+void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                        const float* actions, int act_dim, int copies, float* dst);
+
 struct CriticEnsembleConfig {
   int num_critics = 10;
   NetworkConfig network;
@@ -109,7 +115,7 @@ class CriticEnsemble {
 
  private:
   int BatchOf(core::MatrixView<const float> obs) const;
-  // Writes [s, a] rows into `dst` (B x (S + A)); actions per critic when per_critic.
+  // ConcatStateActions into `dst`: one copy, or one per critic when per_critic.
   void Concat(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
               bool per_critic, std::vector<float>& dst) const;
   // q += prior_scale · p(x) when there are priors; `ws` keeps the prior's cache.

@@ -71,7 +71,6 @@ class Drnd final : public Sac {
                      core::MatrixView<const float> next_action, float* penalty) override;
   void AuxiliaryUpdate(core::ThreadPool& pool, const SampledBatch& batch) override;
   void AppendMetrics(std::vector<Metric>& metrics) const override;
-  void ConcatInput(core::MatrixView<const float> obs, const float* actions);
 
   DrndConfig drnd_;
   kernels::EnsembleMlp targets_, predictor_, chosen_target_;

@@ -379,18 +379,9 @@ ExportLayout Pbac::Export() {
 }
 
 std::vector<GemmPass> Pbac::UpdateGemms() const {
-  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size;
-  using G = GemmPass;
-  return {{kPhaseTarget, actor, B, G::kForward},                 // a' at s'
-          {kPhaseTarget, critic, B, G::kForward},                // target critics
-          {kPhaseCriticForward, critic, B, G::kForward},         // online critics
-          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
-          {kPhaseActor, actor, B, G::kForward},                  // ã at s
-          {kPhaseActor, critic, B, G::kForward},                 // Q_k(s, ã_k)
-          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim},
-          {kPhaseActor, actor, B, G::kBackwardParams}};
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, config_.batch_size,
+                          dims_.act_dim);
 }
 
 }  // namespace pbac::agents

@@ -300,20 +300,11 @@ ExportLayout Sac::Export() {
 }
 
 std::vector<GemmPass> Sac::UpdateGemms() const {
-  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size, d = config_.policy_delay;
   const kernels::EnsembleMlpShape target =
       config_.target_subset > 0 ? kernels::SubsetShape(critic, config_.target_subset) : critic;
-  using G = GemmPass;
-  return {{kPhaseTarget, actor, B, G::kForward},
-          {kPhaseTarget, target, B, G::kForward},
-          {kPhaseCriticForward, critic, B, G::kForward},
-          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
-          {kPhaseActor, actor, B, G::kForward, 0, d},
-          {kPhaseActor, critic, B, G::kForward, 0, d},
-          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim, d},
-          {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
+  return ActorCriticGemms(actor_.mlp().shape(), target, critic, critic, config_.batch_size,
+                          dims_.act_dim, config_.policy_delay);
 }
 
 }  // namespace pbac::agents

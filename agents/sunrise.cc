@@ -346,18 +346,9 @@ ExportLayout Sunrise::Export() {
 }
 
 std::vector<GemmPass> Sunrise::UpdateGemms() const {
-  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size;
-  using G = GemmPass;
-  return {{kPhaseTarget, actor, B, G::kForward},
-          {kPhaseTarget, critic, B, G::kForward},
-          {kPhaseCriticForward, critic, B, G::kForward},
-          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
-          {kPhaseActor, actor, B, G::kForward},
-          {kPhaseActor, critic, B, G::kForward},
-          {kPhaseActor, critic, B, G::kBackwardToInput, dims_.act_dim},
-          {kPhaseActor, actor, B, G::kBackwardParams}};
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, config_.batch_size,
+                          dims_.act_dim);
 }
 
 }  // namespace pbac::agents

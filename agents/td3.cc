@@ -211,19 +211,9 @@ ExportLayout Td3::Export() {
 }
 
 std::vector<GemmPass> Td3::UpdateGemms() const {
-  const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size, d = config_.policy_delay;
-  const kernels::EnsembleMlpShape first = kernels::SubsetShape(critic, 1);
-  using G = GemmPass;
-  return {{kPhaseTarget, actor, B, G::kForward},
-          {kPhaseTarget, critic, B, G::kForward},
-          {kPhaseCriticForward, critic, B, G::kForward},
-          {kPhaseCriticBackward, critic, B, G::kBackwardParams},
-          {kPhaseActor, actor, B, G::kForward, 0, d},
-          {kPhaseActor, first, B, G::kForward, 0, d},
-          {kPhaseActor, first, B, G::kBackwardToInput, dims_.act_dim, d},
-          {kPhaseActor, actor, B, G::kBackwardParams, 0, d}};
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, kernels::SubsetShape(critic, 1),
+                          config_.batch_size, dims_.act_dim, config_.policy_delay);
 }
 
 }  // namespace pbac::agents
