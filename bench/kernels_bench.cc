@@ -70,6 +70,39 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
 }
 
+// BM_CriticForward/...: the forward pass alone (with the cache Backward needs), against the
+// forward GEMMs alone: the cost of the bias, LayerNorm and activation epilogues. Same counters.
+void BM_CriticForward(benchmark::State& state) {
+  const int in_dim = static_cast<int>(state.range(0));
+  const int num_critics = static_cast<int>(state.range(1));
+  const int batch = static_cast<int>(state.range(2));
+  const int threads = static_cast<int>(state.range(3));
+  const kernels::EnsembleMlpShape shape{.num_members = num_critics, .in_dim = in_dim,
+                                        .hidden_dim = 256, .num_layers = 3, .out_dim = 1};
+  const kernels::EnsembleMlp critic(shape);
+  core::ThreadPool pool(threads);
+  const auto params = Random(critic.num_params(), 1);
+  const auto x = Random(int64_t{batch} * in_dim, 2);
+  std::vector<float> q(int64_t{num_critics} * batch);
+  kernels::EnsembleWorkspace ws(critic, batch);
+  bench::GemmFloor floor(shape, batch);
+  auto run_ours = [&] {
+    critic.Forward(params.data(), kernels::SharedInput(x.data(), batch), q.data(), &ws, pool);
+  };
+  auto run_floor = [&] { floor.Forward(pool); };
+  run_ours();
+  run_floor();
+  bench::SideBySide timing;
+  for (auto _ : state) {
+    state.SetIterationTime(timing.Time(run_ours, run_floor));
+    benchmark::DoNotOptimize(q.data());
+  }
+  const double n = static_cast<double>(timing.iterations());
+  state.counters["gflops"] = floor.ForwardFlops() * n / timing.OursTotal() * 1e-9;
+  state.counters["floor_gflops"] = floor.ForwardFlops() * n / timing.BaselineTotal() * 1e-9;
+  state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
+}
+
 void CriticArgs(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
     for (int in_dim : {14, 113, 365}) {
@@ -85,6 +118,7 @@ void CriticArgs(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK(BM_CriticFwdBwd)->Apply(CriticArgs);
+BENCHMARK(BM_CriticForward)->Apply(CriticArgs);
 
 }  // namespace
 }  // namespace pbac

@@ -94,13 +94,13 @@ EnsembleWorkspace::EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch)
   const int64_t hidden_layers = s.num_layers - 1;
   const int64_t rows = int64_t{s.num_members} * max_batch;
   normalized_.resize(hidden_layers * rows * s.hidden_dim);
-  activated_.resize(hidden_layers * rows * s.activation_multiplier() * s.hidden_dim);
   inv_std_.resize(hidden_layers * rows);
-  grad_a_.resize(rows * MaxWidth(s));
-  grad_z_.resize(rows * MaxWidth(s));
   grad_input_.resize(rows * s.in_dim);
-  const int max_tiles = internal::RowTilesPerMember(s, max_batch);
-  if (max_tiles > 1) tile_grads_.resize(max_tiles * s.NumParams());
+  if (internal::RowTilesPerMember(s, max_batch) > 1) {
+    // Two full-batch activation and two output-gradient buffers (see BackwardSplitByColumns).
+    single_network_.resize(2 * int64_t{max_batch} * (s.activation_multiplier() * s.hidden_dim) +
+                           2 * int64_t{max_batch} * MaxWidth(s));
+  }
 }
 
 EnsembleMlp::EnsembleMlp(const EnsembleMlpShape& shape) : shape_(shape) { shape_.Validate(); }
@@ -122,12 +122,71 @@ void EnsembleMlp::InitParameters(float* params, core::RngStream& rng) const {
 
 namespace {
 
-internal::WorkspaceRefs Refs(const EnsembleMlpShape& s, std::vector<float>& normalized,
-                             std::vector<float>& activated, std::vector<float>& inv_std,
-                             std::vector<float>& grad_a, std::vector<float>& grad_z,
-                             std::vector<float>& grad_input, int max_batch) {
-  return {normalized.data(), activated.data(), inv_std.data(), grad_a.data(),
-          grad_z.data(),     grad_input.data(), max_batch,     MaxWidth(s)};
+// The backward of a single network split into row tiles (the multi-head actor), layer by layer.
+// Splitting the whole pass by row tiles would leave one partial parameter gradient per tile to
+// sum afterwards, which for Humanoid's actor costs 0.6 ms of a 3 ms backward at 2 threads.
+// Instead stage l is one ParallelFor over
+//   - column tasks: layer l's weight rows (output columns) of the gradient, over the whole batch,
+//     from dZ_l and the layer's input A_l; and
+//   - row tasks: dZ_{l-1} from dZ_l for their rows (or the input gradient at l = 0) and, for the
+//     next stage, A_{l-1} rebuilt from the cached hidden rows.
+// A and dZ alternate between two full-batch buffers each, so a stage's writes never touch what
+// its column tasks read. Column chunks are multiples of 8 columns, fixed by the shape.
+template <typename InputRows>
+void BackwardSplitByColumns(const EnsembleMlpShape& s, const internal::MemberKernels& fast,
+                            const float* params, const EnsembleInput& x, float* buffers,
+                            const internal::WorkspaceRefs& refs, const float* d_out,
+                            float* d_params, InputGradRange input_grad, InputRows&& d_input_rows,
+                            core::ThreadPool& pool) {
+  const int batch = x.batch_size, tiles = internal::RowTilesPerMember(s, batch);
+  const int64_t act_size = int64_t{batch} * s.activation_multiplier() * s.hidden_dim;
+  const int64_t grad_size = int64_t{batch} * MaxWidth(s);
+  float* act[2] = {buffers, buffers + act_size};
+  float* grad[2] = {buffers + 2 * act_size, buffers + 2 * act_size + grad_size};
+  // Input and output gradient of layer l.
+  auto layer_input = [&](int l) { return l == 0 ? x.data : act[l % 2]; };
+  auto layer_grad = [&](int l) {
+    return l == s.num_layers - 1 ? d_out : static_cast<const float*>(grad[l % 2]);
+  };
+  const int last = s.num_layers - 1;
+  if (last > 0) {
+    pool.ParallelFor(tiles, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t t = begin; t < end; ++t) {
+        const internal::RowRange rows = internal::RowTile(batch, tiles, static_cast<int>(t));
+        fast.rebuild_activations(s, refs, 0, last - 1, rows,
+                                 act[last % 2] + int64_t{rows.begin} * s.LayerInDim(last));
+      }
+    });
+  }
+  for (int l = last; l >= 0; --l) {
+    const int out = s.LayerOutDim(l);
+    const int chunk = (out + 8 * tiles - 1) / (8 * tiles) * 8;
+    const int col_tasks = (out + chunk - 1) / chunk;
+    const bool row_tasks = l > 0 || input_grad.size() > 0;
+    pool.ParallelFor(col_tasks + (row_tasks ? tiles : 0), 1, [&](int64_t begin, int64_t end) {
+      for (int64_t task = begin; task < end; ++task) {
+        if (task < col_tasks) {
+          const int c0 = static_cast<int>(task) * chunk;
+          fast.param_grad_columns(s, 0, l, batch, layer_grad(l), layer_input(l), c0,
+                                  std::min(out, c0 + chunk), d_params);
+          continue;
+        }
+        const internal::RowRange rows =
+            internal::RowTile(batch, tiles, static_cast<int>(task - col_tasks));
+        const float* dz = layer_grad(l) + int64_t{rows.begin} * out;
+        if (l == 0) {
+          fast.backward_rows(s, params, 0, 0, rows, dz, input_grad, d_input_rows(0, rows), refs);
+          continue;
+        }
+        fast.backward_rows(s, params, 0, l, rows, dz, input_grad,
+                           grad[(l - 1) % 2] + int64_t{rows.begin} * s.hidden_dim, refs);
+        if (l - 1 > 0) {
+          fast.rebuild_activations(s, refs, 0, l - 2, rows,
+                                   act[(l - 1) % 2] + int64_t{rows.begin} * s.LayerInDim(l - 1));
+        }
+      }
+    });
+  }
 }
 
 void CheckInput(const EnsembleMlpShape& s, const EnsembleInput& x, const EnsembleWorkspace* ws) {
@@ -150,16 +209,10 @@ void EnsembleMlp::Forward(const float* params, const EnsembleInput& x, float* ou
     if (ws) ws->cached_batch_ = x.batch_size;
     return;
   }
-  // Inference without a workspace still needs the hidden buffers: use a local one.
-  EnsembleWorkspace* cache = ws;
-  std::unique_ptr<EnsembleWorkspace> local;
-  if (cache == nullptr) {
-    local = std::make_unique<EnsembleWorkspace>(*this, x.batch_size);
-    cache = local.get();
-  }
-  const internal::WorkspaceRefs refs =
-      Refs(shape_, cache->normalized_, cache->activated_, cache->inv_std_, cache->grad_a_,
-           cache->grad_z_, cache->grad_input_, cache->max_batch_);
+  // Without a workspace (inference) the kernels keep the hidden rows in their own scratch.
+  const internal::WorkspaceRefs refs{ws ? ws->normalized_.data() : nullptr,
+                                     ws ? ws->inv_std_.data() : nullptr,
+                                     ws ? ws->max_batch_ : x.batch_size, MaxWidth(shape_)};
   const int tiles = internal::RowTilesPerMember(shape_, x.batch_size);
   pool.ParallelFor(int64_t{shape_.num_members} * tiles, 1, [&](int64_t begin, int64_t end) {
     for (int64_t task = begin; task < end; ++task) {
@@ -167,7 +220,7 @@ void EnsembleMlp::Forward(const float* params, const EnsembleInput& x, float* ou
       fast->forward(shape_, params, x, k, internal::RowTile(x.batch_size, tiles, t), out, refs);
     }
   });
-  cache->cached_batch_ = x.batch_size;
+  if (ws) ws->cached_batch_ = x.batch_size;
 }
 
 void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, EnsembleWorkspace& ws,
@@ -188,45 +241,38 @@ void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, Ensemble
                           input_grad, d_input);
     return;
   }
-  const internal::WorkspaceRefs refs =
-      Refs(shape_, ws.normalized_, ws.activated_, ws.inv_std_, ws.grad_a_, ws.grad_z_,
-           ws.grad_input_, ws.max_batch_);
+  const internal::WorkspaceRefs refs{ws.normalized_.data(), ws.inv_std_.data(), ws.max_batch_,
+                                     MaxWidth(shape_)};
   const int batch = x.batch_size;
   const int ncols = input_grad.size();
   const bool shared = x.mode == InputMode::kShared;
-  // With several row tiles per member, each tile writes its own copy of the gradient and the
-  // copies are summed in tile order below.
   const int tiles = internal::RowTilesPerMember(shape_, batch);
-  const int64_t num_params = shape_.NumParams();
-  pool.ParallelFor(int64_t{shape_.num_members} * tiles, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t task = begin; task < end; ++task) {
-      const int k = static_cast<int>(task / tiles), t = static_cast<int>(task % tiles);
-      const internal::RowRange rows = internal::RowTile(batch, tiles, t);
-      const int64_t first_row = int64_t{k} * batch + rows.begin;
-      float* d_input_rows = ncols == 0 ? nullptr
-                            : shared   ? refs.grad_input + first_row * ncols
-                                       : d_input + first_row * ncols;
-      float* grads = tiles == 1 || d_params == nullptr ? d_params
-                                                        : ws.tile_grads_.data() + t * num_params;
-      fast->backward(shape_, params, x, k, rows, d_out, grads, input_grad, d_input_rows, refs);
-    }
-  });
+  auto d_input_rows = [&](int k, const internal::RowRange& rows) -> float* {
+    const int64_t first_row = int64_t{k} * batch + rows.begin;
+    return ncols == 0 ? nullptr
+           : shared   ? ws.grad_input_.data() + first_row * ncols
+                      : d_input + first_row * ncols;
+  };
   if (tiles > 1 && d_params != nullptr) {
-    constexpr int64_t kChunk = 16384;
-    pool.ParallelFor(num_params, kChunk, [&](int64_t begin, int64_t end) {
-      for (int64_t i = begin; i < end; ++i) {
-        float sum = ws.tile_grads_[i];
-        for (int t = 1; t < tiles; ++t) sum += ws.tile_grads_[t * num_params + i];
-        d_params[i] = sum;
+    BackwardSplitByColumns(shape_, *fast, params, x, ws.single_network_.data(), refs, d_out,
+                           d_params, input_grad, d_input_rows, pool);
+  } else {
+    // One task per member (and row tile, which then computes no parameter gradient).
+    pool.ParallelFor(int64_t{shape_.num_members} * tiles, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t task = begin; task < end; ++task) {
+        const int k = static_cast<int>(task / tiles), t = static_cast<int>(task % tiles);
+        const internal::RowRange rows = internal::RowTile(batch, tiles, t);
+        fast->backward(shape_, params, x, k, rows, d_out, d_params, input_grad,
+                       d_input_rows(k, rows), refs);
       }
     });
   }
   if (shared && ncols > 0) {
     // Sum over members in member order: the same bytes for any thread count.
     const int64_t n = int64_t{batch} * ncols;
-    std::memcpy(d_input, refs.grad_input, sizeof(float) * n);
+    std::memcpy(d_input, ws.grad_input_.data(), sizeof(float) * n);
     for (int k = 1; k < shape_.num_members; ++k) {
-      const float* src = refs.grad_input + k * n;
+      const float* src = ws.grad_input_.data() + k * n;
       for (int64_t i = 0; i < n; ++i) d_input[i] += src[i];
     }
   }

@@ -23,11 +23,15 @@
 // Output: [K x B x out], member-major.
 // Threads and determinism: work is split over (member, row tile) tasks; the tiling depends on
 //   K and B only (members for ensembles; up to 4 row tiles for a single network such as the
-//   multi-head actor, B >= 128). Each task writes its own outputs,
-//   and the sums across tasks (per-tile parameter gradients, the shared-input input gradient
-//   over members) are reduced in a fixed order, so outputs and gradients are byte-identical for
-//   any thread count and any buffer alignment.
-// Allocation: Forward and Backward write only into the workspace and the caller's buffers.
+//   multi-head actor, B >= 128). A single network's backward goes layer by layer: row tiles
+//   carry the gradient down while the parameter gradient is split over output columns, each
+//   entry one GEMM over the whole batch. Each task writes its own outputs, and the one sum
+//   across tasks (the shared-input input gradient over members) is reduced in member order, so
+//   outputs and gradients are byte-identical for any thread count and any buffer alignment.
+// Allocation: Forward and Backward write only into the workspace, the caller's buffers and a
+//   per-thread scratch of the fast kernels (one member task's activations and gradients, kept
+//   per thread so that it stays in cache; it grows on a thread's first, or largest, task). The
+//   activations the backward needs are rebuilt there from the cached hidden rows, exactly.
 #pragma once
 
 #include <cstdint>
@@ -114,12 +118,10 @@ class EnsembleWorkspace {
   int max_batch_;
   int cached_batch_ = 0;            // batch size of the last Forward that filled the cache
   std::vector<float> normalized_;   // per hidden layer: [K x B x W], LayerNorm output (or Z)
-  std::vector<float> activated_;    // per hidden layer: [K x B x m·W], the next Linear's input
   std::vector<float> inv_std_;      // per hidden layer: [K x B], 1/sqrt(var + eps)
-  std::vector<float> grad_a_;       // per member: [B x max(in_l)] scratch
-  std::vector<float> grad_z_;       // per member: [B x max(out_l)] scratch (two buffers)
   std::vector<float> grad_input_;   // [K x B x ncols] per-member input gradients before the sum
-  std::vector<float> tile_grads_;   // [tiles x num_params] when members are split into row tiles
+  std::vector<float> single_network_;  // a single network's split backward: 2 activation and 2
+                                       // gradient buffers, [B x m·W] and [B x max width] each
 };
 
 class EnsembleMlp {

@@ -7,19 +7,14 @@
 
 namespace pbac::kernels::internal {
 
-// Raw views of an EnsembleWorkspace. Hidden layer l of member k owns:
-//   normalized + (l*K + k)*max_batch*W, activated + (l*K + k)*max_batch*m*W,
-//   inv_std + (l*K + k)*max_batch; scratch grad_a/grad_z + k*max_batch*max_width;
-//   grad_input + k*max_batch*ncols.
+// Raw views of an EnsembleWorkspace. Hidden layer l of member k owns
+// normalized + (l*K + k)*max_batch*W and inv_std + (l*K + k)*max_batch; null for a forward
+// without a cache (the kernels then keep those rows in their per-thread scratch).
 struct WorkspaceRefs {
   float* normalized;
-  float* activated;
   float* inv_std;
-  float* grad_a;
-  float* grad_z;
-  float* grad_input;
   int max_batch;
-  int max_width;  // max over layers of in_l and out_l
+  int max_width;  // max over layers of in_l and out_l: the per-thread scratch's row width
 };
 
 // Rows [begin, end) of the batch.
@@ -30,7 +25,8 @@ struct RowRange {
 };
 
 struct MemberKernels {
-  // Forward of member k for `rows` of x, filling those rows of member k's workspace slices.
+  // Forward of member k for `rows` of x, filling those rows of member k's workspace slices
+  // (when it has them).
   void (*forward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
                   const RowRange& rows, float* out, const WorkspaceRefs& ws);
   // Backward of member k over `rows`: the gradient those rows contribute, written into member k's
@@ -40,13 +36,32 @@ struct MemberKernels {
   void (*backward)(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
                    const RowRange& rows, const float* d_out, float* d_params,
                    InputGradRange range, float* d_input_rows, const WorkspaceRefs& ws);
+
+  // The pieces of `backward`, for a single network whose parameter gradient is split over output
+  // columns instead of row tiles (EnsembleMlp::Backward):
+  // a_rows ([rows x m·W]) = the activations of hidden layer `hidden_layer` for `rows`, rebuilt
+  // from the cached normalized rows.
+  void (*rebuild_activations)(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int k,
+                              int hidden_layer, const RowRange& rows, float* a_rows);
+  // Output columns [col_begin, col_end) of layer l's parameter gradient over `rows` rows: weight
+  // rows and bias entries col_begin.. of member k in d_params (overwritten), from dz
+  // ([rows x out_l]) and the layer's input a ([rows x in_l]). Each entry is one GEMM over all
+  // rows, so the split over columns does not change it.
+  void (*param_grad_columns)(const EnsembleMlpShape& s, int k, int l, int rows, const float* dz,
+                             const float* a, int col_begin, int col_end, float* d_params);
+  // From layer l's output gradient dz ([rows x out_l], the given rows only): for l > 0 the
+  // gradient of hidden layer l-1's pre-activation into d_prev ([rows x W]); for l = 0 the input
+  // gradient of `range`'s columns into d_prev ([rows x range.size()]).
+  void (*backward_rows)(const EnsembleMlpShape& s, const float* params, int k, int l,
+                        const RowRange& rows, const float* dz, InputGradRange range,
+                        float* d_prev, const WorkspaceRefs& ws);
 };
 
-// Row tiles per member, from the shape and batch size only (never the thread count, since the
-// parameter gradient is summed over tiles in tile order). Ensembles split over members; a
-// single network (the multi-head actor) splits into up to 4 tiles of at least kMinTileRows
-// rows. Tiling costs ~20 % for K = 2 on 2 cores (smaller GEMMs plus the tile sum), which is why
-// small ensembles are not tiled.
+// Row tiles per member, from the shape and batch size only (never the thread count, which must
+// not change any result). Ensembles split over members; a single network (the multi-head actor)
+// splits into up to 4 tiles of at least kMinTileRows rows, and its parameter gradient into as
+// many column chunks. Tiling cost ~20 % for K = 2 on 2 cores (smaller GEMMs, and then a sum of
+// per-tile gradients), which is why small ensembles are not tiled.
 constexpr int kMinTileRows = 64;
 constexpr int kMaxTilesSingleNetwork = 4;
 inline int RowTilesPerMember(const EnsembleMlpShape& s, int batch_size) {

@@ -9,6 +9,7 @@
 #include <immintrin.h>
 
 #include <cmath>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -25,15 +26,36 @@ constexpr float kLayerNormEps = 1e-5f;
 inline float* Normalized(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
   return ws.normalized + (int64_t{l} * s.num_members + k) * ws.max_batch * s.hidden_dim;
 }
-inline float* Activated(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
-  return ws.activated + (int64_t{l} * s.num_members + k) * ws.max_batch *
-                            s.activation_multiplier() * s.hidden_dim;
-}
 inline float* InvStd(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
   return ws.inv_std + (int64_t{l} * s.num_members + k) * ws.max_batch;
 }
 inline const float* MemberInput(const EnsembleMlpShape& s, const EnsembleInput& x, int k) {
   return x.mode == InputMode::kShared ? x.data : x.data + int64_t{k} * x.batch_size * s.in_dim;
+}
+
+// What one member task needs only while it runs: the activation matrix (the next Linear's
+// input), the backward's two gradient buffers, and, for a forward without a cache, the hidden
+// rows and their 1/std. It is per thread, not in the workspace, so that it stays in the core's
+// L2 cache from one member to the next. Keeping every member's activations in the workspace
+// (K·B·m·W floats per layer, 10 MB at K = 10, B = 256) made each epilogue store a cache miss:
+// the critic forward ran 9 % over its GEMMs, against 0 % with this scratch (BM_CriticForward,
+// in_dim 14, K = 10, B = 256). The backward rebuilds the activations from the cached hidden
+// rows, which is exact: they are the same max() of the same floats. Grows to the largest task
+// seen on that thread, never shrinks.
+struct TaskScratch {
+  std::vector<float> hidden, inv_std, activated, grad_a, grad_z;
+};
+TaskScratch& ScratchFor(const EnsembleMlpShape& s, int rows, int max_width) {
+  thread_local TaskScratch scratch;
+  const size_t wide = size_t(rows) * max_width;
+  if (scratch.activated.size() < wide) {
+    scratch.hidden.resize(size_t(rows) * s.hidden_dim);
+    scratch.inv_std.resize(size_t(rows));
+    scratch.activated.resize(wide);
+    scratch.grad_a.resize(wide);
+    scratch.grad_z.resize(wide);
+  }
+  return scratch;
 }
 
 // Element-wise helpers are plain loops rather than Eigen expressions: Eigen's reductions peel to
@@ -84,8 +106,8 @@ inline int ForEachBlock8(int n, Lanes4& acc, F&& f) {
 
 // a = activation(h) for one row, h[j] = vec(z + j) for blocks of 8 and scalar(z[j]) for the
 // tail (either may also rewrite z[j] in place). crelu writes [relu(h), relu(-h)] (2w values).
-template <typename VecH, typename ScalarH>
-inline void ActivateRow(const EnsembleMlpShape& s, int w, float* z, float* a, VecH&& vec,
+template <typename T, typename VecH, typename ScalarH>
+inline void ActivateRow(const EnsembleMlpShape& s, int w, T* z, float* a, VecH&& vec,
                         ScalarH&& scalar) {
   const __m256 zero = _mm256_setzero_ps();
   int j = 0;
@@ -154,6 +176,12 @@ inline void HiddenEpilogueRow(const EnsembleMlpShape& s, const float* bias, floa
   }
 }
 
+// The activation of one cached hidden row (the next Linear's input), as the forward wrote it.
+inline void ActivationRow(const EnsembleMlpShape& s, const float* h, float* a) {
+  ActivateRow(s, s.hidden_dim, h, a, [](const float* src) { return _mm256_loadu_ps(src); },
+              [](const float& x) { return x; });
+}
+
 // Activation and LayerNorm backward over one row: dz from da (the next Linear's input grad).
 inline void HiddenBackwardRow(const EnsembleMlpShape& s, const float* h, float inv_std,
                               const float* da, float* dz) {
@@ -200,6 +228,8 @@ void ForwardMember(const EnsembleMlpShape& s, const float* params, const Ensembl
                    const RowRange& rows, float* out, const WorkspaceRefs& ws) {
   const int n = rows.size();
   const int64_t r0 = rows.begin;
+  TaskScratch& scratch = ScratchFor(s, n, ws.max_width);
+  const bool cache = ws.normalized != nullptr;
   const float* input = MemberInput(s, x, k) + r0 * s.in_dim;
   for (int l = 0; l < s.num_layers; ++l) {
     const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
@@ -213,12 +243,14 @@ void ForwardMember(const EnsembleMlpShape& s, const float* params, const Ensembl
       for (int r = 0; r < n; ++r) AddBias(bias, out_dim, out_rows + int64_t{r} * out_dim);
       return;
     }
-    float* z_data = Normalized(s, ws, l, k) + r0 * out_dim;
+    float* z_data = cache ? Normalized(s, ws, l, k) + r0 * out_dim : scratch.hidden.data();
+    float* inv_std = cache ? InvStd(s, ws, l, k) + r0 : scratch.inv_std.data();
     MatrixMap z(z_data, n, out_dim);
     z.noalias() = a * w.transpose();
+    // The next Linear reads this layer's activations from the scratch, which the epilogue may
+    // overwrite now: the GEMM above has consumed the previous layer's.
     const int next_in = s.LayerInDim(l + 1);
-    float* act = Activated(s, ws, l, k) + r0 * next_in;
-    float* inv_std = InvStd(s, ws, l, k) + r0;
+    float* act = scratch.activated.data();
     for (int r = 0; r < n; ++r) {
       HiddenEpilogueRow(s, bias, z_data + int64_t{r} * out_dim, inv_std + r,
                         act + int64_t{r} * next_in);
@@ -227,45 +259,79 @@ void ForwardMember(const EnsembleMlpShape& s, const float* params, const Ensembl
   }
 }
 
+void RebuildActivations(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int k,
+                        int hidden_layer, const RowRange& rows, float* a_rows) {
+  const float* h = Normalized(s, ws, hidden_layer, k) + int64_t{rows.begin} * s.hidden_dim;
+  const int width = s.LayerInDim(hidden_layer + 1);
+  for (int r = 0; r < rows.size(); ++r) {
+    ActivationRow(s, h + int64_t{r} * s.hidden_dim, a_rows + int64_t{r} * width);
+  }
+}
+
+void ParamGradColumns(const EnsembleMlpShape& s, int k, int l, int rows, const float* dz,
+                      const float* a, int col_begin, int col_end, float* d_params) {
+  const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l), cols = col_end - col_begin;
+  ConstMatrixMap dz_map(dz, rows, out_dim);
+  ConstMatrixMap a_map(a, rows, in);
+  MatrixMap dw(d_params + s.WeightOffset(l, k) + int64_t{col_begin} * in, cols, in);
+  dw.noalias() = dz_map.middleCols(col_begin, cols).transpose() * a_map;
+  float* db = d_params + s.BiasOffset(l, k) + col_begin;
+  for (int j = 0; j < cols; ++j) db[j] = 0.0f;
+  for (int r = 0; r < rows; ++r) {
+    const float* row = dz + int64_t{r} * out_dim + col_begin;
+    for (int j = 0; j < cols; ++j) db[j] += row[j];
+  }
+}
+
+void BackwardRows(const EnsembleMlpShape& s, const float* params, int k, int l,
+                  const RowRange& rows, const float* dz, InputGradRange range, float* d_prev,
+                  const WorkspaceRefs& ws) {
+  const int n = rows.size();
+  const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
+  ConstMatrixMap dz_map(dz, n, out_dim);
+  ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
+  if (l == 0) {
+    MatrixMap dx(d_prev, n, range.size());
+    dx.noalias() = dz_map * w.middleCols(range.begin, range.size());
+    return;
+  }
+  float* grad_a = ScratchFor(s, n, ws.max_width).grad_a.data();
+  MatrixMap da(grad_a, n, in);
+  da.noalias() = dz_map * w;
+  const float* h = Normalized(s, ws, l - 1, k) + int64_t{rows.begin} * s.hidden_dim;
+  const float* inv_std = InvStd(s, ws, l - 1, k) + rows.begin;
+  for (int r = 0; r < n; ++r) {
+    HiddenBackwardRow(s, h + int64_t{r} * s.hidden_dim, inv_std[r], grad_a + int64_t{r} * in,
+                      d_prev + int64_t{r} * s.hidden_dim);
+  }
+}
+
 void BackwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
                     const RowRange& rows, const float* d_out, float* d_params, InputGradRange range,
                     float* d_input_rows, const WorkspaceRefs& ws) {
   const int n = rows.size();
-  const int64_t r0 = rows.begin;
-  float* grad_z = ws.grad_z + (int64_t{k} * ws.max_batch + r0) * ws.max_width;
-  float* grad_a = ws.grad_a + (int64_t{k} * ws.max_batch + r0) * ws.max_width;
-  const float* dz_data = d_out + (int64_t{k} * x.batch_size + r0) * s.out_dim;
+  TaskScratch& scratch = ScratchFor(s, n, ws.max_width);
+  const float* dz = d_out + (int64_t{k} * x.batch_size + rows.begin) * s.out_dim;
   for (int l = s.num_layers - 1; l >= 0; --l) {
-    const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
-    ConstMatrixMap dz(dz_data, n, out_dim);
-    const float* input = l == 0 ? MemberInput(s, x, k) + r0 * s.in_dim
-                                : Activated(s, ws, l - 1, k) + r0 * in;
-    ConstMatrixMap a(input, n, in);
     if (d_params != nullptr) {
-      MatrixMap dw(d_params + s.WeightOffset(l, k), out_dim, in);
-      dw.noalias() = dz.transpose() * a;
-      SumRows(dz_data, n, out_dim, d_params + s.BiasOffset(l, k));
-    }
-    ConstMatrixMap w(params + s.WeightOffset(l, k), out_dim, in);
-    if (l == 0) {
-      if (range.size() > 0) {
-        MatrixMap dx(d_input_rows, n, range.size());
-        dx.noalias() = dz * w.middleCols(range.begin, range.size());
+      // Layer l > 0 reads the activations of hidden layer l - 1, rebuilt into the scratch.
+      const float* input = MemberInput(s, x, k) + int64_t{rows.begin} * s.in_dim;
+      if (l > 0) {
+        RebuildActivations(s, ws, k, l - 1, rows, scratch.activated.data());
+        input = scratch.activated.data();
       }
+      ParamGradColumns(s, k, l, n, dz, input, 0, s.LayerOutDim(l), d_params);
+    }
+    if (l == 0) {
+      if (range.size() > 0) BackwardRows(s, params, k, 0, rows, dz, range, d_input_rows, ws);
       return;
     }
-    MatrixMap da(grad_a, n, in);
-    da.noalias() = dz * w;
-    const float* h = Normalized(s, ws, l - 1, k) + r0 * s.hidden_dim;
-    const float* inv_std = InvStd(s, ws, l - 1, k) + r0;
-    for (int r = 0; r < n; ++r) {
-      HiddenBackwardRow(s, h + int64_t{r} * s.hidden_dim, inv_std[r], grad_a + int64_t{r} * in,
-                        grad_z + int64_t{r} * s.hidden_dim);
-    }
-    dz_data = grad_z;
+    BackwardRows(s, params, k, l, rows, dz, range, scratch.grad_z.data(), ws);
+    dz = scratch.grad_z.data();
   }
 }
 
-const MemberKernels kMemberKernels = {&ForwardMember, &BackwardMember};
+const MemberKernels kMemberKernels = {&ForwardMember, &BackwardMember, &RebuildActivations,
+                                      &ParamGradColumns, &BackwardRows};
 
 }  // namespace pbac::kernels::internal::avx2

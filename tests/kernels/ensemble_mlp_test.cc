@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -313,8 +314,8 @@ TEST(EnsembleMlp, ZeroOutputGradientGivesZeroGradients) {
   }
 }
 
-// K = 10 and 3: one task per member. K = 1 with B = 256: the network is split into row tiles
-// whose gradients are summed in tile order.
+// K = 10 and 3: one task per member. K = 1 with B = 256: the network is split into row tiles,
+// its parameter gradient into output columns.
 TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
   for (int K : {10, 1, 3}) {
     const EnsembleMlp mlp({.num_members = K, .in_dim = 14, .hidden_dim = 128, .num_layers = 3,
@@ -344,9 +345,9 @@ TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
 
 // Results must not depend on where the caller's buffers start (Eigen's reductions peel to the
 // destination's alignment; the kernels avoid them).
+// K = 6: one task per member; K = 1 with B = 256: the single network's split backward.
 TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
-  const int K = 6, B = 50;
-  for (int out_dim : {1, 7}) {
+  for (auto [K, B, out_dim] : {std::tuple{6, 50, 1}, {6, 50, 7}, {1, 256, 7}}) {
     const EnsembleMlp mlp({.num_members = K, .in_dim = 14, .hidden_dim = 100, .num_layers = 3,
                            .out_dim = out_dim});
     const auto params0 = RandomVector(mlp.num_params(), 51, 0.5);
@@ -373,9 +374,26 @@ TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
       for (int shift = 1; shift < 8; ++shift) {
         const auto shifted = run(shift, mode);
         EXPECT_EQ(0, std::memcmp(aligned.data(), shifted.data(), result_size * 4))
-            << "shift " << shift << " out_dim " << out_dim;
+            << "shift " << shift << " K " << K << " out_dim " << out_dim;
       }
     }
+  }
+}
+
+// Without a workspace (inference) the hidden rows live in the kernels' per-thread scratch: the
+// outputs equal the cached forward's, also when one thread's scratch served a larger shape first.
+TEST(EnsembleMlp, ForwardWithoutWorkspaceEqualsCachedForward) {
+  for (auto [K, B, width] : {std::tuple{1, 256, 256}, {3, 40, 64}, {1, 7, 20}}) {
+    const EnsembleMlp mlp({.num_members = K, .in_dim = 9, .hidden_dim = width, .num_layers = 3,
+                           .out_dim = 4});
+    const auto params = RandomVector(mlp.num_params(), 71, 0.5);
+    const auto x = RandomVector(int64_t{B} * 9, 72);
+    core::ThreadPool pool(2);
+    EnsembleWorkspace ws(mlp, B);
+    std::vector<float> cached(int64_t{K} * B * 4), uncached(cached.size());
+    mlp.Forward(params.data(), SharedInput(x.data(), B), cached.data(), &ws, pool);
+    mlp.Forward(params.data(), SharedInput(x.data(), B), uncached.data(), nullptr, pool);
+    EXPECT_EQ(cached, uncached) << "K=" << K << " B=" << B;
   }
 }
 
