@@ -60,7 +60,9 @@ class Reacher final : public MujocoTask {
     Observe(d, obs);
     const double dx = d->userdata[0] - FingerX(d), dy = d->userdata[1] - FingerY(d);
     const double radii = d->userdata[2] + finger_size_;
-    return {Tolerance(std::hypot(dx, dy), 0.0, radii), false, false};
+    // dm_control's np.linalg.norm: sqrt of the dot product (std::hypot's overflow-safe scaling
+    // cost 1 % of the env step and is not what the reference computes).
+    return {Tolerance(std::sqrt(dx * dx + dy * dy), 0.0, radii), false, false};
   }
 
  private:
