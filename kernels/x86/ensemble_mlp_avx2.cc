@@ -47,14 +47,15 @@ struct TaskScratch {
 };
 TaskScratch& ScratchFor(const EnsembleMlpShape& s, int rows, int max_width) {
   thread_local TaskScratch scratch;
+  auto at_least = [](std::vector<float>& v, size_t n) {
+    if (v.size() < n) v.resize(n);
+  };
   const size_t wide = size_t(rows) * max_width;
-  if (scratch.activated.size() < wide) {
-    scratch.hidden.resize(size_t(rows) * s.hidden_dim);
-    scratch.inv_std.resize(size_t(rows));
-    scratch.activated.resize(wide);
-    scratch.grad_a.resize(wide);
-    scratch.grad_z.resize(wide);
-  }
+  at_least(scratch.hidden, size_t(rows) * s.hidden_dim);
+  at_least(scratch.inv_std, size_t(rows));
+  at_least(scratch.activated, wide);
+  at_least(scratch.grad_a, wide);
+  at_least(scratch.grad_z, wide);
   return scratch;
 }
 
@@ -64,14 +65,6 @@ TaskScratch& ScratchFor(const EnsembleMlpShape& s, int rows, int max_width) {
 // so outputs are byte-identical for any buffer alignment and thread count.
 inline void AddBias(const float* bias, int n, float* z) {
   for (int j = 0; j < n; ++j) z[j] += bias[j];
-}
-// sum[j] = Σ_r x[r][j] over `rows` rows of width n, rows in order.
-inline void SumRows(const float* x, int rows, int n, float* sum) {
-  for (int j = 0; j < n; ++j) sum[j] = 0.0f;
-  for (int r = 0; r < rows; ++r) {
-    const float* row = x + int64_t{r} * n;
-    for (int j = 0; j < n; ++j) sum[j] += row[j];
-  }
 }
 
 // Sums of 8-lane partials in a fixed order: four accumulators over blocks of 32 floats, then
@@ -275,6 +268,7 @@ void ParamGradColumns(const EnsembleMlpShape& s, int k, int l, int rows, const f
   ConstMatrixMap a_map(a, rows, in);
   MatrixMap dw(d_params + s.WeightOffset(l, k) + int64_t{col_begin} * in, cols, in);
   dw.noalias() = dz_map.middleCols(col_begin, cols).transpose() * a_map;
+  // Bias gradient: column sums, rows in order.
   float* db = d_params + s.BiasOffset(l, k) + col_begin;
   for (int j = 0; j < cols; ++j) db[j] = 0.0f;
   for (int r = 0; r < rows; ++r) {

@@ -383,9 +383,12 @@ TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
 // Without a workspace (inference) the hidden rows live in the kernels' per-thread scratch: the
 // outputs equal the cached forward's, also when one thread's scratch served a larger shape first.
 TEST(EnsembleMlp, ForwardWithoutWorkspaceEqualsCachedForward) {
-  for (auto [K, B, width] : {std::tuple{1, 256, 256}, {3, 40, 64}, {1, 7, 20}}) {
+  // The ReLU case after the CReLU ones: a wider hidden layer within a narrower scratch row.
+  for (auto [K, B, width, act] :
+       {std::tuple{1, 256, 256, Activation::kCrelu}, {3, 40, 64, Activation::kCrelu},
+        {1, 7, 20, Activation::kCrelu}, {3, 64, 400, Activation::kRelu}}) {
     const EnsembleMlp mlp({.num_members = K, .in_dim = 9, .hidden_dim = width, .num_layers = 3,
-                           .out_dim = 4});
+                           .out_dim = 4, .activation = act});
     const auto params = RandomVector(mlp.num_params(), 71, 0.5);
     const auto x = RandomVector(int64_t{B} * 9, 72);
     core::ThreadPool pool(2);
