@@ -8,6 +8,8 @@
 //   gflops            our fused pass, counting the GEMM flops only
 //   floor_gflops      the bare GEMMs
 //   ratio_to_floor    median our time / median floor time per iteration (target <= 1.10 at K = 10, B = 256, 2 threads)
+// BM_CriticForward/...: the forward pass alone (with the cache Backward needs) against the forward
+// GEMMs alone: the cost of the bias, LayerNorm and activation epilogues. Same counters.
 // Hopper, Ant and Humanoid critic inputs are obs + act = 14, 113 (105 + 8), 365 (348 + 17).
 #include <vector>
 
@@ -31,7 +33,9 @@ std::vector<float> Random(int64_t n, uint64_t seed) {
   return v;
 }
 
-void BM_CriticFwdBwd(benchmark::State& state) {
+// One critic pass (the forward, or the forward and the backward to parameter gradients) and
+// the same GEMMs alone, side by side.
+void CriticPassAgainstFloor(benchmark::State& state, bool with_backward) {
   const int in_dim = static_cast<int>(state.range(0));
   const int num_critics = static_cast<int>(state.range(1));
   const int batch = static_cast<int>(state.range(2));
@@ -49,12 +53,14 @@ void BM_CriticFwdBwd(benchmark::State& state) {
 
   auto run_ours = [&] {
     critic.Forward(params.data(), kernels::SharedInput(x.data(), batch), q.data(), &ws, pool);
-    critic.Backward(params.data(), kernels::SharedInput(x.data(), batch), ws, d_q.data(),
-                    grads.data(), {}, nullptr, pool);
+    if (with_backward) {
+      critic.Backward(params.data(), kernels::SharedInput(x.data(), batch), ws, d_q.data(),
+                      grads.data(), {}, nullptr, pool);
+    }
   };
   auto run_floor = [&] {
     floor.Forward(pool);
-    floor.BackwardParams(pool);
+    if (with_backward) floor.BackwardParams(pool);
   };
   run_ours();  // warm-up: first touch of the workspace pages
   run_floor();
@@ -62,46 +68,17 @@ void BM_CriticFwdBwd(benchmark::State& state) {
   for (auto _ : state) {
     state.SetIterationTime(timing.Time(run_ours, run_floor));
     benchmark::DoNotOptimize(grads.data());
+    benchmark::DoNotOptimize(q.data());
   }
-  const double flops = floor.ForwardFlops() + floor.BackwardParamsFlops();
+  const double flops = floor.ForwardFlops() + (with_backward ? floor.BackwardParamsFlops() : 0.0);
   const double n = static_cast<double>(timing.iterations());
   state.counters["gflops"] = flops * n / timing.OursTotal() * 1e-9;
   state.counters["floor_gflops"] = flops * n / timing.BaselineTotal() * 1e-9;
   state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
 }
 
-// BM_CriticForward/...: the forward pass alone (with the cache Backward needs), against the
-// forward GEMMs alone: the cost of the bias, LayerNorm and activation epilogues. Same counters.
-void BM_CriticForward(benchmark::State& state) {
-  const int in_dim = static_cast<int>(state.range(0));
-  const int num_critics = static_cast<int>(state.range(1));
-  const int batch = static_cast<int>(state.range(2));
-  const int threads = static_cast<int>(state.range(3));
-  const kernels::EnsembleMlpShape shape{.num_members = num_critics, .in_dim = in_dim,
-                                        .hidden_dim = 256, .num_layers = 3, .out_dim = 1};
-  const kernels::EnsembleMlp critic(shape);
-  core::ThreadPool pool(threads);
-  const auto params = Random(critic.num_params(), 1);
-  const auto x = Random(int64_t{batch} * in_dim, 2);
-  std::vector<float> q(int64_t{num_critics} * batch);
-  kernels::EnsembleWorkspace ws(critic, batch);
-  bench::GemmFloor floor(shape, batch);
-  auto run_ours = [&] {
-    critic.Forward(params.data(), kernels::SharedInput(x.data(), batch), q.data(), &ws, pool);
-  };
-  auto run_floor = [&] { floor.Forward(pool); };
-  run_ours();
-  run_floor();
-  bench::SideBySide timing;
-  for (auto _ : state) {
-    state.SetIterationTime(timing.Time(run_ours, run_floor));
-    benchmark::DoNotOptimize(q.data());
-  }
-  const double n = static_cast<double>(timing.iterations());
-  state.counters["gflops"] = floor.ForwardFlops() * n / timing.OursTotal() * 1e-9;
-  state.counters["floor_gflops"] = floor.ForwardFlops() * n / timing.BaselineTotal() * 1e-9;
-  state.counters["ratio_to_floor"] = timing.OursMedian() / timing.BaselineMedian();
-}
+void BM_CriticFwdBwd(benchmark::State& state) { CriticPassAgainstFloor(state, true); }
+void BM_CriticForward(benchmark::State& state) { CriticPassAgainstFloor(state, false); }
 
 void CriticArgs(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
