@@ -109,4 +109,21 @@ double SummedCriticMse(std::span<const float> q, std::span<const float> y, int n
   return loss / static_cast<double>(B);
 }
 
+double StepCriticsOnMse(core::ThreadPool& pool, CriticEnsemble& critics,
+                        const SampledBatch& batch, std::span<const float> y, float* q, float* dq,
+                        double* q_mean, int64_t update_index, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int N = critics.num_critics();
+  PhaseTimer::Switch(timer, kPhaseCriticForward);
+  critics.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q);
+  PhaseTimer::Switch(timer, kPhaseCriticLoss);
+  const double loss = SummedCriticMse({q, size_t(N) * y.size()}, y, N, dq, q_mean);
+  RequireFinite(loss, "critic loss", update_index);
+  PhaseTimer::Switch(timer, kPhaseCriticBackward);
+  critics.Backward(pool, dq);
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  critics.Step(pool);
+  return loss;
+}
+
 }  // namespace pbac::agents

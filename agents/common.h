@@ -115,4 +115,11 @@ std::vector<GemmPass> ActorCriticGemms(const kernels::EnsembleMlpShape& actor,
 double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,
                        float* dq, double* q_mean);
 
+// The critic step of SAC, REDQ, DRND and TD3 on the batch's (s, a) against the target y [B]:
+// forward, SummedCriticMse, backward and Adam, each in its phase. q and dq are [N x B] scratch.
+// Returns the loss, after RequireFinite.
+double StepCriticsOnMse(core::ThreadPool& pool, CriticEnsemble& critics,
+                        const SampledBatch& batch, std::span<const float> y, float* q, float* dq,
+                        double* q_mean, int64_t update_index, core::PhaseTimer* timer);
+
 }  // namespace pbac::agents

@@ -231,21 +231,13 @@ void Sac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
 std::span<const Metric> Sac::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics;
+  const int B = static_cast<int>(batch.batch_size);
   CheckBatch(dims_, config_.batch_size, 0, batch);
   PhaseTimer::Switch(timer, kPhaseTarget);
   ComputeTarget(pool, batch);
 
-  PhaseTimer::Switch(timer, kPhaseCriticForward);
-  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
-  PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  last_.critic_loss = SummedCriticMse({q_.data(), size_t(N) * B}, {y_.data(), size_t(B)}, N,
-                                      dq_.data(), &last_.q_mean);
-  RequireFinite(last_.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, dq_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
+                                       dq_.data(), &last_.q_mean, update_index_, timer);
 
   last_.actor_updated = update_index_ % config_.policy_delay == 0;
   if (last_.actor_updated) UpdateActorAndAlpha(pool, batch, timer);

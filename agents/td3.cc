@@ -138,16 +138,8 @@ std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& 
   last_.target_mean = y_sum / B;
 
   // 2. Critics.
-  PhaseTimer::Switch(timer, kPhaseCriticForward);
-  critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
-  PhaseTimer::Switch(timer, kPhaseCriticLoss);
-  last_.critic_loss = SummedCriticMse({q_.data(), size_t(N) * B}, {y_.data(), size_t(B)}, N,
-                                      dq_.data(), &last_.q_mean);
-  RequireFinite(last_.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, dq_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
+                                       dq_.data(), &last_.q_mean, update_index_, timer);
 
   // 3. Delayed actor: −mean_b Q_1(s, μ(s)), the first critic alone.
   last_.actor_updated = update_index_ % config_.policy_delay == 0;
