@@ -37,15 +37,16 @@ nlohmann::json MeasureEnv(const EnvRequest& r, const MeasureOptions& options) {
   core::RngStream rng(1, core::StreamPurpose::kTest, 0);
   for (float& a : actions) a = static_cast<float>(rng.Uniform(-1, 1));
   int64_t iteration = 0;
-  // One iteration: the VecEnv step and, alternating which goes first, the raw loop on copies of
-  // the same states (copying is untimed). Without a raw loop the baseline does nothing.
+  // One iteration: the VecEnv step and, alternating which goes first, the raw loop on the same
+  // states (following the VecEnv's resets is untimed). Without a raw loop the baseline does
+  // nothing.
   auto iterate = [&](SideBySide& timing) {
     const float* a = &actions[static_cast<size_t>(iteration % kActionTableSteps) * n * act_dim];
-    if (raw) raw->CopyStates();
     timing.Time([&] { envs.Step(pool, {a, n, act_dim}, buf.view()); },
                 [&] {
                   if (raw) raw->Step(pool, a);
                 });
+    if (raw) raw->FollowEpisodeEnds(buf.view());
     ++iteration;
   };
   {

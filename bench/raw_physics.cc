@@ -1,6 +1,7 @@
 #include "bench/raw_physics.h"
 
 #include <algorithm>
+#include <iterator>
 
 #include "core/error.h"
 
@@ -20,24 +21,40 @@ const vecenv::MujocoTask& RequireMujocoTask(const vecenv::VecEnv& envs) {
 }  // namespace
 
 RawPhysicsLoop::RawPhysicsLoop(vecenv::VecEnv& envs)
-    : envs_(envs), task_(RequireMujocoTask(envs)), act_dim_(envs.spec().act_dim) {
-  for (int i = 0; i < envs.num_envs(); ++i) raw_.push_back(vecenv::MakeData(task_.model()));
+    : envs_(envs),
+      task_(RequireMujocoTask(envs)),
+      act_dim_(envs.spec().act_dim),
+      action_scale_(envs.spec().action_scale) {
+  for (int i = 0; i < envs.num_envs(); ++i) {
+    raw_.push_back(vecenv::MakeData(task_.model()));
+    CopyState(i);
+  }
 }
 
 bool RawPhysicsLoop::Supported(const vecenv::Task& task) {
   return dynamic_cast<const vecenv::MujocoTask*>(&task) != nullptr;
 }
 
-void RawPhysicsLoop::CopyStates() {
+void RawPhysicsLoop::CopyState(int i) {
   const mjModel& m = task_.model();
+  const mjData& from = *static_cast<vecenv::MujocoEnvInstance&>(envs_.env(i)).data();
+  mjData* to = raw_[i].get();
+  to->time = from.time;
+  std::copy_n(from.qpos, m.nq, to->qpos);
+  std::copy_n(from.qvel, m.nv, to->qvel);
+  std::copy_n(from.act, m.na, to->act);
+  std::copy_n(from.ctrl, m.nu, to->ctrl);
+  std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);
+  std::fill(std::begin(to->warning), std::end(to->warning), mjWarningStat{});
+  if (task_.first_substep_is_step2()) {
+    mj_forward(&m, to);
+    std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);  // the forward rewrote it
+  }
+}
+
+void RawPhysicsLoop::FollowEpisodeEnds(const vecenv::StepOutput& out) {
   for (int i = 0; i < envs_.num_envs(); ++i) {
-    const mjData& from = *static_cast<vecenv::MujocoEnvInstance&>(envs_.env(i)).data();
-    mjData* to = raw_[i].get();
-    to->time = from.time;
-    std::copy_n(from.qpos, m.nq, to->qpos);
-    std::copy_n(from.qvel, m.nv, to->qvel);
-    std::copy_n(from.act, m.na, to->act);
-    std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);
+    if (out.terminated[i] || out.truncated[i]) CopyState(i);
   }
 }
 
@@ -45,7 +62,8 @@ void RawPhysicsLoop::Step(core::ThreadPool& pool, const float* actions) {
   pool.ParallelFor(envs_.num_envs(), envs_.chunk_size(), [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) {
       mjData* d = raw_[i].get();
-      for (int j = 0; j < act_dim_; ++j) d->ctrl[j] = actions[i * act_dim_ + j];
+      const float* a = &actions[i * act_dim_];
+      for (int j = 0; j < act_dim_; ++j) d->ctrl[j] = action_scale_ * std::clamp(a[j], -1.0f, 1.0f);
       (void)task_.AdvancePhysics(d);  // a fault only ends the loop early, as in the env step
     }
   });

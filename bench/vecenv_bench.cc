@@ -2,13 +2,13 @@
 //
 // BM_VecEnvStep/<task>/num_envs/threads: each iteration times one VecEnv::Step of every env and,
 // interleaved (alternating which goes first), the bare physics of the same env step
-// (bench::RawPhysicsLoop: copies of the same states, the same actions, ctrl = action, mj_step x
+// (bench::RawPhysicsLoop: the same states, the same actions and ctrl mapping, mj_step x
 // frame_skip plus the task's PostStep call, the same pool and chunking). Counters:
 //   env_steps_per_s   VecEnv env steps per second
 //   raw_steps_per_s   raw-loop env steps per second
 //   ratio_to_raw      median raw time / median VecEnv time per iteration (1.0 = no engine
 //                     overhead; target >= 0.95)
-// The reported time is the VecEnv's (manual timing); copying states for the raw loop is untimed.
+// The reported time is the VecEnv's (manual timing); the raw loop following resets is untimed.
 // The 2-thread speedup is env_steps_per_s at threads:2 over threads:1, same num_envs.
 #include <algorithm>
 #include <string>
@@ -47,11 +47,11 @@ void BM_VecEnvStep(benchmark::State& state, const char* task_id) {
   int64_t iteration = 0;
   for (auto _ : state) {
     const float* a = &actions[(iteration % kActionTableSteps) * num_envs * act_dim];
-    raw.CopyStates();
     auto run_raw = [&] { raw.Step(pool, a); };
     auto run_vec = [&] { envs.Step(pool, {a, num_envs, act_dim}, buf.view()); };
     state.SetIterationTime(timing.Time(run_vec, run_raw));
     benchmark::ClobberMemory();
+    raw.FollowEpisodeEnds(buf.view());
     ++iteration;
   }
   const double steps = static_cast<double>(iteration) * num_envs;

@@ -13,8 +13,6 @@
 namespace pbac::vecenv {
 namespace {
 
-thread_local int current_env_index = -1;
-
 void OnMujocoWarning(const char* message) { core::Log().debug("mujoco warning: {}", message); }
 
 // mju_error must not return. Throwing through MuJoCo's C frames is undefined, so log and exit.
@@ -72,8 +70,6 @@ DataPtr MakeData(const mjModel& model) {
   PBAC_CHECK(d != nullptr, "mj_makeData failed");
   return DataPtr(d);
 }
-
-void SetCurrentEnvIndex(int env_index) { current_env_index = env_index; }
 
 int PhysicsFaultWarnings(const mjData& d) {
   return d.warning[mjWARN_BADQPOS].number + d.warning[mjWARN_BADQVEL].number +

@@ -36,8 +36,10 @@ ModelPtr CompileModel(std::string_view file_name, std::string_view xml);
 
 DataPtr MakeData(const mjModel& model);
 
-// The env index being stepped on this thread, named in fatal-error messages (-1: none).
-void SetCurrentEnvIndex(int env_index);
+// The env index being stepped on this thread, named in fatal-error messages (-1: none). Inline:
+// it is set around every env step.
+inline thread_local int current_env_index = -1;
+inline void SetCurrentEnvIndex(int env_index) { current_env_index = env_index; }
 
 // Sum of the warning counters that mean this episode's physics can no longer be trusted: MuJoCo
 // reset the state itself (bad qpos, qvel or qacc), or the contact or constraint capacity of the

@@ -13,16 +13,6 @@
 
 namespace pbac::vecenv {
 
-MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), model_(std::move(model)) {
-  PBAC_CHECK(model_ != nullptr, "task {} has no model", this->spec().id);
-  PBAC_CHECK(this->spec().act_dim == model_->nu, "task {}: act_dim {} but model nu {}",
-             this->spec().id, this->spec().act_dim, model_->nu);
-}
-
-std::unique_ptr<EnvInstance> MujocoTask::MakeInstance() const {
-  return std::make_unique<MujocoEnvInstance>(*this);
-}
-
 namespace {
 
 // The mjData fields a checkpoint keeps, in order: the inputs of one mj_step (time, qpos, qvel,
@@ -57,19 +47,57 @@ void Scatter(const mjModel& m, const double* in, Fields which, mjData* d) {
   });
 }
 
+// Where each step input after time lies in an mjData's buffer, in doubles: the same for every
+// mjData of one model (mj_makeData lays the buffer out from the model's sizes alone).
+std::vector<int> StepInputOffsets(const mjModel& m) {
+  const DataPtr probe = MakeData(m);
+  const auto* buffer = static_cast<const mjtNum*>(probe->buffer);
+  std::vector<int> offsets;
+  ForEachField(m, probe.get(), Fields::kStepInputs, [&](const mjtNum* field, int n) {
+    if (field == &probe->time) return;
+    for (int k = 0; k < n; ++k) offsets.push_back(static_cast<int>(field + k - buffer));
+  });
+  return offsets;
+}
+
 }  // namespace
+
+MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), model_(std::move(model)) {
+  PBAC_CHECK(model_ != nullptr, "task {} has no model", this->spec().id);
+  PBAC_CHECK(this->spec().act_dim == model_->nu, "task {}: act_dim {} but model nu {}",
+             this->spec().id, this->spec().act_dim, model_->nu);
+  // mj_step2 integrates with Euler or implicit only; RK4 needs the whole mj_step.
+  first_substep_is_step2_ =
+      this->spec().post_step == PostStep::kStep1 && model_->opt.integrator != mjINT_RK4;
+  step_input_offsets_ = StepInputOffsets(*model_);
+}
+
+std::unique_ptr<EnvInstance> MujocoTask::MakeInstance() const {
+  return std::make_unique<MujocoEnvInstance>(*this);
+}
+
+void MujocoTask::GatherStepInputs(const mjData* d, double* out) const noexcept {
+  const auto* buffer = static_cast<const mjtNum*>(d->buffer);
+  out[0] = d->time;
+  for (size_t k = 0; k < step_input_offsets_.size(); ++k) out[1 + k] = buffer[step_input_offsets_[k]];
+}
 
 bool MujocoTask::AdvancePhysics(mjData* d, double* last_substep_inputs) const noexcept {
   const mjModel* m = model_.get();
   for (int i = 0; i < spec().frame_skip; ++i) {
     if (last_substep_inputs != nullptr && i == spec().frame_skip - 1) {
-      Gather(*m, d, Fields::kStepInputs, last_substep_inputs);
+      GatherStepInputs(d, last_substep_inputs);
     }
-    mj_step(m, d);
+    if (i == 0 && first_substep_is_step2_) {
+      mj_step2(m, d);
+    } else {
+      mj_step(m, d);
+    }
     if (PhysicsFaultWarnings(*d) != 0) [[unlikely]] return false;
   }
   RunPostStep(d);
-  return true;
+  // The PostStep can find a fault too: mj_step1 checks the integrated qpos and qvel.
+  return PhysicsFaultWarnings(*d) == 0;
 }
 
 void MujocoTask::RunPostStep(mjData* d) const noexcept {

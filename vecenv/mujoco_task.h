@@ -7,7 +7,13 @@
 //   AfterStep(d, pre, action, obs)       observation, reward, termination from the post-step state
 // The base class does the rest of a step, identically for every task:
 //   ctrl = action_scale * action; mj_step x frame_skip (watching the warning counters after each
-//   one: a silent MuJoCo reset ends the step as a physics fault); then the spec's PostStep.
+//   one and after the PostStep: a silent MuJoCo reset ends the step as a physics fault); then the
+//   spec's PostStep.
+// dm_control tasks (PostStep kStep1) step as dm_control's legacy step does: with an Euler or
+// implicit integrator the first substep is mj_step2 alone, because the position and velocity
+// stages of the current state are already computed (by the previous step's mj_step1, or by the
+// mj_forward that ends every kStep1 task's Reset: a contract of such tasks). Numerically the same
+// as mj_step, without computing those stages twice (reacher's step is 40 % cheaper).
 //
 // Checkpoints of an env (EnvInstance::SaveState) must rebuild mjData exactly, including the
 // derived fields a task reads before they are recomputed (Ant's and Humanoid's BeforeStep read
@@ -42,14 +48,18 @@ class MujocoTask : public Task {
   const mjModel& model() const { return *model_; }
   std::unique_ptr<EnvInstance> MakeInstance() const final;
 
-  // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip, then the
-  // PostStep call. False on a physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
+  // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip (the first
+  // one mj_step2 for dm_control's Euler models, see above), then the PostStep call. False on a
+  // physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
   // env step below, and by benchmarks as the baseline that engine overhead is measured against.
   // With last_substep_inputs (as many values as the inputs of one mj_step: time, qpos, qvel,
   // act, ctrl, qacc_warmstart, userdata), those of the last mj_step are copied there first (for
   // checkpoints).
   bool AdvancePhysics(mjData* d, double* last_substep_inputs = nullptr) const noexcept;
   void RunPostStep(mjData* d) const noexcept;
+  // True when AdvancePhysics starts with mj_step2: it then needs the position and velocity
+  // stages of the current state computed (see the file comment).
+  bool first_substep_is_step2() const { return first_substep_is_step2_; }
 
 
   // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
@@ -59,7 +69,13 @@ class MujocoTask : public Task {
                                 float* obs) const noexcept = 0;
 
  private:
+  // The inputs of one mj_step into `out`, in the order the file comment lists them: one
+  // indexed load each (a copy call per field cost 1.4 % of reacher's env step).
+  void GatherStepInputs(const mjData* d, double* out) const noexcept;
+
   ModelPtr model_;
+  bool first_substep_is_step2_ = false;
+  std::vector<int> step_input_offsets_;  // the inputs after time, as offsets into d->buffer
 };
 
 // One env of a MujocoTask. data() is exposed for tests and diagnostics (reading the state,

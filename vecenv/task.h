@@ -61,7 +61,8 @@ class EnvInstance {
   // Samples an initial state from `rng` and writes the first observation.
   virtual void Reset(core::RngStream& rng, float* obs) noexcept = 0;
   // Advances one env step with `action` (act_dim values in [-1, 1]) and writes the observation.
-  // On a physics fault the observation is left untouched and the outcome says so.
+  // On a physics fault the observation is left untouched and the outcome says so. Reset (or a
+  // LoadState of a reset or stepped instance) must have come first.
   virtual StepOutcome Step(const float* action, float* obs) noexcept = 0;
 
   // Checkpoints. SaveState writes state_bytes() bytes (the same for every instance of a task);

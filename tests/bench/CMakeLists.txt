@@ -4,3 +4,6 @@ pbac_add_test(pbac_bench_test SRCS pbac_bench_test.cc DEPS nlohmann_json::nlohma
               LABELS bench TIMEOUT 120)
 target_compile_definitions(pbac_bench_test PRIVATE PBAC_BENCH_BINARY="$<TARGET_FILE:pbac-bench>")
 add_dependencies(pbac_bench_test pbac-bench)
+
+# The raw physics baseline mirrors the VecEnv's states (the env benchmarks' fairness).
+pbac_add_test(raw_physics_test SRCS raw_physics_test.cc DEPS pbac::bench LABELS bench)

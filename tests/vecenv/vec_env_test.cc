@@ -390,6 +390,60 @@ TEST(VecEnv, HugeVelocityIsAPhysicsFaultToo) {
   EXPECT_EQ(envs.counters(0).physics_resets, 1);
 }
 
+TEST(VecEnv, BadVelocityIsAPhysicsFaultWhenTheStepStartsWithMjStep2) {
+  // Reacher's first substep is mj_step2, which checks no velocity itself: the fault must still
+  // be caught (by its acceleration check or by the post-step mj_step1's checks).
+  for (double bad : {1e11, std::numeric_limits<double>::quiet_NaN()}) {
+    auto task = MakeTask("reacher-hard");
+    VecEnv envs(task, {.num_envs = 2, .seed = 5});
+    core::ThreadPool pool(1);
+    StepBuffers buf(envs);
+    envs.Reset(pool, buf.obs_view());
+    DataOf(envs.env(1))->qvel[0] = bad;
+    std::vector<float> actions(4, 0.0f);
+    envs.Step(pool, {actions.data(), 2, 2}, buf.view());
+    EXPECT_EQ(buf.physics_reset[0], 0) << bad;
+    EXPECT_EQ(buf.physics_reset[1], 1) << bad;
+    for (float x : buf.obs) EXPECT_TRUE(std::isfinite(x)) << bad;
+  }
+}
+
+// dm_control's legacy step (mj_step2 first, for Euler models) must give exactly what the
+// spec's C++ equivalent gives: mj_step x n_sub_steps, then mj_step1.
+TEST(MujocoTask, DmcStepEqualsMjStepsThenStep1BitForBit) {
+  for (auto [id, step2_first] : {std::pair{"reacher-hard", true}, std::pair{"ball_in_cup-catch", true},
+                                 std::pair{"cartpole-swingup", false}}) {
+    auto task = testing::MakeMujocoTask(id);
+    EXPECT_EQ(task->first_substep_is_step2(), step2_first) << id;
+    const mjModel& m = task->model();
+    DataPtr ours = MakeData(m), reference = MakeData(m);
+    core::RngStream rng_a(3, core::StreamPurpose::kTest, 0), rng_b(3, core::StreamPurpose::kTest, 0);
+    std::vector<float> obs(task->spec().obs_dim);
+    task->Reset(ours.get(), rng_a, obs.data());
+    task->Reset(reference.get(), rng_b, obs.data());
+    core::RngStream action_rng(4, core::StreamPurpose::kTest, 0);
+    auto same = [&](const mjtNum* a, const mjtNum* b, int n) {
+      return std::memcmp(a, b, sizeof(mjtNum) * n) == 0;
+    };
+    for (int t = 0; t < 300; ++t) {
+      for (int j = 0; j < m.nu; ++j) {
+        ours->ctrl[j] = reference->ctrl[j] = action_rng.Uniform(-1, 1);
+      }
+      ASSERT_TRUE(task->AdvancePhysics(ours.get())) << id;
+      for (int k = 0; k < task->spec().frame_skip; ++k) mj_step(&m, reference.get());
+      mj_step1(&m, reference.get());
+      const bool equal = ours->time == reference->time && same(ours->qpos, reference->qpos, m.nq) &&
+                         same(ours->qvel, reference->qvel, m.nv) &&
+                         same(ours->qacc_warmstart, reference->qacc_warmstart, m.nv) &&
+                         same(ours->xpos, reference->xpos, 3 * m.nbody) &&
+                         same(ours->xmat, reference->xmat, 9 * m.nbody) &&
+                         same(ours->site_xpos, reference->site_xpos, 3 * m.nsite);
+      ASSERT_TRUE(equal) << id << " differs at step " << t;
+    }
+  }
+  EXPECT_FALSE(testing::MakeMujocoTask("hopper")->first_substep_is_step2());
+}
+
 TEST(VecEnv, CapacityOverflowWarningIsAPhysicsFault) {
   // MuJoCo drops contacts when the model's nconmax is exceeded and only bumps a counter.
   auto task = MakeTask("hopper");
