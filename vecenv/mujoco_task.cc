@@ -66,9 +66,10 @@ MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), m
   PBAC_CHECK(model_ != nullptr, "task {} has no model", this->spec().id);
   PBAC_CHECK(this->spec().act_dim == model_->nu, "task {}: act_dim {} but model nu {}",
              this->spec().id, this->spec().act_dim, model_->nu);
-  // mj_step2 integrates with Euler or implicit only; RK4 needs the whole mj_step.
+  // dm_control takes this path for every integrator but RK4; it is kept to Euler, the one the
+  // built-in models use and the tests check bit for bit (RK4 needs the whole mj_step).
   first_substep_is_step2_ =
-      this->spec().post_step == PostStep::kStep1 && model_->opt.integrator != mjINT_RK4;
+      this->spec().post_step == PostStep::kStep1 && model_->opt.integrator == mjINT_EULER;
   step_input_offsets_ = StepInputOffsets(*model_);
 }
 

@@ -6,11 +6,10 @@
 //   BeforeStep(d) -> PreStep             what the reward needs from the pre-step state
 //   AfterStep(d, pre, action, obs)       observation, reward, termination from the post-step state
 // The base class does the rest of a step, identically for every task:
-//   ctrl = action_scale * action; mj_step x frame_skip (watching the warning counters after each
-//   one and after the PostStep: a silent MuJoCo reset ends the step as a physics fault); then the
-//   spec's PostStep.
-// dm_control tasks (PostStep kStep1) step as dm_control's legacy step does: with an Euler or
-// implicit integrator the first substep is mj_step2 alone, because the position and velocity
+//   ctrl = action_scale * action; mj_step x frame_skip, then the spec's PostStep, with the warning
+//   counters checked after each call (a silent MuJoCo reset ends the step as a physics fault).
+// dm_control tasks (PostStep kStep1) step as dm_control's legacy step does: with the Euler
+// integrator the first substep is mj_step2 alone, because the position and velocity
 // stages of the current state are already computed (by the previous step's mj_step1, or by the
 // mj_forward that ends every kStep1 task's Reset: a contract of such tasks). Numerically the same
 // as mj_step, without computing those stages twice (reacher's step is 40 % cheaper).
