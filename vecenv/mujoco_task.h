@@ -12,7 +12,7 @@
 // integrator the first substep is mj_step2 alone, because the position and velocity
 // stages of the current state are already computed (by the previous step's mj_step1, or by the
 // mj_forward that ends every kStep1 task's Reset: a contract of such tasks). Numerically the same
-// as mj_step, without computing those stages twice (reacher's step is 40 % cheaper).
+// as mj_step, without computing those stages twice (reacher's physics is 36 % cheaper).
 //
 // Checkpoints of an env (EnvInstance::SaveState) must rebuild mjData exactly, including the
 // derived fields a task reads before they are recomputed (Ant's and Humanoid's BeforeStep read
