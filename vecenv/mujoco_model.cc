@@ -71,12 +71,6 @@ DataPtr MakeData(const mjModel& model) {
   return DataPtr(d);
 }
 
-int PhysicsFaultWarnings(const mjData& d) {
-  return d.warning[mjWARN_BADQPOS].number + d.warning[mjWARN_BADQVEL].number +
-         d.warning[mjWARN_BADQACC].number + d.warning[mjWARN_CONTACTFULL].number +
-         d.warning[mjWARN_CNSTRFULL].number;
-}
-
 std::string_view MujocoVersionString() {
   static const std::string version = std::string("MuJoCo ") + mj_versionString();
   return version;

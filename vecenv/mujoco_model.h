@@ -45,7 +45,12 @@ inline void SetCurrentEnvIndex(int env_index) { current_env_index = env_index; }
 // reset the state itself (bad qpos, qvel or qacc), or the contact or constraint capacity of the
 // model's <size> was exceeded (contacts were dropped). Our own resets call mj_resetData, which
 // zeroes the counters, so a non-zero value means such an event happened since the last reset.
-int PhysicsFaultWarnings(const mjData& d);
+// Inline: it runs after every substep of every env.
+inline int PhysicsFaultWarnings(const mjData& d) {
+  return d.warning[mjWARN_BADQPOS].number + d.warning[mjWARN_BADQVEL].number +
+         d.warning[mjWARN_BADQACC].number + d.warning[mjWARN_CONTACTFULL].number +
+         d.warning[mjWARN_CNSTRFULL].number;
+}
 
 // "MuJoCo 2.2.2"
 std::string_view MujocoVersionString();

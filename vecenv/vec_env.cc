@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -109,14 +110,22 @@ void VecEnv::CheckActions(core::MatrixView<const float> actions) const {
     core::Fail(core::ErrorKind::kUsage, "{}: actions have {} values per env, expected act_dim {}",
                spec().id, actions.cols, act_dim);
   }
-  for (int64_t i = 0; i < actions.rows; ++i) {
-    const float* a = actions.row(i);
-    for (int j = 0; j < act_dim; ++j) {
-      if (!std::isfinite(a[j]) || std::abs(a[j]) > kMaxActionMagnitude) [[unlikely]] {
-        core::Fail(core::ErrorKind::kNumerical,
-                   "{}: env {}: action[{}] = {}; expected a finite value in [-1, 1]", spec().id, i,
-                   j, a[j]);
-      }
+  // This check runs on the caller's thread before the parallel step, so it is kept to one
+  // vectorised pass: for IEEE floats, |a| > max or NaN exactly when the bits of |a|, read as an
+  // unsigned integer, exceed those of max. The failing entry is looked up only when there is one.
+  const auto magnitude_bits = [](float a) { return std::bit_cast<uint32_t>(a) & 0x7fffffffu; };
+  const uint32_t max_bits = magnitude_bits(kMaxActionMagnitude);
+  uint32_t largest = 0;
+  for (int64_t k = 0; k < actions.size(); ++k) {
+    largest = std::max(largest, magnitude_bits(actions.data[k]));
+  }
+  if (largest <= max_bits) [[likely]] return;
+  const auto unusable = [&](float a) { return magnitude_bits(a) > max_bits; };
+  for (int64_t k = 0; k < actions.size(); ++k) {
+    if (unusable(actions.data[k])) {
+      core::Fail(core::ErrorKind::kNumerical,
+                 "{}: env {}: action[{}] = {}; expected a finite value in [-1, 1]", spec().id,
+                 k / act_dim, k % act_dim, actions.data[k]);
     }
   }
 }
@@ -181,14 +190,16 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   out.physics_reset[i] = outcome.physics_fault;
 
   float* obs = out.obs.row(i);
-  if (outcome.terminated || truncated) {
+  if (outcome.terminated || truncated) [[unlikely]] {
     ++slot.counters.episodes;
     slot.instance->Reset(slot.rng, obs);
     slot.episode_step = 0;
+    std::memcpy(last_obs, obs, sizeof(float) * s.obs_dim);
   } else {
-    std::memcpy(obs, final_obs, sizeof(float) * s.obs_dim);
+    // One pass for both copies: two memcpy calls of a few floats cost more than the copying
+    // (about 1 % of reacher's step).
+    for (int j = 0; j < s.obs_dim; ++j) last_obs[j] = obs[j] = final_obs[j];
   }
-  std::memcpy(last_obs, obs, sizeof(float) * s.obs_dim);
 }
 
 namespace {

@@ -286,16 +286,28 @@ TEST(VecEnv, RejectsBadActionsBeforeTouchingAnyEnv) {
               core::ErrorKind::kUsage, "action batch has 6 rows");
   ExpectError([&] { envs.Step(pool, {actions.data(), 8, 2}, buf.view()); },
               core::ErrorKind::kUsage, "2 values per env, expected act_dim 3");
+  // Both signs of NaN and Inf, and the first float beyond the 1e10 bound either way.
+  const float inf = std::numeric_limits<float>::infinity();
   const float bad_values[] = {std::numeric_limits<float>::quiet_NaN(),
-                              std::numeric_limits<float>::infinity(), -1e30f};
+                              -std::numeric_limits<float>::quiet_NaN(), inf, -inf, -1e30f,
+                              std::nextafter(1e10f, inf), -std::nextafter(1e10f, inf)};
   for (float bad : bad_values) {
     actions[5 * 3 + 1] = bad;
     ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, buf.view()); },
                 core::ErrorKind::kNumerical, "env 5: action[1] = ");
+    // The first bad entry in row order is the one named.
+    actions[6 * 3 + 0] = bad;
+    ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, buf.view()); },
+                core::ErrorKind::kNumerical, "env 5: action[1] = ");
+    actions[6 * 3 + 0] = 0.1f;
   }
+  actions[5 * 3 + 1] = 0.1f;
+  actions[7 * 3 + 2] = std::nextafter(1e10f, inf);
+  ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, buf.view()); },
+              core::ErrorKind::kNumerical, "env 7: action[2] = ");
+  actions[7 * 3 + 2] = 0.1f;
   StepOutput aliased = buf.view();
   aliased.final_obs = aliased.obs;
-  actions[5 * 3 + 1] = 0.0f;
   ExpectError([&] { envs.Step(pool, {actions.data(), 8, 3}, aliased); }, core::ErrorKind::kUsage,
               "distinct");
   // None of the refused calls reached MuJoCo.
@@ -327,6 +339,12 @@ TEST(VecEnv, ClipsOutOfRangeActionsAndCountsThem) {
   EXPECT_EQ(clipped_high, 2);  // 1.5 and -3.0
   EXPECT_EQ(clipped_one, 1);   // -3.0 only
   EXPECT_EQ(with_high, with_one);
+  // The largest accepted magnitudes, 1e10 either way, are clipped like any other.
+  int64_t clipped_max = 0, clipped_min = 0;
+  EXPECT_EQ(run(1e10f, &clipped_max), with_one);
+  EXPECT_EQ(run(-1e10f, &clipped_min), run(-1.0f, &clipped_one));
+  EXPECT_EQ(clipped_max, 2);
+  EXPECT_EQ(clipped_min, 2);
 }
 
 TEST(VecEnv, PhysicsFaultEndsOnlyThatEnvsEpisode) {
