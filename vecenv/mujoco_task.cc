@@ -124,11 +124,13 @@ StepOutcome MujocoEnvInstance::Step(const float* action, float* obs) noexcept {
   for (int i = 0; i < task_.spec().act_dim; ++i) d->ctrl[i] = scale * action[i];
   const PreStep pre = task_.BeforeStep(d);
   last_op_ = LastOp::kStep;
-  if (!task_.AdvancePhysics(d, last_inputs_.data())) return StepOutcome::PhysicsFault();
+  double* keep_inputs = task_.replays_last_substep() ? last_inputs_.data() : nullptr;
+  if (!task_.AdvancePhysics(d, keep_inputs)) return StepOutcome::PhysicsFault();
   return task_.AfterStep(d, pre, action, obs);
 }
 
-// State record: u64 last op, the reset stream state, the last substep's inputs, the end state.
+// State record: u64 last op, the reset stream state, the step inputs that rebuild the data (see
+// the header), the end state.
 size_t MujocoEnvInstance::state_bytes() const {
   return sizeof(uint64_t) + sizeof(core::RngStream::State) +
          sizeof(double) * (last_inputs_.size() +
@@ -144,8 +146,10 @@ void MujocoEnvInstance::SaveState(std::span<std::byte> out) const {
   p += sizeof op;
   std::memcpy(p, &reset_rng_before_, sizeof reset_rng_before_);
   p += sizeof reset_rng_before_;
-  std::memcpy(p, last_inputs_.data(), sizeof(double) * last_inputs_.size());
-  p += sizeof(double) * last_inputs_.size();
+  std::vector<double> inputs = last_inputs_;
+  if (!task_.replays_last_substep()) task_.GatherStepInputs(data_.get(), inputs.data());
+  std::memcpy(p, inputs.data(), sizeof(double) * inputs.size());
+  p += sizeof(double) * inputs.size();
   std::vector<double> end(FieldsSize(task_.model(), Fields::kEndState));
   Gather(task_.model(), data_.get(), Fields::kEndState, end.data());
   std::memcpy(p, end.data(), sizeof(double) * end.size());
@@ -190,7 +194,7 @@ bool MujocoEnvInstance::LoadState(std::span<const std::byte> in, const core::Str
     case LastOp::kStep:
       mj_resetData(&m, d);
       Scatter(m, inputs.data(), Fields::kStepInputs, d);
-      mj_step(&m, d);
+      if (task_.replays_last_substep()) mj_step(&m, d);
       task_.RunPostStep(d);
       break;
   }

@@ -17,10 +17,15 @@
 // Checkpoints of an env (EnvInstance::SaveState) must rebuild mjData exactly, including the
 // derived fields a task reads before they are recomputed (Ant's and Humanoid's BeforeStep read
 // xpos/xipos, which mj_step leaves at the kinematics of its last substep's start). So the
-// instance keeps how its data came about: the inputs of the last substep (time, qpos, qvel, act,
-// ctrl, qacc_warmstart, userdata), replayed with mj_step + PostStep on load, or the reset stream
-// state before the last Reset, replayed with Reset. Per-env task state must therefore live in
-// those fields (reacher's target is in userdata).
+// instance keeps how its data came about: after a Reset, the reset stream state before it,
+// replayed with Reset; after a Step, the step inputs (time, qpos, qvel, act, ctrl,
+// qacc_warmstart, userdata) that rebuild it:
+// - PostStep kNone, kRnePostConstraint: those of the last substep, gathered during every step and
+//   replayed with mj_step + PostStep on load (the derived fields belong to that substep's start);
+// - PostStep kStep1: those of the current state, gathered at save time and followed by mj_step1
+//   on load (mj_step1 recomputed every derived field the next step or the task reads from the
+//   current state, so nothing is kept per step).
+// Per-env task state must therefore live in those fields (reacher's target is in userdata).
 #pragma once
 
 #include <cstdint>
@@ -59,6 +64,12 @@ class MujocoTask : public Task {
   // True when AdvancePhysics starts with mj_step2: it then needs the position and velocity
   // stages of the current state computed (see the file comment).
   bool first_substep_is_step2() const { return first_substep_is_step2_; }
+  // True when a checkpoint rebuilds a stepped env by replaying its last substep (PostStep kNone,
+  // kRnePostConstraint), false when from its current state (kStep1; see the file comment).
+  bool replays_last_substep() const { return spec().post_step != PostStep::kStep1; }
+  // The inputs of one mj_step into `out` (as many values as the file comment lists, in that
+  // order): one indexed load each (a copy call per field cost 1.4 % of reacher's env step).
+  void GatherStepInputs(const mjData* d, double* out) const noexcept;
 
 
   // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
@@ -68,10 +79,6 @@ class MujocoTask : public Task {
                                 float* obs) const noexcept = 0;
 
  private:
-  // The inputs of one mj_step into `out`, in the order the file comment lists them: one
-  // indexed load each (a copy call per field cost 1.4 % of reacher's env step).
-  void GatherStepInputs(const mjData* d, double* out) const noexcept;
-
   ModelPtr model_;
   bool first_substep_is_step2_ = false;
   std::vector<int> step_input_offsets_;  // the inputs after time, as offsets into d->buffer
@@ -99,7 +106,8 @@ class MujocoEnvInstance final : public EnvInstance {
   DataPtr data_;
   LastOp last_op_ = LastOp::kNone;
   core::RngStream::State reset_rng_before_;  // the reset stream before the last Reset
-  std::vector<double> last_inputs_;          // inputs of the last substep of the last Step
+  // The inputs of the last substep of the last Step, kept only if task_.replays_last_substep().
+  std::vector<double> last_inputs_;
 };
 
 // Throws core::Error(kInputData) unless the model has nq, nv, nu as a task expects; `what` names

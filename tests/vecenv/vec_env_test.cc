@@ -96,6 +96,27 @@ TEST(VecEnv, EveryTaskByteIdenticalAcrossThreads) {
 // Checkpoints: every task saved mid-run (right after a step in which an episode ended, where the
 // task has short episodes, so that both rebuild paths run) and loaded into a fresh VecEnv on
 // another thread count continues byte-identically.
+// The state and the derived fields a task or the next step may read, bit for bit: a rebuilt
+// env must equal the original in all of them, not only in what the next observations show.
+bool DerivedFieldsEqual(const mjModel& m, const mjData& a, const mjData& b) {
+  const auto same = [](const mjtNum* x, const mjtNum* y, int n) {
+    return std::memcmp(x, y, sizeof(mjtNum) * n) == 0;
+  };
+  return a.time == b.time && a.ncon == b.ncon && a.nefc == b.nefc && same(a.qpos, b.qpos, m.nq) &&
+         same(a.qvel, b.qvel, m.nv) && same(a.ctrl, b.ctrl, m.nu) &&
+         same(a.qacc_warmstart, b.qacc_warmstart, m.nv) &&
+         same(a.userdata, b.userdata, m.nuserdata) && same(a.xpos, b.xpos, 3 * m.nbody) &&
+         same(a.xmat, b.xmat, 9 * m.nbody) && same(a.xipos, b.xipos, 3 * m.nbody) &&
+         same(a.geom_xpos, b.geom_xpos, 3 * m.ngeom) &&
+         same(a.site_xpos, b.site_xpos, 3 * m.nsite) &&
+         same(a.subtree_com, b.subtree_com, 3 * m.nbody) && same(a.cvel, b.cvel, 6 * m.nbody) &&
+         same(a.cinert, b.cinert, 10 * m.nbody) && same(a.qfrc_bias, b.qfrc_bias, m.nv) &&
+         same(a.qfrc_passive, b.qfrc_passive, m.nv) &&
+         same(a.actuator_length, b.actuator_length, m.nu) &&
+         same(a.actuator_velocity, b.actuator_velocity, m.nu) &&
+         same(a.cfrc_ext, b.cfrc_ext, 6 * m.nbody);
+}
+
 TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
   const auto path = std::filesystem::temp_directory_path() /
                     ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
@@ -127,6 +148,12 @@ TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
     StepBuffers buf_b(b);
     b.Reset(two, buf_b.obs_view());
     EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
+    if (const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get())) {
+      for (int i = 0; i < kEnvs; ++i) {
+        EXPECT_TRUE(DerivedFieldsEqual(mujoco->model(), *DataOf(a.env(i)), *DataOf(b.env(i))))
+            << "env " << i;
+      }
+    }
     Trace trace_a, trace_b;
     for (int t = 0; t < 60; ++t) {
       FillActions(action_rng, actions);
