@@ -123,7 +123,9 @@ StepOutcome MujocoEnvInstance::Step(const float* action, float* obs) noexcept {
   const double scale = task_.spec().action_scale;
   for (int i = 0; i < task_.spec().act_dim; ++i) d->ctrl[i] = scale * action[i];
   const PreStep pre = task_.BeforeStep(d);
-  last_op_ = LastOp::kStep;
+  // Written only when it changes: while an env keeps stepping, this object is then only read,
+  // and its cache line is not dirtied on whichever thread steps the env (see VecEnv::Slot).
+  if (last_op_ != LastOp::kStep) last_op_ = LastOp::kStep;
   double* keep_inputs = task_.replays_last_substep() ? last_inputs_.data() : nullptr;
   if (!task_.AdvancePhysics(d, keep_inputs)) return StepOutcome::PhysicsFault();
   return task_.AfterStep(d, pre, action, obs);

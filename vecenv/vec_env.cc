@@ -53,12 +53,12 @@ VecEnv::VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config)
   config_.Validate();
   slots_.reserve(config_.num_envs);
   for (int i = 0; i < config_.num_envs; ++i) {
-    slots_.push_back(Slot{task_->MakeInstance(),
-                          core::RngStream(config_.seed, config_.reset_stream, i), 0, {}});
+    slots_.push_back(Slot{task_->MakeInstance(), 0, {},
+                          core::RngStream(config_.seed, config_.reset_stream, i)});
   }
-  clipped_stride_ = PaddedToCacheLine(spec().act_dim);
+  PBAC_CHECK(spec().act_dim <= kMaxActDim, "{}: act_dim {} > {}", spec().id, spec().act_dim,
+             kMaxActDim);
   last_obs_stride_ = PaddedToCacheLine(spec().obs_dim);
-  clipped_actions_.resize(static_cast<size_t>(config_.num_envs) * clipped_stride_);
   last_obs_.resize(static_cast<size_t>(config_.num_envs) * last_obs_stride_);
 }
 
@@ -163,7 +163,10 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   Slot& slot = slots_[i];
   SetCurrentEnvIndex(i);
 
-  float* clipped = &clipped_actions_[static_cast<size_t>(i) * clipped_stride_];
+  // On the stack, not in per-env memory: written every step, it would be one more cache line
+  // that follows the env from thread to thread.
+  std::array<float, kMaxActDim> clipped_storage;
+  float* clipped = clipped_storage.data();
   for (int j = 0; j < s.act_dim; ++j) {
     clipped[j] = std::clamp(action[j], -1.0f, 1.0f);
     slot.counters.clipped_action_values += clipped[j] != action[j];

@@ -32,6 +32,7 @@
 // Step and Reset allocate nothing.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string_view>
@@ -110,13 +111,22 @@ class VecEnv {
   int LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
-  // One cache line or more per env: envs on different threads never share a written line.
+  // Whole cache lines per env: envs on different threads never share a written line. What a
+  // step reads and writes comes first, in one line; the reset stream, used only at resets,
+  // after it. Every line a step writes follows the env when the pool moves it to another thread:
+  // on the ~1 µs tasks that shows (reacher, 16 envs at 2 threads: this order, the clipped action
+  // on the stack and MujocoEnvInstance's unchanged last op left unwritten lifted the ratio to the
+  // raw physics loop from 0.946 to 0.962).
   struct alignas(64) Slot {
     std::unique_ptr<EnvInstance> instance;
-    core::RngStream rng;
     int episode_step = 0;
     EnvCounters counters;
+    core::RngStream rng;
   };
+  static_assert(offsetof(Slot, rng) <= 64, "the fields a step touches share one cache line");
+  // The most actuators a task may have (Humanoid has 17): a step's clipped action is a stack
+  // array of this size.
+  static constexpr int kMaxActDim = 64;
 
   void CheckActions(core::MatrixView<const float> actions) const;
   void CheckOutput(const StepOutput& out) const;
@@ -125,9 +135,8 @@ class VecEnv {
   std::shared_ptr<const Task> task_;
   VecEnvConfig config_;
   std::vector<Slot> slots_;
-  size_t clipped_stride_ = 0, last_obs_stride_ = 0;  // floats per env row, whole cache lines
-  std::vector<float> clipped_actions_;  // num_envs rows of act_dim: scratch
-  std::vector<float> last_obs_;         // num_envs rows of obs_dim: the obs each env acts from
+  size_t last_obs_stride_ = 0;   // floats per env row, whole cache lines
+  std::vector<float> last_obs_;  // num_envs rows of obs_dim: the obs each env acts from
   bool was_reset_ = false;
 };
 
