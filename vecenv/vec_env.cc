@@ -53,8 +53,8 @@ VecEnv::VecEnv(std::shared_ptr<const Task> task, const VecEnvConfig& config)
   config_.Validate();
   slots_.reserve(config_.num_envs);
   for (int i = 0; i < config_.num_envs; ++i) {
-    slots_.push_back(Slot{task_->MakeInstance(), 0, {},
-                          core::RngStream(config_.seed, config_.reset_stream, i)});
+    slots_.push_back(Slot{.instance = task_->MakeInstance(),
+                          .rng = core::RngStream(config_.seed, config_.reset_stream, i)});
   }
   PBAC_CHECK(spec().act_dim <= kMaxActDim, "{}: act_dim {} > {}", spec().id, spec().act_dim,
              kMaxActDim);
@@ -75,9 +75,14 @@ void VecEnv::ReseedResetStreams(uint64_t epoch) {
   }
 }
 
+EnvCounters VecEnv::counters(int env) const {
+  const Slot& s = slots_[env];
+  return {steps_, s.episodes, s.physics_resets, s.clipped_action_values};
+}
+
 EnvCounters VecEnv::TotalCounters() const {
   EnvCounters total;
-  for (const Slot& s : slots_) total += s.counters;
+  for (int i = 0; i < num_envs(); ++i) total += counters(i);
   return total;
 }
 
@@ -92,7 +97,7 @@ void VecEnv::Reset(core::ThreadPool& pool, core::MatrixView<float> obs) {
       Slot& slot = slots_[i];
       SetCurrentEnvIndex(static_cast<int>(i));
       slot.instance->Reset(slot.rng, obs.row(i));
-      slot.episode_step = 0;
+      slot.episode_start = steps_;
       std::memcpy(&last_obs_[i * last_obs_stride_], obs.row(i), sizeof(float) * obs_dim);
     }
     SetCurrentEnvIndex(-1);
@@ -156,6 +161,7 @@ void VecEnv::Step(core::ThreadPool& pool, core::MatrixView<const float> actions,
     for (int64_t i = begin; i < end; ++i) StepOne(static_cast<int>(i), actions.row(i), out);
     SetCurrentEnvIndex(-1);
   });
+  ++steps_;
 }
 
 void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
@@ -167,10 +173,12 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   // that follows the env from thread to thread.
   std::array<float, kMaxActDim> clipped_storage;
   float* clipped = clipped_storage.data();
+  int clipped_values = 0;
   for (int j = 0; j < s.act_dim; ++j) {
     clipped[j] = std::clamp(action[j], -1.0f, 1.0f);
-    slot.counters.clipped_action_values += clipped[j] != action[j];
+    clipped_values += clipped[j] != action[j];
   }
+  if (clipped_values != 0) slot.clipped_action_values += clipped_values;
 
   float* final_obs = out.final_obs.row(i);
   float* last_obs = &last_obs_[static_cast<size_t>(i) * last_obs_stride_];
@@ -181,12 +189,12 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   }
   if (outcome.physics_fault) [[unlikely]] {
     std::memcpy(final_obs, last_obs, sizeof(float) * s.obs_dim);
-    ++slot.counters.physics_resets;
+    ++slot.physics_resets;
   }
 
-  ++slot.episode_step;
-  ++slot.counters.steps;
-  const bool truncated = outcome.physics_fault || slot.episode_step >= s.max_episode_steps;
+  const int64_t steps_after = steps_ + 1;  // steps_ counts this Step once every env is done
+  const bool truncated =
+      outcome.physics_fault || steps_after - slot.episode_start >= s.max_episode_steps;
   out.reward[i] = static_cast<float>(outcome.reward);
   out.terminated[i] = outcome.terminated;
   out.truncated[i] = truncated;
@@ -194,9 +202,9 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
 
   float* obs = out.obs.row(i);
   if (outcome.terminated || truncated) [[unlikely]] {
-    ++slot.counters.episodes;
+    ++slot.episodes;
     slot.instance->Reset(slot.rng, obs);
-    slot.episode_step = 0;
+    slot.episode_start = steps_after;
     std::memcpy(last_obs, obs, sizeof(float) * s.obs_dim);
   } else {
     // One pass for both copies: two memcpy calls of a few floats cost more than the copying
@@ -226,9 +234,8 @@ void VecEnv::SaveState(core::CheckpointWriter& w, std::string_view prefix) const
   std::vector<std::byte> instances(state_bytes * n);
   for (int i = 0; i < n; ++i) {
     const Slot& s = slots_[i];
-    records.push_back({s.episode_step, s.counters.steps, s.counters.episodes,
-                       s.counters.physics_resets, s.counters.clipped_action_values,
-                       s.rng.state()});
+    records.push_back({episode_step(i), steps_, s.episodes, s.physics_resets,
+                       s.clipped_action_values, s.rng.state()});
     const float* row = &last_obs_[static_cast<size_t>(i) * last_obs_stride_];
     last_obs.insert(last_obs.end(), row, row + obs_dim);
     s.instance->SaveState(std::span(instances).subspan(state_bytes * i, state_bytes));
@@ -256,16 +263,35 @@ int VecEnv::LoadState(const core::CheckpointReader& r, std::string_view prefix) 
   core::ReadArray(r, core::SectionName(prefix, "last_obs"), std::span<float>(last_obs));
   std::vector<std::byte> instances(state_bytes * n);
   core::ReadArray(r, core::SectionName(prefix, "instances"), std::span<std::byte>(instances));
-  int approximate = 0;
+  // The bookkeeping records are all checked before any env changes. All envs step together, so
+  // they share one step count.
   for (int i = 0; i < n; ++i) {
-    Slot& s = slots_[i];
     const SlotRecord& rec = records[i];
     if (rec.episode_step < 0 || rec.episode_step >= spec().max_episode_steps) {
       core::Fail(core::ErrorKind::kInputData, "checkpoint {}: env {} is at episode step {} of {}",
                  r.path().string(), i, rec.episode_step, spec().max_episode_steps);
     }
-    s.episode_step = static_cast<int>(rec.episode_step);
-    s.counters = {rec.steps, rec.episodes, rec.physics_resets, rec.clipped_action_values};
+    if (rec.steps < rec.episode_step) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "checkpoint {}: env {} has {} steps but is at episode step {}", r.path().string(),
+                 i, rec.steps, rec.episode_step);
+    }
+    if (rec.steps != records[0].steps) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "checkpoint {}: env {} has {} steps and env 0 {}; expected one count (all envs "
+                 "step together)",
+                 r.path().string(), i, rec.steps, records[0].steps);
+    }
+  }
+  steps_ = records[0].steps;
+  int approximate = 0;
+  for (int i = 0; i < n; ++i) {
+    Slot& s = slots_[i];
+    const SlotRecord& rec = records[i];
+    s.episode_start = steps_ - rec.episode_step;
+    s.episodes = rec.episodes;
+    s.physics_resets = rec.physics_resets;
+    s.clipped_action_values = rec.clipped_action_values;
     s.rng.set_state(rec.rng);
     std::memcpy(&last_obs_[static_cast<size_t>(i) * last_obs_stride_], &last_obs[size_t(i) * obs_dim],
                 sizeof(float) * obs_dim);

@@ -68,7 +68,7 @@ struct StepOutput {
 
 // Per-env counters, cumulative since construction.
 struct EnvCounters {
-  int64_t steps = 0;
+  int64_t steps = 0;                  // the same for every env: each Step steps them all
   int64_t episodes = 0;               // ended episodes (terminated or truncated)
   int64_t physics_resets = 0;
   int64_t clipped_action_values = 0;  // action entries clipped to [-1, 1]
@@ -92,13 +92,13 @@ class VecEnv {
   // One step of every env (see the file comment). Reset must have been called once.
   void Step(core::ThreadPool& pool, core::MatrixView<const float> actions, const StepOutput& out);
 
-  const EnvCounters& counters(int env) const { return slots_[env].counters; }
+  EnvCounters counters(int env) const;
   EnvCounters TotalCounters() const;
   // Env i's reset stream becomes (seed, reset_stream, (epoch << 32) | i), fresh: evaluation
   // envs take epoch = the evaluation's index, so that no evaluation depends on an earlier (or
   // abandoned) one. Construction uses epoch 0. epoch < 2^32.
   void ReseedResetStreams(uint64_t epoch);
-  int episode_step(int env) const { return slots_[env].episode_step; }
+  int episode_step(int env) const { return static_cast<int>(steps_ - slots_[env].episode_start); }
   // Env i's instance, for tests and diagnostics; not while Step or Reset runs.
   EnvInstance& env(int i) { return *slots_[i].instance; }
 
@@ -112,15 +112,18 @@ class VecEnv {
 
  private:
   // Whole cache lines per env: envs on different threads never share a written line. What a
-  // step reads and writes comes first, in one line; the reset stream, used only at resets,
-  // after it. Every line a step writes follows the env when the pool moves it to another thread:
-  // on the ~1 µs tasks that shows (reacher, 16 envs at 2 threads: this order, the clipped action
-  // on the stack and MujocoEnvInstance's unchanged last op left unwritten lifted the ratio to the
-  // raw physics loop from 0.946 to 0.962).
+  // step reads comes first, in one line that a step writes only when an event happens (a reset,
+  // a clip, a fault); the reset stream, used only at resets, after it. Every line a step writes
+  // follows the env when the pool moves it to another thread, and on the ~1 µs tasks that
+  // shows (reacher, 16 envs at 2 threads: this order, the clipped action on the stack and
+  // MujocoEnvInstance's unchanged last op left unwritten lifted the ratio to the raw physics
+  // loop from 0.946 to 0.962; counting steps once per Step, not per env, then to 0.953 on a
+  // busier machine where the step before it measured 0.936). The episode step is
+  // steps_ - episode_start.
   struct alignas(64) Slot {
     std::unique_ptr<EnvInstance> instance;
-    int episode_step = 0;
-    EnvCounters counters;
+    int64_t episode_start = 0;  // steps_ when the env's current episode began
+    int64_t episodes = 0, physics_resets = 0, clipped_action_values = 0;  // see EnvCounters
     core::RngStream rng;
   };
   static_assert(offsetof(Slot, rng) <= 64, "the fields a step touches share one cache line");
@@ -135,6 +138,7 @@ class VecEnv {
   std::shared_ptr<const Task> task_;
   VecEnvConfig config_;
   std::vector<Slot> slots_;
+  int64_t steps_ = 0;  // Step calls since construction (or as loaded): each env's step count
   size_t last_obs_stride_ = 0;   // floats per env row, whole cache lines
   std::vector<float> last_obs_;  // num_envs rows of obs_dim: the obs each env acts from
   bool was_reset_ = false;

@@ -298,6 +298,68 @@ void ExpectError(Fn fn, core::ErrorKind kind, const std::string& text) {
   }
 }
 
+// A checkpoint whose per-env records disagree is refused before any env changes: every env's
+// record is (episode_step, steps, ...) as int64, and all envs share one step count.
+TEST(VecEnvCheckpoint, RefusesInconsistentEnvRecordsAndChangesNothing) {
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto saved = dir / ("pbac_vecenv_rec_" + std::to_string(::getpid()) + ".pbac");
+  const auto bad = dir / ("pbac_vecenv_rec_bad_" + std::to_string(::getpid()) + ".pbac");
+  constexpr int kEnvs = 3;
+  auto task = MakeTask("reacher-easy");
+  core::ThreadPool pool(1);
+  VecEnv a(task, {.num_envs = kEnvs, .seed = 4});
+  StepBuffers buf(a);
+  a.Reset(pool, buf.obs_view());
+  std::vector<float> actions(kEnvs * 2, 0.3f);
+  for (int t = 0; t < 7; ++t) a.Step(pool, {actions.data(), kEnvs, 2}, buf.view());
+  {
+    core::CheckpointWriter w;
+    a.SaveState(w, "envs");
+    w.Commit(saved);
+  }
+  const auto reader = core::CheckpointReader::Open(saved);
+  std::vector<std::byte> slots = reader.ReadAll("envs.slots");
+  const size_t record_bytes = slots.size() / kEnvs;
+  auto field = [&](int env, int k) {
+    int64_t v;
+    std::memcpy(&v, &slots[env * record_bytes + 8 * k], 8);
+    return v;
+  };
+  ASSERT_EQ(field(2, 0), 7);  // episode step
+  ASSERT_EQ(field(2, 1), 7);  // steps
+  auto refused_with = [&](int env, int k, int64_t value, const std::string& message) {
+    std::vector<std::byte> tampered = slots;
+    std::memcpy(&tampered[env * record_bytes + 8 * k], &value, 8);
+    core::CheckpointWriter w;
+    for (const char* name : {"envs.shape", "envs.last_obs", "envs.instances"}) {
+      w.AddCopy(name, reader.ReadAll(name));
+    }
+    w.AddCopy("envs.slots", tampered);
+    w.Commit(bad);
+    VecEnv b(task, {.num_envs = kEnvs, .seed = 4});
+    StepBuffers buf_b(b);
+    b.Reset(pool, buf_b.obs_view());
+    const double time_before = DataOf(b.env(0))->time;
+    ExpectError([&] { b.LoadState(core::CheckpointReader::Open(bad), "envs"); },
+                core::ErrorKind::kInputData, message);
+    EXPECT_EQ(b.episode_step(0), 0);
+    EXPECT_EQ(b.counters(0).steps, 0);
+    EXPECT_EQ(DataOf(b.env(0))->time, time_before);
+  };
+  refused_with(2, 1, 8, "env 2 has 8 steps and env 0 7; expected one count");
+  refused_with(1, 0, 1000, "env 1 is at episode step 1000 of 1000");
+  refused_with(0, 1, 5, "env 0 has 5 steps but is at episode step 7");
+  // The untampered file loads, with the shared step count.
+  VecEnv c(task, {.num_envs = kEnvs, .seed = 4});
+  EXPECT_EQ(c.LoadState(reader, "envs"), 0);
+  for (int i = 0; i < kEnvs; ++i) {
+    EXPECT_EQ(c.counters(i).steps, 7);
+    EXPECT_EQ(c.episode_step(i), 7);
+  }
+  std::filesystem::remove(saved);
+  std::filesystem::remove(bad);
+}
+
 TEST(VecEnv, RejectsBadActionsBeforeTouchingAnyEnv) {
   auto task = MakeTask("hopper");
   VecEnv envs(task, {.num_envs = 8, .seed = 1});
