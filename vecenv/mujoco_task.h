@@ -71,7 +71,6 @@ class MujocoTask : public Task {
   // order): one indexed load each (a copy call per field cost 1.4 % of reacher's env step).
   void GatherStepInputs(const mjData* d, double* out) const noexcept;
 
-
   // The task's own parts of reset and step (see the file comment). No allocation, no throwing.
   virtual void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept = 0;
   virtual PreStep BeforeStep(const mjData* /*d*/) const noexcept { return {}; }
