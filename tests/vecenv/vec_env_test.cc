@@ -93,11 +93,9 @@ TEST(VecEnv, EveryTaskByteIdenticalAcrossThreads) {
   }
 }
 
-// Checkpoints: every task saved mid-run (right after a step in which an episode ended, where the
-// task has short episodes, so that both rebuild paths run) and loaded into a fresh VecEnv on
-// another thread count continues byte-identically.
-// The state and the derived fields a task or the next step may read, bit for bit: a rebuilt
-// env must equal the original in all of them, not only in what the next observations show.
+// The state and the derived fields a task or the next step may read, bit for bit: a rebuilt env
+// must equal the original in all of them, and so must two ways of stepping that claim to be the
+// same, not only in what the next observations show.
 bool DerivedFieldsEqual(const mjModel& m, const mjData& a, const mjData& b) {
   const auto same = [](const mjtNum* x, const mjtNum* y, int n) {
     return std::memcmp(x, y, sizeof(mjtNum) * n) == 0;
@@ -117,6 +115,9 @@ bool DerivedFieldsEqual(const mjModel& m, const mjData& a, const mjData& b) {
          same(a.cfrc_ext, b.cfrc_ext, 6 * m.nbody);
 }
 
+// Checkpoints: every task saved mid-run (right after a step in which an episode ended, where the
+// task has short episodes, so that both rebuild paths run) and loaded into a fresh VecEnv on
+// another thread count continues byte-identically.
 TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
   const auto path = std::filesystem::temp_directory_path() /
                     ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
@@ -529,9 +530,6 @@ TEST(MujocoTask, DmcStepEqualsMjStepsThenStep1BitForBit) {
     task->Reset(ours.get(), rng_a, obs.data());
     task->Reset(reference.get(), rng_b, obs.data());
     core::RngStream action_rng(4, core::StreamPurpose::kTest, 0);
-    auto same = [&](const mjtNum* a, const mjtNum* b, int n) {
-      return std::memcmp(a, b, sizeof(mjtNum) * n) == 0;
-    };
     for (int t = 0; t < 300; ++t) {
       for (int j = 0; j < m.nu; ++j) {
         ours->ctrl[j] = reference->ctrl[j] = action_rng.Uniform(-1, 1);
@@ -539,13 +537,7 @@ TEST(MujocoTask, DmcStepEqualsMjStepsThenStep1BitForBit) {
       ASSERT_TRUE(task->AdvancePhysics(ours.get())) << id;
       for (int k = 0; k < task->spec().frame_skip; ++k) mj_step(&m, reference.get());
       mj_step1(&m, reference.get());
-      const bool equal = ours->time == reference->time && same(ours->qpos, reference->qpos, m.nq) &&
-                         same(ours->qvel, reference->qvel, m.nv) &&
-                         same(ours->qacc_warmstart, reference->qacc_warmstart, m.nv) &&
-                         same(ours->xpos, reference->xpos, 3 * m.nbody) &&
-                         same(ours->xmat, reference->xmat, 9 * m.nbody) &&
-                         same(ours->site_xpos, reference->site_xpos, 3 * m.nsite);
-      ASSERT_TRUE(equal) << id << " differs at step " << t;
+      ASSERT_TRUE(DerivedFieldsEqual(m, *ours, *reference)) << id << " differs at step " << t;
     }
   }
   EXPECT_FALSE(testing::MakeMujocoTask("hopper")->first_substep_is_step2());
