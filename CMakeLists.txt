@@ -56,6 +56,7 @@ add_subdirectory(core)
 add_subdirectory(kernels)
 add_subdirectory(vecenv)
 add_subdirectory(agents)
+add_subdirectory(run)    # sweeps (pbac sweep)
 add_subdirectory(bench)  # pbac_bench_lib (for pbac-bench) always; the micro-benchmarks if PBAC_BUILD_BENCH
 add_subdirectory(apps)
 if(PBAC_BUILD_TESTS)

@@ -6,6 +6,7 @@ add_library(pbac_core STATIC
   checkpoint_file.cc
   checkpoint_store.cc
   cpu_features.cc
+  dir_lock.cc
   error.cc
   log.cc
   parallel.cc

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Dependency direction: core <- kernels <- agents <- train; core <- vecenv <- train.
+# Dependency direction: core <- kernels <- agents <- train <- run; core <- vecenv <- train.
 # Fails if a module includes a header of a module it must not depend on, or another module's
 # internal/ headers.
 set -u
@@ -14,13 +14,14 @@ check() {  # check <module> <forbidden module...>
     fi
   done
 }
-check core kernels vecenv agents train apps bench
-check kernels vecenv agents train apps bench
-check vecenv kernels agents train apps bench
+check core kernels vecenv agents train run apps bench
+check kernels vecenv agents train run apps bench
+check vecenv kernels agents train run apps bench
 # agents/train is the one place where agents and vecenv meet.
-EXCLUDE=train check agents vecenv apps bench
-check agents/train apps bench
-for module in core kernels vecenv agents train apps bench tests; do
+EXCLUDE=train check agents vecenv run apps bench
+check agents/train run apps bench
+check run apps bench
+for module in core kernels vecenv agents train run apps bench tests; do
   [ -d "$root/$module" ] || continue
   if hits=$(grep -rnE '#include "[a-z_]+/internal/' "$root/$module" | grep -v "#include \"$module/internal/"); then
     echo "layering: $module uses another module's internal headers:"; echo "$hits"; status=1
@@ -29,7 +30,7 @@ done
 # Eigen's GEMM templates are weak symbols: instantiated under two ISA flag sets, the linker may
 # mix them. Only files compiled with -mavx2 -mfma may include Eigen.
 if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' '#include <Eigen/' "$root"/core "$root"/kernels "$root"/vecenv "$root"/agents \
-            "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
+            "$root"/run "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
   echo "layering: Eigen included outside the AVX2 translation units:"; echo "$hits"; status=1
 fi
 [ $status -eq 0 ] && echo "layering: ok"

@@ -90,6 +90,10 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
            "updates between loss records in metrics.jsonl (0: none)")
       .Min(0);
   s.AddBool("logging.progress", &run.progress, "progress display on stderr");
+  s.AddDouble("logging.progress_every_s", &run.progress_every_s,
+              "seconds between progress lines when stderr is not a terminal (a line is also "
+              "printed at each evaluation)")
+      .Above(0);
   s.AddInt("logging.checkpoint_every", &run.checkpoint_every,
            "env steps between checkpoints in the run's checkpoints/ folder (0: only when stopped "
            "by a signal and at the end)")

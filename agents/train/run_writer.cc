@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "agents/train/statistics.h"
+#include "core/dir_lock.h"
 #include "core/error.h"
 
 namespace pbac::train {
@@ -62,11 +63,15 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                  "--overwrite to replace it",
                  dir_.string());
     }
-    std::filesystem::remove_all(dir_, ec);
+    {
+      const core::DirLock old = core::DirLock::Acquire(dir_, "run folder");  // not while written
+      std::filesystem::remove_all(dir_, ec);
+    }
     if (ec) core::Fail(core::ErrorKind::kIo, "cannot replace {}: {}", dir_.string(), ec.message());
   }
   std::filesystem::create_directories(dir_, ec);
   if (ec) core::Fail(core::ErrorKind::kIo, "cannot create run folder {}: {}", dir_.string(), ec.message());
+  lock_.emplace(core::DirLock::Acquire(dir_, "run folder"));
   WriteConfig(info);
   Create(metrics_, "metrics.jsonl");
   std::vector<std::string> tags = {"charts/episodic_return", "charts/episodic_length",
@@ -119,9 +124,10 @@ std::string KeepLines(const std::filesystem::path& path, int64_t lines) {
 
 }  // namespace
 
-RunWriter RunWriter::Resume(const std::filesystem::path& dir, const RunInfo& info,
-                            int64_t log_every_updates, const State& state) {
+RunWriter RunWriter::Resume(const std::filesystem::path& dir, core::DirLock lock,
+                            const RunInfo& info, int64_t log_every_updates, const State& state) {
   RunWriter w(dir, log_every_updates);
+  w.lock_.emplace(std::move(lock));
   w.WriteConfig(info);
   // A finished run continued to more steps is unfinished again until its new end.
   std::error_code removed;

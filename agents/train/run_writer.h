@@ -13,6 +13,11 @@
 // diverging loss stays visible. Every write is checked: a failure throws core::Error(kIo)
 // naming the file. Files are flushed at every evaluation.
 //
+// One writer per folder: a writer holds the folder's core::DirLock for its lifetime. A new run
+// takes it before writing anything (and before replacing a folder with `overwrite`); a resumed
+// run is handed it by the caller, who takes it before reading the checkpoint, so that a folder
+// another process writes is refused (kUsage, naming that process) before any work.
+//
 // Resume: CurrentState() flushes the files and returns how many lines each holds; a checkpoint
 // keeps it (line counts, unlike byte offsets, are the same in every run with the seed, so the
 // checkpoint stays byte-identical). RunWriter::Resume reopens the folder, cuts every file back
@@ -23,12 +28,14 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "agents/train/trainer.h"
+#include "core/dir_lock.h"
 
 namespace pbac::train {
 
@@ -59,8 +66,8 @@ class RunWriter : public TrainSink {
   // Reopens an existing run folder at a checkpoint's State: rewrites config.json (whitelisted
   // keys may have changed), removes summary.json (written again at the new end), cuts the four
   // files after their checkpointed line counts and appends. Throws core::Error(kIo) if a file is missing or has fewer lines.
-  static RunWriter Resume(const std::filesystem::path& dir, const RunInfo& info,
-                          int64_t log_every_updates, const State& state);
+  static RunWriter Resume(const std::filesystem::path& dir, core::DirLock lock,
+                          const RunInfo& info, int64_t log_every_updates, const State& state);
 
   const std::filesystem::path& dir() const { return dir_; }
   // Flushes every file (kIo on failure, e.g. a full disk) and returns the line counts.
@@ -89,6 +96,7 @@ class RunWriter : public TrainSink {
   double ElapsedSeconds() const;
 
   std::filesystem::path dir_;
+  std::optional<core::DirLock> lock_;  // held while this writer lives: one writer per folder
   int64_t log_every_updates_;
   double elapsed_before_ = 0;  // seconds of the run before this process (resume)
   std::chrono::steady_clock::time_point start_;

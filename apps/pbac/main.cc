@@ -4,6 +4,7 @@
 //   pbac rollout --env ID ...          vectorized rollout with uniform random actions; prints
 //                                      env steps/s
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
+//   pbac sweep [FILE] [--algos ...]    many runs: algorithms x tasks x seeds (apps/pbac/sweep_command.h)
 //   pbac eval --run DIR                re-evaluate a run's final policy
 //   pbac export --run DIR [--out F]    the run's networks as safetensors
 // Errors print one line "pbac: <message>" and exit with the code of their class
@@ -20,6 +21,7 @@
 
 #include "agents/registry.h"
 #include "apps/pbac/model_commands.h"
+#include "apps/pbac/sweep_command.h"
 #include "apps/pbac/train_command.h"
 #include "core/config.h"
 #include "core/cpu_features.h"
@@ -170,6 +172,26 @@ int Main(int argc, char** argv) {
       "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");
   train_cmd->prefix_command();  // every argument after `train` goes to the settings parser
 
+  app::SweepArgs sweep;
+  CLI::App* sweep_cmd = app.add_subcommand(
+      "sweep", "Run algorithms x tasks x seeds as pbac train runs, with a manifest; idempotent");
+  sweep_cmd->add_option("file", sweep.file, "sweep file (TOML: algos, envs, seeds, [set])")
+      ->check(CLI::ExistingFile);
+  sweep_cmd->add_option("--algos", sweep.algos, "algorithms, e.g. pbac,sac,redq");
+  sweep_cmd->add_option("--envs", sweep.envs, "tasks, e.g. hopper-verysparse,cartpole-swingup");
+  sweep_cmd->add_option("--seeds", sweep.seeds, "seeds, e.g. 1-10 or 1,3,5");
+  sweep_cmd->add_option("--set", sweep.set,
+                        "KEY=VALUE (fixed) or KEY=V1,V2 (crossed), any pbac train key; repeatable");
+  sweep_cmd->add_option("--out", sweep.out, "sweep folder (default sweeps/<file stem or sweep>)");
+  sweep_cmd->add_option("--jobs", sweep.jobs, "runs at once")->check(CLI::Range(1, 1024));
+  sweep_cmd->add_option("--threads-per-run", sweep.threads_per_run, "system.threads of each run");
+  sweep_cmd->add_option("--progress-every", sweep.progress_every_s,
+                        "seconds between progress lines when stderr is not a terminal")
+      ->check(CLI::Range(0.1, 86400.0));
+  sweep_cmd->add_flag("--retry-failed", sweep.retry_failed, "run failed runs again");
+  sweep_cmd->add_flag("--dry-run", sweep.dry_run, "list the runs and their state; start nothing");
+  sweep_cmd->add_option("--status", sweep.status_dir, "show the state of the sweep in DIR");
+
   std::string run_dir, out_path;
   int eval_episodes = 0, eval_threads = 0;
   CLI::App* eval_cmd = app.add_subcommand("eval", "Re-evaluate the final policy of a run folder");
@@ -199,6 +221,7 @@ int Main(int argc, char** argv) {
     if (*algorithms_cmd) ListAlgorithms(as_json);
     if (*rollout_cmd) Rollout(rollout);
     if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
+    if (*sweep_cmd) return app::RunSweepCommand(sweep);
     if (*eval_cmd) return app::RunEvalCommand(run_dir, eval_episodes, eval_threads);
     if (*export_cmd) return app::RunExportCommand(run_dir, out_path);
   } catch (const core::Error& e) {

@@ -21,6 +21,7 @@
 #include "agents/train/trainer.h"
 #include "core/checkpoint_store.h"
 #include "core/cpu_features.h"
+#include "core/dir_lock.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/settings.h"
@@ -32,13 +33,14 @@
 namespace pbac::app {
 namespace {
 
-// A one-line bar on a terminal (redrawn at most 5 times a second), plain lines at each
-// evaluation otherwise. Writes to stderr.
+// A one-line bar on a terminal (redrawn at most 5 times a second); otherwise plain lines at each
+// evaluation and at least every `line_every_s` seconds (log files, `pbac sweep`, which reads the
+// last "step N/M" line of a run's log). Writes to stderr.
 class ProgressSink : public train::TrainSink {
  public:
-  ProgressSink(int64_t total_steps, bool enabled)
+  ProgressSink(int64_t total_steps, bool enabled, double line_every_s)
       : total_(total_steps), enabled_(enabled), terminal_(isatty(STDERR_FILENO) != 0),
-        start_(Clock::now()), last_draw_(start_) {}
+        line_every_(line_every_s), start_(Clock::now()), last_draw_(start_) {}
 
   void OnEpisode(const train::EpisodeRecord& e) override { Draw(e.global_step, false); }
   void OnUpdate(int64_t step, int64_t, std::span<const agents::Metric>) override {
@@ -59,7 +61,7 @@ class ProgressSink : public train::TrainSink {
     if (!enabled_) return;
     const auto now = Clock::now();
     if (terminal_ && !eval && now - last_draw_ < std::chrono::milliseconds(200)) return;
-    if (!terminal_ && !eval) return;
+    if (!terminal_ && !eval && now - last_draw_ < line_every_) return;
     last_draw_ = now;
     const double elapsed = std::chrono::duration<double>(now - start_).count();
     const double sps = elapsed > 0 ? static_cast<double>(step) / elapsed : 0.0;
@@ -83,6 +85,7 @@ class ProgressSink : public train::TrainSink {
 
   int64_t total_;
   bool enabled_, terminal_;
+  std::chrono::duration<double> line_every_;
   Clock::time_point start_, last_draw_;
   double last_eval_ = 0.0;
   bool has_eval_ = false;
@@ -229,6 +232,10 @@ int RunTrainCommand(const std::vector<std::string>& args) {
     resume_dir = dir;
   }
 
+  // Before any work: a folder another process writes is refused (exit 2, naming that process).
+  std::optional<core::DirLock> resume_lock;
+  if (resume_dir) resume_lock.emplace(core::DirLock::Acquire(*resume_dir, "run folder"));
+
   core::ThreadPool pool(run.threads);
   const auto task = vecenv::MakeTask(run.env_name, run.task_options);
   if (space_check) RequireCheckpointSpace(run, task->spec(), run.result_path);  // before allocating
@@ -264,7 +271,8 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                    "uninterrupted one\n",
                    mujoco.c_str(), std::string(vecenv::MujocoVersionString()).c_str(), approximate);
     }
-    writer.emplace(train::RunWriter::Resume(*resume_dir, info, run.log_every_updates,
+    writer.emplace(train::RunWriter::Resume(*resume_dir, std::move(*resume_lock), info,
+                                            run.log_every_updates,
                                             core::ReadValue<train::RunWriter::State>(reader, "run.writer")));
     std::fprintf(stderr, "pbac train: resuming %s from step %lld (%s)\n",
                  resume_dir->string().c_str(), static_cast<long long>(trainer.global_step()),
@@ -276,7 +284,7 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   const core::CheckpointStore store(writer->dir() / "checkpoints", run.keep_checkpoints);
   core::SignalWatch signals;
   CheckpointControl control(trainer, *writer, store, config, run.checkpoint_every, signals);
-  ProgressSink progress(run.trainer.total_timesteps, run.progress);
+  ProgressSink progress(run.trainer.total_timesteps, run.progress, run.progress_every_s);
   train::MultiSink sinks;
   sinks.Add(&*writer);
   sinks.Add(&progress);

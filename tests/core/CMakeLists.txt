@@ -9,3 +9,4 @@ pbac_add_test(core_settings_test SRCS settings_test.cc DEPS pbac::core LABELS co
 pbac_add_test(core_checkpoint_file_test SRCS checkpoint_file_test.cc DEPS pbac::core ZLIB::ZLIB LABELS core)
 pbac_add_test(core_checkpoint_store_test SRCS checkpoint_store_test.cc DEPS pbac::core LABELS core)
 pbac_add_test(core_signals_test SRCS signals_test.cc DEPS pbac::core LABELS core)
+pbac_add_test(core_dir_lock_test SRCS dir_lock_test.cc DEPS pbac::core LABELS core)

@@ -1,0 +1,205 @@
+#include "run/sweep_state.h"
+
+#include <algorithm>
+#include <fstream>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "agents/train/run_resume.h"
+#include "core/checkpoint_file.h"
+#include "core/checkpoint_store.h"
+#include "core/dir_lock.h"
+#include "core/error.h"
+
+namespace pbac::run {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kSchema = "pbac-sweep-manifest";
+constexpr int kVersion = 1;
+
+// summary.json's env_steps, or nullopt when the file is missing or is not a run summary.
+std::optional<int64_t> SummarySteps(const fs::path& dir) {
+  std::ifstream in(dir / "summary.json");
+  if (!in) return std::nullopt;
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object() || !j.contains("env_steps") || !j["env_steps"].is_number_integer()) {
+    return std::nullopt;
+  }
+  return j["env_steps"].get<int64_t>();
+}
+
+const std::map<std::string, RunState>& StatesByName() {
+  static const std::map<std::string, RunState> kStates = {
+      {"pending", RunState::kPending},
+      {"running", RunState::kRunning},
+      {"done", RunState::kDone},
+      {"failed", RunState::kFailed},
+      {"resumable", RunState::kResumable}};
+  return kStates;
+}
+
+}  // namespace
+
+std::string_view RunStateName(RunState state) {
+  for (const auto& [name, s] : StatesByName()) {
+    if (s == state) return name;
+  }
+  return "?";
+}
+
+RunStatus FindRunOnDisk(const SweepRun& run) {
+  std::vector<fs::path> dirs;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(run.seed_dir, ec)) {
+    if (entry.is_directory(ec)) dirs.push_back(entry.path());
+  }
+  // Run ids start with the UTC time: newest first.
+  std::sort(dirs.begin(), dirs.end(), [](const fs::path& a, const fs::path& b) {
+    return a.filename().string() > b.filename().string();
+  });
+  std::optional<RunStatus> done, resumable;
+  for (const fs::path& dir : dirs) {
+    try {
+      if (!train::ConfigDifferences(train::ReadRunConfig(dir), run.config).empty()) continue;
+    } catch (const core::Error&) {
+      continue;  // not a run folder, or not one of ours
+    }
+    if (const std::optional<pid_t> pid = core::DirLock::Holder(dir)) {
+      return {.state = RunState::kRunning, .run_dir = dir, .pid = *pid};
+    }
+    const std::optional<int64_t> steps = SummarySteps(dir);
+    if (!done && steps && *steps >= run.max_steps) {
+      done = RunStatus{.state = RunState::kDone, .run_dir = dir, .steps = *steps};
+    } else if (!resumable && !core::CheckpointStore(dir / "checkpoints", 1).List().empty()) {
+      resumable = RunStatus{.state = RunState::kResumable, .run_dir = dir, .steps = steps.value_or(0)};
+    }
+  }
+  if (done) return *done;
+  if (resumable) return *resumable;
+  return {};
+}
+
+fs::path RunLogPath(const fs::path& sweep_dir, const SweepRun& run) {
+  std::string name = run.id;
+  for (size_t at = name.find('/'); at != std::string::npos; at = name.find('/', at + 2)) {
+    name.replace(at, 1, "__");
+  }
+  return sweep_dir / "logs" / (name + ".log");
+}
+
+fs::path ManifestPath(const fs::path& sweep_dir) { return sweep_dir / "sweep.json"; }
+
+void WriteManifest(const fs::path& sweep_dir, const Manifest& m) {
+  PBAC_CHECK(m.runs.size() == m.status.size(), "manifest: {} runs, {} states", m.runs.size(),
+             m.status.size());
+  nlohmann::json counts = nlohmann::json::object();
+  for (const auto& [name, state] : StatesByName()) counts[name] = 0;
+  nlohmann::json runs = nlohmann::json::array();
+  for (size_t i = 0; i < m.runs.size(); ++i) {
+    const RunStatus& s = m.status[i];
+    nlohmann::json r = m.runs[i].ToJson();
+    r["state"] = RunStateName(s.state);
+    r["run_dir"] = s.run_dir.string();
+    r["pid"] = s.pid;
+    r["steps"] = s.steps;
+    r["exit_code"] = s.exit_code ? nlohmann::json(*s.exit_code) : nlohmann::json(nullptr);
+    r["error"] = s.error;
+    r["attempts"] = s.attempts;
+    counts[std::string(RunStateName(s.state))] = counts[std::string(RunStateName(s.state))].get<int>() + 1;
+    runs.push_back(std::move(r));
+  }
+  const std::string text = nlohmann::json{{"schema", kSchema},
+                                          {"version", kVersion},
+                                          {"spec", m.spec},
+                                          {"threads_per_run", m.threads_per_run},
+                                          {"counts", counts},
+                                          {"runs", runs}}
+                               .dump(2) +
+                           "\n";
+  std::error_code ec;
+  fs::create_directories(sweep_dir, ec);
+  if (ec) core::Fail(core::ErrorKind::kIo, "cannot create sweep folder {}: {}", sweep_dir.string(), ec.message());
+  core::WriteFileAtomically(ManifestPath(sweep_dir), text.size(), [&](int fd) {
+    size_t done = 0;
+    while (done < text.size()) {
+      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+      if (n <= 0) return errno != 0 ? errno : EIO;
+      done += static_cast<size_t>(n);
+    }
+    return 0;
+  });
+}
+
+std::optional<Manifest> ReadManifest(const fs::path& sweep_dir) {
+  const fs::path path = ManifestPath(sweep_dir);
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object() || j.value("schema", "") != kSchema) {
+    core::Fail(core::ErrorKind::kInputData, "{} is not a pbac sweep manifest", path.string());
+  }
+  if (j.value("version", 0) != kVersion) {
+    core::Fail(core::ErrorKind::kInputData, "{}: manifest version {}, this pbac reads version {}",
+               path.string(), j.value("version", 0), kVersion);
+  }
+  Manifest m;
+  try {
+    m.spec = j.at("spec");
+    m.threads_per_run = j.at("threads_per_run").get<int>();
+    for (const nlohmann::json& r : j.at("runs")) {
+      m.runs.push_back(SweepRun::FromJson(r));
+      RunStatus s;
+      const auto state = StatesByName().find(r.at("state").get<std::string>());
+      if (state == StatesByName().end()) {
+        core::Fail(core::ErrorKind::kInputData, "run {}: unknown state {}", m.runs.back().id,
+                   r.at("state").dump());
+      }
+      s.state = state->second;
+      s.run_dir = r.at("run_dir").get<std::string>();
+      s.pid = r.at("pid").get<pid_t>();
+      s.steps = r.at("steps").get<int64_t>();
+      if (!r.at("exit_code").is_null()) s.exit_code = r.at("exit_code").get<int>();
+      s.error = r.at("error").get<std::string>();
+      s.attempts = r.at("attempts").get<int>();
+      m.status.push_back(std::move(s));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    core::Fail(core::ErrorKind::kInputData, "{}: not a complete sweep manifest: {}", path.string(),
+               e.what());
+  } catch (core::Error& e) {
+    e.AddContext(path.string());
+    throw;
+  }
+  return m;
+}
+
+std::vector<RunStatus> CurrentStatus(const std::vector<SweepRun>& runs,
+                                     const std::optional<Manifest>& previous, bool retry_failed) {
+  std::map<std::string, const RunStatus*> recorded;
+  if (previous) {
+    for (size_t i = 0; i < previous->runs.size(); ++i) recorded[previous->runs[i].id] = &previous->status[i];
+  }
+  std::vector<RunStatus> out;
+  out.reserve(runs.size());
+  for (const SweepRun& run : runs) {
+    RunStatus now = FindRunOnDisk(run);
+    const auto it = recorded.find(run.id);
+    if (it != recorded.end()) {
+      const RunStatus& before = *it->second;
+      now.attempts = before.attempts;
+      const bool settled = now.state == RunState::kDone || now.state == RunState::kRunning;
+      if (before.state == RunState::kFailed && !settled && !retry_failed) {
+        now.state = RunState::kFailed;
+        now.exit_code = before.exit_code;
+        now.error = before.error;
+      }
+    }
+    out.push_back(std::move(now));
+  }
+  return out;
+}
+
+}  // namespace pbac::run

@@ -1,0 +1,6 @@
+pbac_add_test(run_sweep_spec_test SRCS sweep_spec_test.cc DEPS pbac::run LABELS run)
+# pbac sweep end to end: real pbac train processes (pendulum), stop and continue, a killed run,
+# two writers of one run folder.
+add_test(NAME run_sweep_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.sh $<TARGET_FILE:pbac>)
+set_tests_properties(run_sweep_test PROPERTIES LABELS run TIMEOUT 600)
