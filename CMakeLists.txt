@@ -41,8 +41,6 @@ find_package(tomlplusplus REQUIRED)
 find_package(spdlog REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of checkpoint sections
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)  # pbac-bench's PNG plots
 if(PBAC_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
@@ -51,12 +49,15 @@ if(PBAC_BUILD_BENCH)
   find_package(benchmark REQUIRED)
 endif()
 
-# ---- modules, in dependency order: core <- kernels <- agents <- train; core <- vecenv <- train ---
+# ---- modules, in dependency order: core <- kernels <- agents <- train; core <- vecenv <- train;
+# core <- plot (PNG figures, used by the modules above) ------------------------------------------
 add_subdirectory(core)
 add_subdirectory(kernels)
 add_subdirectory(vecenv)
+add_subdirectory(plot)    # PNG figures (matplotlib)
 add_subdirectory(agents)
 add_subdirectory(run)    # sweeps (pbac sweep)
+add_subdirectory(report) # pbac report: statistics, tables, figures
 add_subdirectory(bench)  # pbac_bench_lib (for pbac-bench) always; the micro-benchmarks if PBAC_BUILD_BENCH
 add_subdirectory(apps)
 if(PBAC_BUILD_TESTS)

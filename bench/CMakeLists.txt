@@ -1,15 +1,14 @@
 # pbac_bench_lib: the measurements behind pbac-bench (apps/pbac-bench), shared with the
 # google-benchmark micro-benchmarks (`make bench`): the raw physics loop, the GEMM-only floor of
-# an update, warm-up / repetitions / median-min-max, the env, update and train measurements and
-# the PNG plot.
+# an update, warm-up / repetitions / median-min-max, and the env, update and train measurements.
 add_library(pbac_bench_lib STATIC bench_agent.cc measure.cc measure_env.cc measure_update.cc measure_train.cc
-            raw_physics.cc update_floor.cc gemm_floor_avx2.cc plot_png.cc)
+            raw_physics.cc update_floor.cc gemm_floor_avx2.cc)
 add_library(pbac::bench ALIAS pbac_bench_lib)
 # The GEMM floor uses Eigen: same ISA flags as the kernels' Eigen code.
 pbac_avx2_sources(gemm_floor_avx2.cc)
 target_link_libraries(pbac_bench_lib PUBLIC pbac::train pbac::vecenv pbac::agents pbac::kernels
                       pbac::core nlohmann_json::nlohmann_json
-                      PRIVATE Eigen3::Eigen PkgConfig::CAIRO)
+                      PRIVATE Eigen3::Eigen)
 pbac_set_warnings(pbac_bench_lib)
 
 if(PBAC_BUILD_BENCH)

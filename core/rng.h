@@ -34,6 +34,7 @@ enum class StreamPurpose : uint32_t {
   kWarmupActions = 12,  // index = env slot: uniform actions before learning starts
   kMemberDraw = 13,     // members drawn per update; index 0: REDQ's target subset, 1: DRND's
                         // predictor target
+  kReportBootstrap = 14,  // pbac report's resamples; index = the interval's number in the report
   kTest = 1000,         // tests only
 };
 

@@ -11,14 +11,10 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
-#include <fstream>
-#include <map>
-#include <sstream>
 #include <thread>
 
 #include <fmt/format.h>
 
-#include "agents/train/run_resume.h"
 #include "core/error.h"
 #include "core/signals.h"
 #include "run/sweep_state.h"
@@ -29,47 +25,6 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-constexpr const char* kAttemptHeader = "==== pbac sweep: ";
-constexpr const char* kProgressFlag = "--logging.progress_every_s=";
-constexpr double kChildProgressEveryS = 5;  // how often a child prints the line the sweep reads
-
-// What the last attempt in a run's log says: its last progress line and its last error line.
-struct LogTail {
-  int64_t step = 0;
-  double steps_per_s = 0;
-  std::string error;  // the last "pbac: ..." line, else the last non-empty line
-};
-
-LogTail ReadLogTail(const fs::path& log) {
-  constexpr std::streamoff kTailBytes = 64 * 1024;
-  LogTail tail;
-  std::ifstream in(log, std::ios::binary);
-  if (!in) return tail;
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  in.seekg(std::max<std::streamoff>(0, size - kTailBytes));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t header = text.rfind(kAttemptHeader);
-  if (header != std::string::npos) text.erase(0, header);
-  std::istringstream lines(text);
-  std::string line, last, error;
-  while (std::getline(lines, line)) {
-    // Progress lines may share a line with a terminal's carriage returns: take the last segment.
-    const size_t cr = line.rfind('\r');
-    if (cr != std::string::npos) line.erase(0, cr + 1);
-    long long step = 0, total = 0;
-    double percent = 0, sps = 0;
-    if (std::sscanf(line.c_str(), "step %lld/%lld (%lf%%), %lf steps/s", &step, &total, &percent,
-                    &sps) == 4) {
-      tail.step = step;
-      tail.steps_per_s = sps;
-    }
-    if (line.starts_with("pbac: ")) error = line;
-    if (!line.empty() && !line.starts_with(kAttemptHeader)) last = line;
-  }
-  tail.error = error.empty() ? last : error;
-  return tail;
-}
 
 std::string UtcNow() {
   const std::time_t now = std::time(nullptr);
@@ -130,29 +85,6 @@ std::string Duration(double seconds) {
   return fmt::format("{}:{:02d}:{:02d}", s / 3600, static_cast<int>(s / 60 % 60), static_cast<int>(s % 60));
 }
 
-// A sweep folder holds one grid: running it again with more seeds, tasks, algorithms or steps
-// extends it; a grid without one of its runs, or with another configuration for one, is
-// another sweep and is refused (its results would mix with this one's).
-void RequireSameOrLargerGrid(const Manifest& previous, const std::vector<SweepRun>& runs,
-                             const fs::path& sweep_dir) {
-  std::map<std::string, const SweepRun*> by_id;
-  for (const SweepRun& r : runs) by_id[r.id] = &r;
-  for (const SweepRun& old : previous.runs) {
-    const auto it = by_id.find(old.id);
-    if (it == by_id.end()) {
-      core::Fail(core::ErrorKind::kUsage,
-                 "{} holds another sweep: its run {} is not in this grid; give this sweep "
-                 "another --out, or a grid that contains the old one", sweep_dir.string(), old.id);
-    }
-    const std::vector<std::string> diff = train::ConfigDifferences(old.config, it->second->config);
-    if (!diff.empty()) {
-      core::Fail(core::ErrorKind::kUsage,
-                 "{} holds another sweep: run {} had another configuration ({}); give this sweep "
-                 "another --out", sweep_dir.string(), old.id, diff.front());
-    }
-  }
-}
-
 struct Child {
   pid_t pid;
   size_t run;
@@ -208,14 +140,7 @@ class LocalSweep {
   void Start(size_t i) {
     const SweepRun& run = manifest_.runs[i];
     RunStatus& s = manifest_.status[i];
-    std::vector<std::string> args = {"train"};
-    args.insert(args.end(), run.flags.begin(), run.flags.end());
-    bool has_progress_flag = false;
-    for (const std::string& f : run.flags) has_progress_flag |= f.starts_with(kProgressFlag);
-    if (!has_progress_flag) args.push_back(fmt::format("{}{}", kProgressFlag, kChildProgressEveryS));
-    // A folder known to hold the run is continued by path: that also covers a finished run that
-    // is asked to go to more steps, which --resume auto would start again.
-    args.push_back(s.run_dir.empty() ? "--resume=auto" : "--resume=" + s.run_dir.string());
+    const std::vector<std::string> args = TrainArgs(run, s);
     const pid_t pid = Launch(options_.pbac, args, RunLogPath(options_.sweep_dir, run));
     children_.push_back({pid, i, {}});
     s.state = RunState::kRunning;

@@ -1,7 +1,9 @@
 #include "run/sweep_state.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <map>
 
 #include <fmt/format.h>
@@ -11,6 +13,7 @@
 #include "core/checkpoint_store.h"
 #include "core/dir_lock.h"
 #include "core/error.h"
+#include "run/sweep_spec.h"
 
 namespace pbac::run {
 namespace {
@@ -42,6 +45,37 @@ const std::map<std::string, RunState>& StatesByName() {
 }
 
 }  // namespace
+
+LogTail ReadLogTail(const fs::path& log) {
+  constexpr std::streamoff kTailBytes = 64 * 1024;
+  LogTail tail;
+  std::ifstream in(log, std::ios::binary);
+  if (!in) return tail;
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(std::max<std::streamoff>(0, size - kTailBytes));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t header = text.rfind(kAttemptHeader);
+  if (header != std::string::npos) text.erase(0, header);
+  std::istringstream lines(text);
+  std::string line, last, error;
+  while (std::getline(lines, line)) {
+    // Progress lines may share a line with a terminal's carriage returns: take the last segment.
+    const size_t cr = line.rfind('\r');
+    if (cr != std::string::npos) line.erase(0, cr + 1);
+    long long step = 0, total = 0;
+    double percent = 0, sps = 0;
+    if (std::sscanf(line.c_str(), "step %lld/%lld (%lf%%), %lf steps/s", &step, &total, &percent,
+                    &sps) == 4) {
+      tail.step = step;
+      tail.steps_per_s = sps;
+    }
+    if (line.starts_with("pbac: ")) error = line;
+    if (!line.empty() && !line.starts_with(kAttemptHeader)) last = line;
+  }
+  tail.error = error.empty() ? last : error;
+  return tail;
+}
 
 std::string_view RunStateName(RunState state) {
   for (const auto& [name, s] : StatesByName()) {
@@ -108,6 +142,7 @@ void WriteManifest(const fs::path& sweep_dir, const Manifest& m) {
     r["exit_code"] = s.exit_code ? nlohmann::json(*s.exit_code) : nlohmann::json(nullptr);
     r["error"] = s.error;
     r["attempts"] = s.attempts;
+    r["slurm_task"] = s.slurm_task;
     counts[std::string(RunStateName(s.state))] = counts[std::string(RunStateName(s.state))].get<int>() + 1;
     runs.push_back(std::move(r));
   }
@@ -164,6 +199,7 @@ std::optional<Manifest> ReadManifest(const fs::path& sweep_dir) {
       if (!r.at("exit_code").is_null()) s.exit_code = r.at("exit_code").get<int>();
       s.error = r.at("error").get<std::string>();
       s.attempts = r.at("attempts").get<int>();
+      s.slurm_task = r.at("slurm_task").get<std::string>();
       m.status.push_back(std::move(s));
     }
   } catch (const nlohmann::json::exception& e) {
@@ -174,6 +210,38 @@ std::optional<Manifest> ReadManifest(const fs::path& sweep_dir) {
     throw;
   }
   return m;
+}
+
+void RequireSameOrLargerGrid(const Manifest& previous, const std::vector<SweepRun>& runs,
+                             const fs::path& sweep_dir) {
+  std::map<std::string, const SweepRun*> by_id;
+  for (const SweepRun& r : runs) by_id[r.id] = &r;
+  for (const SweepRun& old : previous.runs) {
+    const auto it = by_id.find(old.id);
+    if (it == by_id.end()) {
+      core::Fail(core::ErrorKind::kUsage,
+                 "{} holds another sweep: its run {} is not in this grid; give this sweep "
+                 "another --out, or a grid that contains the old one", sweep_dir.string(), old.id);
+    }
+    const std::vector<std::string> diff = train::ConfigDifferences(old.config, it->second->config);
+    if (!diff.empty()) {
+      core::Fail(core::ErrorKind::kUsage,
+                 "{} holds another sweep: run {} had another configuration ({}); give this sweep "
+                 "another --out", sweep_dir.string(), old.id, diff.front());
+    }
+  }
+}
+
+std::vector<std::string> TrainArgs(const SweepRun& run, const RunStatus& status) {
+  constexpr const char* kProgressFlag = "--logging.progress_every_s=";
+  constexpr int kProgressEveryS = 5;
+  std::vector<std::string> args = {"train"};
+  args.insert(args.end(), run.flags.begin(), run.flags.end());
+  const bool has_progress_flag = std::any_of(run.flags.begin(), run.flags.end(),
+                                             [&](const std::string& f) { return f.starts_with(kProgressFlag); });
+  if (!has_progress_flag) args.push_back(fmt::format("{}{}", kProgressFlag, kProgressEveryS));
+  args.push_back(status.run_dir.empty() ? "--resume=auto" : "--resume=" + status.run_dir.string());
+  return args;
 }
 
 std::vector<RunStatus> CurrentStatus(const std::vector<SweepRun>& runs,
@@ -190,6 +258,7 @@ std::vector<RunStatus> CurrentStatus(const std::vector<SweepRun>& runs,
     if (it != recorded.end()) {
       const RunStatus& before = *it->second;
       now.attempts = before.attempts;
+      now.slurm_task = before.slurm_task;
       const bool settled = now.state == RunState::kDone || now.state == RunState::kRunning;
       if (before.state == RunState::kFailed && !settled && !retry_failed) {
         now.state = RunState::kFailed;

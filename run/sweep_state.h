@@ -33,6 +33,7 @@ struct RunStatus {
   std::optional<int> exit_code;   // failed: the exit code (128 + N when killed by signal N)
   std::string error;              // failed: the last error line of its log
   int attempts = 0;               // times this sweep folder started it
+  std::string slurm_task;         // "JOBID_INDEX" of its last submission to Slurm, else ""
 };
 
 // What the run folders under run.seed_dir say about `run` (see the top of this file); kPending
@@ -55,6 +56,31 @@ void WriteManifest(const std::filesystem::path& sweep_dir, const Manifest& manif
 // Reads sweep.json; nullopt when there is none; core::Error(kInputData) naming the file when it
 // is not a complete pbac sweep manifest.
 std::optional<Manifest> ReadManifest(const std::filesystem::path& sweep_dir);
+
+// A sweep folder holds one grid: running it again with more seeds, tasks, algorithms or steps
+// extends it; a grid without one of its runs, or with another configuration for one (up to the
+// resume-changeable keys), is another sweep: core::Error(kUsage), because its results would mix
+// with this one's.
+void RequireSameOrLargerGrid(const Manifest& previous, const std::vector<SweepRun>& runs,
+                             const std::filesystem::path& sweep_dir);
+
+// `pbac train`'s arguments (after the program name) for `run` in its current state: its flags,
+// progress lines every few seconds for the sweep to read (unless the run sets
+// logging.progress_every_s), and --resume: the known folder by path (which also continues a
+// finished run asked for more steps, where --resume auto would start again), else auto.
+std::vector<std::string> TrainArgs(const SweepRun& run, const RunStatus& status);
+
+// The line that starts each attempt in a run's log (and that ends what the last attempt wrote).
+inline constexpr const char* kAttemptHeader = "==== pbac sweep: ";
+
+// What the last attempt in a run's log says: its last progress line ("step N/M (..%), X
+// steps/s") and its last error line.
+struct LogTail {
+  int64_t step = 0;
+  double steps_per_s = 0;
+  std::string error;  // the last "pbac: ..." line, else the last non-empty line
+};
+LogTail ReadLogTail(const std::filesystem::path& log);
 
 // The state of every run now: the folders' (FindRunOnDisk) merged with what `previous` (the
 // manifest read back, matched by run id) recorded: a recorded failure stands unless the folders

@@ -13,7 +13,10 @@ packages=(
   libspdlog-dev libfmt-dev
   librandom123-dev zlib1g-dev  # zlib: CRC-32 of checkpoint sections
   clang libclang-rt-14-dev     # the libFuzzer smoke test (tests/fuzz)
-  libcairo2-dev                # pbac-bench: PNG plots (sweep.png)
+  python3-matplotlib python3-numpy  # figures (pbac::plot runs matplotlib): pbac-bench's sweep.png
+  libboost-dev                 # pbac report: Boost.Math's Student t distribution (t-tests)
+  python3-scipy                # tests: the report's statistics against scipy.stats
+  slurm-wlm munge              # tests: pbac sweep --executor slurm on a real one-node Slurm
 )
 
 missing=()

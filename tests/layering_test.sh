@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Dependency direction: core <- kernels <- agents <- train <- run; core <- vecenv <- train.
+# Dependency direction: core <- kernels <- agents <- train <- run; core <- vecenv <- train;
+# train <- report (train's statistics only); core <- plot (figures: usable by every module above
+# core, depending on none of them).
 # Fails if a module includes a header of a module it must not depend on, or another module's
 # internal/ headers.
 set -u
@@ -14,14 +16,16 @@ check() {  # check <module> <forbidden module...>
     fi
   done
 }
-check core kernels vecenv agents train run apps bench
-check kernels vecenv agents train run apps bench
-check vecenv kernels agents train run apps bench
+check core kernels vecenv plot agents train run report apps bench
+check plot kernels vecenv agents train run report apps bench
+check kernels vecenv agents train run report apps bench
+check vecenv kernels agents train run report apps bench
 # agents/train is the one place where agents and vecenv meet.
-EXCLUDE=train check agents vecenv run apps bench
-check agents/train run apps bench
-check run apps bench
-for module in core kernels vecenv agents train run apps bench tests; do
+EXCLUDE=train check agents vecenv run report apps bench
+check agents/train run report apps bench
+check run report apps bench
+check report run vecenv kernels apps bench
+for module in core kernels vecenv plot agents train run report apps bench tests; do
   [ -d "$root/$module" ] || continue
   if hits=$(grep -rnE '#include "[a-z_]+/internal/' "$root/$module" | grep -v "#include \"$module/internal/"); then
     echo "layering: $module uses another module's internal headers:"; echo "$hits"; status=1
@@ -29,8 +33,8 @@ for module in core kernels vecenv agents train run apps bench tests; do
 done
 # Eigen's GEMM templates are weak symbols: instantiated under two ISA flag sets, the linker may
 # mix them. Only files compiled with -mavx2 -mfma may include Eigen.
-if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' '#include <Eigen/' "$root"/core "$root"/kernels "$root"/vecenv "$root"/agents \
-            "$root"/run "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
+if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' '#include <Eigen/' "$root"/core "$root"/kernels "$root"/vecenv "$root"/plot "$root"/agents \
+            "$root"/run "$root"/report "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
   echo "layering: Eigen included outside the AVX2 translation units:"; echo "$hits"; status=1
 fi
 [ $status -eq 0 ] && echo "layering: ok"

@@ -13,8 +13,8 @@
 
 #include "agents/train/trainer.h"
 #include "agents/update_phases.h"
-#include "bench/plot_png.h"
 #include "core/error.h"
+#include "plot/plot.h"
 
 namespace pbac::app {
 namespace {
@@ -221,17 +221,18 @@ void WriteText(const std::filesystem::path& path, const std::string& text) {
 }
 
 // One panel: throughput against `x_key`, one series per combination of the other swept keys.
-bench::PlotPanel Panel(const std::vector<json>& points, const std::string& x_key,
-                       const std::vector<std::string>& swept) {
+plot::Panel Panel(const std::vector<json>& points, const std::string& x_key,
+                  const std::vector<std::string>& swept) {
   const std::string bench = points[0]["bench"];
   const std::string y_key = ThroughputKey(bench);
-  bench::PlotPanel panel;
+  plot::Panel panel;
+  panel.bounds = plot::Bounds::kErrorBars;
   panel.x_label = Label(x_key);
   panel.y_label = bench == "update" ? "updates/s (median, bars: min..max)"
                                     : "env steps/s (median, bars: min..max)";
   panel.title = (bench == "update" ? "updates/s" : "env steps/s") + std::string(" against ") + Label(x_key);
   std::vector<std::string> order;
-  std::map<std::string, bench::PlotSeries> series;
+  std::map<std::string, plot::Series> series;
   for (const json& pt : points) {
     std::string label;
     for (const auto& k : swept) {
@@ -239,12 +240,12 @@ bench::PlotPanel Panel(const std::vector<json>& points, const std::string& x_key
       label += (label.empty() ? "" : ", ") + k + "=" + Scalar(pt[k]);
     }
     if (!series.count(label)) order.push_back(label);
-    bench::PlotSeries& s = series[label];
+    plot::Series& s = series[label];
     s.label = label;
     s.x.push_back(pt[x_key].get<double>());
     s.y.push_back(pt[y_key]["median"].get<double>());
-    s.y_min.push_back(pt[y_key]["min"].get<double>());
-    s.y_max.push_back(pt[y_key]["max"].get<double>());
+    s.lo.push_back(pt[y_key]["min"].get<double>());
+    s.hi.push_back(pt[y_key]["max"].get<double>());
   }
   for (const auto& label : order) panel.series.push_back(series[label]);
   return panel;
@@ -263,10 +264,14 @@ void WriteSweepFiles(const std::string& dir, const std::vector<json>& points,
   if (points.empty()) return;
   std::vector<std::string> keys = swept;
   if (keys.empty()) keys.push_back("threads");
-  std::vector<bench::PlotPanel> panels = {Panel(points, keys[0], swept)};
+  plot::Figure figure;
+  figure.path = (fs::path(dir) / "sweep.png").string();
+  figure.panels = {Panel(points, keys[0], swept)};
   if (keys[0] != "threads" && std::find(keys.begin(), keys.end(), "threads") != keys.end()) {
-    panels.push_back(Panel(points, "threads", swept));
+    figure.panels.push_back(Panel(points, "threads", swept));
   }
+  figure.width_px = 780 * static_cast<int>(figure.panels.size());
+  figure.height_px = 600;
   const json& p0 = points[0];
   std::string title = fmt::format("pbac-bench sweep --bench {}: {}\n", p0["bench"].get<std::string>(),
                                   p0["env"].get<std::string>());
@@ -276,14 +281,14 @@ void WriteSweepFiles(const std::string& dir, const std::vector<json>& points,
     if (p0[k].is_null() || std::find(swept.begin(), swept.end(), k) != swept.end()) continue;
     fixed += fmt::format("{}{}={}", fixed.empty() ? "" : ", ", k, Scalar(p0[k]));
   }
-  title += fixed;
+  figure.title = title + fixed;
   const json& m = p0["machine"];
-  const std::string footer = fmt::format(
+  figure.footer = fmt::format(
       "{} | {} hw threads | isa {} | {} | Eigen {} | {} | {} {}", m.value("cpu", "?"),
       m.value("hardware_threads", 0), m.value("isa", "?"), m.value("mujoco", "?"),
       m.value("eigen", "?"), m.value("tbb", "?"), m.value("compiler", "?"),
       m.value("build_type", "?"));
-  bench::WritePlotPng((fs::path(dir) / "sweep.png").string(), title, panels, footer);
+  plot::WriteFigures({figure});
 }
 
 }  // namespace pbac::app

@@ -20,7 +20,8 @@ std::string CsvText(const std::vector<nlohmann::json>& points);
 const char* ThroughputKey(const std::string& bench);
 // Writes sweep.json, sweep.csv and sweep.png into `dir` (created if missing); `swept` lists the
 // swept parameters (JSON keys), the first is the x axis of the first panel, and threads (when
-// swept) gets a panel of its own. Throws core::Error(kIo) naming the file on failure.
+// swept) gets a panel of its own (drawn by pbac::plot, i.e. matplotlib). Throws core::Error(kIo)
+// naming the file on failure; sweep.json and sweep.csv are written before the PNG is drawn.
 void WriteSweepFiles(const std::string& dir, const std::vector<nlohmann::json>& points,
                      const std::vector<std::string>& swept);
 

@@ -5,6 +5,7 @@
 //                                      env steps/s
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
 //   pbac sweep [FILE] [--algos ...]    many runs: algorithms x tasks x seeds (apps/pbac/sweep_command.h)
+//   pbac report DIRS... --out DIR      compare runs: tables, statistics, figures
 //   pbac eval --run DIR                re-evaluate a run's final policy
 //   pbac export --run DIR [--out F]    the run's networks as safetensors
 // Errors print one line "pbac: <message>" and exit with the code of their class
@@ -21,6 +22,7 @@
 
 #include "agents/registry.h"
 #include "apps/pbac/model_commands.h"
+#include "apps/pbac/report_command.h"
 #include "apps/pbac/sweep_command.h"
 #include "apps/pbac/train_command.h"
 #include "core/config.h"
@@ -183,7 +185,9 @@ int Main(int argc, char** argv) {
   sweep_cmd->add_option("--set", sweep.set,
                         "KEY=VALUE (fixed) or KEY=V1,V2 (crossed), any pbac train key; repeatable");
   sweep_cmd->add_option("--out", sweep.out, "sweep folder (default sweeps/<file stem or sweep>)");
-  sweep_cmd->add_option("--jobs", sweep.jobs, "runs at once")->check(CLI::Range(1, 1024));
+  CLI::Option* jobs_option =
+      sweep_cmd->add_option("--jobs", sweep.jobs, "runs at once (slurm: the array's %N limit)")
+          ->check(CLI::Range(1, 100000));
   sweep_cmd->add_option("--threads-per-run", sweep.threads_per_run, "system.threads of each run");
   sweep_cmd->add_option("--progress-every", sweep.progress_every_s,
                         "seconds between progress lines when stderr is not a terminal")
@@ -191,6 +195,28 @@ int Main(int argc, char** argv) {
   sweep_cmd->add_flag("--retry-failed", sweep.retry_failed, "run failed runs again");
   sweep_cmd->add_flag("--dry-run", sweep.dry_run, "list the runs and their state; start nothing");
   sweep_cmd->add_option("--status", sweep.status_dir, "show the state of the sweep in DIR");
+  sweep_cmd->add_option("--executor", sweep.executor, "local (this machine) or slurm (sbatch)")
+      ->check(CLI::IsMember({"local", "slurm"}));
+  sweep_cmd->add_option("--partition", sweep.partition, "slurm: partition");
+  sweep_cmd->add_option("--time", sweep.time_limit, "slurm: time limit of each task (e.g. 12:00:00)");
+  sweep_cmd->add_option("--sbatch", sweep.sbatch_lines,
+                        "slurm: an extra #SBATCH option, e.g. --sbatch=--mem=8G (repeatable)");
+
+  app::ReportArgs report;
+  CLI::App* report_cmd = app.add_subcommand(
+      "report", "Compare runs: tables (report.md/.json/.csv), statistics and PNG figures");
+  report_cmd->add_option("dirs", report.inputs, "run or sweep folders (searched for run folders)")
+      ->required();
+  report_cmd->add_option("--out", report.out, "output folder");
+  report_cmd->add_option("--baseline", report.baseline,
+                         "algorithm (or group label) compared against every other");
+  report_cmd->add_option("--reps", report.reps, "bootstrap resamples")->check(CLI::Range(100, 10'000'000));
+  report_cmd->add_option("--seed", report.seed, "seed of the bootstrap resamples");
+  report_cmd->add_option("--threshold", report.thresholds,
+                         "TASK=VALUE: steps-to-solve threshold (overrides the built-in table)");
+  report_cmd->add_option("--score-range", report.score_ranges,
+                         "TASK=LO:HI: normalisation of final returns across tasks");
+  report_cmd->add_flag("!--no-figures", report.figures, "write no PNG figures");
 
   std::string run_dir, out_path;
   int eval_episodes = 0, eval_threads = 0;
@@ -221,7 +247,11 @@ int Main(int argc, char** argv) {
     if (*algorithms_cmd) ListAlgorithms(as_json);
     if (*rollout_cmd) Rollout(rollout);
     if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
-    if (*sweep_cmd) return app::RunSweepCommand(sweep);
+    if (*sweep_cmd) {
+      sweep.jobs_given = jobs_option->count() > 0;
+      return app::RunSweepCommand(sweep);
+    }
+    if (*report_cmd) return app::RunReportCommand(report);
     if (*eval_cmd) return app::RunEvalCommand(run_dir, eval_episodes, eval_threads);
     if (*export_cmd) return app::RunExportCommand(run_dir, out_path);
   } catch (const core::Error& e) {

@@ -4,12 +4,15 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <set>
 
 #include <fmt/format.h>
 
 #include "core/error.h"
 #include "core/parallel.h"
 #include "run/sweep_local.h"
+#include "run/sweep_slurm.h"
 #include "run/sweep_spec.h"
 #include "run/sweep_state.h"
 
@@ -25,19 +28,34 @@ fs::path ThisExecutable() {
   return self;
 }
 
-void PrintTable(const std::vector<run::SweepRun>& runs, const std::vector<run::RunStatus>& status) {
+// One line per run; `queue` (Slurm task -> squeue state) adds a column when not empty.
+void PrintTable(const fs::path& sweep_dir, const std::vector<run::SweepRun>& runs,
+                const std::vector<run::RunStatus>& status,
+                const std::map<std::string, std::string>& queue = {}, bool slurm = false) {
   size_t width = 2;
   for (const run::SweepRun& r : runs) width = std::max(width, r.id.size());
-  std::printf("%-*s  %-9s  %21s  %s\n", static_cast<int>(width), "id", "state", "env steps",
-              "run folder / error");
+  std::printf("%-*s  %-9s  %21s  %s%s\n", static_cast<int>(width), "id", "state", "env steps",
+              slurm ? "slurm task            " : "", "run folder / error");
   for (size_t i = 0; i < runs.size(); ++i) {
     const run::RunStatus& s = status[i];
+    int64_t steps = s.steps;
+    if (s.state != run::RunState::kDone) {
+      steps = std::max(steps, run::ReadLogTail(run::RunLogPath(sweep_dir, runs[i])).step);
+    }
     std::string detail = s.run_dir.string();
-    if (s.state == run::RunState::kFailed) detail = fmt::format("exit {}: {}", s.exit_code.value_or(-1), s.error);
+    if (s.state == run::RunState::kFailed) {
+      detail = s.exit_code ? fmt::format("exit {}: {}", *s.exit_code, s.error) : s.error;
+    }
     if (s.state == run::RunState::kRunning && s.pid > 0) detail += fmt::format(" (pid {})", s.pid);
-    std::printf("%-*s  %-9s  %10lld/%-10lld  %s\n", static_cast<int>(width), runs[i].id.c_str(),
-                std::string(run::RunStateName(s.state)).c_str(), static_cast<long long>(s.steps),
-                static_cast<long long>(runs[i].max_steps), detail.c_str());
+    std::string task;
+    if (slurm) {
+      const auto it = queue.find(s.slurm_task);
+      task = fmt::format("{:<22}", s.slurm_task.empty() ? "-"
+                                   : s.slurm_task + " " + (it == queue.end() ? "ended" : it->second));
+    }
+    std::printf("%-*s  %-9s  %10lld/%-10lld  %s%s\n", static_cast<int>(width), runs[i].id.c_str(),
+                std::string(run::RunStateName(s.state)).c_str(), static_cast<long long>(steps),
+                static_cast<long long>(runs[i].max_steps), task.c_str(), detail.c_str());
   }
 }
 
@@ -47,7 +65,13 @@ int ShowStatus(const fs::path& dir) {
     core::Fail(core::ErrorKind::kUsage, "--status {}: no sweep there (no {})", dir.string(),
                run::ManifestPath(dir).string());
   }
-  PrintTable(manifest->runs, run::CurrentStatus(manifest->runs, manifest, false));
+  const std::vector<run::RunStatus> status = run::CurrentStatus(manifest->runs, manifest, false);
+  std::set<std::string> jobs;
+  for (const run::RunStatus& s : status) {
+    if (!s.slurm_task.empty()) jobs.insert(s.slurm_task.substr(0, s.slurm_task.find('_')));
+  }
+  const std::map<std::string, std::string> queue = run::SlurmQueueStates({jobs.begin(), jobs.end()});
+  PrintTable(dir, manifest->runs, status, queue, !jobs.empty());
   return 0;
 }
 
@@ -65,10 +89,22 @@ int RunSweepCommand(const SweepArgs& args) {
   const std::vector<run::SweepRun> runs = run::ExpandSweep(spec, args.threads_per_run);
   const fs::path out = !args.out.empty() ? fs::path(args.out)
                        : fs::path("sweeps") / (args.file.empty() ? "sweep" : fs::path(args.file).stem());
+  if (args.executor == "slurm") {
+    run::SlurmOptions options{.pbac = ThisExecutable(),
+                              .sweep_dir = out,
+                              .jobs = args.jobs_given ? args.jobs : 0,
+                              .threads_per_run = args.threads_per_run,
+                              .partition = args.partition,
+                              .time_limit = args.time_limit,
+                              .sbatch_lines = args.sbatch_lines,
+                              .retry_failed = args.retry_failed,
+                              .dry_run = args.dry_run};
+    return run::SubmitSweepToSlurm(spec.ToJson(), runs, options);
+  }
   if (args.dry_run) {
     const std::optional<run::Manifest> previous = run::ReadManifest(out);
     std::printf("sweep %s: %zu runs (nothing is started or written)\n", out.string().c_str(), runs.size());
-    PrintTable(runs, run::CurrentStatus(runs, previous, args.retry_failed));
+    PrintTable(out, runs, run::CurrentStatus(runs, previous, args.retry_failed));
     return 0;
   }
   run::LocalOptions options{.pbac = ThisExecutable(),

@@ -27,6 +27,8 @@
 #include "core/settings.h"
 #include "core/signals.h"
 #include "core/strings.h"
+#include "report/report.h"
+#include "report/run_data.h"
 #include "vecenv/mujoco_model.h"
 #include "vecenv/registry.h"
 
@@ -305,6 +307,11 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   train::ExportAgent(trainer.agent(), writer->dir() / "final_model.safetensors",
                     {{"env", run.env_name}, {"algo", run.model_name}});
   const nlohmann::json summary = writer->Finish(result);
+  try {  // a figure is a convenience: a machine without matplotlib still finishes the run
+    report::WriteRunCurves(report::ReadRun(writer->dir()), writer->dir() / "curves.png");
+  } catch (const core::Error& e) {
+    std::fprintf(stderr, "pbac train: warning: curves.png not drawn: %s\n", e.what());
+  }
   std::printf("%s\n", summary.dump(2).c_str());
   std::printf("run folder: %s\n", writer->dir().string().c_str());
   return 0;

@@ -4,3 +4,7 @@ pbac_add_test(run_sweep_spec_test SRCS sweep_spec_test.cc DEPS pbac::run LABELS 
 add_test(NAME run_sweep_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.sh $<TARGET_FILE:pbac>)
 set_tests_properties(run_sweep_test PROPERTIES LABELS run TIMEOUT 600)
+# pbac sweep --executor slurm on a real one-node Slurm started by the test (slurm-wlm, munge).
+add_test(NAME run_slurm_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh $<TARGET_FILE:pbac>)
+set_tests_properties(run_slurm_test PROPERTIES LABELS run TIMEOUT 600 RUN_SERIAL TRUE)

@@ -2,6 +2,7 @@
 # `pbac sweep` end to end with real `pbac train` processes on pendulum (issue: the research loop):
 #   1. a 2 algorithms x 2 seeds sweep at --jobs 2: every run done, the manifest says so, and a
 #      run's metrics.jsonl / eval.csv are byte-identical to the same `pbac train` run by hand;
+#      a finished run leaves curves.png (and finishes without it when matplotlib is missing);
 #   2. the same sweep again starts nothing and changes no run folder;
 #   3. a sweep stopped by SIGTERM leaves resumable runs (never "running"), and the same command
 #      finishes them, byte-identical to uninterrupted runs;
@@ -48,13 +49,25 @@ for id in pendulum/sac/seed_001 pendulum/td3/seed_002; do
   [ -f "$dir/summary.json" ] || fail "sweep 1: $id has no summary.json in '$dir'"
   [ -f "$tmp/s1/logs/${id//\//__}.log" ] || fail "sweep 1: no log for $id"
 done
-"$pbac" train --model.name sac --env-id pendulum --seed 1 --total-timesteps 900 "${train_flags[@]}" \
-  --logging.result_path "$tmp/by_hand" --logging.progress=false >/dev/null 2>&1 || fail "the run by hand"
-hand=$(ls -d "$tmp"/by_hand/pendulum/sac/seed_001/*/)
+same_as_by_hand() {  # same_as_by_hand <manifest> <seed> <steps> <what>: pendulum/sac run by hand
+  local root="$tmp/by_hand_$2_$3" seed; seed=$(printf %03d "$2")
+  "$pbac" train --model.name sac --env-id pendulum --seed "$2" --total-timesteps "$3" "${train_flags[@]}" \
+    --logging.result_path "$root" --logging.progress=false >/dev/null 2>&1 || fail "$4: the run by hand"
+  local hand swept; hand=$(ls -d "$root"/pendulum/sac/seed_$seed/*/)
+  swept=$(run_field "$1" "pendulum/sac/seed_$seed" run_dir)
+  for f in metrics.jsonl eval.csv; do
+    cmp -s "$hand/$f" "$swept/$f" || fail "$4: $f differs from the same run by hand"
+  done
+}
+same_as_by_hand "$m" 1 900 "sweep 1"
 swept=$(run_field "$m" pendulum/sac/seed_001 run_dir)
-for f in metrics.jsonl eval.csv; do
-  cmp -s "$hand/$f" "$swept/$f" || fail "sweep 1: $f differs from the same run by hand"
-done
+[ "$(head -c 8 "$swept/curves.png" | od -An -tx1 | tr -d ' ')" = 89504e470d0a1a0a ] \
+  || fail "sweep 1: the finished run has no curves.png"
+# Without matplotlib a run still finishes (exit 0): curves.png is a convenience, not a result.
+out=$(PBAC_PYTHON=/nonexistent "$pbac" train --model.name sac --env-id pendulum --total-timesteps 300 \
+  "${train_flags[@]}" --logging.result_path "$tmp/nofig" --logging.progress=false 2>&1); rc=$?
+[ "$rc" = 0 ] && grep -q "warning: curves.png not drawn: cannot draw figures: matplotlib" <<<"$out" \
+  || fail "a run without matplotlib: exit $rc: $out"
 
 # 2. Idempotent: nothing starts, no folder changes.
 before=$(find "$tmp/runs" -type f -newer "$m" | wc -l)
@@ -85,13 +98,7 @@ grep -q "stopped: run the same command again" "$tmp/s3.err" || fail "sweep 3: no
 "$pbac" sweep "${long[@]}" >/dev/null 2>"$tmp/s3b.err" || fail "sweep 3 continued: exit $? ($(tail -1 "$tmp/s3b.err"))"
 [ "$(state_count "$m3" done)" = 2 ] || fail "sweep 3 continued: not every run done"
 grep -q "resuming" "$tmp"/s3/logs/pendulum__sac__seed_00*.log || fail "sweep 3: no run was resumed"
-"$pbac" train --model.name sac --env-id pendulum --seed 2 --total-timesteps 6000 "${train_flags[@]}" \
-  --logging.result_path "$tmp/by_hand3" --logging.progress=false >/dev/null 2>&1 || fail "run 3 by hand"
-hand=$(ls -d "$tmp"/by_hand3/pendulum/sac/seed_002/*/)
-swept=$(run_field "$m3" pendulum/sac/seed_002 run_dir)
-for f in metrics.jsonl eval.csv; do
-  cmp -s "$hand/$f" "$swept/$f" || fail "sweep 3: $f of the stopped and continued run differs"
-done
+same_as_by_hand "$m3" 2 6000 "sweep 3 (stopped and continued)"
 
 # 4. A run killed by SIGKILL fails; it is retried only when asked.
 kill_grid=(--algos td3 --envs pendulum --seeds 5 --set training.max_steps=20000 "${small[@]}"

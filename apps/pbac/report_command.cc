@@ -1,0 +1,79 @@
+#include "apps/pbac/report_command.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "report/report.h"
+#include "report/run_data.h"
+
+namespace pbac::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+double ParseValue(std::string_view text, std::string_view flag, std::string_view whole) {
+  double v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size() || !std::isfinite(v)) {
+    core::Fail(core::ErrorKind::kUsage, "{} {}: \"{}\" is not a finite number", flag, whole, text);
+  }
+  return v;
+}
+
+// "TASK=REST" -> (TASK, REST).
+std::pair<std::string, std::string> SplitTask(const std::string& text, std::string_view flag,
+                                              std::string_view form) {
+  const size_t eq = text.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) {
+    core::Fail(core::ErrorKind::kUsage, "{} {}: expected {}", flag, text, form);
+  }
+  return {text.substr(0, eq), text.substr(eq + 1)};
+}
+
+}  // namespace
+
+int RunReportCommand(const ReportArgs& args) {
+  report::ReportOptions options;
+  options.baseline = args.baseline;
+  options.reps = args.reps;
+  options.seed = args.seed;
+  for (const std::string& t : args.thresholds) {
+    const auto [task, value] = SplitTask(t, "--threshold", "TASK=VALUE");
+    options.thresholds[task] = ParseValue(value, "--threshold", t);
+  }
+  for (const std::string& r : args.score_ranges) {
+    const auto [task, range] = SplitTask(r, "--score-range", "TASK=LO:HI");
+    const size_t colon = range.find(':');
+    if (colon == std::string::npos) core::Fail(core::ErrorKind::kUsage, "--score-range {}: expected TASK=LO:HI", r);
+    const double lo = ParseValue(range.substr(0, colon), "--score-range", r);
+    const double hi = ParseValue(range.substr(colon + 1), "--score-range", r);
+    if (!(hi > lo)) core::Fail(core::ErrorKind::kUsage, "--score-range {}: expected LO < HI", r);
+    options.score_ranges[task] = {lo, hi};
+  }
+  std::vector<fs::path> roots(args.inputs.begin(), args.inputs.end());
+  const std::vector<fs::path> dirs = report::FindRunFolders(roots);
+  if (dirs.empty()) {
+    std::string given;
+    for (const std::string& i : args.inputs) given += (given.empty() ? "" : ", ") + i;
+    core::Fail(core::ErrorKind::kInputData,
+               "no run folders in {} (a run folder holds config.json and eval.csv, as pbac train "
+               "writes it)", given);
+  }
+  std::vector<report::RunData> runs;
+  for (const fs::path& d : dirs) runs.push_back(report::ReadRun(d));
+  const nlohmann::json r = report::BuildReport(runs, options);
+  if (!r["unfinished"].empty()) {
+    std::fprintf(stderr, "pbac report: %zu unfinished run(s) left out of the statistics and listed "
+                 "in the report\n", r["unfinished"].size());
+  }
+  report::WriteReport(r, args.out, args.figures);
+  std::printf("pbac report: %zu runs in %zu groups on %zu task(s) -> %s\n", runs.size() - r["unfinished"].size(),
+              r["groups"].size(), r["tasks"].size(), (fs::path(args.out) / "report.md").string().c_str());
+  return 0;
+}
+
+}  // namespace pbac::app

@@ -1,0 +1,179 @@
+#include "report/run_data.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "report/statistics.h"
+
+namespace pbac::report {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json ReadJsonFile(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) core::Fail(core::ErrorKind::kInputData, "{}: cannot read it", path.string());
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) core::Fail(core::ErrorKind::kInputData, "{}: not valid JSON", path.string());
+  return j;
+}
+
+template <typename T>
+T Get(const nlohmann::json& j, const char* section, const char* key, const fs::path& file) {
+  if (!j.contains(section) || !j[section].is_object() || !j[section].contains(key)) {
+    core::Fail(core::ErrorKind::kInputData, "{}: no {}.{} in its config", file.string(), section, key);
+  }
+  try {
+    return j[section][key].get<T>();
+  } catch (const nlohmann::json::exception&) {
+    core::Fail(core::ErrorKind::kInputData, "{}: {}.{} = {} has the wrong type", file.string(),
+               section, key, j[section][key].dump());
+  }
+}
+
+double ParseNumber(std::string_view text, const fs::path& file, int64_t line, const char* what) {
+  if (text == "nan" || text == "-nan" || text == "inf" || text == "-inf") {
+    core::Fail(core::ErrorKind::kNumerical, "{}:{}: the {} is {}: the run diverged", file.string(),
+               line, what, text);
+  }
+  double value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size() || !std::isfinite(value)) {
+    core::Fail(core::ErrorKind::kInputData, "{}:{}: the {} \"{}\" is not a number", file.string(),
+               line, what, text);
+  }
+  return value;
+}
+
+}  // namespace
+
+std::vector<fs::path> FindRunFolders(const std::vector<fs::path>& roots) {
+  std::set<fs::path> found;
+  for (const fs::path& root : roots) {
+    std::error_code ec;
+    if (!fs::is_directory(root, ec)) {
+      core::Fail(core::ErrorKind::kUsage, "{} is not a folder (expected run or sweep folders)",
+                 root.string());
+    }
+    if (fs::exists(root / "config.json")) {
+      found.insert(fs::weakly_canonical(root));
+      continue;
+    }
+    fs::recursive_directory_iterator it(root, fs::directory_options::skip_permission_denied, ec), end;
+    for (; it != end; it.increment(ec)) {
+      if (ec) break;
+      if (!it->is_directory(ec)) continue;
+      const std::string name = it->path().filename().string();
+      if (name == "checkpoints" || name == "logs") {
+        it.disable_recursion_pending();
+        continue;
+      }
+      if (fs::exists(it->path() / "config.json")) {
+        found.insert(fs::weakly_canonical(it->path()));
+        it.disable_recursion_pending();
+      }
+    }
+  }
+  return {found.begin(), found.end()};
+}
+
+RunData ReadRun(const fs::path& dir) {
+  RunData r;
+  r.dir = dir;
+  const fs::path config_path = dir / "config.json";
+  const nlohmann::json file = ReadJsonFile(config_path);
+  if (!file.is_object() || !file.contains("config") || !file["config"].is_object()) {
+    core::Fail(core::ErrorKind::kInputData, "{}: not a pbac run config (no \"config\" object)",
+               config_path.string());
+  }
+  r.config = file["config"];
+  r.env = Get<std::string>(r.config, "env", "name", config_path);
+  r.algo = Get<std::string>(r.config, "model", "name", config_path);
+  r.seed = Get<int64_t>(r.config, "system", "seed", config_path);
+  r.max_steps = Get<int64_t>(r.config, "training", "max_steps", config_path);
+  // A folder in the standard layout ({env}/{algo}/seed_NNN/{run_id}) must hold what its path says:
+  // a moved or copied folder would otherwise be compared under another task's name.
+  const fs::path seed_dir = fs::absolute(dir).lexically_normal().parent_path();
+  if (seed_dir.filename().string().starts_with("seed_")) {
+    const std::string path_algo = seed_dir.parent_path().filename().string();
+    const std::string path_env = seed_dir.parent_path().parent_path().filename().string();
+    const std::string path_seed = fmt::format("seed_{:03d}", r.seed);
+    if (path_env != r.env || path_algo != r.algo || seed_dir.filename().string() != path_seed) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "run folder {} is filed under {}/{}/{} but its config.json is task {}, algorithm "
+                 "{}, seed {}: move it back or report it from its own folder",
+                 dir.string(), path_env, path_algo, seed_dir.filename().string(), r.env, r.algo, r.seed);
+    }
+  }
+  r.group_config = r.config;
+  r.group_config["system"].erase("seed");
+  r.group_config["system"].erase("threads");
+  r.group_config.erase("logging");
+
+  const fs::path eval_path = dir / "eval.csv";
+  std::ifstream in(eval_path);
+  if (!in) core::Fail(core::ErrorKind::kInputData, "{}: cannot read it", eval_path.string());
+  std::string line;
+  int64_t number = 0;
+  std::vector<double> returns;  // of the evaluation being read
+  const auto close_evaluation = [&] {
+    if (returns.empty()) return;
+    r.eval_means.push_back(Mean(returns));
+    r.eval_mins.push_back(*std::min_element(returns.begin(), returns.end()));
+    r.eval_maxs.push_back(*std::max_element(returns.begin(), returns.end()));
+    returns.clear();
+  };
+  while (std::getline(in, line)) {
+    ++number;
+    if (number == 1) {
+      if (line != "step,episode,return,length") {
+        core::Fail(core::ErrorKind::kInputData, "{}:1: expected the header step,episode,return,length",
+                   eval_path.string());
+      }
+      continue;
+    }
+    std::vector<std::string_view> fields;
+    std::string_view rest(line);
+    for (size_t comma; (comma = rest.find(',')) != std::string_view::npos; rest.remove_prefix(comma + 1)) {
+      fields.push_back(rest.substr(0, comma));
+    }
+    fields.push_back(rest);
+    if (fields.size() != 4) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: expected 4 fields (step,episode,return,length), "
+                 "found {}", eval_path.string(), number, fields.size());
+    }
+    const double step = ParseNumber(fields[0], eval_path, number, "step");
+    const double ret = ParseNumber(fields[2], eval_path, number, "return");
+    if (r.eval_steps.empty() || step != r.eval_steps.back()) {
+      if (!r.eval_steps.empty() && step < r.eval_steps.back()) {
+        core::Fail(core::ErrorKind::kInputData, "{}:{}: step {} comes after step {}",
+                   eval_path.string(), number, step, r.eval_steps.back());
+      }
+      close_evaluation();
+      r.eval_steps.push_back(step);
+    }
+    returns.push_back(ret);
+  }
+  close_evaluation();
+  if (r.eval_steps.empty()) {
+    core::Fail(core::ErrorKind::kInputData, "run {} has no evaluations (eval.csv has no rows)",
+               dir.string());
+  }
+  if (fs::exists(dir / "summary.json")) {
+    const nlohmann::json summary = ReadJsonFile(dir / "summary.json");
+    if (!summary.is_object() || !summary.contains("env_steps")) {
+      core::Fail(core::ErrorKind::kInputData, "{}: not a pbac run summary (no env_steps)",
+                 (dir / "summary.json").string());
+    }
+    r.finished = true;
+  }
+  return r;
+}
+
+}  // namespace pbac::report

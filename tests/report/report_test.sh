@@ -1,0 +1,135 @@
+#!/usr/bin/env bash
+# `pbac report` over a tiny real sweep (pendulum, sac and td3 x 3 seeds): every file is written,
+# each PNG is a PNG of the expected size, and the numbers in report.json are recomputed
+# independently from the runs' eval.csv with numpy and scipy (final return, AULC, IQM, the
+# paired one-sided t-test). Then bad inputs, each with its message and exit code.
+# Usage: report_test.sh PATH_TO_PBAC PYTHON
+set -u
+pbac=$(readlink -f "$1")
+python="$2"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cd "$tmp" || exit 1
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+"$pbac" sweep --algos sac,td3 --envs pendulum --seeds 1-3 --set training.max_steps=800 \
+  --set training.warmup_steps=100 --set training.eval_frequency=200 --set training.eval_episodes=3 \
+  --set model.actor_hidden_dim=16 --set model.critic_hidden_dim=16 --set logging.result_path="$tmp/runs" \
+  --jobs 2 --out "$tmp/sweep" >/dev/null 2>"$tmp/sweep.err" || { echo "sweep failed: $(tail -3 "$tmp/sweep.err")"; exit 1; }
+
+"$pbac" report "$tmp/runs" --out "$tmp/r" --baseline sac --reps 2000 >"$tmp/r.out" 2>&1 \
+  || fail "report: exit $? ($(cat "$tmp/r.out"))"
+for f in report.md report.json report.csv comparisons.csv curves_pendulum.png aggregate.png; do
+  [ -s "$tmp/r/$f" ] || fail "report wrote no $f"
+done
+"$python" - "$tmp/r" "$tmp/runs" <<'PY' || fail "report.json does not match the independent computation"
+import csv, glob, json, os, struct, sys
+import numpy as np
+from scipy import stats
+
+out, runs = sys.argv[1], sys.argv[2]
+def png_size(path):
+    with open(path, "rb") as f:
+        head = f.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    assert head[12:16] == b"IHDR", f"{path} has no IHDR first"
+    return struct.unpack(">II", head[16:24])
+assert png_size(os.path.join(out, "curves_pendulum.png")) == (1200, 800), png_size(os.path.join(out, "curves_pendulum.png"))
+assert png_size(os.path.join(out, "aggregate.png")) == (1400, 700)
+
+def curve(run_dir):
+    by_step = {}
+    with open(os.path.join(run_dir, "eval.csv")) as f:
+        for row in csv.DictReader(f):
+            by_step.setdefault(float(row["step"]), []).append(float(row["return"]))
+    steps = sorted(by_step)
+    return np.array(steps), np.array([np.mean(by_step[s]) for s in steps])
+
+report = json.load(open(os.path.join(out, "report.json")))
+finals, aulcs = {}, {}
+for algo in ("sac", "td3"):
+    for seed in (1, 2, 3):
+        (d,) = glob.glob(os.path.join(runs, "pendulum", algo, f"seed_{seed:03d}", "*"))
+        x, y = curve(d)
+        finals.setdefault(algo, []).append(y[-1])
+        aulcs.setdefault(algo, []).append(np.trapz(y, x) / (x[-1] - x[0]))
+groups = {g["label"]: g for g in report["groups"]}
+assert sorted(groups) == ["sac", "td3"], sorted(groups)
+for algo in ("sac", "td3"):
+    g = groups[algo]
+    assert g["seeds"] == [1, 2, 3], g["seeds"]
+    np.testing.assert_allclose(g["final"]["values"], finals[algo], rtol=1e-12)
+    np.testing.assert_allclose(g["aulc"]["values"], aulcs[algo], rtol=1e-9)
+    np.testing.assert_allclose(g["final"]["iqm"], stats.trim_mean(finals[algo], 0.25), rtol=1e-12)
+    np.testing.assert_allclose(g["final"]["std"], np.std(finals[algo], ddof=1), rtol=1e-9)
+    lo, hi = g["final"]["ci"]
+    assert min(finals[algo]) <= lo <= hi <= max(finals[algo]), (lo, hi)
+    assert len(g["curve"]["steps"]) == 5, g["curve"]["steps"]
+(c,) = report["comparisons"]
+assert (c["baseline"], c["other"], c["test"], c["n"]) == ("sac", "td3", "paired", 3), c
+want = stats.ttest_rel(finals["sac"], finals["td3"], alternative="greater")
+np.testing.assert_allclose([c["final"]["t"], c["final"]["p"]], [want.statistic, want.pvalue], rtol=1e-9)
+want = stats.ttest_rel(aulcs["sac"], aulcs["td3"], alternative="greater")
+np.testing.assert_allclose([c["aulc"]["t"], c["aulc"]["p"]], [want.statistic, want.pvalue], rtol=1e-9)
+u = stats.mannwhitneyu(finals["sac"], finals["td3"]).statistic / 9
+np.testing.assert_allclose(c["probability_of_improvement"]["value"], u, rtol=1e-12)
+assert report["bootstrap"]["reps"] == 2000
+rows = list(csv.DictReader(open(os.path.join(out, "report.csv"))))
+assert [r["label"] for r in rows] == ["sac", "td3"], rows
+PY
+grep -q "| sac > td3 | paired t | 3 |" "$tmp/r/report.md" || fail "report.md has no comparison row: $(cat "$tmp/r/report.md")"
+grep -q "2000 resamples" "$tmp/r/report.md" || fail "report.md does not print the resample count"
+# The same seed gives the same report.
+"$pbac" report "$tmp/runs" --out "$tmp/r2" --baseline sac --reps 2000 >/dev/null 2>&1 || fail "second report"
+cmp -s "$tmp/r/report.json" "$tmp/r2/report.json" || fail "two reports of the same runs differ"
+
+expect() {  # expect <exit code> <text> <pbac report args...>
+  local code=$1 want=$2; shift 2
+  err=$("$pbac" report "$@" 2>&1 >/dev/null); rc=$?
+  [ "$rc" = "$code" ] && grep -q -- "$want" <<<"$err" || fail "report $*: exit $rc (want $code, '$want'): $err"
+}
+mkdir -p "$tmp/empty"
+expect 3 "no run folders in" "$tmp/empty" --out "$tmp/x"
+expect 2 "is not a folder" "$tmp/nowhere" --out "$tmp/x"
+expect 2 "expected TASK=VALUE" "$tmp/runs" --threshold pendulum --out "$tmp/x"
+expect 2 "is not a finite number" "$tmp/runs" --threshold pendulum=abc --out "$tmp/x"
+expect 2 "expected LO < HI" "$tmp/runs" --score-range pendulum=1:0 --out "$tmp/x"
+
+# A run filed under another task's name.
+mkdir -p "$tmp/moved/cartpole-swingup/sac/seed_001"
+cp -r "$(ls -d "$tmp"/runs/pendulum/sac/seed_001/*)" "$tmp/moved/cartpole-swingup/sac/seed_001/"
+expect 3 "is filed under cartpole-swingup/sac/seed_001 but its config.json is task pendulum" "$tmp/moved" --out "$tmp/x"
+
+# The same seed twice in one group.
+cp -r "$tmp/runs" "$tmp/dup"
+cp -r "$(ls -d "$tmp"/dup/pendulum/td3/seed_002/*)" "$tmp/dup/pendulum/td3/seed_002/20990101-000000-copy"
+expect 3 "are both seed 2 of td3 on pendulum" "$tmp/dup" --out "$tmp/x"
+
+# A run without evaluations, and one whose return is not finite.
+cp -r "$tmp/runs" "$tmp/noeval"
+head -1 "$(ls "$tmp"/noeval/pendulum/sac/seed_003/*/eval.csv)" >"$tmp/h" && mv "$tmp/h" "$(ls "$tmp"/noeval/pendulum/sac/seed_003/*/eval.csv)"
+expect 3 "has no evaluations" "$tmp/noeval" --out "$tmp/x"
+cp -r "$tmp/runs" "$tmp/nan"
+f=$(ls "$tmp"/nan/pendulum/td3/seed_001/*/eval.csv)
+sed -i '3s/,[^,]*,\([^,]*\)$/,nan,\1/' "$f"
+expect 5 "the return is nan: the run diverged" "$tmp/nan" --out "$tmp/x"
+
+# Finished and unfinished runs: the unfinished one is listed, never silently dropped.
+cp -r "$tmp/runs" "$tmp/mixed"
+rm "$(ls "$tmp"/mixed/pendulum/td3/seed_003/*/summary.json)"
+"$pbac" report "$tmp/mixed" --out "$tmp/m" --baseline sac --reps 500 >/dev/null 2>"$tmp/m.err" || fail "mixed report: exit $?"
+grep -q "1 unfinished run(s) left out" "$tmp/m.err" || fail "mixed report: no unfinished note: $(cat "$tmp/m.err")"
+grep -q "## Unfinished runs" "$tmp/m/report.md" && grep -q "seed_003" "$tmp/m/report.md" \
+  || fail "mixed report: report.md does not list the unfinished run"
+"$python" -c "
+import json, sys
+r = json.load(open(sys.argv[1]))
+g = {x['label']: x for x in r['groups']}
+assert g['td3']['seeds'] == [1, 2] and len(r['unfinished']) == 1, (g['td3']['seeds'], r['unfinished'])
+" "$tmp/m/report.json" || fail "mixed report: the unfinished run is not kept apart"
+rm "$tmp"/mixed/pendulum/*/seed_*/*/summary.json
+expect 3 "no finished run among the 6 run folder(s) given (6 unfinished" "$tmp/mixed" --out "$tmp/x"
+
+if [ "$failures" -ne 0 ]; then echo "$failures check(s) failed"; exit 1; fi
+echo "report_test: ok"
