@@ -4,7 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
-#include <set>
+#include <map>
 
 #include <fmt/format.h>
 
@@ -54,7 +54,10 @@ double ParseNumber(std::string_view text, const fs::path& file, int64_t line, co
 }  // namespace
 
 std::vector<fs::path> FindRunFolders(const std::vector<fs::path>& roots) {
-  std::set<fs::path> found;
+  // Keyed by the canonical path (a folder reached twice is one run), kept as found (the report
+  // names folders as the user gave them, not by absolute paths of this machine).
+  std::map<fs::path, fs::path> found;
+  const auto add = [&](const fs::path& dir) { found.emplace(fs::weakly_canonical(dir), dir.lexically_normal()); };
   for (const fs::path& root : roots) {
     std::error_code ec;
     if (!fs::is_directory(root, ec)) {
@@ -62,7 +65,7 @@ std::vector<fs::path> FindRunFolders(const std::vector<fs::path>& roots) {
                  root.string());
     }
     if (fs::exists(root / "config.json")) {
-      found.insert(fs::weakly_canonical(root));
+      add(root);
       continue;
     }
     fs::recursive_directory_iterator it(root, fs::directory_options::skip_permission_denied, ec), end;
@@ -75,12 +78,14 @@ std::vector<fs::path> FindRunFolders(const std::vector<fs::path>& roots) {
         continue;
       }
       if (fs::exists(it->path() / "config.json")) {
-        found.insert(fs::weakly_canonical(it->path()));
+        add(it->path());
         it.disable_recursion_pending();
       }
     }
   }
-  return {found.begin(), found.end()};
+  std::vector<fs::path> dirs;
+  for (const auto& [canonical, as_found] : found) dirs.push_back(as_found);
+  return dirs;
 }
 
 RunData ReadRun(const fs::path& dir) {

@@ -28,8 +28,9 @@ struct RunData {
   std::vector<double> eval_mins, eval_maxs;  // and the lowest and highest episode return
 };
 
-// Run folders (a folder holding config.json) under each root, or the root itself; sorted,
-// without repeats; checkpoints/ and logs/ are not searched.
+// Run folders (a folder holding config.json) under each root, or the root itself, as paths below
+// the roots given; without repeats (by canonical path), in canonical-path order; checkpoints/
+// and logs/ are not searched.
 std::vector<std::filesystem::path> FindRunFolders(const std::vector<std::filesystem::path>& roots);
 
 // Reads one run folder (see the top of this file): core::Error(kInputData) or kNumerical naming

@@ -12,3 +12,7 @@ target_compile_definitions(report_statistics_test PRIVATE
 add_test(NAME report_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/report_test.sh $<TARGET_FILE:pbac> ${PBAC_TEST_PYTHON})
 set_tests_properties(report_test PROPERTIES LABELS report TIMEOUT 300)
+# The committed results (results/NAME/) regenerate from their runs' small files.
+add_test(NAME report_results_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/results_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE:pbac>)
+set_tests_properties(report_results_test PROPERTIES LABELS report TIMEOUT 300)
