@@ -1,4 +1,4 @@
-// Small string helpers for error messages.
+// Small string helpers for error messages and command lines.
 #pragma once
 
 #include <string>
@@ -13,5 +13,8 @@ int EditDistance(std::string_view a, std::string_view b);
 std::string ClosestMatch(std::string_view word, const std::vector<std::string>& candidates);
 // "a, b, c"
 std::string JoinComma(const std::vector<std::string>& items);
+// `word` as a POSIX shell reads it back: as it is when it holds only characters the shell never
+// treats specially (letters, digits, -_./=:,+@%), else single-quoted ('it'\''s').
+std::string ShellQuote(std::string_view word);
 
 }  // namespace pbac::core

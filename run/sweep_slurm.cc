@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/strings.h"
 #include "run/sweep_state.h"
 
 namespace pbac::run {
@@ -71,19 +72,6 @@ std::string LastLine(const std::string& text) {
     if (!line.empty()) last = line;
   }
   return last;
-}
-
-std::string ShellQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  out += '\'';
-  return out;
 }
 
 std::string JobOf(const std::string& task) { return task.substr(0, task.find('_')); }
@@ -193,17 +181,17 @@ int SubmitSweepToSlurm(const nlohmann::json& spec, const std::vector<SweepRun>& 
     std::string quoted;
     for (const std::string& a : args) {
       if (!quoted.empty()) quoted += ' ';
-      quoted += ShellQuote(a);
+      quoted += core::ShellQuote(a);
     }
     text += fmt::format("  {}) log={}; args=({}) ;;  # {}\n", k,
-                        ShellQuote(fs::absolute(RunLogPath(o.sweep_dir, runs[i])).lexically_normal().string()),
+                        core::ShellQuote(fs::absolute(RunLogPath(o.sweep_dir, runs[i])).lexically_normal().string()),
                         quoted, runs[i].id);
   }
   text += "  *) echo \"pbac sweep: no run for array task $SLURM_ARRAY_TASK_ID\" >&2; exit 2 ;;\nesac\n";
   text += "mkdir -p \"$(dirname \"$log\")\"\n";
   text += fmt::format("echo \"{}$(date -u +%FT%TZ) slurm task ${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}} "
                       "restart ${{SLURM_RESTART_COUNT:-0}}\" >> \"$log\"\n", kAttemptHeader);
-  text += fmt::format("exec {} \"${{args[@]}}\" >> \"$log\" 2>&1\n", ShellQuote(o.pbac.string()));
+  text += fmt::format("exec {} \"${{args[@]}}\" >> \"$log\" 2>&1\n", core::ShellQuote(o.pbac.string()));
   WriteScript(script, text);
   fs::create_directories(sweep_dir / "logs", ec);  // Slurm opens --output there before the task runs
   if (ec) core::Fail(core::ErrorKind::kIo, "cannot create {}: {}", (sweep_dir / "logs").string(), ec.message());

@@ -7,7 +7,7 @@ add_test(NAME layering_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_te
 add_subdirectory(train)
 add_subdirectory(run)
 add_subdirectory(report)
-add_test(NAME apps_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps_cli_test.sh $<TARGET_FILE:pbac>)
+add_test(NAME apps_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps_cli_test.sh $<TARGET_FILE:pbac> ${PROJECT_SOURCE_DIR})
 add_subdirectory(bench)
 add_test(NAME pbac_bench_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench/pbac_bench_cli_test.sh $<TARGET_FILE:pbac-bench>)
 set_tests_properties(pbac_bench_cli_test PROPERTIES LABELS bench TIMEOUT 120)

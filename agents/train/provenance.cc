@@ -1,9 +1,13 @@
 #include "agents/train/provenance.h"
 
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include "core/cpu_features.h"
+#include "git_info.h"  // generated: PBAC_GIT_COMMIT, PBAC_GIT_DIRTY
 #include "core/parallel.h"
+#include "core/strings.h"
 #include "vecenv/mujoco_model.h"
 
 #ifndef PBAC_BUILD_TYPE
@@ -29,6 +33,27 @@ std::string Compiler() {
 #endif
 }
 
+// This process's command line as a shell would take it back (core::ShellQuote). Empty when /proc
+// is not there.
+std::string CommandLine() {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  const std::string raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string line, arg;
+  const auto flush = [&] {
+    if (!line.empty()) line += ' ';
+    line += core::ShellQuote(arg);
+    arg.clear();
+  };
+  for (char c : raw) {
+    if (c == '\0') {
+      flush();
+    } else {
+      arg += c;
+    }
+  }
+  return line;
+}
+
 }  // namespace
 
 nlohmann::json Provenance(int threads) {
@@ -42,7 +67,11 @@ nlohmann::json Provenance(int threads) {
           {"cpu", std::string(core::CpuModelName())},
           {"isa", std::string(core::IsaName(core::ActiveIsa()))},
           {"hardware_threads", core::ThreadPool::HardwareConcurrency()},
-          {"threads", threads}};
+          {"threads", threads},
+          {"command_line", CommandLine()},
+          {"git", std::string(PBAC_GIT_COMMIT).empty()
+                      ? nlohmann::json(nullptr)
+                      : nlohmann::json{{"commit", PBAC_GIT_COMMIT}, {"dirty", PBAC_GIT_DIRTY}}}};
 }
 
 }  // namespace pbac::train

@@ -91,24 +91,44 @@ nlohmann::json ReadRunConfig(const fs::path& dir) {
   return j["config"];
 }
 
-std::optional<fs::path> FindResumableRun(const fs::path& seed_dir, const nlohmann::json& config) {
+namespace {
+
+// The run folders under seed_dir with this config, newest first (run ids start with the UTC
+// time). Unreadable or foreign folders are skipped.
+std::vector<fs::path> RunsWithConfig(const fs::path& seed_dir, const nlohmann::json& config) {
   std::vector<fs::path> runs;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(seed_dir, ec)) {
-    if (entry.is_directory()) runs.push_back(entry.path());
+    if (!entry.is_directory()) continue;
+    try {
+      if (ConfigDifferences(ReadRunConfig(entry.path()), config).empty()) runs.push_back(entry.path());
+    } catch (const core::Error&) {
+    }
   }
-  // run ids start with the UTC time: newest first.
   std::sort(runs.begin(), runs.end(), [](const fs::path& a, const fs::path& b) {
     return a.filename().string() > b.filename().string();
   });
-  for (const fs::path& dir : runs) {
-    try {
-      if (!ConfigDifferences(ReadRunConfig(dir), config).empty()) continue;
-    } catch (const core::Error&) {
-      continue;
-    }
+  return runs;
+}
+
+}  // namespace
+
+std::optional<fs::path> FindResumableRun(const fs::path& seed_dir, const nlohmann::json& config) {
+  for (const fs::path& dir : RunsWithConfig(seed_dir, config)) {
     if (fs::exists(dir / "summary.json")) continue;
     if (!core::CheckpointStore(dir / "checkpoints", 1).List().empty()) return dir;
+  }
+  return std::nullopt;
+}
+
+std::optional<FinishedRun> FindFinishedRun(const fs::path& seed_dir, const nlohmann::json& config) {
+  for (const fs::path& dir : RunsWithConfig(seed_dir, config)) {
+    std::ifstream in(dir / "summary.json");
+    if (!in) continue;
+    const nlohmann::json summary = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (summary.is_object() && summary.contains("env_steps") && summary["env_steps"].is_number_integer()) {
+      return FinishedRun{dir, summary["env_steps"].get<int64_t>()};
+    }
   }
   return std::nullopt;
 }

@@ -39,4 +39,13 @@ nlohmann::json ReadRunConfig(const std::filesystem::path& dir);
 std::optional<std::filesystem::path> FindResumableRun(const std::filesystem::path& seed_dir,
                                                       const nlohmann::json& config);
 
+// The newest finished run folder under `seed_dir` with the same config (a complete
+// summary.json), and the env steps its summary records.
+struct FinishedRun {
+  std::filesystem::path dir;
+  int64_t env_steps = 0;
+};
+std::optional<FinishedRun> FindFinishedRun(const std::filesystem::path& seed_dir,
+                                           const nlohmann::json& config);
+
 }  // namespace pbac::train

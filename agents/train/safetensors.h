@@ -1,6 +1,5 @@
-// safetensors files (https://github.com/huggingface/safetensors): a strict minimal writer and
-// reader, and the export / import of an agent's networks (any algorithm: Agent::Export lists
-// them).
+// The export / import of an agent's networks (any algorithm: Agent::Export lists them) as
+// safetensors files (agents/train/safetensors_file.h: the format, its checks and checksums).
 //
 //   train::ExportAgent(agent, "policy.safetensors", {{"env_id", "hopper"}});
 //   train::ImportAgent(fresh_agent, "policy.safetensors");   // same config and dimensions
@@ -8,23 +7,6 @@
 //   # PyTorch
 //   from safetensors.torch import load_file
 //   tensors = load_file("policy.safetensors")          # {"actor.0.weight": Tensor, ...}
-//
-// File format: an 8-byte little-endian uint64 N, then N bytes of UTF-8 JSON
-//   {"__metadata__": {"key": "value", ...},
-//    "<name>": {"dtype": "F32", "shape": [d0, d1, ...], "data_offsets": [begin, end]}, ...}
-// (padded with spaces so the data starts 8-byte aligned), then the data section: each tensor's
-// elements row-major, little-endian, at [begin, end) relative to the start of the data section.
-// The writer stores tensors contiguously in the order given.
-//
-// The reader is strict and refuses, with core::Error(kInputData) and the one-line message
-// "<path>: <problem>": a missing, unreadable or non-regular file; a file shorter than 8 bytes; a
-// header length larger than the rest of the file (checked before anything is allocated) or than
-// 100 MB; a header that is not a JSON object (invalid JSON or UTF-8, duplicate keys); a tensor
-// entry that is not exactly {dtype, shape, data_offsets}; an unknown dtype; a shape that is not
-// an array of integers >= 0; data offsets that are not [begin <= end], lie outside the data
-// section, or disagree with shape x element size; tensors that overlap, leave gaps, or do not
-// cover the whole data section; __metadata__ values that are not strings. The typed accessor
-// refuses missing tensors, other dtypes and shapes other than the caller's.
 //
 // ---------------------------------------------------------------------------------------------
 // Agent export: tensor names and the PyTorch topology (one tensor per nn.Linear, 1:1).
@@ -86,68 +68,14 @@
 // count, so it is a policy / weights file, not a training checkpoint.
 #pragma once
 
-#include <cstddef>
-#include <cstdint>
 #include <filesystem>
-#include <functional>
-#include <map>
-#include <span>
-#include <string>
-#include <string_view>
-#include <vector>
 
 #include "agents/agent.h"
+#include "agents/train/safetensors_file.h"
 
 namespace pbac::train {
 
-using SafetensorsMetadata = std::map<std::string, std::string>;
-
 inline constexpr const char* kPbacSafetensorsFormat = "pbac-safetensors-1";
-
-// One F32 tensor to write; `values` (product of shape floats, row-major) is borrowed.
-struct SafetensorsF32 {
-  std::string name;
-  std::vector<int64_t> shape;
-  std::span<const float> values;
-};
-
-// Writes `path` atomically: `path`.tmp is written, fsync'ed and renamed over `path` (the folder
-// is fsync'ed too). Throws core::Error(kIo) naming the path on any failure, leaving no .tmp
-// behind. Names must be unique, non-empty and not "__metadata__"; metadata and names valid
-// UTF-8 (kUsage otherwise).
-void WriteSafetensors(const std::filesystem::path& path, std::span<const SafetensorsF32> tensors,
-                      const SafetensorsMetadata& metadata = {});
-
-struct SafetensorsTensorInfo {
-  std::string dtype;            // "F32", "F16", "BF16", "I64", ... (the standard names)
-  std::vector<int64_t> shape;
-  uint64_t begin = 0, end = 0;  // byte range in the data section
-};
-
-// A validated safetensors file held in memory (see the refusals above).
-class SafetensorsFile {
- public:
-  static SafetensorsFile Read(const std::filesystem::path& path);
-
-  const std::filesystem::path& path() const { return path_; }
-  const SafetensorsMetadata& metadata() const { return metadata_; }
-  // Tensor names in data order.
-  const std::vector<std::string>& names() const { return names_; }
-  // Null when there is no such tensor.
-  const SafetensorsTensorInfo* Find(std::string_view name) const;
-
-  // Copies F32 tensor `name` into `out` (out.size() = product of shape). Throws
-  // core::Error(kInputData) "<path>: ..." when the tensor is missing, not F32, or of another
-  // shape than `shape`.
-  void ReadF32(std::string_view name, std::span<const int64_t> shape, std::span<float> out) const;
-
- private:
-  std::filesystem::path path_;
-  SafetensorsMetadata metadata_;
-  std::vector<std::string> names_;
-  std::map<std::string, SafetensorsTensorInfo, std::less<>> tensors_;
-  std::vector<std::byte> data_;
-};
 
 // Writes the agent's networks and arrays (Agent::Export) with the names and metadata above,
 // plus `metadata` (whose keys must not be the reserved ones: kUsage). Throws kIo on write
@@ -157,8 +85,10 @@ void ExportAgent(agents::Agent& agent, const std::filesystem::path& path,
 
 // Loads an ExportAgent file into `agent`, which must have been built with the same algorithm,
 // dimensions and network settings. Throws core::Error(kInputData) "<path>: ..." naming the
-// first metadata key, tensor or shape that differs, a missing or unexpected tensor, or a
-// malformed file; the agent is unchanged when it throws. Optimizer state is left as it is.
+// first metadata key, tensor or shape that differs, a missing or unexpected tensor, a damaged
+// or malformed file, and kNumerical naming the tensor and element of a non-finite weight; the
+// agent is unchanged when it throws. A file without checksums is loaded with a warning.
+// Optimizer state is left as it is.
 void ImportAgent(agents::Agent& agent, const std::filesystem::path& path);
 
 }  // namespace pbac::train

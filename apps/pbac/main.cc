@@ -6,10 +6,11 @@
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
 //   pbac sweep [FILE] [--algos ...]    many runs: algorithms x tasks x seeds (apps/pbac/sweep_command.h)
 //   pbac report DIRS... --out DIR      compare runs: tables, statistics, figures
-//   pbac eval --run DIR                re-evaluate a run's final policy
+//   pbac eval --run DIR                re-evaluate a run's policy (final model or checkpoint)
 //   pbac export --run DIR [--out F]    the run's networks as safetensors
 // Errors print one line "pbac: <message>" and exit with the code of their class
 // (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -32,6 +33,7 @@
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "core/settings.h"
+#include "core/strings.h"
 #include "vecenv/mujoco_model.h"
 #include "vecenv/registry.h"
 #include "vecenv/task.h"
@@ -218,22 +220,51 @@ int Main(int argc, char** argv) {
                          "TASK=LO:HI: normalisation of final returns across tasks");
   report_cmd->add_flag("!--no-figures", report.figures, "write no PNG figures");
 
-  std::string run_dir, out_path;
-  int eval_episodes = 0, eval_threads = 0;
-  CLI::App* eval_cmd = app.add_subcommand("eval", "Re-evaluate the final policy of a run folder");
-  eval_cmd->add_option("--run", run_dir, "run folder")->required();
-  eval_cmd->add_option("--episodes", eval_episodes, "episodes (default: the run's eval_episodes)")
-      ->check(CLI::PositiveNumber);
-  eval_cmd->add_option("--threads", eval_threads, "worker threads (default: the run's)")
-      ->check(CLI::PositiveNumber);
+  app::EvalArgs eval;
+  CLI::App* eval_cmd =
+      app.add_subcommand("eval", "Re-evaluate a run's trained policy (final model or checkpoint)");
+  eval_cmd->add_option("--run", eval.model.run_dir, "run folder")->required();
+  eval_cmd->add_option("--checkpoint", eval.model.checkpoint,
+                       "latest, or a checkpoint's path (default: the final model, else the newest "
+                       "valid checkpoint)");
+  eval_cmd->add_option("--episodes", eval.episodes, "episodes, 1 to 1000 (default: the run's)");
+  eval_cmd->add_option("--threads", eval.threads, "worker threads (default: the run's)");
+  eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes (default: the run's)");
+  app::ModelArgs export_model;
+  std::string out_path;
   CLI::App* export_cmd =
       app.add_subcommand("export", "Write a run's networks as safetensors (for PyTorch)");
-  export_cmd->add_option("--run", run_dir, "run folder")->required();
+  export_cmd->add_option("--run", export_model.run_dir, "run folder")->required();
+  export_cmd->add_option("--checkpoint", export_model.checkpoint,
+                         "latest, or a checkpoint's path (default: the final model, else the "
+                         "newest valid checkpoint)");
   export_cmd->add_option("--out", out_path, "output file (default: DIR/model.safetensors)");
 
   // A file-size limit (ulimit -f) must fail the write (EFBIG, reported as a full disk: exit 4)
   // rather than kill the process with SIGXFSZ.
   std::signal(SIGXFSZ, SIG_IGN);
+  // The first word that is not a global option names the subcommand: an unknown one is named,
+  // with the list (CLI11 would only say that a subcommand is required).
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    if (word == "--log-level") {
+      ++i;
+      continue;
+    }
+    if (word.starts_with("-")) continue;
+    std::vector<std::string> names;
+    for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+      names.push_back(sub->get_name());
+    }
+    if (std::find(names.begin(), names.end(), word) == names.end()) {
+      const std::string near = core::ClosestMatch(word, names);
+      std::fprintf(stderr, "pbac: unknown subcommand '%s'%s; the subcommands are %s\n", word.c_str(),
+                   near.empty() ? "" : fmt::format(" (did you mean {}?)", near).c_str(),
+                   core::JoinComma(names).c_str());
+      return core::ExitCode(core::ErrorKind::kUsage);
+    }
+    break;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -252,8 +283,8 @@ int Main(int argc, char** argv) {
       return app::RunSweepCommand(sweep);
     }
     if (*report_cmd) return app::RunReportCommand(report);
-    if (*eval_cmd) return app::RunEvalCommand(run_dir, eval_episodes, eval_threads);
-    if (*export_cmd) return app::RunExportCommand(run_dir, out_path);
+    if (*eval_cmd) return app::RunEvalCommand(eval);
+    if (*export_cmd) return app::RunExportCommand(export_model, out_path);
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac: %s\n", e.what());
     return e.exit_code();

@@ -1,18 +1,37 @@
-// Commands on a finished run folder:
-//   pbac eval --run DIR [--episodes N] [--threads T]   re-evaluates the saved final policy
-//   pbac export --run DIR [--out FILE]                 writes the networks as safetensors
-// The run's config.json is re-read through the same strict parser as `pbac train`, and the
-// weights come from DIR/final_model.safetensors (agents/train/safetensors.h documents the tensor
-// names). A missing or damaged run folder is an input-data error (exit 3).
+// Commands on a run folder's trained model:
+//   pbac eval --run DIR [--checkpoint latest|PATH] [--episodes N] [--threads T] [--seed S]
+//   pbac export --run DIR [--checkpoint latest|PATH] [--out FILE]
+// The run's config.json is re-read through the same strict parser as `pbac train`. The weights
+// come from DIR/final_model.safetensors when the run finished (agents/train/safetensors.h
+// documents the tensor names), else from its newest valid checkpoint (a stopped, killed or
+// preempted run); `--checkpoint latest` takes the newest valid checkpoint even of a finished run
+// and `--checkpoint PATH` a given one, whose configuration must be this run's. Both commands say
+// on stderr which file they used. A missing or damaged run folder, final model or checkpoint is
+// an input-data error (exit 3); a run with neither a final model nor a checkpoint is reported as
+// unfinished.
 // `eval` plays fresh episodes from the eval envs' reset streams at their start (the initial
-// states of the run's first evaluation), so it reproduces itself, not the run's last evaluation.
+// states of the run's first evaluation) with the run's seed, or `--seed`, so it reproduces
+// itself, not the run's last evaluation.
 #pragma once
 
+#include <cstdint>
+#include <optional>
 #include <string>
 
 namespace pbac::app {
 
-int RunEvalCommand(const std::string& run_dir, int episodes, int threads);
-int RunExportCommand(const std::string& run_dir, const std::string& out_path);
+struct ModelArgs {
+  std::string run_dir;
+  std::string checkpoint;  // "" (final model, else the newest checkpoint), "latest" or a path
+};
+
+struct EvalArgs {
+  ModelArgs model;
+  std::optional<int> episodes, threads;  // default: the run's
+  std::optional<int64_t> seed;           // default: the run's
+};
+
+int RunEvalCommand(const EvalArgs& args);
+int RunExportCommand(const ModelArgs& args, const std::string& out_path);
 
 }  // namespace pbac::app

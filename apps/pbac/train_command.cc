@@ -216,7 +216,19 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   const std::filesystem::path seed_dir = std::filesystem::path(run.result_path) / run.env_name /
                                          run.model_name / fmt::format("seed_{:03d}", run.seed);
   if (resume == "auto") {
+    // The newest run with this config decides: an interrupted one continues; a finished one is
+    // done, unless this command asks for more steps, which continues it.
     resume_dir = train::FindResumableRun(seed_dir, config);
+    const std::optional<train::FinishedRun> finished = train::FindFinishedRun(seed_dir, config);
+    if (finished && (!resume_dir || finished->dir.filename() > resume_dir->filename())) {
+      if (finished->env_steps >= run.trainer.total_timesteps) {
+        std::fprintf(stderr, "pbac train: the run with this config is finished (%lld env steps): "
+                     "%s; nothing to do (a larger --total-timesteps continues it)\n",
+                     static_cast<long long>(finished->env_steps), finished->dir.string().c_str());
+        return 0;
+      }
+      resume_dir = finished->dir;
+    }
     if (!resume_dir) {
       std::fprintf(stderr, "pbac train: no interrupted run with this config in %s; starting a "
                            "new run\n", seed_dir.string().c_str());

@@ -1,6 +1,7 @@
-// core/strings.h: edit distance, "did you mean" suggestions, comma lists.
+// core/strings.h: edit distance, "did you mean" suggestions, comma lists, shell quoting.
 #include "core/strings.h"
 
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,30 @@ TEST(JoinComma, KeepsEmptyItems) {
   EXPECT_EQ(JoinComma({"", "b"}), ", b");
   EXPECT_EQ(JoinComma({"", ""}), ", ");
   EXPECT_EQ(JoinComma({"a", "", "c"}), "a, , c");
+}
+
+}  // namespace
+}  // namespace pbac::core
+
+namespace pbac::core {
+namespace {
+
+TEST(ShellQuote, PlainWordsStayAndTheShellReadsEveryOtherBack) {
+  EXPECT_EQ(ShellQuote("--training.max_steps=1000"), "--training.max_steps=1000");
+  EXPECT_EQ(ShellQuote("a b"), "'a b'");
+  EXPECT_EQ(ShellQuote(""), "''");
+  EXPECT_EQ(ShellQuote("it's"), "'it'\\''s'");
+  // A real shell reads each quoted word back as it was.
+  for (const std::string word : {"a b", "it's", "$HOME", "x;rm -rf /tmp/nothing", "\"q\"", "*", "tab\there", "é"}) {
+    const std::string command = "bash -c 'printf %s \"$0\"' " + ShellQuote(word);
+    std::FILE* pipe = ::popen(command.c_str(), "r");
+    ASSERT_NE(pipe, nullptr);
+    std::string out;
+    char buffer[256];
+    while (const size_t n = std::fread(buffer, 1, sizeof(buffer), pipe)) out.append(buffer, n);
+    EXPECT_EQ(::pclose(pipe), 0) << command;
+    EXPECT_EQ(out, word) << command;
+  }
 }
 
 }  // namespace

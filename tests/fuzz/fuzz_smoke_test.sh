@@ -8,9 +8,9 @@ if ! command -v clang++ >/dev/null; then echo "clang++ not installed (scripts/in
 cmake -S "$src" -B "$build" -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPBAC_FUZZ=ON -DPBAC_BUILD_TESTS=OFF -DPBAC_BUILD_BENCH=OFF \
   >"$build.configure.log" 2>&1 || { cat "$build.configure.log"; exit 1; }
-cmake --build "$build" -j 2 --target fuzz_checkpoint_reader fuzz_settings >"$build.build.log" 2>&1 \
+cmake --build "$build" -j 2 --target fuzz_checkpoint_reader fuzz_settings fuzz_safetensors_reader >"$build.build.log" 2>&1 \
   || { tail -30 "$build.build.log"; exit 1; }
-for target in checkpoint_reader settings; do
+for target in checkpoint_reader settings safetensors_reader; do
   corpus=$(mktemp -d)
   cp "$src/tests/fuzz/corpus/${target%%_*}"/* "$corpus"/
   "$build/tests/fuzz/fuzz_$target" -max_total_time="$seconds" -rss_limit_mb=2048 \

@@ -7,7 +7,7 @@ add_test(NAME train_learning_long_test COMMAND train_learning_test
          --gtest_filter=LearningLong*)
 set_tests_properties(train_learning_long_test PROPERTIES LABELS learning-long TIMEOUT 7200)
 pbac_add_test(train_run_config_test SRCS run_config_test.cc DEPS pbac::train LABELS train)
-pbac_add_test(train_safetensors_test SRCS safetensors_test.cc DEPS pbac::train LABELS train)
+pbac_add_test(train_safetensors_test SRCS safetensors_test.cc DEPS pbac::train ZLIB::ZLIB LABELS train)
 # pbac train killed (SIGTERM, SIGINT, SIGKILL) and resumed, damaged checkpoints, full disk,
 # space pre-flight, changed config: 10 kill points by default, 40 under the opt-in label.
 add_test(NAME train_resume_test

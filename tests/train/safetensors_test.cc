@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string>
@@ -23,9 +24,12 @@
 #include <utility>
 #include <vector>
 
+#include <fcntl.h>
 #include <unistd.h>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <zlib.h>
 #include <nlohmann/json.hpp>
 
 #include "agents/pbac.h"
@@ -116,6 +120,16 @@ uint64_t ReadLength(const std::string& bytes) {
   return n;
 }
 
+// The header text without pbac's checksum entries, as another writer would write it.
+std::string WithoutChecksums(const std::string& header_text) {
+  nlohmann::ordered_json h = nlohmann::ordered_json::parse(header_text);
+  nlohmann::ordered_json& meta = h["__metadata__"];
+  for (auto it = meta.begin(); it != meta.end();) {
+    it = it.key().starts_with("pbac_") ? meta.erase(it) : std::next(it);
+  }
+  return h.dump();
+}
+
 // A file from a header text and raw data, as another writer might produce it.
 std::string MakeFile(const std::string& header, const std::string& data) {
   return LengthField(header.size()) + header + data;
@@ -185,6 +199,7 @@ struct RawTensor {
 
 struct RawFile {
   uint64_t header_length = 0;
+  std::string header_text;  // as written, padding included
   nlohmann::json header;
   std::map<std::string, RawTensor> tensors;
   std::map<std::string, std::string> metadata;
@@ -196,7 +211,8 @@ RawFile ParseIndependently(const fs::path& path) {
   EXPECT_GE(bytes.size(), 8u);
   f.header_length = ReadLength(bytes);
   EXPECT_LE(8 + f.header_length, bytes.size());
-  f.header = nlohmann::json::parse(bytes.substr(8, f.header_length));
+  f.header_text = bytes.substr(8, f.header_length);
+  f.header = nlohmann::json::parse(f.header_text);
   const size_t data_start = 8 + f.header_length;
   for (const auto& [name, entry] : f.header.items()) {
     if (name == "__metadata__") {
@@ -340,7 +356,26 @@ TEST_F(SafetensorsTest, FileLayoutParsedIndependently) {
         {"critic_activation", "relu"},
         {"critic_layer_norm", "false"},
         {"eval_action", "mean_of_head_means"}};
-    EXPECT_EQ(f.metadata, expected_metadata);
+    // The checksums, recomputed with zlib: every tensor's bytes, and the header text with the
+    // header checksum's own digits read as zeros.
+    std::map<std::string, std::string> metadata = f.metadata;
+    for (const auto& [name, t] : f.tensors) {
+      const auto it = metadata.find("pbac_crc32." + name);
+      ASSERT_NE(it, metadata.end()) << name;
+      const uLong crc = crc32(0L, reinterpret_cast<const Bytef*>(t.values.data()),
+                              static_cast<uInt>(t.values.size() * sizeof(float)));
+      EXPECT_EQ(it->second, fmt::format("{:08x}", crc)) << name;
+      metadata.erase(it);
+    }
+    const std::string header_crc = metadata.at("pbac_header_crc32");
+    metadata.erase("pbac_header_crc32");
+    std::string zeroed = f.header_text;
+    zeroed.replace(zeroed.find(header_crc), 8, "00000000");
+    EXPECT_EQ(header_crc, fmt::format("{:08x}", crc32(0L, reinterpret_cast<const Bytef*>(zeroed.data()),
+                                                       static_cast<uInt>(zeroed.size()))));
+    EXPECT_EQ(metadata, expected_metadata);
+    EXPECT_EQ(SafetensorsFile::Read(path).metadata(), expected_metadata);  // checksums kept apart
+    EXPECT_TRUE(SafetensorsFile::Read(path).checksummed());
 
     // Names and shapes as documented; F32; contiguous offsets covering the data section.
     const auto shapes = DocumentedShapes(config);
@@ -467,11 +502,18 @@ TEST_F(SafetensorsTest, GenericWriterAndReader) {
   ExpectError([&] { f.ReadF32("absent", shape23, out); }, core::ErrorKind::kInputData, path,
               "missing tensor 'absent'");
 
-  // No tensors, no metadata: "{}" padded to 8 bytes.
+  EXPECT_TRUE(f.checksummed());
+
+  // No tensors, no metadata: only the header checksum, padded to 8 bytes.
   WriteSafetensors(dir_ / "none.safetensors", {});
   const std::string bytes = ReadBytes(dir_ / "none.safetensors");
-  EXPECT_EQ(bytes, LengthField(8) + "{}      ");
-  EXPECT_TRUE(SafetensorsFile::Read(dir_ / "none.safetensors").names().empty());
+  ASSERT_EQ(bytes.size(), 8 + ReadLength(bytes));
+  EXPECT_EQ(ReadLength(bytes) % 8, 0u);
+  EXPECT_TRUE(bytes.substr(8).starts_with(R"({"__metadata__":{"pbac_header_crc32":")")) << bytes;
+  const SafetensorsFile none = SafetensorsFile::Read(dir_ / "none.safetensors");
+  EXPECT_TRUE(none.names().empty());
+  EXPECT_TRUE(none.metadata().empty());
+  EXPECT_TRUE(none.checksummed());
 
   // Files from another writer: header order unrelated to data order, trailing spaces.
   const fs::path other = dir_ / "other.safetensors";
@@ -480,6 +522,7 @@ TEST_F(SafetensorsTest, GenericWriterAndReader) {
                              R"("a":{"dtype":"F32","shape":[2],"data_offsets":[0,8]}}   )",
                              std::string(reinterpret_cast<const char*>(data), sizeof(data))));
   const SafetensorsFile o = SafetensorsFile::Read(other);
+  EXPECT_FALSE(o.checksummed());  // another writer's file: read, but nothing to verify
   EXPECT_EQ(o.names(), (std::vector<std::string>{"a", "b"}));
   std::vector<float> b1(1);
   const std::vector<int64_t> shape1 = {1};
@@ -563,11 +606,15 @@ TEST_F(SafetensorsTest, ReaderRefusesMalformedFiles) {
     ASSERT_NE(p, std::string::npos);
     h.replace(h.find("F32", p), 3, "I32");  // same size: structurally valid, wrong type
     WriteBytes(bad, LengthField(n) + h + bytes.substr(8 + n));
+    ExpectRefused(bad, "header checksum mismatch", &agent);  // the edit is damage to the header
+    // The same edit in a file without checksums (another writer's) reaches the typed read.
+    h = WithoutChecksums(h);
+    WriteBytes(bad, LengthField(h.size()) + h + bytes.substr(8 + n));
     EXPECT_NO_THROW(SafetensorsFile::Read(bad));
     ExpectError([&] { ImportAgent(agent, bad); }, core::ErrorKind::kInputData, bad,
                 "tensor 'actor.0.weight' has dtype I32, expected F32");
-    h.replace(h.find("I32", p), 3, "F16");  // half the bytes the offsets hold
-    WriteBytes(bad, LengthField(n) + h + bytes.substr(8 + n));
+    h.replace(h.find("I32"), 3, "F16");  // half the bytes the offsets hold
+    WriteBytes(bad, LengthField(h.size()) + h + bytes.substr(8 + n));
     ExpectRefused(bad, "but F16", &agent);
   }
 
@@ -713,6 +760,86 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   RewriteExport(good, bad, [](auto&, auto& m, auto&) { m["actor_hidden_dim"] = "9"; });
   ExpectError([&] { ImportAgent(wider, bad); }, core::ErrorKind::kInputData, bad,
               "tensor 'actor.0.weight' has shape [8, 5], expected [9, 5]");
+}
+
+// Every single flipped bit of a small export, anywhere (length field, header, padding, data), is
+// refused by ImportAgent as damaged input, and the agent keeps its weights.
+TEST_F(SafetensorsTest, EveryFlippedBitIsRefused) {
+  Pbac source = TrainedAgent(SmallConfig(ActorKind::kSoft), 41, pool_);
+  const fs::path good = dir_ / "good.safetensors";
+  ExportAgent(source, good, {{"env_id", "test"}});
+  const std::string bytes = ReadBytes(good);
+  Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 5);
+  const std::vector<float> before = Floats(target.actor().params());
+  const fs::path bad = dir_ / "flipped.safetensors";
+  WriteBytes(bad, bytes);
+  const int fd = ::open(bad.c_str(), O_WRONLY);
+  ASSERT_GE(fd, 0);
+  int accepted = 0, other_kind = 0;
+  std::string first_accepted;
+  for (size_t byte = 0; byte < bytes.size(); ++byte) {
+    for (int bit = 0; bit < 8; ++bit) {
+      const char flipped = static_cast<char>(bytes[byte] ^ (1 << bit));
+      ASSERT_EQ(::pwrite(fd, &flipped, 1, static_cast<off_t>(byte)), 1);
+      try {
+        ImportAgent(target, bad);
+        if (accepted++ == 0) first_accepted = fmt::format("byte {} bit {}", byte, bit);
+      } catch (const core::Error& e) {
+        other_kind += e.kind() != core::ErrorKind::kInputData;
+      }
+    }
+    ASSERT_EQ(::pwrite(fd, &bytes[byte], 1, static_cast<off_t>(byte)), 1);
+  }
+  ::close(fd);
+  EXPECT_EQ(accepted, 0) << "of " << bytes.size() * 8 << " flips, first accepted: " << first_accepted;
+  EXPECT_EQ(other_kind, 0);
+  EXPECT_TRUE(SameBytes(target.actor().params(), before));
+  // The names of what was damaged: a data byte names its tensor, a header byte the header.
+  std::string flipped = bytes;
+  flipped[bytes.size() - 1] = static_cast<char>(flipped[bytes.size() - 1] ^ 1);
+  WriteBytes(bad, flipped);
+  ExpectRefused(bad, "tensor 'log_alpha': checksum mismatch");
+  flipped = bytes;
+  const size_t env = bytes.find("\"test\"");
+  flipped[env + 1] = 'b';
+  WriteBytes(bad, flipped);
+  ExpectRefused(bad, "header checksum mismatch");
+}
+
+TEST_F(SafetensorsTest, NonFiniteWeightsAreRefusedNamingTensorAndElement) {
+  for (float value : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                      -std::numeric_limits<float>::infinity()}) {
+    Pbac source(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 7);
+    source.actor().params()[kObs * 3 + 1] = value;  // actor.0.weight, row 3, column 1
+    const fs::path path = dir_ / "nonfinite.safetensors";
+    ExportAgent(source, path);  // the checksums hold: the file is intact, its weights are not
+    Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 8);
+    const std::vector<float> before = Floats(target.actor().params());
+    const std::string text = std::isnan(value) ? "nan" : (value > 0 ? "inf" : "-inf");
+    ExpectError([&] { ImportAgent(target, path); }, core::ErrorKind::kNumerical, path,
+                fmt::format("tensor 'actor.0.weight' holds {} at element {} (row 3, column 1)", text,
+                            kObs * 3 + 1));
+    EXPECT_TRUE(SameBytes(target.actor().params(), before));
+  }
+}
+
+TEST_F(SafetensorsTest, FilesWithoutChecksumsStillLoadAndChecksumKeysAreReserved) {
+  Pbac source = TrainedAgent(SmallConfig(ActorKind::kSoft), 13, pool_);
+  const fs::path path = dir_ / "agent.safetensors";
+  ExportAgent(source, path);
+  const std::string bytes = ReadBytes(path);
+  const uint64_t n = ReadLength(bytes);
+  const std::string h = WithoutChecksums(bytes.substr(8, n));
+  const fs::path old = dir_ / "old.safetensors";
+  WriteBytes(old, LengthField(h.size()) + h + bytes.substr(8 + n));
+  EXPECT_FALSE(SafetensorsFile::Read(old).checksummed());
+  Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 9);
+  ImportAgent(target, old);
+  EXPECT_TRUE(SameBytes(target.actor().params(), source.actor().params()));
+  for (const char* key : {"pbac_crc32.actor.0.weight", "pbac_header_crc32"}) {
+    ExpectError([&] { ExportAgent(source, dir_ / "x.safetensors", {{key, "0"}}); },
+                core::ErrorKind::kUsage, dir_ / "x.safetensors", "reserved for checksums");
+  }
 }
 
 TEST_F(SafetensorsTest, WritesAreAtomicAndFailuresAreIoErrors) {
