@@ -41,6 +41,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(spdlog REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of checkpoint sections
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 of a user's model file
 if(PBAC_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()

@@ -146,13 +146,17 @@ class AgentConfig {
   virtual int batch_size() const = 0;
   virtual TrainingDefaults training_defaults() const { return {}; }
   virtual std::unique_ptr<Agent> Make(const AgentDims& dims) const = 0;
+  // About the bytes Make(dims) allocates (networks, targets, gradients, optimizer state,
+  // workspaces, per-update vectors), computed without allocating: the run checks it against
+  // the machine's memory before it starts. Exact for the networks, a bound for the rest.
+  virtual int64_t BytesNeeded(const AgentDims& dims) const = 0;
   virtual std::unique_ptr<AgentConfig> Clone() const = 0;
 };
 
 // The AgentConfig of an algorithm whose file provides `Config` (with batch_size and Validate()),
 // `void RegisterSettings(core::Settings&, Config&)` (found by argument-dependent lookup),
 // optionally `TrainingDefaults DefaultsFor(const Config&)`, and `AgentT(const Config&,
-// const AgentDims&)`.
+// const AgentDims&)` with `static int64_t AgentT::BytesNeeded(const Config&, const AgentDims&)`.
 template <typename Config, typename AgentT>
 class AgentConfigOf final : public AgentConfig {
  public:
@@ -172,6 +176,9 @@ class AgentConfigOf final : public AgentConfig {
   }
   std::unique_ptr<Agent> Make(const AgentDims& dims) const override {
     return std::make_unique<AgentT>(config, dims);  // the agent validates its config
+  }
+  int64_t BytesNeeded(const AgentDims& dims) const override {
+    return AgentT::BytesNeeded(config, dims);
   }
   std::unique_ptr<AgentConfig> Clone() const override {
     return std::make_unique<AgentConfigOf>(*this);

@@ -54,23 +54,38 @@ void RegisterSettings(core::Settings& s, BenConfig& c) {
             "actor of the Bellman target (the code's target actor is never read)");
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const BenConfig& config) {
+  return {.num_critics = config.num_critics,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .target_init = config.target_init,
+          .outputs = 2,
+          .max_target_subset = 1};  // the actor's deterministic member
+}
+
+ActorConfig ActorOf(const BenConfig& config) {
+  return {.num_heads = 1,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = ActorKind::kDeterministic,
+          .deterministic_clamp = 1.0f,  // the clamp comes after the noise
+          .with_target = true};
+}
+
+}  // namespace
+
+int64_t Ben::BytesNeeded(const BenConfig& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 Ben::Ben(const BenConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
-      critics_(MakeCritics({.num_critics = config.num_critics,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .target_init = config.target_init,
-                            .outputs = 2,
-                            .max_target_subset = 1},  // the actor's deterministic member
-                           dims, config.batch_size)),
-      actor_(MakeActor({.num_heads = 1,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = ActorKind::kDeterministic,
-                         .deterministic_clamp = 1.0f,  // the clamp comes after the noise
-                         .with_target = true},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
   core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
   const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;

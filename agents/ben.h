@@ -75,6 +75,8 @@ struct BenUpdateMetrics {
 class Ben final : public Agent {
  public:
   Ben(const BenConfig& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const BenConfig& config, const AgentDims& dims);
 
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;

@@ -62,21 +62,36 @@ void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
             "when the acting head is resampled");
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const BootDqnPConfig& config) {
+  return {.num_critics = config.num_critics,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .target_init = config.target_init,
+          .prior_scale = config.prior_scale,
+          .per_critic_target_actions = true};
+}
+
+ActorConfig ActorOf(const BootDqnPConfig& config) {
+  return {.num_heads = config.num_critics,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = ActorKind::kDeterministic};
+}
+
+}  // namespace
+
+int64_t BootDqnP::BytesNeeded(const BootDqnPConfig& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
-      critics_(MakeCritics({.num_critics = config.num_critics,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .target_init = config.target_init,
-                            .prior_scale = config.prior_scale,
-                            .per_critic_target_actions = true},
-                           dims, config.batch_size)),
-      actor_(MakeActor({.num_heads = config.num_critics,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = ActorKind::kDeterministic},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 dims_.num_envs, dims_.seed) {
   core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
@@ -221,8 +236,11 @@ ExportLayout BootDqnP::Export() {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   layout.networks = {{"actor", actor_.mlp().shape(), actor_.params(), false},
                      {"critic", critic, critics_.params()},
-                     {"critic_target", critic, critics_.target_params(), true, true},
-                     {"critic_prior", critic, critics_.prior_params(), true, true}};
+                     {"critic_target", critic, critics_.target_params(), true, true}};
+  // β = 0 (model.prior_scale) allocates no prior networks: there is nothing to export.
+  if (config_.prior_scale > 0) {
+    layout.networks.push_back({"critic_prior", critic, critics_.prior_params(), true, true});
+  }
   layout.metadata = {{"num_critics", std::to_string(config_.num_critics)},
                      {"prior_scale", fmt::format("{}", config_.prior_scale)}};
   return layout;

@@ -16,8 +16,8 @@
 // so the two are compared at the same update budget.
 //
 // Export: actor.{l} (out K·A, head k at k·A + j), critic.{k}.{l}, critic_target.{k}.{l},
-// critic_prior.{k}.{l} (Q_k = critic_k + prior_scale · critic_prior_k); metadata num_critics,
-// prior_scale.
+// critic_prior.{k}.{l} (Q_k = critic_k + prior_scale · critic_prior_k; none when
+// prior_scale = 0); metadata num_critics, prior_scale.
 #pragma once
 
 #include <array>
@@ -61,6 +61,8 @@ struct BootDqnPUpdateMetrics {
 class BootDqnP final : public Agent {
  public:
   BootDqnP(const BootDqnPConfig& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const BootDqnPConfig& config, const AgentDims& dims);
 
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;

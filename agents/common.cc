@@ -12,7 +12,8 @@ void RequireFinite(double value, const char* what, int64_t update) {
 }
 
 void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau) {
-  s.AddInt("training.batch_size", batch_size, "minibatch size").Range(1, 65536);
+  s.AddInt("training.batch_size", batch_size, "minibatch size (at most training.buffer_size)")
+      .Range(1, 65536);
   s.AddDouble("training.gamma", gamma, "discount").Min(0).Below(1);
   s.AddDouble("training.tau", tau, "Polyak rate of the target networks").Above(0).Max(1);
 }
@@ -50,6 +51,16 @@ MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int m
 
 int ActorRows(const AgentDims& dims, int batch_size) {
   return std::max({batch_size, dims.num_envs, dims.max_eval_batch});
+}
+
+int64_t CriticActorAgentBytes(const CriticEnsembleConfig& critics, int critic_rows,
+                              const ActorConfig& actor, int actor_rows, const AgentDims& dims) {
+  constexpr int64_t kScratchArrays = 16;
+  const int64_t rows = std::max(critic_rows, actor_rows);
+  return CriticEnsemble::BytesNeeded(critics, dims.obs_dim, dims.act_dim, critic_rows) +
+         MultiHeadActor::BytesNeeded(actor, dims.obs_dim, dims.act_dim, actor_rows) +
+         kScratchArrays * static_cast<int64_t>(sizeof(float)) * critics.num_critics * rows *
+             (int64_t{dims.act_dim} + 1);
 }
 
 void CheckActShapes(const AgentDims& dims, core::MatrixView<const float> obs,

@@ -91,6 +91,12 @@ CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& 
 MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int max_batch);
 // Rows an actor serves: updates (batch), acting (num_envs), evaluation (max_eval_batch).
 int ActorRows(const AgentDims& dims, int batch_size);
+// Agent::BytesNeeded of an agent built from one critic ensemble (MakeCritics with critic_rows)
+// and one actor (MakeActor with actor_rows): theirs, exact, plus a bound on the agent's own
+// vectors (targets, losses, per-head actions and their gradients: a dozen or so arrays of at most
+// critics x rows x (act_dim + 1) floats).
+int64_t CriticActorAgentBytes(const CriticEnsembleConfig& critics, int critic_rows,
+                              const ActorConfig& actor, int actor_rows, const AgentDims& dims);
 
 // Act's and ActEval's contracts (PBAC_CHECK: a caller bug).
 void CheckActShapes(const AgentDims& dims, core::MatrixView<const float> obs,

@@ -56,6 +56,30 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
   if (config.per_critic_target_actions) target_per_critic_input_.resize(policy_input_.size());
 }
 
+int64_t CriticEnsemble::BytesNeeded(const CriticEnsembleConfig& config, int obs_dim, int act_dim,
+                                    int max_batch) {
+  // Mirrors the constructor's allocations, in its order.
+  const kernels::EnsembleMlpShape shape =
+      config.network.Shape(config.num_critics, obs_dim + act_dim, config.outputs);
+  const int64_t params = shape.NumParams();
+  const int64_t workspace = kernels::EnsembleWorkspace::BytesNeeded(shape, max_batch);
+  const int64_t input = int64_t{max_batch} * (obs_dim + act_dim);
+  int64_t floats = 5 * params + input * (2 + config.num_critics);  // params, target, grads, m, v
+  int64_t bytes = 3 * workspace;
+  for (int n = 1; n <= config.max_target_subset; ++n) {
+    bytes += 2 * kernels::EnsembleWorkspace::BytesNeeded(kernels::SubsetShape(shape, n), max_batch);
+  }
+  if (config.max_target_subset > 0) {
+    floats += 2 * kernels::SubsetShape(shape, config.max_target_subset).NumParams();
+  }
+  if (config.prior_scale > 0) {
+    floats += params + int64_t{config.num_critics} * max_batch * (config.outputs + act_dim);
+    bytes += 2 * workspace;
+  }
+  if (config.per_critic_target_actions) floats += input * config.num_critics;
+  return bytes + static_cast<int64_t>(sizeof(float)) * floats;
+}
+
 void CriticEnsemble::AddPrior(core::ThreadPool& pool, const kernels::EnsembleInput& x, float* q,
                               kernels::EnsembleWorkspace* ws) {
   if (prior_params_.empty()) return;

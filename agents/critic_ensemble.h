@@ -60,6 +60,10 @@ class CriticEnsemble {
   // (TargetInit::kIndependent, the PAC/ADR quirk).
   CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, int act_dim, int max_batch,
                  core::RngStream& init_rng);
+  // The bytes the constructor allocates (parameters, targets, gradients, Adam state, priors,
+  // workspaces, inputs), without allocating them: the memory estimate before a run starts.
+  static int64_t BytesNeeded(const CriticEnsembleConfig& config, int obs_dim, int act_dim,
+                             int max_batch);
 
   int num_critics() const { return config_.num_critics; }
   int obs_dim() const { return obs_dim_; }

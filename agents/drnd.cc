@@ -59,6 +59,21 @@ double DrndBonus(const float* f, const float* g, int64_t member_stride, int num_
   return scale_factor * fst + (1 - scale_factor) * snd / dim;
 }
 
+int64_t Drnd::BytesNeeded(const DrndConfig& config, const AgentDims& dims) {
+  // Mirrors the constructor: N target nets; predictor with gradients and Adam state; the chosen
+  // target; three workspaces; the input and the bonus features.
+  const kernels::EnsembleMlpShape targets =
+      config.bonus_network.Shape(config.bonus_targets, dims.obs_dim + dims.act_dim, config.bonus_dim);
+  const kernels::EnsembleMlpShape one = kernels::SubsetShape(targets, 1);
+  const int64_t B = config.batch_size, D = config.bonus_dim;
+  const int64_t floats = targets.NumParams() + 5 * one.NumParams() + B * (dims.obs_dim + dims.act_dim) +
+                         (config.bonus_targets + 2) * B * D;
+  return Sac::BytesNeeded(config, dims) +
+         kernels::EnsembleWorkspace::BytesNeeded(targets, config.batch_size) +
+         2 * kernels::EnsembleWorkspace::BytesNeeded(one, config.batch_size) +
+         static_cast<int64_t>(sizeof(float)) * floats;
+}
+
 Drnd::Drnd(const DrndConfig& config, const AgentDims& dims)
     : Sac((config.Validate(), config), dims),
       drnd_(config),

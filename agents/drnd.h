@@ -53,6 +53,8 @@ double DrndBonus(const float* f, const float* g, int64_t member_stride, int num_
 class Drnd final : public Sac {
  public:
   Drnd(const DrndConfig& config, const AgentDims& dims);
+  // SAC's bytes plus the bonus networks' (agent.h).
+  static int64_t BytesNeeded(const DrndConfig& config, const AgentDims& dims);
 
   void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
   void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;

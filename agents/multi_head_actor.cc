@@ -13,7 +13,24 @@ namespace {
 
 float ClampedTanh(float o, float clamp) { return std::clamp(std::tanh(o), -clamp, clamp); }
 
+kernels::EnsembleMlpShape ActorShape(const ActorConfig& config, int obs_dim, int act_dim) {
+  const int per_head = config.kind == ActorKind::kSoft ? 2 * act_dim : act_dim;
+  return config.network.Shape(config.num_members, obs_dim, config.num_heads * per_head);
+}
+
 }  // namespace
+
+int64_t MultiHeadActor::BytesNeeded(const ActorConfig& config, int obs_dim, int act_dim,
+                                    int max_batch) {
+  // Mirrors the constructor's allocations.
+  const kernels::EnsembleMlpShape shape = ActorShape(config, obs_dim, act_dim);
+  const int64_t params = shape.NumParams();
+  const int64_t rows = int64_t{max_batch} * config.num_members;
+  const int64_t floats = (config.with_target ? 5 : 4) * params + 2 * rows * shape.out_dim +
+                         2 * rows * config.num_heads * act_dim + int64_t{max_batch} * (3 * act_dim + 1);
+  return kernels::EnsembleWorkspace::BytesNeeded(shape, max_batch) +
+         static_cast<int64_t>(sizeof(float)) * floats;
+}
 
 MultiHeadActor::MultiHeadActor(const ActorConfig& config, int obs_dim, int act_dim, int max_batch,
                                core::RngStream& init_rng)
@@ -21,9 +38,7 @@ MultiHeadActor::MultiHeadActor(const ActorConfig& config, int obs_dim, int act_d
       obs_dim_(obs_dim),
       act_dim_(act_dim),
       max_batch_(max_batch),
-      mlp_(config.network.Shape(config.num_members, obs_dim,
-                                config.num_heads *
-                                    (config.kind == ActorKind::kSoft ? 2 * act_dim : act_dim))),
+      mlp_(ActorShape(config, obs_dim, act_dim)),
       params_(mlp_.num_params()),
       grads_(mlp_.num_params()),
       adam_(kernels::MakeAdamState(mlp_.num_params())),

@@ -47,6 +47,8 @@ class MultiHeadActor {
  public:
   MultiHeadActor(const ActorConfig& config, int obs_dim, int act_dim, int max_batch,
                  core::RngStream& init_rng);
+  // The bytes the constructor allocates, without allocating them (the memory estimate).
+  static int64_t BytesNeeded(const ActorConfig& config, int obs_dim, int act_dim, int max_batch);
 
   int num_members() const { return config_.num_members; }
   int num_heads() const { return config_.num_heads; }

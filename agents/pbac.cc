@@ -80,19 +80,34 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
             "evaluation action: Bayesian model average of the heads");
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const PbacConfig& config) {
+  return {.num_critics = config.num_critics,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .target_init = config.target_init};
+}
+
+ActorConfig ActorOf(const PbacConfig& config) {
+  return {.num_heads = config.num_critics,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = config.actor_kind};
+}
+
+}  // namespace
+
+int64_t Pbac::BytesNeeded(const PbacConfig& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
-      critics_(MakeCritics({.num_critics = config.num_critics,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .target_init = config.target_init},
-                           dims, config.batch_size)),
-      actor_(MakeActor({.num_heads = config.num_critics,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = config.actor_kind},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 dims_.num_envs, dims_.seed),
       target_head_rng_(dims_.seed, core::StreamPurpose::kTargetHead, 0),

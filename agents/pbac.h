@@ -51,6 +51,8 @@ struct PbacUpdateMetrics {
 class Pbac final : public Agent {
  public:
   Pbac(const PbacConfig& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const PbacConfig& config, const AgentDims& dims);
   Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
        uint64_t seed)
       : Pbac(config, {obs_dim, act_dim, num_envs, max_eval_batch, seed}) {}

@@ -35,7 +35,8 @@ void RegisterSettings(core::Settings& s, SacConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");
   s.AddInt("model.num_critics", &c.num_critics, "critics N").Range(1, 1024);
   s.AddInt("model.target_subset", &c.target_subset,
-           "critics in the target's min, drawn per update (0: all; REDQ's M)")
+           "critics in the target's min, drawn per update (0: all; REDQ's M; at most "
+           "model.num_critics)")
       .Range(0, 1024);
   s.AddEnum("model.subset_draw", &c.subset_draw,
             {{"distinct", SubsetDraw::kDistinct}, {"with_replacement", SubsetDraw::kWithReplacement}},
@@ -50,20 +51,35 @@ void RegisterSettings(core::Settings& s, SacConfig& c) {
             "evaluation action: tanh(μ), or the mean of 100 samples (ObjectRL)");
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const SacConfig& config) {
+  return {.num_critics = config.num_critics,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .target_init = config.target_init,
+          .max_target_subset = config.target_subset};
+}
+
+ActorConfig ActorOf(const SacConfig& config) {
+  return {.num_heads = 1,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = ActorKind::kSoft};
+}
+
+}  // namespace
+
+int64_t Sac::BytesNeeded(const SacConfig& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 Sac::Sac(const SacConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
-      critics_(MakeCritics({.num_critics = config.num_critics,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .target_init = config.target_init,
-                            .max_target_subset = config.target_subset},
-                           dims, config.batch_size)),
-      actor_(MakeActor({.num_heads = 1,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = ActorKind::kSoft},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       temperature_({.init_alpha = config.init_alpha, .lr = config.alpha_lr,
                     .learn = config.learn_alpha},
                    config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),

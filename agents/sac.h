@@ -81,6 +81,8 @@ struct SacUpdateMetrics {
 class Sac : public Agent {
  public:
   Sac(const SacConfig& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const SacConfig& config, const AgentDims& dims);
 
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;

@@ -40,21 +40,41 @@ void RegisterSettings(core::Settings& s, SunriseConfig& c) {
   RegisterEntropyKeys(s, c);
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const SunriseConfig& config) {
+  return {.num_critics = 2 * config.num_members,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .per_critic_target_actions = true};
+}
+
+// The critics also score every member's acting actions (num_members x num_envs rows).
+int CriticRows(const SunriseConfig& config, const AgentDims& dims) {
+  return std::max(config.batch_size, config.num_members * dims.num_envs);
+}
+
+ActorConfig ActorOf(const SunriseConfig& config) {
+  return {.num_members = config.num_members,
+          .num_heads = 1,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = ActorKind::kSoft};
+}
+
+}  // namespace
+
+int64_t Sunrise::BytesNeeded(const SunriseConfig& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), CriticRows(config, dims), ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
       target_entropy_(config.target_entropy.value_or(-static_cast<double>(dims.act_dim))),
-      critics_(MakeCritics({.num_critics = 2 * config.num_members,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .per_critic_target_actions = true},
-                           dims, std::max(config.batch_size, config.num_members * dims_.num_envs))),
-      actor_(MakeActor({.num_members = config.num_members,
-                         .num_heads = 1,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = ActorKind::kSoft},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, CriticRows(config, dims))),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0),
       episode_member_(config.num_members, std::numeric_limits<int>::max(),
                       HeadResample::kPsrAndEpisode, dims_.num_envs, dims_.seed),

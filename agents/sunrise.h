@@ -76,6 +76,8 @@ struct SunriseUpdateMetrics {
 class Sunrise final : public Agent {
  public:
   Sunrise(const SunriseConfig& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const SunriseConfig& config, const AgentDims& dims);
 
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;

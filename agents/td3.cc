@@ -43,22 +43,37 @@ void RegisterSettings(core::Settings& s, Td3Config& c) {
             "when the critic targets move (with_actor = the original TD3)");
 }
 
+namespace {
+
+CriticEnsembleConfig CriticsOf(const Td3Config& config) {
+  return {.num_critics = config.num_critics,
+          .network = config.critic_network,
+          .adam = {.lr = config.critic_lr},
+          .target_init = config.target_init,
+          .max_target_subset = 1};  // the actor's first critic
+}
+
+ActorConfig ActorOf(const Td3Config& config) {
+  return {.num_heads = 1,
+          .network = config.actor_network,
+          .adam = {.lr = config.actor_lr},
+          .kind = ActorKind::kDeterministic,
+          .deterministic_clamp = 1.0f,
+          .with_target = true};
+}
+
+}  // namespace
+
+int64_t Td3::BytesNeeded(const Td3Config& config, const AgentDims& dims) {
+  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
+                               ActorRows(dims, config.batch_size), dims);
+}
+
 Td3::Td3(const Td3Config& config, const AgentDims& dims)
     : config_((config.Validate(), config)),
       dims_(dims),
-      critics_(MakeCritics({.num_critics = config.num_critics,
-                            .network = config.critic_network,
-                            .adam = {.lr = config.critic_lr},
-                            .target_init = config.target_init,
-                            .max_target_subset = 1},  // the actor's first critic
-                           dims, config.batch_size)),
-      actor_(MakeActor({.num_heads = 1,
-                         .network = config.actor_network,
-                         .adam = {.lr = config.actor_lr},
-                         .kind = ActorKind::kDeterministic,
-                         .deterministic_clamp = 1.0f,
-                         .with_target = true},
-                       dims, ActorRows(dims, config.batch_size))),
+      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
+      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
   core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
   const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;

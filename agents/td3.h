@@ -66,6 +66,8 @@ struct Td3UpdateMetrics {
 class Td3 final : public Agent {
  public:
   Td3(const Td3Config& config, const AgentDims& dims);
+  // The bytes the constructor allocates, estimated before anything is (agent.h).
+  static int64_t BytesNeeded(const Td3Config& config, const AgentDims& dims);
 
   void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
            std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;

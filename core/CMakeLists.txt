@@ -7,6 +7,7 @@ add_library(pbac_core STATIC
   checkpoint_store.cc
   cpu_features.cc
   dir_lock.cc
+  paths.cc
   error.cc
   log.cc
   parallel.cc

@@ -22,7 +22,7 @@ namespace pbac::core {
 enum class ErrorKind : int {
   kUsage = 2,       // bad command line, config key, type or range
   kInputData = 3,   // a model or checkpoint file that cannot be used
-  kIo = 4,          // I/O failure, disk full
+  kIo = 4,          // I/O failure, disk full, out of memory
   kNumerical = 5,   // non-finite values, divergence
   kInternal = 70,   // broken invariant, MuJoCo fatal error
 };

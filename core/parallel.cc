@@ -68,12 +68,13 @@ int ThreadPool::CurrentThreadIndex() const {
 
 int ThreadPool::HardwareConcurrency() { return tbb::info::default_concurrency(); }
 
+int ThreadPool::MaxThreadCount() { return kThreadsPerHardwareThread * HardwareConcurrency(); }
+
 void ThreadPool::RequireValidThreadCount(const char* key, int threads) {
-  const int hardware = HardwareConcurrency();
-  const int max_threads = 4 * hardware;
+  const int max_threads = MaxThreadCount();
   if (threads < 1 || threads > max_threads) {
-    Fail(ErrorKind::kUsage, "{} = {}: expected an integer in [1, {}] (4 x the {} hardware threads)",
-         key, threads, max_threads, hardware);
+    Fail(ErrorKind::kUsage, "{} = {}: expected an integer in [1, {}] ({} x the {} hardware threads)",
+         key, threads, max_threads, kThreadsPerHardwareThread, HardwareConcurrency());
   }
 }
 

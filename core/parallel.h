@@ -49,7 +49,11 @@ class ThreadPool {
 
   // Number of hardware threads this process may use.
   static int HardwareConcurrency();
-  // Throws core::Error(kUsage) naming `key` unless 1 <= threads <= 4 x HardwareConcurrency().
+  // The most threads a pool may have: kThreadsPerHardwareThread x HardwareConcurrency(). The one
+  // bound behind RequireValidThreadCount and the range (and help text) of system.threads.
+  static constexpr int kThreadsPerHardwareThread = 4;
+  static int MaxThreadCount();
+  // Throws core::Error(kUsage) naming `key` unless 1 <= threads <= MaxThreadCount().
   static void RequireValidThreadCount(const char* key, int threads);
   // The threading library behind the pool, e.g. "oneTBB 2021.8.0 (runtime 2021.8.0)", for run
   // metadata.

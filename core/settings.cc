@@ -969,6 +969,24 @@ std::vector<std::string> Settings::Keys() const {
   return keys;
 }
 
+Settings::KeyHelp Settings::DescribeKey(std::string_view key) const {
+  for (const auto& e : entries_) {
+    if (e->key != key) continue;
+    KeyHelp out;
+    out.flag = e->kind == Kind::kBool ? "--[no-]" + e->key
+                                      : fmt::format("--{} {}", e->key, TypeToken(*e));
+    out.help = e->help;
+    out.default_text = e->default_text;
+    if (e->kind == Kind::kOptionalDouble || e->kind == Kind::kInt || e->kind == Kind::kDouble) {
+      const std::string range = RangeText(*e);
+      if (!range.empty()) out.range = range.substr(1);
+    }
+    return out;
+  }
+  PBAC_CHECK(false, "no setting {}", key);
+  return {};
+}
+
 std::string Settings::HelpText() const {
   // Sections in order of first registration; top-level keys first.
   std::vector<std::string> sections = {""};

@@ -158,6 +158,15 @@ class Settings {
   std::vector<std::string> Keys() const;
   // One line per key: flag, type, help, default, range, aliases; grouped by section.
   std::string HelpText() const;
+  // One key's parts of its HelpText line, for a summary of chosen keys (`pbac train --help`):
+  // the flag with its type ("--env.num_envs INT", "--[no-]logging.progress"), the help text, the
+  // default as HelpText shows it (256, "runs") and the numeric range ("in [1, 4096]", ">= 0";
+  // "" if none).
+  // PBAC_CHECK that the key is registered.
+  struct KeyHelp {
+    std::string flag, help, default_text, range;
+  };
+  KeyHelp DescribeKey(std::string_view key) const;
 
  private:
   settings_internal::Entry& AddEntry(std::string key, std::string help);

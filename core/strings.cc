@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <numeric>
 
+#include "core/error.h"
+
 namespace pbac::core {
 
 int EditDistance(std::string_view a, std::string_view b) {
@@ -41,6 +43,25 @@ std::string JoinComma(const std::vector<std::string>& items) {
     out += items[i];
   }
   return out;
+}
+
+std::vector<std::string> SplitCommaList(std::string_view text, std::string_view what) {
+  std::vector<std::string> items;
+  size_t start = 0;
+  while (true) {
+    const size_t comma = text.find(',', start);
+    const std::string_view item = text.substr(start, comma == std::string_view::npos ? comma : comma - start);
+    if (item.empty()) {
+      Fail(ErrorKind::kUsage, "{} \"{}\": an empty item; expected values separated by single commas",
+           what, text);
+    }
+    if (std::find(items.begin(), items.end(), item) != items.end()) {
+      Fail(ErrorKind::kUsage, "{} \"{}\": \"{}\" is listed twice", what, text, item);
+    }
+    items.emplace_back(item);
+    if (comma == std::string_view::npos) return items;
+    start = comma + 1;
+  }
 }
 
 std::string ShellQuote(std::string_view word) {

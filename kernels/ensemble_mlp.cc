@@ -87,20 +87,35 @@ double EnsembleMlpShape::ForwardFlops(int batch_size) const {
   return 2.0 * macs * batch_size * num_members;
 }
 
-EnsembleWorkspace::EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch)
-    : max_batch_(max_batch) {
-  const EnsembleMlpShape& s = mlp.shape();
-  core::RequireConfig(max_batch >= 1, "max_batch", max_batch, "an integer >= 1");
+EnsembleWorkspace::Sizes EnsembleWorkspace::SizesFor(const EnsembleMlpShape& s, int max_batch) {
   const int64_t hidden_layers = s.num_layers - 1;
   const int64_t rows = int64_t{s.num_members} * max_batch;
-  normalized_.resize(hidden_layers * rows * s.hidden_dim);
-  inv_std_.resize(hidden_layers * rows);
-  grad_input_.resize(rows * s.in_dim);
+  Sizes sizes{.normalized = hidden_layers * rows * s.hidden_dim,
+              .inv_std = hidden_layers * rows,
+              .grad_input = rows * s.in_dim,
+              .single_network = 0};
   if (internal::RowTilesPerMember(s, max_batch) > 1) {
     // Two full-batch activation and two output-gradient buffers (see BackwardSplitByColumns).
-    single_network_.resize(2 * int64_t{max_batch} * (s.activation_multiplier() * s.hidden_dim) +
-                           2 * int64_t{max_batch} * MaxWidth(s));
+    sizes.single_network = 2 * int64_t{max_batch} * (s.activation_multiplier() * s.hidden_dim) +
+                           2 * int64_t{max_batch} * MaxWidth(s);
   }
+  return sizes;
+}
+
+int64_t EnsembleWorkspace::BytesNeeded(const EnsembleMlpShape& shape, int max_batch) {
+  const Sizes s = SizesFor(shape, max_batch);
+  return static_cast<int64_t>(sizeof(float)) *
+         (s.normalized + s.inv_std + s.grad_input + s.single_network);
+}
+
+EnsembleWorkspace::EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch)
+    : max_batch_(max_batch) {
+  core::RequireConfig(max_batch >= 1, "max_batch", max_batch, "an integer >= 1");
+  const Sizes sizes = SizesFor(mlp.shape(), max_batch);
+  normalized_.resize(sizes.normalized);
+  inv_std_.resize(sizes.inv_std);
+  grad_input_.resize(sizes.grad_input);
+  single_network_.resize(sizes.single_network);
 }
 
 EnsembleMlp::EnsembleMlp(const EnsembleMlpShape& shape) : shape_(shape) { shape_.Validate(); }

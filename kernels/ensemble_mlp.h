@@ -112,6 +112,9 @@ class EnsembleWorkspace {
  public:
   EnsembleWorkspace(const EnsembleMlp& mlp, int max_batch);
   int max_batch() const { return max_batch_; }
+  // The bytes the constructor allocates for `shape` and `max_batch`, without allocating them
+  // (memory estimates before a run starts).
+  static int64_t BytesNeeded(const EnsembleMlpShape& shape, int max_batch);
 
  private:
   friend class EnsembleMlp;
@@ -122,6 +125,11 @@ class EnsembleWorkspace {
   std::vector<float> grad_input_;   // [K x B x ncols] per-member input gradients before the sum
   std::vector<float> single_network_;  // a single network's split backward: 2 activation and 2
                                        // gradient buffers, [B x m·W] and [B x max width] each
+
+  struct Sizes {  // floats of each buffer above
+    int64_t normalized, inv_std, grad_input, single_network;
+  };
+  static Sizes SizesFor(const EnsembleMlpShape& shape, int max_batch);
 };
 
 class EnsembleMlp {

@@ -9,6 +9,7 @@
 
 #include "agents/train/run_config.h"
 #include "core/error.h"
+#include "core/paths.h"
 #include "core/settings.h"
 #include "core/strings.h"
 
@@ -134,18 +135,7 @@ bool IsReservedSweepKey(std::string_view key) {
 }
 
 std::vector<std::string> ParseNameList(std::string_view text, std::string_view what) {
-  std::vector<std::string> names;
-  for (std::string_view item : SplitComma(text)) {
-    if (item.empty()) {
-      core::Fail(core::ErrorKind::kUsage, "{} \"{}\": an empty item; expected names separated by "
-                 "single commas", what, text);
-    }
-    if (std::find(names.begin(), names.end(), item) != names.end()) {
-      core::Fail(core::ErrorKind::kUsage, "{} \"{}\": \"{}\" is listed twice", what, text, item);
-    }
-    names.emplace_back(item);
-  }
-  return names;
+  return core::SplitCommaList(text, what);
 }
 
 std::vector<int64_t> ParseSeedList(std::string_view text, std::string_view what) {
@@ -323,6 +313,7 @@ std::vector<SweepRun> ExpandSweep(const SweepSpec& spec, int threads_per_run) {
             core::Settings settings;
             train::LoadRunSettings(settings, config, "", r.flags);
             config.Validate();
+            core::RequireOutputFolder("logging.result_path", config.result_path);
             r.config = settings.ToJson();
             r.max_steps = config.trainer.total_timesteps;
             r.seed_dir = fs::path(config.result_path) / env / algo / fmt::format("seed_{:03d}", seed);

@@ -65,10 +65,13 @@ LogTail ReadLogTail(const fs::path& log) {
     if (cr != std::string::npos) line.erase(0, cr + 1);
     long long step = 0, total = 0;
     double percent = 0, sps = 0;
-    if (std::sscanf(line.c_str(), "step %lld/%lld (%lf%%), %lf steps/s", &step, &total, &percent,
-                    &sps) == 4) {
+    // "step N/M (P%), X steps/s, ..." (apps/pbac/progress.h); "-- steps/s" while the rate is not
+    // known yet: the step counts, the rate is 0.
+    const int fields = std::sscanf(line.c_str(), "step %lld/%lld (%lf%%), %lf steps/s", &step,
+                                   &total, &percent, &sps);
+    if (fields == 4 || (fields == 3 && line.find("), -- steps/s") != std::string::npos)) {
       tail.step = step;
-      tail.steps_per_s = sps;
+      tail.steps_per_s = fields == 4 ? sps : 0;
     }
     if (line.starts_with("pbac: ")) error = line;
     if (!line.empty() && !line.starts_with(kAttemptHeader)) last = line;

@@ -74,10 +74,10 @@ std::vector<std::string> TrainArgs(const SweepRun& run, const RunStatus& status)
 inline constexpr const char* kAttemptHeader = "==== pbac sweep: ";
 
 // What the last attempt in a run's log says: its last progress line ("step N/M (..%), X
-// steps/s") and its last error line.
+// steps/s", apps/pbac/progress.h; "-- steps/s" while unknown) and its last error line.
 struct LogTail {
   int64_t step = 0;
-  double steps_per_s = 0;
+  double steps_per_s = 0;  // 0: not known
   std::string error;  // the last "pbac: ..." line, else the last non-empty line
 };
 LogTail ReadLogTail(const std::filesystem::path& log);

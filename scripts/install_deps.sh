@@ -12,8 +12,10 @@ packages=(
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev
   librandom123-dev zlib1g-dev  # zlib: CRC-32 of checkpoint sections
+  libssl-dev                   # OpenSSL libcrypto: SHA-256 of a user's model file (env.model_file)
   clang libclang-rt-14-dev     # the libFuzzer smoke test (tests/fuzz)
-  python3-matplotlib python3-numpy  # figures (pbac::plot runs matplotlib): pbac-bench's sweep.png
+  python3-matplotlib python3-numpy  # figures (pbac::plot runs matplotlib): pbac-bench's sweep.png;
+                                    # numpy: tools/pbac_actor.py (the exported actor) and its test
   libboost-dev                 # pbac report: Boost.Math's Student t distribution (t-tests)
   python3-scipy                # tests: the report's statistics against scipy.stats
   slurm-wlm munge              # tests: pbac sweep --executor slurm on a real one-node Slurm

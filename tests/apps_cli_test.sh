@@ -45,6 +45,52 @@ done
   && "$pbac" train --model.name redq --help-keys | grep -F -- '--training.updates_per_step' | grep -qF '(default 20' \
   || { echo "FAIL: redq --help-keys: updates_per_step default 20"; failures=$((failures + 1)); }
 
+# pbac train --help (and -h): usage, the sections, keys with the registered defaults (those of
+# --help-keys), the train-only flags and the pointer to --help-keys; exit 0.
+help=$("$pbac" train --help 2>&1); rc=$?
+[ "$rc" = 0 ] || { echo "FAIL: pbac train --help: exit $rc"; failures=$((failures + 1)); }
+keys=$("$pbac" train --help-keys)
+for want in "Usage: pbac train" "[env]" "[training]" "[system]" "[logging]" "[model]" "--config FILE.toml" \
+            "--resume auto|never|PATH" "--overwrite" "--no-space-check" "Every key: pbac train --help-keys" \
+            "--model.name NAME --help-keys" "(default 1000000; >= 1)"; do
+  grep -qF -- "$want" <<<"$help" || { echo "FAIL: pbac train --help lacks '$want'"; failures=$((failures + 1)); }
+done
+for key in training.max_steps system.seed system.threads logging.result_path; do
+  # (a --help row may wrap onto the next lines)
+  in_help=$(grep -A2 -F -- "--$key " <<<"$help" | tr -s ' \n' ' ' | grep -o '(default [^;)]*' | head -1)
+  in_keys=$(grep -F -- "--$key " <<<"$keys" | grep -o '(default [^;)]*')
+  [ -n "$in_help" ] && [ "$in_help" = "$in_keys" ] \
+    || { echo "FAIL: train --help: $key '$in_help', --help-keys '$in_keys'"; failures=$((failures + 1)); }
+done
+"$pbac" train -h | grep -qF "Usage: pbac train" || { echo "FAIL: pbac train -h"; failures=$((failures + 1)); }
+# system.threads: the range the help states is the one enforced (max accepted: the run goes on to
+# fail at a later check, so nothing trains; max + 1 refused with that range).
+max=$(grep -F -- '--system.threads ' <<<"$keys" | sed -n 's/.*in \[1, \([0-9]*\)\].*/\1/p')
+if [ -n "$max" ] && grep -A2 -F -- '--system.threads ' <<<"$help" | tr -s ' \n' ' ' | grep -qF "in [1, $max]"; then
+  expect 2 "training.batch_size = 256: expected at most training.buffer_size" \
+    train --system.threads "$max" --training.buffer_size 1
+  expect 2 "--system.threads: expected an integer in [1, $max], got $((max + 1))" \
+    train --system.threads $((max + 1)) --training.buffer_size 1
+else
+  echo "FAIL: system.threads: no range [1, N] in --help-keys, or another in --help"; failures=$((failures + 1))
+fi
+
+# Progress lines on a log file: the phases, "step N/M (P%), X steps/s, PHASE, ETA ..." (read by
+# pbac sweep), never "0 steps/s" or "ETA 0 s" for a rate not known.
+"$pbac" train --env-id pendulum --total-timesteps 1200 --training.warmup_steps 400 \
+  --training.eval_frequency 600 --training.eval_episodes 1 --model.num_critics 2 \
+  --model.actor_hidden_dim 16 --model.critic_hidden_dim 16 --training.batch_size 32 \
+  --logging.result_path "$tmp/progress" --logging.progress_every_s 0.05 >/dev/null 2>"$tmp/progress.err" \
+  || { echo "FAIL: train with progress: $(tail -3 "$tmp/progress.err")"; failures=$((failures + 1)); }
+grep '^step ' "$tmp/progress.err" >"$tmp/progress.lines"
+for phase in warm-up learning evaluation; do
+  grep -q ", $phase, ETA " "$tmp/progress.lines" || { echo "FAIL: no $phase progress line"; failures=$((failures + 1)); }
+done
+if grep -vE '^step [0-9]+/1200 \([0-9]+%\), (--|[0-9.e+-]+) steps/s, (warm-up|learning|evaluation), ETA (--|[0-9]+:[0-9]{2}:[0-9]{2})(, last eval -?[0-9.]+)?$' "$tmp/progress.lines" \
+   || grep -qE ' 0 steps/s|ETA 0 s' "$tmp/progress.lines" || [ ! -s "$tmp/progress.lines" ]; then
+  echo "FAIL: progress lines: $(cat "$tmp/progress.lines")"; failures=$((failures + 1))
+fi
+
 json=$("$pbac" envs --json) || { echo "FAIL: pbac envs --json"; failures=$((failures + 1)); }
 # Every task with its dims (environments.md §15).
 table=$("$pbac" envs)
@@ -145,5 +191,31 @@ expect 3 "is unfinished" export --run "$run2"
 printf 'junk' > "$run/final_model.safetensors"
 expect 3 "final_model.safetensors" eval --run "$run"
 
+# A user's model file is recorded by content: eval, export and --resume refuse a changed one
+# (exit 3, both hashes) unless --allow-changed-model, which warns.
+if [ -n "$src" ]; then
+  cp "$src/vecenv/models/cartpole.xml" "$tmp/cartpole.xml"
+  model_run=(--env-id cartpole-swingup --env.model_file "$tmp/cartpole.xml" --training.warmup_steps 300
+             --training.eval_frequency 600 --training.eval_episodes 1 --model.actor_hidden_dim 8
+             --model.critic_hidden_dim 8 --training.batch_size 16 --logging.result_path "$tmp/model_runs"
+             --no-logging.progress)
+  "$pbac" train "${model_run[@]}" --total-timesteps 600 >/dev/null 2>&1 \
+    || { echo "FAIL: train with --env.model_file"; failures=$((failures + 1)); }
+  mrun=$(ls -d "$tmp"/model_runs/cartpole-swingup/pbac/seed_001/* | head -1)
+  sha=$(sha256sum "$tmp/cartpole.xml" | cut -d' ' -f1)
+  grep -q "\"sha256\": \"$sha\"" "$mrun/config.json" \
+    || { echo "FAIL: config.json lacks the model file's sha256 $sha"; failures=$((failures + 1)); }
+  "$pbac" eval --run "$mrun" >/dev/null 2>&1 || { echo "FAIL: eval of an unchanged model file"; failures=$((failures + 1)); }
+  echo '<!-- edited -->' >> "$tmp/cartpole.xml"
+  new_sha=$(sha256sum "$tmp/cartpole.xml" | cut -d' ' -f1)
+  expect 3 "sha256 $sha then; $(stat -c %s "$tmp/cartpole.xml") bytes, sha256 $new_sha now" eval --run "$mrun"
+  expect 3 "changed since the run was trained" export --run "$mrun" --out "$tmp/m.safetensors"
+  expect 3 "changed since the run was trained" train "${model_run[@]}" --total-timesteps 900 --resume auto
+  "$pbac" eval --run "$mrun" --allow-changed-model >/dev/null 2>"$tmp/allow.err" \
+    && grep -q "warning.*used anyway (--allow-changed-model)" "$tmp/allow.err" \
+    || { echo "FAIL: eval --allow-changed-model: $(cat "$tmp/allow.err")"; failures=$((failures + 1)); }
+  rm "$tmp/cartpole.xml"
+  expect 3 "cannot read it" eval --run "$mrun" --allow-changed-model
+fi
 if [ $failures -eq 0 ]; then echo "apps_cli_test: all passed"; else echo "apps_cli_test: $failures failed"; fi
 exit $((failures > 0))

@@ -71,6 +71,10 @@ MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), m
   first_substep_is_step2_ =
       this->spec().post_step == PostStep::kStep1 && model_->opt.integrator == mjINT_EULER;
   step_input_offsets_ = StepInputOffsets(*model_);
+  const DataPtr probe = MakeData(*model_);
+  instance_bytes_ = static_cast<int64_t>(sizeof(mjData)) + probe->nbuffer +
+                    static_cast<int64_t>(sizeof(mjtNum)) * probe->nstack +
+                    static_cast<int64_t>(sizeof(double)) * FieldsSize(*model_, Fields::kStepInputs);
 }
 
 std::unique_ptr<EnvInstance> MujocoTask::MakeInstance() const {

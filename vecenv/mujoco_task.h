@@ -51,6 +51,8 @@ class MujocoTask : public Task {
 
   const mjModel& model() const { return *model_; }
   std::unique_ptr<EnvInstance> MakeInstance() const final;
+  // One mjData (its struct, main buffer and stack) and the instance's own copy of the inputs.
+  int64_t InstanceBytes() const final { return instance_bytes_; }
 
   // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip (the first
   // one mj_step2 for dm_control's Euler models, see above), then the PostStep call. False on a
@@ -80,6 +82,7 @@ class MujocoTask : public Task {
  private:
   ModelPtr model_;
   bool first_substep_is_step2_ = false;
+  int64_t instance_bytes_ = 0;
   std::vector<int> step_input_offsets_;  // the inputs after time, as offsets into d->buffer
 };
 

@@ -85,6 +85,9 @@ class Task {
 
   const TaskSpec& spec() const { return spec_; }
   virtual std::unique_ptr<EnvInstance> MakeInstance() const = 0;
+  // About the bytes one MakeInstance() holds, without making one (the memory estimate a run
+  // checks before it starts).
+  virtual int64_t InstanceBytes() const = 0;
 
  private:
   TaskSpec spec_;

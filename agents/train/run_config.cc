@@ -72,7 +72,8 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
               "MJCF file loaded in place of the task's built-in model (empty: built-in)");
   // training
   s.AddInt("training.max_steps", &t.total_timesteps, "env steps (transitions) in total").Min(1);
-  s.AddInt("training.warmup_steps", &t.warmup_steps, "uniform-random steps before learning")
+  s.AddInt("training.warmup_steps", &t.warmup_steps,
+           "uniform-random steps before learning (at most training.max_steps)")
       .Min(0);
   s.AddDouble("training.updates_per_step", &t.updates_per_step,
               "gradient updates per env step (fractional allowed)")
@@ -83,7 +84,13 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
   // system
   s.AddInt("system.seed", &run.seed, "master seed").Min(0);
-  s.AddInt("system.threads", &run.threads, "worker threads (including the main one)").Min(1);
+  // The range is core::ThreadPool::RequireValidThreadCount's (Validate), from the same bound.
+  s.AddInt("system.threads", &run.threads,
+           fmt::format("worker threads (including the main one; at most {} x the {} hardware "
+                       "threads)",
+                       core::ThreadPool::kThreadsPerHardwareThread,
+                       core::ThreadPool::HardwareConcurrency()))
+      .Range(1, core::ThreadPool::MaxThreadCount());
   // logging
   s.AddString("logging.result_path", &run.result_path, "root folder of the run folders");
   s.AddInt("logging.log_every_updates", &run.log_every_updates,

@@ -288,6 +288,9 @@ void MultiSink::OnEpisode(const EpisodeRecord& e) {
 void MultiSink::OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) {
   for (TrainSink* s : sinks_) s->OnUpdate(step, update, m);
 }
+void MultiSink::OnEvalStart(int64_t step) {
+  for (TrainSink* s : sinks_) s->OnEvalStart(step);
+}
 void MultiSink::OnEval(const EvalRecord& e) {
   for (TrainSink* s : sinks_) s->OnEval(e);
 }

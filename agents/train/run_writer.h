@@ -111,6 +111,7 @@ class MultiSink : public TrainSink {
   void Add(TrainSink* sink) { sinks_.push_back(sink); }
   void OnEpisode(const EpisodeRecord& e) override;
   void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) override;
+  void OnEvalStart(int64_t step) override;
   void OnEval(const EvalRecord& e) override;
 
  private:

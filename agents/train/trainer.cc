@@ -45,10 +45,56 @@ struct LoopState {
   std::vector<EvalRecord> evals;
 };
 
+int64_t TrainerMemory::total() const { return agent + replay + envs; }
+
+TrainerMemory EstimateTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
+                                    const agents::AgentConfig& agent) {
+  const vecenv::TaskSpec& spec = task.spec();
+  const agents::AgentDims dims{.obs_dim = spec.obs_dim, .act_dim = spec.act_dim,
+                               .num_envs = config.num_envs, .max_eval_batch = config.eval_episodes,
+                               .seed = config.seed};
+  // Per env: its instance and a row of the step buffers (obs, next obs, action, reward, flags).
+  const int64_t env_bytes = task.InstanceBytes() +
+      static_cast<int64_t>(sizeof(float)) * (2 * spec.obs_dim + spec.act_dim + 1) + 2;
+  // A sampled batch row: obs, next obs, action, reward, flags and its index. The insertion masks
+  // (SUNRISE's, a byte per member and transition) are left out: at most a few per cent.
+  const int64_t batch_row = static_cast<int64_t>(sizeof(float)) * (2 * spec.obs_dim + spec.act_dim + 1) +
+                            2 + static_cast<int64_t>(sizeof(int64_t));
+  TrainerMemory m;
+  m.agent = agent.BytesNeeded(dims);
+  m.replay = agents::ReplayBuffer::BytesNeeded({.capacity = config.buffer_size,
+                                                .obs_dim = spec.obs_dim,
+                                                .act_dim = spec.act_dim}) +
+             agent.batch_size() * batch_row;
+  m.envs = (int64_t{config.num_envs} + config.eval_episodes) * env_bytes;
+  return m;
+}
+
+void RequireTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
+                          const agents::AgentConfig& agent) {
+  // The replay buffer's own check first: it also catches sizes beyond any address space.
+  agents::ReplayBufferConfig{.capacity = config.buffer_size,
+                             .obs_dim = task.spec().obs_dim,
+                             .act_dim = task.spec().act_dim}.Validate();
+  const TrainerMemory m = EstimateTrainerMemory(task, config, agent);
+  const agents::MachineMemoryInfo memory = agents::MachineMemory();
+  if (memory.bytes <= 0 || m.total() <= memory.bytes) return;
+  constexpr double kGiB = 1024.0 * 1024.0 * 1024.0;
+  const auto gib = [&](int64_t bytes) { return static_cast<double>(bytes) / kGiB; };
+  core::Fail(core::ErrorKind::kUsage,
+             "this run needs about {:.1f} GiB, more than the {:.1f} GiB of {} on this machine: "
+             "{:.1f} GiB for the {} networks, their optimizer state and workspaces (model.num_critics, "
+             "model.*_hidden_dim, model.*_num_layers, training.batch_size), {:.1f} GiB for the "
+             "replay buffer (training.buffer_size), {:.1f} GiB for the envs (env.num_envs, "
+             "training.eval_episodes); lower the largest",
+             gib(m.total()), gib(memory.bytes), memory.source, gib(m.agent), agent.algorithm(),
+             gib(m.replay), gib(m.envs));
+}
+
 struct Trainer::State {
   State(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& c,
         const agents::AgentConfig& a)
-      : config((c.Validate(), c)),
+      : config((c.Validate(), RequireTrainerMemory(*task, c, a), c)),
         spec(task->spec()),
         envs(task, {.num_envs = c.num_envs, .seed = c.seed}),
         eval_envs(task, {.num_envs = c.eval_episodes,
@@ -185,6 +231,8 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     // The evaluation owed: at step 0, after crossing a multiple of eval_frequency, at the end.
     const bool finished = L.step >= c.total_timesteps;
     if (L.eval_pending || finished) {
+      PhaseTimer::Switch(timer, kTrainPhaseLogging);
+      sink->OnEvalStart(L.step);
       PhaseTimer::Switch(timer, kTrainPhaseEval);
       std::optional<EvalRecord> eval = RunEvaluation(pool, s.eval_envs, s.eval_buffers, *s.agent,
                                                      L.step, L.evals.size(), control);

@@ -52,6 +52,21 @@ struct TrainerConfig {
   void Validate() const;  // throws core::Error(kUsage) naming the training.* key
 };
 
+// The memory a Trainer for (task, config, agent) allocates, by part, computed without allocating.
+struct TrainerMemory {
+  int64_t agent = 0;   // networks, targets, gradients, optimizer state, workspaces, update vectors
+  int64_t replay = 0;  // the replay buffer and one sampled batch
+  int64_t envs = 0;    // training and evaluation envs with their step buffers
+  int64_t total() const;
+};
+TrainerMemory EstimateTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
+                                    const agents::AgentConfig& agent);
+// Refuses (core::Error(kUsage)) a run whose estimate exceeds the machine's memory
+// (agents::MachineMemory: physical memory or the cgroup limit), naming each part with the keys
+// that drive it, the estimate and the memory; the Trainer calls it before allocating anything.
+void RequireTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
+                          const agents::AgentConfig& agent);
+
 // One finished training episode.
 struct EpisodeRecord {
   int64_t global_step;  // transitions collected when it ended
@@ -76,6 +91,8 @@ class TrainSink {
   virtual void OnEpisode(const EpisodeRecord& /*episode*/) {}
   virtual void OnUpdate(int64_t /*global_step*/, int64_t /*update*/,
                         std::span<const agents::Metric> /*metrics*/) {}
+  // Evaluation episodes begin at `global_step` (OnEval follows unless the run is stopped).
+  virtual void OnEvalStart(int64_t /*global_step*/) {}
   virtual void OnEval(const EvalRecord& /*eval*/) {}
 };
 

@@ -11,6 +11,7 @@
 // agent, impossible budget).
 #include <cmath>
 #include <cstdio>
+#include <new>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -23,7 +24,6 @@
 #include "agents/registry.h"
 #include "apps/pbac-bench/report.h"
 #include "apps/pbac-bench/suggest.h"
-#include "core/strings.h"
 #include "bench/measure.h"
 #include "bench/measure_env.h"
 #include "bench/measure_train.h"
@@ -32,6 +32,8 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "core/paths.h"
+#include "core/strings.h"
 #include "vecenv/registry.h"
 
 namespace pbac::app {
@@ -263,17 +265,31 @@ int Run(int argc, char** argv) {
   suggest_cmd->add_flag("--json", s.json, "JSON on stdout instead of the text");
 
   try {
+    // CLI11 drops empty items of a delimited list ("2,,5" is 2,5) and keeps repeats: a list is
+    // checked whole first, so a typo is refused rather than measured as something else.
+    for (int i = 1; i < argc; ++i) {
+      const std::string flag = argv[i];
+      for (const char* list : {"--num-critics", "--batch-size", "--width", "--num-envs", "--threads",
+                               "--updates-per-step"}) {
+        if (flag == list && i + 1 < argc) core::SplitCommaList(argv[i + 1], list);
+        if (flag.starts_with(std::string(list) + "=")) core::SplitCommaList(flag.substr(flag.find('=') + 1), list);
+      }
+    }
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);
     std::fprintf(stderr, "pbac-bench: %s\n", e.what());
     return core::ExitCode(core::ErrorKind::kUsage);
+  } catch (const core::Error& e) {
+    std::fprintf(stderr, "pbac-bench: %s\n", e.what());
+    return e.exit_code();
   }
   try {
     core::InitLogging(core::ParseLogLevel(log_level));
     if (*suggest_cmd) return RunSuggest(s);
     if (*sweep_cmd) {
       RequireApplicable(a.bench, a);
+      core::RequireOutputFolder("--out", a.out);
       std::vector<std::string> swept;
       const std::vector<Args> points = SweepPoints(a, swept);
       for (const Args& p : points) Validate(a.bench, p);
@@ -293,6 +309,12 @@ int Run(int argc, char** argv) {
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac-bench: %s\n", e.what());
     return e.exit_code();
+  } catch (const std::bad_alloc&) {
+    // An allocation the estimate before the run did not foresee (or memory taken by others):
+    // the machine's state, not a bug in pbac, so the I/O-class exit code, never "internal error".
+    std::fprintf(stderr, "pbac-bench: out of memory: an allocation failed; lower the run's sizes "
+                 "(--width, --num-critics, --batch-size, --num-envs) or free memory\n");
+    return core::ExitCode(core::ErrorKind::kIo);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbac-bench: internal error: %s\n", e.what());
     return core::ExitCode(core::ErrorKind::kInternal);

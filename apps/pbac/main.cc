@@ -6,7 +6,8 @@
 //   pbac train [--config F] [--key v]  train an agent (apps/pbac/train_command.h)
 //   pbac sweep [FILE] [--algos ...]    many runs: algorithms x tasks x seeds (apps/pbac/sweep_command.h)
 //   pbac report DIRS... --out DIR      compare runs: tables, statistics, figures
-//   pbac eval --run DIR                re-evaluate a run's policy (final model or checkpoint)
+//   pbac eval --run DIR                re-evaluate a run's policy (final model or checkpoint);
+//                                      --observations F.csv: print its actions for F's rows
 //   pbac export --run DIR [--out F]    the run's networks as safetensors
 // Errors print one line "pbac: <message>" and exit with the code of their class
 // (2 usage, 3 input data, 4 I/O, 5 numerical, 70 internal).
@@ -14,6 +15,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <new>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -175,6 +177,7 @@ int Main(int argc, char** argv) {
   CLI::App* train_cmd = app.add_subcommand(
       "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");
   train_cmd->prefix_command();  // every argument after `train` goes to the settings parser
+  train_cmd->set_help_flag();    // and -h/--help too: train_command.cc prints train's own help
 
   app::SweepArgs sweep;
   CLI::App* sweep_cmd = app.add_subcommand(
@@ -224,17 +227,24 @@ int Main(int argc, char** argv) {
   CLI::App* eval_cmd =
       app.add_subcommand("eval", "Re-evaluate a run's trained policy (final model or checkpoint)");
   eval_cmd->add_option("--run", eval.model.run_dir, "run folder")->required();
+  eval_cmd->add_flag("--allow-changed-model", eval.model.allow_changed_model,
+                     "use the run's env.model_file even if it changed since training (warns)");
   eval_cmd->add_option("--checkpoint", eval.model.checkpoint,
                        "latest, or a checkpoint's path (default: the final model, else the newest "
                        "valid checkpoint)");
   eval_cmd->add_option("--episodes", eval.episodes, "episodes, 1 to 1000 (default: the run's)");
   eval_cmd->add_option("--threads", eval.threads, "worker threads (default: the run's)");
   eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes (default: the run's)");
+  eval_cmd->add_option("--observations", eval.observations,
+                       "CSV of observations (obs_dim numbers a row, no header): print their "
+                       "evaluation actions as CSV instead of playing episodes");
   app::ModelArgs export_model;
   std::string out_path;
   CLI::App* export_cmd =
       app.add_subcommand("export", "Write a run's networks as safetensors (for PyTorch)");
   export_cmd->add_option("--run", export_model.run_dir, "run folder")->required();
+  export_cmd->add_flag("--allow-changed-model", export_model.allow_changed_model,
+                       "use the run's env.model_file even if it changed since training (warns)");
   export_cmd->add_option("--checkpoint", export_model.checkpoint,
                          "latest, or a checkpoint's path (default: the final model, else the "
                          "newest valid checkpoint)");
@@ -288,6 +298,13 @@ int Main(int argc, char** argv) {
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac: %s\n", e.what());
     return e.exit_code();
+  } catch (const std::bad_alloc&) {
+    // An allocation the estimate before the run did not foresee (or memory taken by others):
+    // the machine's state, not a bug in pbac, so the I/O-class exit code, never "internal error".
+    std::fprintf(stderr, "pbac: out of memory: an allocation failed; lower the run's sizes "
+                 "(model.*_hidden_dim, model.num_critics, training.batch_size, "
+                 "training.buffer_size, env.num_envs) or free memory\n");
+    return core::ExitCode(core::ErrorKind::kIo);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbac: internal error: %s\n", e.what());
     return core::ExitCode(core::ErrorKind::kInternal);

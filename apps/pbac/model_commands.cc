@@ -8,16 +8,19 @@
 
 #include <nlohmann/json.hpp>
 
+#include "agents/train/model_file_record.h"
 #include "agents/train/run_config.h"
 #include "agents/train/run_resume.h"
 #include "agents/train/safetensors.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
+#include "apps/pbac/eval_actions.h"
 #include "core/checkpoint_file.h"
 #include "core/checkpoint_store.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/paths.h"
 #include "core/settings.h"
 #include "vecenv/registry.h"
 
@@ -154,6 +157,7 @@ void SayWhich(const char* command, const ModelSource& source) {
 int RunEvalCommand(const EvalArgs& args) {
   train::RunConfig run = LoadRunConfig(args.model.run_dir);
   train::RunConfig saved = LoadRunConfig(args.model.run_dir);
+  train::RequireUnchangedModelFile(args.model.run_dir, "pbac eval", args.model.allow_changed_model);
   if (args.episodes) {  // the same range and message as training.eval_episodes
     core::RequireConfig(*args.episodes >= 1 && *args.episodes <= 1000, "--episodes", *args.episodes,
                         "an integer in [1, 1000]");
@@ -168,10 +172,18 @@ int RunEvalCommand(const EvalArgs& args) {
     run.seed = *args.seed;
     run.trainer.seed = static_cast<uint64_t>(*args.seed);
   }
+  std::optional<ObservationRows> observations;  // read, or refused, before any model is loaded
+  if (args.observations) {
+    const int obs_dim = vecenv::MakeTask(run.env_name, run.task_options)->spec().obs_dim;
+    observations = ReadObservationsCsv(*args.observations, obs_dim);
+  }
   const ModelSource source = ChooseModel(args.model);
   core::ThreadPool pool(run.threads);
   auto trainer = LoadTrainedRun(args.model.run_dir, run, saved, source);
   SayWhich("eval", source);
+  if (observations) {
+    return PrintEvalActions(trainer->agent(), pool, *observations, run.trainer.eval_episodes);
+  }
   const train::EvalRecord eval = trainer->Evaluate(pool, run.trainer.total_timesteps);
   const nlohmann::json out{{"run", args.model.run_dir},
                            {"env", run.env_name},
@@ -187,8 +199,10 @@ int RunEvalCommand(const EvalArgs& args) {
 }
 
 int RunExportCommand(const ModelArgs& args, const std::string& out_path) {
+  if (!out_path.empty()) core::RequireOutputFile("--out", out_path);
   train::RunConfig run = LoadRunConfig(args.run_dir);
   train::RunConfig saved = LoadRunConfig(args.run_dir);
+  train::RequireUnchangedModelFile(args.run_dir, "pbac export", args.allow_changed_model);
   const ModelSource source = ChooseModel(args);
   auto trainer = LoadTrainedRun(args.run_dir, run, saved, source);
   SayWhich("export", source);

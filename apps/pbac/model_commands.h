@@ -1,5 +1,6 @@
 // Commands on a run folder's trained model:
 //   pbac eval --run DIR [--checkpoint latest|PATH] [--episodes N] [--threads T] [--seed S]
+//             [--observations FILE.csv]
 //   pbac export --run DIR [--checkpoint latest|PATH] [--out FILE]
 // The run's config.json is re-read through the same strict parser as `pbac train`. The weights
 // come from DIR/final_model.safetensors when the run finished (agents/train/safetensors.h
@@ -11,7 +12,8 @@
 // unfinished.
 // `eval` plays fresh episodes from the eval envs' reset streams at their start (the initial
 // states of the run's first evaluation) with the run's seed, or `--seed`, so it reproduces
-// itself, not the run's last evaluation.
+// itself, not the run's last evaluation. With `--observations FILE.csv` it prints the evaluation
+// actions of the given observations as CSV instead (apps/pbac/eval_actions.h).
 #pragma once
 
 #include <cstdint>
@@ -23,12 +25,14 @@ namespace pbac::app {
 struct ModelArgs {
   std::string run_dir;
   std::string checkpoint;  // "" (final model, else the newest checkpoint), "latest" or a path
+  bool allow_changed_model = false;  // a changed env.model_file warns instead of refusing
 };
 
 struct EvalArgs {
   ModelArgs model;
   std::optional<int> episodes, threads;  // default: the run's
   std::optional<int64_t> seed;           // default: the run's
+  std::optional<std::string> observations;  // CSV file: print its actions, play no episodes
 };
 
 int RunEvalCommand(const EvalArgs& args);

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/paths.h"
 #include "report/report.h"
 #include "report/run_data.h"
 
@@ -54,6 +55,7 @@ int RunReportCommand(const ReportArgs& args) {
     if (!(hi > lo)) core::Fail(core::ErrorKind::kUsage, "--score-range {}: expected LO < HI", r);
     options.score_ranges[task] = {lo, hi};
   }
+  core::RequireOutputFolder("--out", args.out);
   std::vector<fs::path> roots(args.inputs.begin(), args.inputs.end());
   const std::vector<fs::path> dirs = report::FindRunFolders(roots);
   if (dirs.empty()) {

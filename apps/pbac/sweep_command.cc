@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/paths.h"
 #include "run/sweep_local.h"
 #include "run/sweep_slurm.h"
 #include "run/sweep_spec.h"
@@ -87,8 +88,9 @@ int RunSweepCommand(const SweepArgs& args) {
   for (const std::string& s : args.set) spec.SetKey(run::ParseSetFlag(s));
   core::ThreadPool::RequireValidThreadCount("--threads-per-run", args.threads_per_run);
   const std::vector<run::SweepRun> runs = run::ExpandSweep(spec, args.threads_per_run);
-  const fs::path out = !args.out.empty() ? fs::path(args.out)
+  const fs::path out = args.out ? fs::path(*args.out)
                        : fs::path("sweeps") / (args.file.empty() ? "sweep" : fs::path(args.file).stem());
+  core::RequireOutputFolder("--out", out);
   if (args.executor == "slurm") {
     run::SlurmOptions options{.pbac = ThisExecutable(),
                               .sweep_dir = out,

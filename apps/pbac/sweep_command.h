@@ -2,6 +2,7 @@
 // on this machine (run/sweep_local.h), with a manifest (run/sweep_state.h).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,7 +12,7 @@ struct SweepArgs {
   std::string file;                 // sweep TOML (optional)
   std::string algos, envs, seeds;   // comma lists; replace the file's
   std::vector<std::string> set;     // KEY=V1,V2,...
-  std::string out;                  // sweep folder (default sweeps/<file stem or "sweep">)
+  std::optional<std::string> out;   // sweep folder (default sweeps/<file stem or "sweep">)
   int jobs = 1;
   bool jobs_given = false;          // slurm: the array's %N limit only when --jobs was given
   int threads_per_run = 1;

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "agents/train/model_file_record.h"
 #include "agents/train/provenance.h"
 #include "agents/replay_buffer.h"
 #include "agents/train/run_config.h"
@@ -19,11 +20,14 @@
 #include "agents/train/safetensors.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
+#include "apps/pbac/progress.h"
+#include "apps/pbac/train_help.h"
 #include "core/checkpoint_store.h"
 #include "core/cpu_features.h"
 #include "core/dir_lock.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/paths.h"
 #include "core/settings.h"
 #include "core/signals.h"
 #include "core/strings.h"
@@ -34,64 +38,6 @@
 
 namespace pbac::app {
 namespace {
-
-// A one-line bar on a terminal (redrawn at most 5 times a second); otherwise plain lines at each
-// evaluation and at least every `line_every_s` seconds (log files, `pbac sweep`, which reads the
-// last "step N/M" line of a run's log). Writes to stderr.
-class ProgressSink : public train::TrainSink {
- public:
-  ProgressSink(int64_t total_steps, bool enabled, double line_every_s)
-      : total_(total_steps), enabled_(enabled), terminal_(isatty(STDERR_FILENO) != 0),
-        line_every_(line_every_s), start_(Clock::now()), last_draw_(start_) {}
-
-  void OnEpisode(const train::EpisodeRecord& e) override { Draw(e.global_step, false); }
-  void OnUpdate(int64_t step, int64_t, std::span<const agents::Metric>) override {
-    Draw(step, false);
-  }
-  void OnEval(const train::EvalRecord& e) override {
-    last_eval_ = e.mean_return();
-    has_eval_ = true;
-    Draw(e.global_step, true);
-  }
-  void Finish() {
-    if (enabled_ && terminal_) std::fputc('\n', stderr);
-  }
-
- private:
-  using Clock = std::chrono::steady_clock;
-  void Draw(int64_t step, bool eval) {
-    if (!enabled_) return;
-    const auto now = Clock::now();
-    if (terminal_ && !eval && now - last_draw_ < std::chrono::milliseconds(200)) return;
-    if (!terminal_ && !eval && now - last_draw_ < line_every_) return;
-    last_draw_ = now;
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double sps = elapsed > 0 ? static_cast<double>(step) / elapsed : 0.0;
-    const double eta = sps > 0 ? static_cast<double>(total_ - step) / sps : 0.0;
-    const double fraction = static_cast<double>(step) / static_cast<double>(total_);
-    const std::string eval_text = has_eval_ ? fmt::format("last eval {:.1f}", last_eval_) : "";
-    if (terminal_) {
-      constexpr int kWidth = 30;
-      const int filled = static_cast<int>(fraction * kWidth);
-      std::fprintf(stderr, "\r[%s%s] %lld/%lld steps  %.0f steps/s  ETA %d:%02d  %s   ",
-                   std::string(filled, '#').c_str(), std::string(kWidth - filled, '.').c_str(),
-                   static_cast<long long>(step), static_cast<long long>(total_), sps,
-                   static_cast<int>(eta) / 60, static_cast<int>(eta) % 60, eval_text.c_str());
-    } else {
-      std::fprintf(stderr, "step %lld/%lld (%.0f%%), %.0f steps/s, ETA %.0f s, %s\n",
-                   static_cast<long long>(step), static_cast<long long>(total_), 100 * fraction,
-                   sps, eta, eval_text.c_str());
-    }
-    std::fflush(stderr);
-  }
-
-  int64_t total_;
-  bool enabled_, terminal_;
-  std::chrono::duration<double> line_every_;
-  Clock::time_point start_, last_draw_;
-  double last_eval_ = 0.0;
-  bool has_eval_ = false;
-};
 
 // Checkpoints into the run folder at the cadence asked for, on SIGUSR1, and when a stop
 // signal ends the run; the stop itself is polled by the trainer at its safe points.
@@ -173,7 +119,8 @@ void RequireCheckpointSpace(const train::RunConfig& run, const vecenv::TaskSpec&
 int RunTrainCommand(const std::vector<std::string>& args) {
   std::string config_path, resume = "never";
   std::vector<std::string> flags;
-  bool help_keys = false, space_check = true, overwrite = false;
+  bool help = false, help_keys = false, space_check = true, overwrite = false;
+  bool allow_changed_model = false;
   for (size_t i = 0; i < args.size(); ++i) {
     const auto value_of = [&](const char* flag, std::string& out) {
       const std::string prefix = std::string(flag) + "=";
@@ -191,15 +138,23 @@ int RunTrainCommand(const std::vector<std::string>& args) {
       return false;
     };
     if (value_of("--config", config_path) || value_of("--resume", resume)) continue;
-    if (args[i] == "--help-keys") {
+    if (args[i] == "--help" || args[i] == "-h") {
+      help = true;
+    } else if (args[i] == "--help-keys") {
       help_keys = true;
     } else if (args[i] == "--no-space-check") {
       space_check = false;
     } else if (args[i] == "--overwrite") {
       overwrite = true;
+    } else if (args[i] == "--allow-changed-model") {
+      allow_changed_model = true;
     } else {
       flags.push_back(args[i]);
     }
+  }
+  if (help) {  // usage, sections, the most used keys with their defaults, the train flags
+    std::fputs(TrainHelpText(flags).c_str(), stdout);
+    return 0;
   }
   train::RunConfig run;
   core::Settings settings;
@@ -209,6 +164,7 @@ int RunTrainCommand(const std::vector<std::string>& args) {
     return 0;
   }
   run.Validate();
+  core::RequireOutputFolder("logging.result_path", run.result_path);
   const nlohmann::json config = settings.ToJson();
 
   // Which run folder, if any, this command continues.
@@ -248,14 +204,21 @@ int RunTrainCommand(const std::vector<std::string>& args) {
 
   // Before any work: a folder another process writes is refused (exit 2, naming that process).
   std::optional<core::DirLock> resume_lock;
-  if (resume_dir) resume_lock.emplace(core::DirLock::Acquire(*resume_dir, "run folder"));
+  if (resume_dir) {
+    resume_lock.emplace(core::DirLock::Acquire(*resume_dir, "run folder"));
+    train::RequireUnchangedModelFile(*resume_dir, "pbac train --resume", allow_changed_model);
+  }
 
   core::ThreadPool pool(run.threads);
   const auto task = vecenv::MakeTask(run.env_name, run.task_options);
+  // Memory before disk: a run too big for the machine is refused for that, whatever the disk.
+  train::RequireTrainerMemory(*task, run.trainer, *run.model);
   if (space_check) RequireCheckpointSpace(run, task->spec(), run.result_path);  // before allocating
   train::Trainer trainer(task, run.trainer, *run.model);
+  nlohmann::json provenance = train::Provenance(run.threads);
+  if (!run.model_file.empty()) provenance["model_file"] = train::ModelFileRecord(run.model_file);
   const train::RunInfo info{run.env_name, run.model_name, static_cast<uint64_t>(run.seed), config,
-                            train::Provenance(run.threads), trainer.agent().MetricNames()};
+                            provenance, trainer.agent().MetricNames()};
   std::optional<train::RunWriter> writer;
   if (resume_dir) {
     const core::CheckpointStore store(*resume_dir / "checkpoints", run.keep_checkpoints);
@@ -298,7 +261,10 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   const core::CheckpointStore store(writer->dir() / "checkpoints", run.keep_checkpoints);
   core::SignalWatch signals;
   CheckpointControl control(trainer, *writer, store, config, run.checkpoint_every, signals);
-  ProgressSink progress(run.trainer.total_timesteps, run.progress, run.progress_every_s);
+  ProgressSink progress({.total_steps = run.trainer.total_timesteps,
+                         .warmup_steps = run.trainer.warmup_steps,
+                         .eval_every = run.trainer.eval_frequency},
+                        run.progress, run.progress_every_s);
   train::MultiSink sinks;
   sinks.Add(&*writer);
   sinks.Add(&progress);

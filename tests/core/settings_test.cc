@@ -678,6 +678,18 @@ TEST_F(SettingsTest, HelpText) {
   EXPECT_LT(help.find("[model]"), help.find("[logging]"));
 }
 
+TEST_F(SettingsTest, DescribeKeyIsThePartsOfItsHelpLine) {
+  const Settings::KeyHelp batch = settings_.DescribeKey("training.batch_size");
+  EXPECT_EQ(batch.flag, "--training.batch_size INT");
+  EXPECT_EQ(batch.help, "minibatch size");
+  EXPECT_EQ(batch.default_text, "256");
+  EXPECT_EQ(batch.range, "in [1, 4096]");
+  EXPECT_EQ(settings_.DescribeKey("env.name").default_text, "\"hopper\"");
+  EXPECT_EQ(settings_.DescribeKey("env.name").range, "");
+  EXPECT_EQ(settings_.DescribeKey("training.autotune").flag, "--[no-]training.autotune");
+  EXPECT_EQ(settings_.DescribeKey("system.seed").range, ">= 0");
+}
+
 TEST(SettingsRegistration, MisuseIsInternalError) {
   Config c;
   ExpectInternal([&] {

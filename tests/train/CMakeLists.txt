@@ -7,6 +7,9 @@ add_test(NAME train_learning_long_test COMMAND train_learning_test
          --gtest_filter=LearningLong*)
 set_tests_properties(train_learning_long_test PROPERTIES LABELS learning-long TIMEOUT 7200)
 pbac_add_test(train_run_config_test SRCS run_config_test.cc DEPS pbac::train LABELS train)
+# The memory estimate against what the agents and the trainer allocate (mallinfo2), every
+# algorithm at three sizes, and the refusal before allocating (a few seconds).
+pbac_add_test(train_memory_estimate_test SRCS memory_estimate_test.cc DEPS pbac::train LABELS train)
 pbac_add_test(train_safetensors_test SRCS safetensors_test.cc DEPS pbac::train ZLIB::ZLIB LABELS train)
 # pbac train killed (SIGTERM, SIGINT, SIGKILL) and resumed, damaged checkpoints, full disk,
 # space pre-flight, changed config: 10 kill points by default, 40 under the opt-in label.

@@ -15,6 +15,7 @@
 #include "agents/registry.h"
 #include "agents/train/run_config.h"
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace pbac::train {
 namespace {
@@ -131,7 +132,10 @@ TEST(RunConfig, C3OutOfRange) {
   ExpectUsageError({"--env.num_envs", "0"}, "--env.num_envs");
   ExpectUsageError({"--training.eval_episodes", "0"}, "--training.eval_episodes");
   ExpectUsageError({"--training.eval_frequency", "0"}, "--training.eval_frequency");
-  ExpectUsageError({"--system.threads", "100000"}, "system.threads = 100000: expected an integer");
+  // The settings' range is RequireValidThreadCount's: [1, MaxThreadCount()], as --help-keys says.
+  ExpectUsageError({"--system.threads", "100000"},
+                   fmt::format("--system.threads: expected an integer in [1, {}]",
+                               core::ThreadPool::MaxThreadCount()));
   ExpectUsageError({"--training.warmup_steps", "5000", "--training.max_steps", "100"},
                    "training.warmup_steps = 5000: expected an integer in [0, training.max_steps]");
   ExpectUsageError({"--training.buffer_size", "100"},

@@ -91,6 +91,7 @@ class Pendulum final : public Task {
   std::unique_ptr<EnvInstance> MakeInstance() const override {
     return std::make_unique<PendulumEnv>(spec().action_scale);
   }
+  int64_t InstanceBytes() const override { return sizeof(PendulumEnv); }
 };
 
 }  // namespace
