@@ -8,6 +8,7 @@ option(PBAC_ENABLE_AVX2 "Compile the AVX2/FMA variants of hot translation units"
 option(PBAC_NATIVE "Compile everything with -march=native (local runs only; binary not portable)" OFF)
 option(PBAC_WERROR "Treat warnings as errors" OFF)
 option(PBAC_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; ASan + UBSan everywhere)" OFF)
+option(PBAC_PYTHON "Build the Python package (python/; needs pybind11-dev and python3-dev)" ON)
 set(PBAC_SANITIZE "" CACHE STRING "Sanitizer for every target: address, thread, undefined or empty")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -42,6 +43,15 @@ find_package(spdlog REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of checkpoint sections
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 of a user's model file
+if(PBAC_PYTHON)
+  # Debian's interpreter (/usr/bin/python3), whatever python3 comes first on PATH (a pip build
+  # passes its own with -DPython3_EXECUTABLE).
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.10 CONFIG REQUIRED)
+endif()
 if(PBAC_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
@@ -61,6 +71,9 @@ add_subdirectory(run)    # sweeps (pbac sweep)
 add_subdirectory(report) # pbac report: statistics, tables, figures
 add_subdirectory(bench)  # pbac_bench_lib (for pbac-bench) always; the micro-benchmarks if PBAC_BUILD_BENCH
 add_subdirectory(apps)
+if(PBAC_PYTHON)
+  add_subdirectory(python) # the Python package over vecenv
+endif()
 if(PBAC_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -18,6 +18,9 @@ packages=(
                                     # numpy: tools/pbac_actor.py (the exported actor) and its test
   libboost-dev                 # pbac report: Boost.Math's Student t distribution (t-tests)
   python3-scipy                # tests: the report's statistics against scipy.stats
+  pybind11-dev python3-dev     # the Python package (python/): pybind11 module over the engine
+  python3-pytest               # tests: the Python package (tests/python)
+  python3-setuptools python3-wheel python3-venv python3-pip  # pip install --no-build-isolation .
   slurm-wlm munge              # tests: pbac sweep --executor slurm on a real one-node Slurm
 )
 

@@ -217,5 +217,12 @@ if [ -n "$src" ]; then
   rm "$tmp/cartpole.xml"
   expect 3 "cannot read it" eval --run "$mrun" --allow-changed-model
 fi
+# An allocation that fails although the estimate fit the machine (here: a 400 MB address-space
+# limit, 1.7 GB of critics) is "out of memory", exit 4, never an internal error.
+err=$( (ulimit -v 400000; "$pbac" train --env-id hopper --total-timesteps 600 --training.warmup_steps 300 \
+        --model.critic_hidden_dim 2048 --logging.result_path "$tmp/oom" --no-logging.progress \
+        --no-space-check) 2>&1 >/dev/null); rc=$?
+[ "$rc" -eq 4 ] && grep -q "^pbac: out of memory: an allocation failed" <<<"$err" \
+  || { echo "FAIL: a failed allocation: exit $rc: $err"; failures=$((failures + 1)); }
 if [ $failures -eq 0 ]; then echo "apps_cli_test: all passed"; else echo "apps_cli_test: $failures failed"; fi
 exit $((failures > 0))

@@ -16,15 +16,15 @@ check() {  # check <module> <forbidden module...>
     fi
   done
 }
-check core kernels vecenv plot agents train run report apps bench
-check plot kernels vecenv agents train run report apps bench
-check kernels vecenv agents train run report apps bench
-check vecenv kernels agents train run report apps bench
+check core kernels vecenv plot agents train run report apps bench python
+check plot kernels vecenv agents train run report apps bench python
+check kernels vecenv agents train run report apps bench python
+check vecenv kernels agents train run report apps bench python
 # agents/train is the one place where agents and vecenv meet.
-EXCLUDE=train check agents vecenv run report apps bench
-check agents/train run report apps bench
-check run report apps bench
-check report run vecenv kernels apps bench
+EXCLUDE=train check agents vecenv run report apps bench python
+check agents/train run report apps bench python
+check run report apps bench python
+check report run vecenv kernels apps bench python
 for module in core kernels vecenv plot agents train run report apps bench tests; do
   [ -d "$root/$module" ] || continue
   if hits=$(grep -rnE '#include "[a-z_]+/internal/' "$root/$module" | grep -v "#include \"$module/internal/"); then

@@ -1,0 +1,133 @@
+"""pbac: the C++ engine of pbac (vectorized MuJoCo tasks) from Python.
+
+    import numpy as np, pbac
+    envs = pbac.make_vec("hopper", num_envs=16, threads=2, seed=1)
+    obs, info = envs.reset()
+    for _ in range(1000):
+        actions = np.random.uniform(-1, 1, (envs.num_envs, envs.act_dim)).astype(np.float32)
+        obs, reward, terminated, truncated, info = envs.step(actions)
+
+Conventions (Gymnasium's vector envs, with these differences):
+- Autoreset is same-step (Gymnasium 0.29's, not 1.0's next-step): when env i's episode ends in
+  step(), obs[i] is already the first observation of its next episode; the observation it ended
+  on is info["final_obs"][i] and info["_final_obs"][i] is True. Store final_obs as the
+  transition's next observation. terminated (the MDP ended) and truncated (the time limit, or a
+  physics fault: info["physics_reset"]) are kept apart.
+- Actions are agent actions in [-1, 1], float32 [num_envs, act_dim] (action_space); the env
+  multiplies them by spec["action_scale"]. Out-of-range finite values are clipped (counted in
+  counters()); a NaN or infinity raises NumericalError (a ValueError) naming the env and
+  dimension, a wrong shape UsageError (a ValueError), before any env is stepped.
+- info["episode"]["r"] / ["l"] are the return and length of the episodes that ended in this step
+  (rows where info["_episode"] is True), as RecordEpisodeStatistics gives them.
+- Every array returned is new: a later step never overwrites it.
+- The same seed gives the same numbers whatever the thread count.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import _pbac
+
+__all__ = ["make_vec", "envs", "VecEnv", "Box", "Error", "UsageError", "InputDataError",
+           "IoError", "NumericalError", "InternalError"]
+
+
+class Error(Exception):
+    """An error of the C++ engine; its message is the one-line message pbac's CLI prints."""
+
+
+class UsageError(Error, ValueError):
+    """A bad argument, key, type or range (the CLI's exit code 2)."""
+
+
+class InputDataError(Error):
+    """A model or checkpoint file that cannot be used (exit code 3)."""
+
+
+class IoError(Error, OSError):
+    """An I/O failure, a full disk (exit code 4)."""
+
+
+class NumericalError(Error, ValueError):
+    """Non-finite values (exit code 5), e.g. a NaN action."""
+
+
+class InternalError(Error, RuntimeError):
+    """A broken invariant or a MuJoCo fatal error (exit code 70): a bug to report."""
+
+
+_pbac._set_exceptions({2: UsageError, 3: InputDataError, 4: IoError, 5: NumericalError,
+                       70: InternalError})
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box space (Gymnasium's Box fields, without depending on Gymnasium)."""
+
+    low: np.ndarray
+    high: np.ndarray
+    shape: tuple
+    dtype: type = np.float32
+
+
+def envs() -> list[dict]:
+    """Every task: id, obs_dim, act_dim, action_scale, frame_skip, dt, max_episode_steps,
+    reward_variant (the same table as `pbac envs --json`)."""
+    return _pbac.envs()
+
+
+class VecEnv:
+    """num_envs copies of one task stepped in parallel by the C++ VecEnv (see the module
+    docstring for the conventions). Use make_vec() to create one."""
+
+    def __init__(self, env_id: str, num_envs: int, threads: int, seed: int, **env_options):
+        unknown = set(env_options) - {"delay", "ctrl_cost_weight", "model_file"}
+        if unknown:
+            raise UsageError(f"make_vec: unknown env option(s) {sorted(unknown)}; expected "
+                             "delay, ctrl_cost_weight or model_file")
+        self._env = _pbac.VecEnv(env_id, int(num_envs), int(threads), int(seed), **env_options)
+        self.spec = self._env.spec
+        self.num_envs = self._env.num_envs
+        self.obs_dim = self.spec["obs_dim"]
+        self.act_dim = self.spec["act_dim"]
+        inf = np.full(self.obs_dim, np.inf, dtype=np.float32)
+        self.single_observation_space = Box(-inf, inf, (self.obs_dim,))
+        self.single_action_space = Box(np.full(self.act_dim, -1, np.float32),
+                                       np.full(self.act_dim, 1, np.float32), (self.act_dim,))
+        self.observation_space = Box(np.tile(-inf, (self.num_envs, 1)),
+                                     np.tile(inf, (self.num_envs, 1)),
+                                     (self.num_envs, self.obs_dim))
+        self.action_space = Box(np.full((self.num_envs, self.act_dim), -1, np.float32),
+                                np.full((self.num_envs, self.act_dim), 1, np.float32),
+                                (self.num_envs, self.act_dim))
+
+    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+        """Starts a new episode in every env: (obs [num_envs, obs_dim] float32, info {}).
+        With a seed, the envs' reset streams start again from it (the same seed, the same
+        episodes); without, they go on."""
+        if options:
+            raise UsageError("reset: options are not supported; expected None")
+        return self._env.reset(None if seed is None else int(seed))
+
+    def step(self, actions):
+        """One step of every env: (obs, reward, terminated, truncated, info)."""
+        return self._env.step(np.asarray(actions))
+
+    def counters(self) -> dict:
+        """Totals since construction: steps, episodes, physics_resets, clipped_action_values."""
+        return self._env.counters()
+
+    def close(self):
+        pass
+
+
+def make_vec(env_id: str, num_envs: int = 1, threads: int = 1, seed: int = 0,
+             **env_options) -> VecEnv:
+    """A VecEnv of `num_envs` envs of task `env_id` (see envs()) on `threads` threads (counting
+    the caller's), reset streams from `seed`. env_options: delay, ctrl_cost_weight (locomotion
+    tasks), model_file (an MJCF file in place of the built-in model)."""
+    return VecEnv(env_id, num_envs, threads, seed, **env_options)
