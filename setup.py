@@ -24,7 +24,7 @@ class CMakeBuild(build_ext):
             subprocess.run(["cmake", "-S", str(ROOT), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release",
                             "-DPBAC_BUILD_TESTS=OFF", "-DPBAC_BUILD_BENCH=OFF",
                             f"-DPython3_EXECUTABLE={sys.executable}"], check=True)
-        subprocess.run(["cmake", "--build", str(build_dir), "--target", "_pbac", "-j",
+        subprocess.run(["cmake", "--build", str(build_dir), "--target", "_pbac", "pbac", "-j",
                         str(os.cpu_count() or 1)], check=True)
         built = sorted((build_dir / "python" / "pbac").glob("_pbac*.so"))
         if not built:
@@ -32,6 +32,10 @@ class CMakeBuild(build_ext):
         target = pathlib.Path(self.get_ext_fullpath(ext.name))
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(built[0], target)
+        # pbac.train runs the pbac executable: a copy goes into the package (pbac/bin/pbac).
+        binary = target.parent / "bin" / "pbac"
+        binary.parent.mkdir(exist_ok=True)
+        shutil.copy2(build_dir / "apps" / "pbac" / "pbac", binary)
 
 
 setup(

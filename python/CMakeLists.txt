@@ -2,8 +2,8 @@
 # and python3-dev. The build tree's python/ folder is importable:
 #   PYTHONPATH=build/python /usr/bin/python3 -c "import pbac; print(pbac.envs())"
 # `pip install --no-build-isolation .` builds the same through pyproject.toml and setup.py.
-pybind11_add_module(_pbac MODULE vec_env_module.cc)
-target_link_libraries(_pbac PRIVATE pbac::vecenv pbac::core)
+pybind11_add_module(_pbac MODULE module.cc policy.cc)
+target_link_libraries(_pbac PRIVATE pbac::train pbac::vecenv pbac::core)
 pbac_set_warnings(_pbac)
 set(PBAC_PYTHON_DIR ${CMAKE_BINARY_DIR}/python/pbac)
 set_target_properties(_pbac PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PBAC_PYTHON_DIR})

@@ -13,6 +13,7 @@
 
 #include <fmt/format.h>
 
+#include "agents/train/trained_run.h"
 #include "core/error.h"
 
 namespace pbac::app {
@@ -136,24 +137,19 @@ void WriteEvalActions(agents::Agent& agent, core::ThreadPool& pool, const Observ
   PBAC_CHECK(max_batch >= 1 && obs.obs_dim == layout.obs_dim && act_dim >= 1,
              "batch {}, obs_dim {} for an agent of {}, act_dim {}", max_batch, obs.obs_dim,
              layout.obs_dim, act_dim);
-  std::vector<float> actions(static_cast<size_t>(max_batch) * act_dim);
+  std::vector<float> actions(static_cast<size_t>(obs.rows) * act_dim);
+  train::EvalActions(agent, pool, {obs.values.data(), obs.rows, obs.obs_dim}, max_batch,
+                     {actions.data(), obs.rows, act_dim});
   std::string text;
-  agent.BeginEvaluation(0);  // as Trainer::Evaluate's evaluation 0
-  for (int64_t first = 0; first < obs.rows; first += max_batch) {
-    const int64_t n = std::min<int64_t>(max_batch, obs.rows - first);
-    agent.ActEval(pool, {obs.values.data() + first * obs.obs_dim, n, obs.obs_dim},
-                  {actions.data(), n, act_dim});
-    text.clear();
-    for (int64_t r = 0; r < n; ++r) {
-      for (int j = 0; j < act_dim; ++j) {
-        if (j > 0) text += ',';
-        fmt::format_to(std::back_inserter(text), "{:.9g}", actions[size_t(r) * act_dim + j]);
-      }
-      text += '\n';
+  for (int64_t r = 0; r < obs.rows; ++r) {
+    for (int j = 0; j < act_dim; ++j) {
+      if (j > 0) text += ',';
+      fmt::format_to(std::back_inserter(text), "{:.9g}", actions[size_t(r) * act_dim + j]);
     }
-    if (std::fwrite(text.data(), 1, text.size(), out) != text.size()) {
-      core::Fail(core::ErrorKind::kIo, "cannot write the actions: {}", std::strerror(errno));
-    }
+    text += '\n';
+  }
+  if (std::fwrite(text.data(), 1, text.size(), out) != text.size()) {
+    core::Fail(core::ErrorKind::kIo, "cannot write the actions: {}", std::strerror(errno));
   }
   if (std::fflush(out) != 0) {
     core::Fail(core::ErrorKind::kIo, "cannot write the actions: {}", std::strerror(errno));

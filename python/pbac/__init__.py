@@ -25,6 +25,9 @@ Conventions (Gymnasium's vector envs, with these differences):
 
 from __future__ import annotations
 
+import os
+import pathlib
+import subprocess
 from dataclasses import dataclass
 from typing import Optional
 
@@ -32,7 +35,7 @@ import numpy as np
 
 from . import _pbac
 
-__all__ = ["make_vec", "envs", "VecEnv", "Box", "Error", "UsageError", "InputDataError",
+__all__ = ["make_vec", "envs", "load_policy", "train", "Policy", "VecEnv", "Box", "Error", "UsageError", "InputDataError",
            "IoError", "NumericalError", "InternalError"]
 
 
@@ -131,3 +134,84 @@ def make_vec(env_id: str, num_envs: int = 1, threads: int = 1, seed: int = 0,
     the caller's), reset streams from `seed`. env_options: delay, ctrl_cost_weight (locomotion
     tasks), model_file (an MJCF file in place of the built-in model)."""
     return VecEnv(env_id, num_envs, threads, seed, **env_options)
+
+
+class Policy:
+    """A trained run's evaluation policy over the C++ agent: policy(obs) gives what `pbac eval`
+    plays for those observations (its actor, its eval_action: e.g. PBAC's mean over heads), in
+    the agent's units [-1, 1]. obs: [batch, obs_dim] or [obs_dim] (float32 or convertible).
+    The GIL is released while the actor runs. Use load_policy() to create one."""
+
+    def __init__(self, path, checkpoint="", threads=1, allow_changed_model=False):
+        self._policy = _pbac.Policy(str(path), str(checkpoint), int(threads), bool(allow_changed_model))
+        self.obs_dim = self._policy.obs_dim
+        self.act_dim = self._policy.act_dim
+        self.env = self._policy.env
+        self.algorithm = self._policy.algorithm
+        self.model = self._policy.model  # the file the weights came from
+        self.skipped_checkpoints = self._policy.skipped_checkpoints
+
+    def __call__(self, obs):
+        return self._policy(np.asarray(obs))
+
+
+def load_policy(path, checkpoint: str = "", threads: int = 1,
+                allow_changed_model: bool = False) -> Policy:
+    """The policy of a run folder (its final model, else its newest valid checkpoint), of its
+    final_model.safetensors, or of one of its checkpoint files; checkpoint="latest" or a path
+    picks a checkpoint as `pbac eval --checkpoint` does. A run trained on a model file that has
+    changed since is refused (InputDataError) unless allow_changed_model."""
+    return Policy(path, checkpoint, threads, allow_changed_model)
+
+
+_EXCEPTION_OF_EXIT_CODE = {2: UsageError, 3: InputDataError, 4: IoError, 5: NumericalError,
+                           70: InternalError}
+
+
+def _pbac_binary() -> str:
+    """The pbac executable: $PBAC_BINARY, else the copy installed with this package, else the
+    build tree's (this package is <build>/python/pbac there)."""
+    here = pathlib.Path(__file__).resolve().parent
+    for candidate in (os.environ.get("PBAC_BINARY"), here / "bin" / "pbac",
+                      here.parents[1] / "apps" / "pbac" / "pbac"):
+        if candidate and pathlib.Path(candidate).is_file():
+            return str(candidate)
+    raise InternalError(f"pbac.train: no pbac executable beside {here} (set PBAC_BINARY)")
+
+
+def _flag(name: str, value) -> list:
+    # training__max_steps -> --training.max_steps; env_id -> --env-id (the CLI's aliases)
+    key = name.replace("__", ".") if "__" in name or "." in name else name.replace("_", "-")
+    if isinstance(value, bool):
+        if "." not in key:
+            raise UsageError(f"pbac.train: {name} = {value}: only section keys are switches")
+        section, _, leaf = key.rpartition(".")
+        return [f"--{key}"] if value else [f"--no-{section}.{leaf}"]
+    if isinstance(value, (list, tuple)):
+        raise UsageError(f"pbac.train: {name} = {value!r}: expected one value (use pbac sweep for grids)")
+    return [f"--{key}", str(value)]
+
+
+def train(config: Optional[dict] = None, *, resume: str = "never", **keys) -> pathlib.Path:
+    """Trains with the C++ trainer, exactly as `pbac train` (it is run as a child process: the
+    same keys, run folder, checkpoints, resume and exit codes), and returns the run folder.
+
+        pbac.train({"env.name": "pendulum", "training.max_steps": 20000})
+        pbac.train(env_id="hopper", training__max_steps=20000, model__num_critics=5)
+
+    Keys: a dict of "section.key" -> value, and/or keyword arguments with "__" for the dot
+    (or the CLI aliases env_id, total_timesteps, num_envs, seed). Booleans are switches.
+    A failure raises the exception of the CLI's exit code with its last error line."""
+    args = [_pbac_binary(), "train", "--resume", resume, "--no-logging.progress"]
+    for name, value in {**(config or {}), **keys}.items():
+        args += _flag(name, value)
+    result = subprocess.run(args, capture_output=True, text=True)
+    if result.returncode != 0:
+        lines = [l for l in result.stderr.splitlines() if l.startswith("pbac")] or result.stderr.splitlines() or [""]
+        message = lines[-1].removeprefix("pbac: ")
+        raise _EXCEPTION_OF_EXIT_CODE.get(result.returncode, Error)(
+            message or f"pbac train exited with {result.returncode}")
+    for line in reversed(result.stdout.splitlines() + result.stderr.splitlines()):
+        if line.startswith("run folder: "):
+            return pathlib.Path(line.removeprefix("run folder: "))
+    raise InternalError("pbac.train: pbac train finished without naming its run folder")

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # pip install of the package (pyproject.toml + setup.py) into a fresh virtual environment,
 # offline (--no-build-isolation --no-index: Debian's setuptools, wheel and numpy), reusing the
-# configured build folder; then the installed package is imported from elsewhere and used.
+# configured build folder; then the installed package is imported from elsewhere and used
+# (make_vec, and train + load_policy through the pbac executable installed with it).
 # Usage: pip_install_test.sh SOURCE_DIR BUILD_DIR PYTHON
 set -u
 src="$1"; build="$2"; python="$3"
@@ -18,5 +19,11 @@ envs = pbac.make_vec("reacher-easy", num_envs=4, threads=2, seed=3)
 obs, _ = envs.reset()
 obs, reward, terminated, truncated, info = envs.step(np.zeros((4, 2), np.float32))
 assert obs.shape == (4, 6) and reward.shape == (4,)
+run = pbac.train({"env.name": "pendulum", "training.max_steps": 300, "training.warmup_steps": 100,
+                  "training.eval_frequency": 300, "training.eval_episodes": 1,
+                  "model.actor_hidden_dim": 8, "model.critic_hidden_dim": 8,
+                  "training.batch_size": 16, "logging.result_path": sys.argv[1] + "/runs"})
+assert pbac.train.__module__ == "pbac" and (run / "final_model.safetensors").is_file(), run
+assert pbac.load_policy(run)(np.zeros(3, np.float32)).shape == (1,)
 print("pip_install_test: ok,", pbac.__file__)
 PY

@@ -1,5 +1,6 @@
-// pbac._pbac: the C++ engine for Python (pybind11). This file binds vecenv::VecEnv as a
-// Gymnasium-style vector env; python/pbac/__init__.py is the package's public face.
+// pbac._pbac: the C++ engine for Python (pybind11). This file defines the module, its error
+// mapping and vecenv::VecEnv as a Gymnasium-style vector env; python/policy.cc the trained
+// policies. python/pbac/__init__.py is the package's public face.
 //
 // Contract (the docstrings say the same to Python users):
 // - step() writes the engine's outputs straight into newly allocated numpy arrays (no second
@@ -24,6 +25,7 @@
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/strings.h"
+#include "python/bindings.h"
 #include "vecenv/registry.h"
 #include "vecenv/task.h"
 #include "vecenv/vec_env.h"
@@ -202,4 +204,5 @@ PYBIND11_MODULE(_pbac, m) {
       .def("counters", &PyVecEnv::Counters)
       .def_property_readonly("num_envs", &PyVecEnv::num_envs)
       .def_property_readonly("spec", [](const PyVecEnv& e) { return python::SpecDict(e.spec()); });
+  python::BindPolicy(m);
 }
