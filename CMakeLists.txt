@@ -66,6 +66,7 @@ add_subdirectory(core)
 add_subdirectory(kernels)
 add_subdirectory(vecenv)
 add_subdirectory(plot)    # PNG figures (matplotlib)
+add_subdirectory(render)  # headless MuJoCo rendering and video files (pbac render)
 add_subdirectory(agents)
 add_subdirectory(run)    # sweeps (pbac sweep)
 add_subdirectory(report) # pbac report: statistics, tables, figures

@@ -19,6 +19,9 @@ packages=(
   libboost-dev                 # pbac report: Boost.Math's Student t distribution (t-tests)
   python3-scipy                # tests: the report's statistics against scipy.stats
   pybind11-dev python3-dev     # the Python package (python/): pybind11 module over the engine
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev  # pbac render: MP4 and PNG (FFmpeg)
+  libosmesa6-dev libegl-dev libegl-mesa0 libgl1-mesa-dri  # pbac render: headless GL (EGL, OSMesa)
+  ffmpeg                       # tests: ffprobe reads the rendered MP4 back
   python3-pytest               # tests: the Python package (tests/python)
   python3-setuptools python3-wheel python3-venv python3-pip  # pip install --no-build-isolation .
   slurm-wlm munge              # tests: pbac sweep --executor slurm on a real one-node Slurm

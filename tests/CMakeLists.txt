@@ -7,6 +7,7 @@ add_test(NAME layering_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_te
 add_subdirectory(train)
 add_subdirectory(run)
 add_subdirectory(report)
+add_subdirectory(render)
 add_subdirectory(apps)
 add_test(NAME apps_cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps_cli_test.sh $<TARGET_FILE:pbac> ${PROJECT_SOURCE_DIR})
 # tools/pbac_actor.py (numpy, /usr/bin/python3) against pbac eval --observations, every algorithm.

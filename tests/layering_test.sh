@@ -16,10 +16,11 @@ check() {  # check <module> <forbidden module...>
     fi
   done
 }
-check core kernels vecenv plot agents train run report apps bench python
-check plot kernels vecenv agents train run report apps bench python
-check kernels vecenv agents train run report apps bench python
-check vecenv kernels agents train run report apps bench python
+check core kernels vecenv plot render agents train run report apps bench python
+check plot kernels vecenv render agents train run report apps bench python
+check kernels vecenv render agents train run report apps bench python
+check vecenv kernels render agents train run report apps bench python
+check render kernels vecenv agents train run report apps bench python
 # agents/train is the one place where agents and vecenv meet.
 EXCLUDE=train check agents vecenv run report apps bench python
 check agents/train run report apps bench python

@@ -101,6 +101,7 @@ class VecEnv {
   int episode_step(int env) const { return static_cast<int>(steps_ - slots_[env].episode_start); }
   // Env i's instance, for tests and diagnostics; not while Step or Reset runs.
   EnvInstance& env(int i) { return *slots_[i].instance; }
+  const EnvInstance& env(int i) const { return *slots_[i].instance; }
 
   // Checkpoint sections prefix.{shape, slots, last_obs, instances}: every env's episode step,
   // counters, reset stream and instance state (EnvInstance::SaveState), so that after LoadState

@@ -151,7 +151,7 @@ namespace {
 std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& envs,
                                         vecenv::StepBuffers& buffers, agents::Agent& agent,
                                         int64_t global_step, uint64_t evaluation,
-                                        TrainControl* control) {
+                                        TrainControl* control, const EvalObserver& observer = {}) {
   const int n = envs.num_envs(), act_dim = envs.spec().act_dim;
   EvalRecord record{global_step, std::vector<double>(n, 0.0), std::vector<int64_t>(n, 0)};
   std::vector<uint8_t> done(n, 0);
@@ -159,6 +159,7 @@ std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& 
   envs.ReseedResetStreams(evaluation);
   agent.BeginEvaluation(evaluation);
   envs.Reset(pool, buffers.obs_view());
+  if (observer) observer(envs, record, done);
   int remaining = n;
   while (remaining > 0) {
     if (control != nullptr && control->StopRequested()) return std::nullopt;
@@ -173,16 +174,18 @@ std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& 
         --remaining;
       }
     }
+    if (observer) observer(envs, record, done);
   }
   return record;
 }
 
 }  // namespace
 
-EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation) {
+EvalRecord Trainer::Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation,
+                             const EvalObserver& observer) {
   State& s = *state_;
   return *RunEvaluation(pool, s.eval_envs, s.eval_buffers, *s.agent, global_step, evaluation,
-                        nullptr);
+                        nullptr, observer);
 }
 
 TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTimer* timer,

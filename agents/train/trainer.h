@@ -28,7 +28,9 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "agents/agent.h"
@@ -36,6 +38,10 @@
 #include "core/parallel.h"
 #include "core/phase_timer.h"
 #include "vecenv/task.h"
+
+namespace pbac::vecenv {
+class VecEnv;
+}  // namespace pbac::vecenv
 
 namespace pbac::train {
 
@@ -105,6 +111,12 @@ struct TrainResult {
   int64_t physics_resets = 0;
 };
 
+// Called by an evaluation after the envs' reset and after every step, with the returns and
+// lengths so far and which episodes have ended (an ended env has already been reset into an
+// episode the evaluation does not count). Must not change the envs.
+using EvalObserver = std::function<void(const vecenv::VecEnv& envs, const EvalRecord& so_far,
+                                        std::span<const uint8_t> done)>;
+
 // The phases of the loop a core::PhaseTimer passed to Run times (pbac-bench train):
 //   env      VecEnv::Step (and the first Reset)
 //   act      training actions: the warm-up's uniform draws or Agent::Act
@@ -151,8 +163,9 @@ class Trainer {
                   core::PhaseTimer* timer = nullptr, TrainControl* control = nullptr);
   agents::Agent& agent();
   // Evaluates the current agent (eval_episodes episodes) as Run's evaluation number
-  // `evaluation` would.
-  EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation = 0);
+  // `evaluation` would. `observer` (pbac render) sees every state of it; it changes nothing.
+  EvalRecord Evaluate(core::ThreadPool& pool, int64_t global_step, uint64_t evaluation = 0,
+                      const EvalObserver& observer = {});
   int64_t global_step() const;
 
   // Checkpoint sections: the loop position, current observations, episode bookkeeping and the

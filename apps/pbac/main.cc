@@ -25,6 +25,7 @@
 
 #include "agents/registry.h"
 #include "apps/pbac/model_commands.h"
+#include "apps/pbac/render_command.h"
 #include "apps/pbac/report_command.h"
 #include "apps/pbac/sweep_command.h"
 #include "apps/pbac/train_command.h"
@@ -240,6 +241,23 @@ int Main(int argc, char** argv) {
                        "evaluation actions as CSV instead of playing episodes");
   app::ModelArgs export_model;
   std::string out_path;
+  app::RenderArgs render;
+  CLI::App* render_cmd =
+      app.add_subcommand("render", "Render a run's evaluation episodes to MP4 or PNG frames (offscreen)");
+  render_cmd->add_option("--run", render.model.run_dir, "run folder")->required();
+  render_cmd->add_option("--checkpoint", render.model.checkpoint,
+                         "latest, or a checkpoint's path (default: the final model, else the newest "
+                         "valid checkpoint)");
+  render_cmd->add_flag("--allow-changed-model", render.model.allow_changed_model,
+                       "use the run's env.model_file even if it changed since training (warns)");
+  render_cmd->add_option("--episodes", render.episodes, "episodes, one tile each, 1 to 64 (default 1)");
+  render_cmd->add_option("--seed", render.seed, "seed of the episodes (default: the run's, as pbac eval)");
+  render_cmd->add_option("--out", render.out, "video file (.mp4) or a folder for PNG frames (ending in /); "
+                         "default DIR/video.mp4");
+  render_cmd->add_option("--width", render.width, "tile width in pixels (even; default 320)");
+  render_cmd->add_option("--height", render.height, "tile height in pixels (even; default 240)");
+  render_cmd->add_option("--camera", render.camera, "a camera of the model (default: tracking the body)");
+  render_cmd->add_option("--fps", render.fps, "frames per second (default: the task's control rate)");
   CLI::App* export_cmd =
       app.add_subcommand("export", "Write a run's networks as safetensors (for PyTorch)");
   export_cmd->add_option("--run", export_model.run_dir, "run folder")->required();
@@ -295,6 +313,7 @@ int Main(int argc, char** argv) {
     if (*report_cmd) return app::RunReportCommand(report);
     if (*eval_cmd) return app::RunEvalCommand(eval);
     if (*export_cmd) return app::RunExportCommand(export_model, out_path);
+    if (*render_cmd) return app::RunRenderCommand(render);
   } catch (const core::Error& e) {
     std::fprintf(stderr, "pbac: %s\n", e.what());
     return e.exit_code();
