@@ -30,7 +30,8 @@ SceneRenderer::SceneRenderer(const mjModel& model, const SceneOptions& options) 
   if (options.camera.empty()) {
     camera_.type = mjCAMERA_TRACKING;
     camera_.trackbodyid = model_->nbody > 1 ? 1 : 0;
-    camera_.distance = 1.6 * model_->stat.extent;
+    // The extent includes the floor plane: capped, so that a walker is not a speck.
+    camera_.distance = std::min(1.6 * model_->stat.extent, 3.5);
     camera_.elevation = -15;
     camera_.azimuth = 90;
   } else {

@@ -24,7 +24,7 @@ struct SceneOptions {
   int tile_height = 240;
   int tiles = 1;
   // A camera of the model by name; empty: a camera tracking the first body, at a distance set
-  // from the model's extent.
+  // from the model's extent (at most 3.5 m).
   std::string camera;
 };
 

@@ -116,7 +116,14 @@ VideoWriter::VideoWriter(const fs::path& out, const VideoOptions& options)
   }
 }
 
-VideoWriter::~VideoWriter() = default;
+VideoWriter::~VideoWriter() {
+  // A writer dropped unfinished (a run stopped mid-evaluation) still closes a playable file.
+  try {
+    Finish();
+  } catch (const core::Error&) {
+    // Destructors do not throw; a file that could not be finished is left as it is.
+  }
+}
 
 namespace {
 

@@ -4,7 +4,7 @@
 //
 //   render::VideoWriter video("episode.mp4", {.width = 640, .height = 480, .fps = 30});
 //   video.Add(rgb);            // height x width x 3, top row first
-//   video.Finish();            // the trailer; without it the file is not playable
+//   video.Finish();            // the trailer (the destructor finishes an unfinished file too)
 //
 // A path ending in "/" or naming an existing folder gets frame_00000.png, frame_00001.png, ...
 // Failures are core::Error(kIo) naming the file and FFmpeg's message.

@@ -101,6 +101,10 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
               "seconds between progress lines when stderr is not a terminal (a line is also "
               "printed at each evaluation)")
       .Above(0);
+  s.AddInt("logging.video_every", &run.video_every,
+           "env steps between videos of an evaluation episode in the run's videos/ folder (0: "
+           "none; tasks with a MuJoCo model; see pbac render)")
+      .Min(0);
   s.AddInt("logging.checkpoint_every", &run.checkpoint_every,
            "env steps between checkpoints in the run's checkpoints/ folder (0: only when stopped "
            "by a signal and at the end)")

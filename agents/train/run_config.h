@@ -44,6 +44,7 @@ struct RunConfig {
   std::string result_path = "runs";
   int64_t log_every_updates = 1000;
   bool progress = true;
+  int64_t video_every = 0;  // env steps between evaluation videos in the run folder (0: none)
   double progress_every_s = 30;  // seconds between progress lines when stderr is not a terminal
   int64_t checkpoint_every = 50'000;  // env steps between checkpoints (0: only at stops and the end)
   int keep_checkpoints = 2;

@@ -291,6 +291,17 @@ void MultiSink::OnUpdate(int64_t step, int64_t update, std::span<const agents::M
 void MultiSink::OnEvalStart(int64_t step) {
   for (TrainSink* s : sinks_) s->OnEvalStart(step);
 }
+EvalObserver MultiSink::ObserveEval(int64_t step) {
+  std::vector<EvalObserver> observers;
+  for (TrainSink* s : sinks_) {
+    if (EvalObserver o = s->ObserveEval(step)) observers.push_back(std::move(o));
+  }
+  if (observers.empty()) return {};
+  return [observers = std::move(observers)](const vecenv::VecEnv& envs, const EvalRecord& so_far,
+                                            std::span<const uint8_t> done) {
+    for (const EvalObserver& o : observers) o(envs, so_far, done);
+  };
+}
 void MultiSink::OnEval(const EvalRecord& e) {
   for (TrainSink* s : sinks_) s->OnEval(e);
 }

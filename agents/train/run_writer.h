@@ -112,6 +112,7 @@ class MultiSink : public TrainSink {
   void OnEpisode(const EpisodeRecord& e) override;
   void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) override;
   void OnEvalStart(int64_t step) override;
+  EvalObserver ObserveEval(int64_t step) override;  // every sink's, in order
   void OnEval(const EvalRecord& e) override;
 
  private:

@@ -236,9 +236,10 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     if (L.eval_pending || finished) {
       PhaseTimer::Switch(timer, kTrainPhaseLogging);
       sink->OnEvalStart(L.step);
+      const EvalObserver observer = sink->ObserveEval(L.step);
       PhaseTimer::Switch(timer, kTrainPhaseEval);
       std::optional<EvalRecord> eval = RunEvaluation(pool, s.eval_envs, s.eval_buffers, *s.agent,
-                                                     L.step, L.evals.size(), control);
+                                                     L.step, L.evals.size(), control, observer);
       if (!eval) return finish(true);
       L.evals.push_back(std::move(*eval));
       L.eval_pending = false;

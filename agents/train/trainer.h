@@ -90,6 +90,12 @@ struct EvalRecord {
   double mean_return() const;
 };
 
+// Called by an evaluation after the envs' reset and after every step, with the returns and
+// lengths so far and which episodes have ended (an ended env has already been reset into an
+// episode the evaluation does not count). Must not change the envs.
+using EvalObserver = std::function<void(const vecenv::VecEnv& envs, const EvalRecord& so_far,
+                                        std::span<const uint8_t> done)>;
+
 // Where the loop reports what happened. Default implementations ignore everything.
 class TrainSink {
  public:
@@ -99,6 +105,8 @@ class TrainSink {
                         std::span<const agents::Metric> /*metrics*/) {}
   // Evaluation episodes begin at `global_step` (OnEval follows unless the run is stopped).
   virtual void OnEvalStart(int64_t /*global_step*/) {}
+  // What watches the evaluation starting at `global_step` (after OnEvalStart): empty for none.
+  virtual EvalObserver ObserveEval(int64_t /*global_step*/) { return {}; }
   virtual void OnEval(const EvalRecord& /*eval*/) {}
 };
 
@@ -110,12 +118,6 @@ struct TrainResult {
   int64_t episodes = 0;
   int64_t physics_resets = 0;
 };
-
-// Called by an evaluation after the envs' reset and after every step, with the returns and
-// lengths so far and which episodes have ended (an ended env has already been reset into an
-// episode the evaluation does not count). Must not change the envs.
-using EvalObserver = std::function<void(const vecenv::VecEnv& envs, const EvalRecord& so_far,
-                                        std::span<const uint8_t> done)>;
 
 // The phases of the loop a core::PhaseTimer passed to Run times (pbac-bench train):
 //   env      VecEnv::Step (and the first Reset)

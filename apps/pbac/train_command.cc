@@ -21,6 +21,7 @@
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
 #include "apps/pbac/progress.h"
+#include "apps/pbac/training_video.h"
 #include "apps/pbac/train_help.h"
 #include "core/checkpoint_store.h"
 #include "core/cpu_features.h"
@@ -34,6 +35,7 @@
 #include "report/report.h"
 #include "report/run_data.h"
 #include "vecenv/mujoco_model.h"
+#include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 
 namespace pbac::app {
@@ -211,6 +213,11 @@ int RunTrainCommand(const std::vector<std::string>& args) {
 
   core::ThreadPool pool(run.threads);
   const auto task = vecenv::MakeTask(run.env_name, run.task_options);
+  const auto* mujoco_task = dynamic_cast<const vecenv::MujocoTask*>(task.get());
+  if (run.video_every > 0 && mujoco_task == nullptr) {
+    core::Fail(core::ErrorKind::kUsage, "logging.video_every = {}: {} has no MuJoCo model to "
+               "render; expected 0", run.video_every, run.env_name);
+  }
   // Memory before disk: a run too big for the machine is refused for that, whatever the disk.
   train::RequireTrainerMemory(*task, run.trainer, *run.model);
   if (space_check) RequireCheckpointSpace(run, task->spec(), run.result_path);  // before allocating
@@ -268,6 +275,12 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   train::MultiSink sinks;
   sinks.Add(&*writer);
   sinks.Add(&progress);
+  std::optional<TrainingVideoSink> video;
+  if (run.video_every > 0) {
+    const int64_t every = run.video_every, step = trainer.global_step();
+    video.emplace(*mujoco_task, writer->dir() / "videos", every, (step + every - 1) / every * every);
+    sinks.Add(&*video);
+  }
   std::fprintf(stderr, "pbac train: %s, %s, seed %lld, %d threads -> %s\n", run.env_name.c_str(),
                run.model_name.c_str(), static_cast<long long>(run.seed), run.threads,
                writer->dir().string().c_str());

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # pbac render end to end: an MP4 whose stream ffprobe reads back (codec, size, frame count),
 # PNG frames that are not one colour, the same returns as pbac eval, both GL backends, and the
-# refusals (pendulum, no GL stack, bad sizes, an unknown camera).
+# refusals (pendulum, no GL stack, bad sizes, an unknown camera); pbac train
+# --logging.video_every: the videos, and a run identical to one without them.
 # Usage: render_test.sh PATH_TO_PBAC
 set -u
 pbac="$1"
@@ -52,6 +53,26 @@ for name in (files[0], files[len(files) // 2]):
     assert len({tuple(p) for p in img.reshape(-1, img.shape[2])}) > 5, name + " is (nearly) one colour"
 PY
 
+# logging.video_every: videos of the first evaluation episode at steps 0, 500, 1000, and the same
+# run (eval.csv, metrics.jsonl) as without them.
+for videos in 0 500; do
+  "$pbac" train --env-id cartpole-swingup --total-timesteps 1000 --training.warmup_steps 300 \
+    --training.eval_frequency 500 --training.eval_episodes 2 --model.actor_hidden_dim 16 \
+    --model.critic_hidden_dim 16 --training.batch_size 32 --logging.result_path "$tmp/video$videos" \
+    --no-logging.progress --logging.video_every $videos >/dev/null 2>"$tmp/video$videos.err" \
+    || fail "train --logging.video_every $videos: $(tail -1 "$tmp/video$videos.err")"
+done
+with=$(ls -d "$tmp"/video500/cartpole-swingup/pbac/seed_001/*); without=$(ls -d "$tmp"/video0/cartpole-swingup/pbac/seed_001/*)
+[ "$(ls "$with/videos" | tr '\n' ' ')" = "step_000000000.mp4 step_000000500.mp4 step_000001000.mp4 " ] \
+  || fail "videos: $(ls "$with/videos" 2>&1 | tr '\n' ' ')"
+[ ! -e "$without/videos" ] || fail "a run without logging.video_every has videos"
+for f in "$with"/videos/*.mp4; do
+  [ "$(ffprobe -v error -select_streams v:0 -show_entries frame=pts -of csv=p=0 "$f" | wc -l)" = 1000 ] \
+    || fail "$f: not the 1000 frames of a cartpole episode"
+done
+cmp -s "$with/eval.csv" "$without/eval.csv" && cmp -s "$with/metrics.jsonl" "$without/metrics.jsonl" \
+  || fail "rendering videos changed the run"
+
 # Refusals: one line each, the documented exit codes.
 expect() {  # expect CODE TEXT ARGS...
   local want=$1 text=$2; shift 2
@@ -61,6 +82,8 @@ expect() {  # expect CODE TEXT ARGS...
     || fail "$*: exit $rc (want $want): $err"
 }
 expect 2 "pendulum has no MuJoCo model" "$pbac" render --run "$pendulum"
+expect 2 "logging.video_every = 100: pendulum has no MuJoCo model to render" "$pbac" train --env-id pendulum \
+  --logging.video_every 100 --logging.result_path "$tmp/no"
 expect 2 "--width = 15: expected an even integer in [16, 4096]" "$pbac" render --run "$hopper" --width 15
 expect 2 "--camera nope: the model has no such camera" "$pbac" render --run "$hopper" --camera nope --out "$tmp/c.mp4"
 expect 2 "--episodes = 65" "$pbac" render --run "$hopper" --episodes 65
