@@ -143,6 +143,19 @@ std::string_view TypeToken(const Entry& e) {
   return "";
 }
 
+// The flag, help, default and range of one entry, as --help-keys and pbac train --help show them.
+Settings::KeyHelp DescribeEntry(const Entry& e) {
+  Settings::KeyHelp out;
+  out.flag = e.kind == Kind::kBool ? "--[no-]" + e.key : fmt::format("--{} {}", e.key, TypeToken(e));
+  out.help = e.help;
+  out.default_text = e.default_text;
+  if (e.kind == Kind::kOptionalDouble || e.kind == Kind::kInt || e.kind == Kind::kDouble) {
+    const std::string range = RangeText(e);
+    if (!range.empty()) out.range = range.substr(1);
+  }
+  return out;
+}
+
 // "a string \"256\"", "a float 1.5", "an array".
 std::string DescribeNode(const toml::node& node) {
   if (auto* v = node.as_string()) return "a string " + Quote(v->get());
@@ -971,17 +984,7 @@ std::vector<std::string> Settings::Keys() const {
 
 Settings::KeyHelp Settings::DescribeKey(std::string_view key) const {
   for (const auto& e : entries_) {
-    if (e->key != key) continue;
-    KeyHelp out;
-    out.flag = e->kind == Kind::kBool ? "--[no-]" + e->key
-                                      : fmt::format("--{} {}", e->key, TypeToken(*e));
-    out.help = e->help;
-    out.default_text = e->default_text;
-    if (e->kind == Kind::kOptionalDouble || e->kind == Kind::kInt || e->kind == Kind::kDouble) {
-      const std::string range = RangeText(*e);
-      if (!range.empty()) out.range = range.substr(1);
-    }
-    return out;
+    if (e->key == key) return DescribeEntry(*e);
   }
   PBAC_CHECK(false, "no setting {}", key);
   return {};
@@ -1005,26 +1008,20 @@ std::string Settings::HelpText() const {
     std::vector<Row> rows;
     for (const auto& e : entries_) {
       if (e->section != section) continue;
+      const KeyHelp described = DescribeEntry(*e);
       Row row;
-      if (e->kind == Kind::kBool) {
-        row.left = "--[no-]" + e->key;
-      } else {
-        row.left = fmt::format("--{} {}", e->key, TypeToken(*e));
+      row.left = described.flag;
+      std::vector<std::string> details = {"default " + described.default_text};
+      if ((e->kind == Kind::kString || e->kind == Kind::kEnum) && !e->choices.empty()) {
+        details.push_back("one of " + JoinComma(e->choices));
       }
-      std::vector<std::string> details = {"default " + e->default_text};
-      if (e->kind == Kind::kString || e->kind == Kind::kEnum) {
-        if (!e->choices.empty()) details.push_back("one of " + JoinComma(e->choices));
-      } else if (e->kind == Kind::kOptionalDouble || e->kind == Kind::kInt ||
-                 e->kind == Kind::kDouble) {
-        const std::string range = RangeText(*e);
-        if (!range.empty()) details.push_back(range.substr(1));
-      }
+      if (!described.range.empty()) details.push_back(described.range);
       std::vector<std::string> alias_flags;
       for (const auto& [alias, key] : aliases_) {
         if (key == e->key) alias_flags.push_back("--" + alias);
       }
       if (!alias_flags.empty()) details.push_back("alias " + JoinComma(alias_flags));
-      row.right = e->help;
+      row.right = described.help;
       row.right += (row.right.empty() ? "(" : " (");
       for (size_t i = 0; i < details.size(); ++i) row.right += (i ? "; " : "") + details[i];
       row.right += ")";

@@ -10,6 +10,7 @@ extern "C" {
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -35,6 +36,10 @@ void Check(int code, const fs::path& out, const char* what) {
 }
 
 }  // namespace
+
+int FramesPerSecond(double seconds_per_step) {
+  return std::clamp(static_cast<int>(std::lround(1.0 / seconds_per_step)), 1, 240);
+}
 
 struct VideoWriter::Impl {
   AVFormatContext* format = nullptr;

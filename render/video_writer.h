@@ -17,6 +17,10 @@
 
 namespace pbac::render {
 
+// The frame rate of a video of an env stepped every `seconds_per_step`: the control rate,
+// rounded, in [1, 240].
+int FramesPerSecond(double seconds_per_step);
+
 struct VideoOptions {
   int width = 0, height = 0;  // even
   int fps = 30;

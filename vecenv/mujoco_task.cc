@@ -49,12 +49,11 @@ void Scatter(const mjModel& m, const double* in, Fields which, mjData* d) {
 
 // Where each step input after time lies in an mjData's buffer, in doubles: the same for every
 // mjData of one model (mj_makeData lays the buffer out from the model's sizes alone).
-std::vector<int> StepInputOffsets(const mjModel& m) {
-  const DataPtr probe = MakeData(m);
-  const auto* buffer = static_cast<const mjtNum*>(probe->buffer);
+std::vector<int> StepInputOffsets(const mjModel& m, const mjData& probe) {
+  const auto* buffer = static_cast<const mjtNum*>(probe.buffer);
   std::vector<int> offsets;
-  ForEachField(m, probe.get(), Fields::kStepInputs, [&](const mjtNum* field, int n) {
-    if (field == &probe->time) return;
+  ForEachField(m, &probe, Fields::kStepInputs, [&](const mjtNum* field, int n) {
+    if (field == &probe.time) return;
     for (int k = 0; k < n; ++k) offsets.push_back(static_cast<int>(field + k - buffer));
   });
   return offsets;
@@ -70,8 +69,8 @@ MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), m
   // built-in models use and the tests check bit for bit (RK4 needs the whole mj_step).
   first_substep_is_step2_ =
       this->spec().post_step == PostStep::kStep1 && model_->opt.integrator == mjINT_EULER;
-  step_input_offsets_ = StepInputOffsets(*model_);
   const DataPtr probe = MakeData(*model_);
+  step_input_offsets_ = StepInputOffsets(*model_, *probe);
   instance_bytes_ = static_cast<int64_t>(sizeof(mjData)) + probe->nbuffer +
                     static_cast<int64_t>(sizeof(mjtNum)) * probe->nstack +
                     static_cast<int64_t>(sizeof(double)) * FieldsSize(*model_, Fields::kStepInputs);

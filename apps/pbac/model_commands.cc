@@ -20,11 +20,9 @@
 #include "vecenv/registry.h"
 
 namespace pbac::app {
-namespace {
 
 namespace fs = std::filesystem;
 
-// Which weights the command uses, after the damaged checkpoints passed over.
 void SayWhich(const char* command, const train::ModelSource& source) {
   for (const std::string& why : source.skipped) {
     std::fprintf(stderr, "pbac: skipping a damaged checkpoint: %s\n", why.c_str());
@@ -32,8 +30,6 @@ void SayWhich(const char* command, const train::ModelSource& source) {
   std::fprintf(stderr, "pbac %s: using %s %s\n", command,
                source.checkpoint ? "checkpoint" : "final model", source.path.string().c_str());
 }
-
-}  // namespace
 
 int RunEvalCommand(const EvalArgs& args) {
   train::RunConfig run = train::LoadRunConfig(args.model.run_dir);

@@ -20,6 +20,8 @@
 #include <optional>
 #include <string>
 
+#include "agents/train/trained_run.h"
+
 namespace pbac::app {
 
 struct ModelArgs {
@@ -34,6 +36,10 @@ struct EvalArgs {
   std::optional<int64_t> seed;           // default: the run's
   std::optional<std::string> observations;  // CSV file: print its actions, play no episodes
 };
+
+// "pbac COMMAND: using final model|checkpoint PATH" on stderr, after the damaged checkpoints
+// that were passed over (eval, export, render).
+void SayWhich(const char* command, const train::ModelSource& source);
 
 int RunEvalCommand(const EvalArgs& args);
 int RunExportCommand(const ModelArgs& args, const std::string& out_path);

@@ -1,7 +1,5 @@
 #include "apps/pbac/render_command.h"
 
-#include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -48,8 +46,7 @@ int RunRenderCommand(const RenderArgs& args) {
     core::Fail(core::ErrorKind::kUsage, "{} has no MuJoCo model (its physics is computed in closed "
                "form), so it cannot be rendered", run.env_name);
   }
-  const double control_rate = 1.0 / task->spec().dt();
-  const int fps = args.fps.value_or(std::clamp(static_cast<int>(std::lround(control_rate)), 1, 240));
+  const int fps = args.fps.value_or(render::FramesPerSecond(task->spec().dt()));
   core::RequireConfig(fps >= 1 && fps <= 240, "--fps", fps, "an integer in [1, 240]");
 
   render::GlContext gl = render::GlContext::Create();
@@ -58,13 +55,9 @@ int RunRenderCommand(const RenderArgs& args) {
                                                         .tiles = args.episodes,
                                                         .camera = args.camera});
   const train::ModelSource source = train::ChooseModel(dir, args.model.checkpoint);
-  for (const std::string& why : source.skipped) {
-    std::fprintf(stderr, "pbac: skipping a damaged checkpoint: %s\n", why.c_str());
-  }
   core::ThreadPool pool(1);
   auto trainer = train::LoadTrainedRun(dir, run, source);
-  std::fprintf(stderr, "pbac render: using %s %s, %s\n", source.checkpoint ? "checkpoint" : "final model",
-               source.path.string().c_str(), gl.backend().c_str());
+  SayWhich("render", source);
   render::VideoWriter video(out, {.width = renderer.width(), .height = renderer.height(), .fps = fps});
   const train::EvalRecord eval = trainer->Evaluate(
       pool, 0, 0, [&](const vecenv::VecEnv& envs, const train::EvalRecord& so_far,

@@ -1,7 +1,5 @@
 #include "apps/pbac/training_video.h"
 
-#include <algorithm>
-#include <cmath>
 #include <utility>
 
 #include <fmt/format.h>
@@ -14,7 +12,7 @@ namespace pbac::app {
 TrainingVideoSink::TrainingVideoSink(const vecenv::MujocoTask& task, std::filesystem::path folder,
                                      int64_t every, int64_t next_step)
     : task_(task), folder_(std::move(folder)), every_(every), next_step_(next_step),
-      fps_(std::clamp(static_cast<int>(std::lround(1.0 / task.spec().dt())), 1, 240)),
+      fps_(render::FramesPerSecond(task.spec().dt())),
       gl_(render::GlContext::Create()),
       renderer_(std::make_unique<render::SceneRenderer>(task.model(), render::SceneOptions{})) {}
 

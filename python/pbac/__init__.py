@@ -63,8 +63,11 @@ class InternalError(Error, RuntimeError):
     """A broken invariant or a MuJoCo fatal error (exit code 70): a bug to report."""
 
 
-_pbac._set_exceptions({2: UsageError, 3: InputDataError, 4: IoError, 5: NumericalError,
-                       70: InternalError})
+# The CLI's exit code of each error class (core::ErrorKind): the engine raises these, and
+# train() maps the exit code of `pbac train` back through the same table.
+_EXCEPTION_OF_EXIT_CODE = {2: UsageError, 3: InputDataError, 4: IoError, 5: NumericalError,
+                           70: InternalError}
+_pbac._set_exceptions(_EXCEPTION_OF_EXIT_CODE)
 
 
 @dataclass(frozen=True)
@@ -163,9 +166,6 @@ def load_policy(path, checkpoint: str = "", threads: int = 1,
     changed since is refused (InputDataError) unless allow_changed_model."""
     return Policy(path, checkpoint, threads, allow_changed_model)
 
-
-_EXCEPTION_OF_EXIT_CODE = {2: UsageError, 3: InputDataError, 4: IoError, 5: NumericalError,
-                           70: InternalError}
 
 
 def _pbac_binary() -> str:
