@@ -20,7 +20,16 @@ run=(--total-timesteps 3000 --training.warmup_steps 500)
 args=("${common[@]}" "${run[@]}" --logging.checkpoint_every 100)
 final=checkpoints/ckpt_000000003000.pbac
 
-run_dir() { ls -d "$1"/hopper/pbac/seed_001/*/ 2>/dev/null | head -1; }
+# The run folder under root <1>: the finished one where there is one. A run killed before its
+# first checkpoint leaves a folder with nothing to resume, and --resume auto then starts a new
+# run beside it (the newest by name only when the two did not start in the same second).
+run_dir() {
+  local d
+  for d in "$1"/hopper/pbac/seed_001/*/; do
+    if [ -f "$d/summary.json" ]; then echo "$d"; return; fi
+  done
+  ls -d "$1"/hopper/pbac/seed_001/*/ 2>/dev/null | head -1
+}
 same_as_reference() {  # same_as_reference <root> <what>
   local dir; dir=$(run_dir "$1")
   for f in metrics.jsonl eval.csv "$final"; do
