@@ -5,11 +5,19 @@ project(pbac VERSION 0.1.0 LANGUAGES C CXX)
 option(PBAC_BUILD_TESTS "Build the ctest suite" ON)
 option(PBAC_BUILD_BENCH "Build the google-benchmark micro-benchmarks" ON)
 option(PBAC_ENABLE_AVX2 "Compile the AVX2/FMA variants of hot translation units" ON)
+option(PBAC_ENABLE_AVX512 "Compile the AVX-512 variants of hot translation units (needs AVX2)" ON)
 option(PBAC_NATIVE "Compile everything with -march=native (local runs only; binary not portable)" OFF)
 option(PBAC_WERROR "Treat warnings as errors" OFF)
 option(PBAC_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; ASan + UBSan everywhere)" OFF)
 option(PBAC_PYTHON "Build the Python package (python/; needs pybind11-dev and python3-dev)" ON)
 set(PBAC_SANITIZE "" CACHE STRING "Sanitizer for every target: address, thread, undefined or empty")
+
+if(PBAC_ENABLE_AVX512 AND NOT PBAC_ENABLE_AVX2)
+  message(FATAL_ERROR "PBAC_ENABLE_AVX512=ON needs PBAC_ENABLE_AVX2=ON")
+endif()
+# Every target sees which ISA variants the build has (core::ActiveIsa() never picks a missing one).
+add_compile_definitions($<$<BOOL:${PBAC_ENABLE_AVX2}>:PBAC_HAVE_AVX2=1>
+                        $<$<BOOL:${PBAC_ENABLE_AVX512}>:PBAC_HAVE_AVX512=1>)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -33,9 +41,9 @@ include(PbacHelpers)
 
 # ---- dependencies: Debian 12 packages only (scripts/install_deps.sh), never downloaded ----------
 find_package(mujoco 2.2 REQUIRED)
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(OpenMP REQUIRED)
+find_package(dnnl 2.6 REQUIRED CONFIG)  # oneDNN: the kernels' GEMM (kernels/gemm.h)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(tomlplusplus REQUIRED)

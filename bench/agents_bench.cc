@@ -4,7 +4,7 @@
 // heads, batch 256, crelu + LayerNorm 3 x 256): target action and target critics, critic
 // forward, PAC-Bayes loss with drawn masks, critic backward and Adam, actor through the updated
 // critics (dQ/da only), actor backward and Adam, α, Polyak. Interleaved with it, exactly the
-// GEMMs of one such step through Eigen (bench::UpdateFloor of Pbac::UpdateGemms, performance.md §5.3, minimal
+// GEMMs of one such step through kernels::Gemm (bench::UpdateFloor of Pbac::UpdateGemms, performance.md §5.3, minimal
 // variant): actor fwd (s'), K target-critic fwd, K critic fwd, K critic bwd, actor fwd (s),
 // K critic fwd, K critic bwd to the action, actor bwd. Counters: updates_per_s, floor_updates_per_s, ratio_to_floor
 // (target <= 1.10), the GEMM rate of each, ms_<phase>: milliseconds per update in each phase

@@ -1,7 +1,7 @@
 // The GEMM-only floor: exactly the matrix products of an ensemble network's forward and
-// backward passes through Eigen, with nothing else (no bias, norm, activation, loss, optimizer).
-// Benchmarks time it beside the real kernels on the same shapes and pool, in the same run.
-// Compiled with -mavx2 -mfma (Eigen must see one ISA per binary).
+// backward passes through the fastest GEMM the build has (kernels::Gemm, oneDNN's JIT for the
+// active ISA), with nothing else (no bias, norm, activation, loss, optimizer). Benchmarks time it
+// beside the real kernels on the same shapes and pool, in the same run.
 #pragma once
 
 #include <memory>

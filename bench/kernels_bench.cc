@@ -3,7 +3,7 @@
 // BM_CriticFwdBwd/in_dim/num_critics/batch_size/threads: one critic update's network work
 // (Forward with cache + Backward to parameter gradients, shared input, crelu + LayerNorm,
 // 3 x 256) and, interleaved (alternating which goes first), exactly the same GEMMs alone through
-// Eigen on the same shapes, split over members on the same pool: forward A·Wᵀ per layer,
+// kernels::Gemm on the same shapes, split over members on the same pool: forward A·Wᵀ per layer,
 // backward dZᵀ·A and dZ·W per layer (no input gradient). Counters:
 //   gflops            our fused pass, counting the GEMM flops only
 //   floor_gflops      the bare GEMMs

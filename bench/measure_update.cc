@@ -8,6 +8,7 @@
 #include "agents/train/provenance.h"
 #include "agents/update_phases.h"
 #include "bench/bench_agent.h"
+#include "bench/fma_peak.h"
 #include "bench/side_by_side.h"
 #include "bench/update_floor.h"
 #include "core/config.h"
@@ -54,6 +55,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
   const auto task = vecenv::MakeTask(r.env);
   const int obs_dim = task->spec().obs_dim, act_dim = task->spec().act_dim;
   core::ThreadPool pool(r.threads);
+  const std::vector<FmaPeak>& peaks = MeasureFmaPeaks(pool);
   const BenchAgent agent = MakeBenchAgent(r.shape);
   const auto subject = std::make_unique<UpdateSubject>(*agent.config, obs_dim, act_dim);
   core::PhaseTimer phases(agents::kUpdatePhaseNames), floor_phases(agents::kUpdatePhaseNames);
@@ -64,7 +66,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
     RunFor(options.warmup_s, 1, [&] { warmup.Time(update, floor); });
   }
   const int num_phases = phases.num_phases();
-  std::vector<double> rate, floor_rate, ratio, gflops;
+  std::vector<double> rate, floor_rate, ratio, gflops, floor_gflops;
   std::vector<std::vector<double>> ms(num_phases), floor_ms(num_phases);
   int64_t iterations = 0;
   for (int rep = 0; rep < options.repetitions; ++rep) {
@@ -77,6 +79,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
     floor_rate.push_back(1 / timing.BaselineMedian());
     ratio.push_back(timing.OursMedian() / timing.BaselineMedian());
     gflops.push_back(subject->FloorFlops() / timing.OursMedian() * 1e-9);
+    floor_gflops.push_back(subject->FloorFlops() / timing.BaselineMedian() * 1e-9);
     for (int p = 0; p < num_phases; ++p) {
       ms[p].push_back(phases.seconds(p) / static_cast<double>(n) * 1e3);
       floor_ms[p].push_back(floor_phases.seconds(p) / static_cast<double>(n) * 1e3);
@@ -105,6 +108,10 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
           {"floor_updates_per_s", ToJson(Summarize(floor_rate))},
           {"ratio_to_floor", ToJson(Summarize(ratio))},
           {"gflops", ToJson(Summarize(gflops))},
+          {"floor_gflops", ToJson(Summarize(floor_gflops))},
+          {"peak_gflops", FmaPeaksJson(peaks)},
+          {"share_of_peak", ShareOfPeak(Summarize(gflops), peaks)},
+          {"floor_share_of_peak", ShareOfPeak(Summarize(floor_gflops), peaks)},
           {"phases", phase_json},
           {"floor_phases", floor_json},
           {"machine", train::Provenance(r.threads)}};

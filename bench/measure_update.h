@@ -28,8 +28,11 @@ void ValidateUpdateRequest(const UpdateRequest& request);
 // One point of the JSON schema (README.md, pbac-bench): bench "update", updates_per_s,
 // num_critics and width (null when the agent has no such key), batch_size, floor_updates_per_s,
 // ratio_to_floor (median update time / median floor time per iteration),
-// gflops (the floor's GEMM flops per update at the update's rate), phases (ms per update, median
-// over repetitions), floor_phases, and the machine block.
+// gflops (the floor's GEMM flops per update at the update's rate), floor_gflops (the same flops
+// at the floor's rate), peak_gflops (bench/fma_peak.h: the FMA peak of each vector ISA on the
+// same threads), share_of_peak and floor_share_of_peak (the two GFLOP/s over the best ISA's
+// peak; null without a vector ISA), phases (ms per update, median over repetitions),
+// floor_phases, and the machine block.
 nlohmann::json MeasureUpdate(const UpdateRequest& request, const MeasureOptions& options);
 
 }  // namespace pbac::bench

@@ -1,5 +1,5 @@
 // The GEMM-only floor of one agent update (performance.md §5.3, minimal variant): exactly the
-// matrix products the agent lists (agents::Agent::UpdateGemms) through Eigen (bench::GemmFloor),
+// matrix products the agent lists (agents::Agent::UpdateGemms) through kernels::Gemm (bench::GemmFloor),
 // on the same shapes and row counts, in the same order. PBAC's, for example:
 //   target:          actor fwd (s'), K target-critic fwd
 //   critic_forward:  K critic fwd

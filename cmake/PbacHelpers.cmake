@@ -24,6 +24,14 @@ endfunction()
 function(pbac_avx2_sources)
   set_source_files_properties(${ARGN} PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 endfunction()
+# core::Isa::kAvx512: F, BW, DQ, VL. -mprefer-vector-width=512: gcc's default for these flags is
+# 256-bit auto-vectorization, which would leave half of each FMA unit idle in plain loops.
+# -Wno-maybe-uninitialized: gcc 12 flags its own _mm512_undefined_ps() inside _mm512_max_ps and
+# _mm512_sqrt_ps (a false positive of the intrinsics header, not of our code).
+function(pbac_avx512_sources)
+  set_source_files_properties(${ARGN} PROPERTIES COMPILE_OPTIONS
+    "-mavx2;-mfma;-mavx512f;-mavx512bw;-mavx512dq;-mavx512vl;-mprefer-vector-width=512;-Wno-maybe-uninitialized")
+endfunction()
 
 # pbac_embed_text(<out_cc> <namespace> <symbol> <file>)
 # Generates a .cc defining `extern const unsigned char <namespace>::<symbol>[]` (NUL-terminated)

@@ -2,6 +2,7 @@
 
 #include <cpuid.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -14,6 +15,7 @@ std::string_view IsaName(Isa isa) {
   switch (isa) {
     case Isa::kScalar: return "scalar";
     case Isa::kAvx2Fma: return "avx2+fma";
+    case Isa::kAvx512: return "avx512";
   }
   return "unknown";
 }
@@ -24,19 +26,41 @@ bool CpuSupports(Isa isa) {
     case Isa::kAvx2Fma:
       __builtin_cpu_init();
       return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    case Isa::kAvx512:
+      // libgcc's checks include the OS's (XCR0) support for the ZMM state.
+      return CpuSupports(Isa::kAvx2Fma) && __builtin_cpu_supports("avx512f") &&
+             __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+             __builtin_cpu_supports("avx512vl");
   }
   return false;
 }
 
 namespace {
 
+// The best ISA the binary has variants for (PBAC_ENABLE_AVX2 / PBAC_ENABLE_AVX512 at build time).
+constexpr Isa kBestBuiltIsa =
+#if defined(PBAC_HAVE_AVX512)
+    Isa::kAvx512;
+#elif defined(PBAC_HAVE_AVX2)
+    Isa::kAvx2Fma;
+#else
+    Isa::kScalar;
+#endif
+
 Isa DetectIsa() {
-  Isa best = CpuSupports(Isa::kAvx2Fma) ? Isa::kAvx2Fma : Isa::kScalar;
+  Isa best = std::min(BestCpuIsa(), kBestBuiltIsa);
   if (const char* cap = std::getenv("PBAC_ISA")) {
-    if (std::strcmp(cap, "scalar") == 0) return Isa::kScalar;
-    if (std::strcmp(cap, "avx2") != 0) {
-      Fail(ErrorKind::kUsage, "PBAC_ISA={}: expected 'scalar' or 'avx2'", cap);
+    Isa requested;
+    if (std::strcmp(cap, "scalar") == 0) {
+      requested = Isa::kScalar;
+    } else if (std::strcmp(cap, "avx2") == 0) {
+      requested = Isa::kAvx2Fma;
+    } else if (std::strcmp(cap, "avx512") == 0) {
+      requested = Isa::kAvx512;
+    } else {
+      Fail(ErrorKind::kUsage, "PBAC_ISA={}: expected 'scalar', 'avx2' or 'avx512'", cap);
     }
+    best = std::min(best, requested);
   }
   return best;
 }
@@ -58,6 +82,13 @@ std::string ReadCpuModelName() {
 }
 
 }  // namespace
+
+Isa BestCpuIsa() {
+  static const Isa isa = CpuSupports(Isa::kAvx512)    ? Isa::kAvx512
+                         : CpuSupports(Isa::kAvx2Fma) ? Isa::kAvx2Fma
+                                                      : Isa::kScalar;
+  return isa;
+}
 
 Isa ActiveIsa() {
   static const Isa isa = DetectIsa();

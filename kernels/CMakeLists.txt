@@ -1,16 +1,23 @@
-# pbac::kernels: the fused ensemble MLP, losses, actor heads and optimizers. Depends on core only.
-# Scalar reference code (kernels/ref/, always built) is the test oracle; files named *_avx2.cc
-# are the only ones compiled with -mavx2 -mfma and are reached through run-time dispatch
-# (core::ActiveIsa()).
+# pbac::kernels: the fused ensemble MLP, losses, actor heads, optimizers and the GEMM they share.
+# Depends on core only. Scalar reference code (kernels/ref/, always built) is the test oracle and
+# the kScalar path; files named x86/*_avx2.cc and x86/*_avx512.cc are the only ones compiled with
+# those ISAs' flags and are reached through run-time dispatch (core::ActiveIsa()). Their shared
+# bodies are x86/*.inc, written over the Simd vocabulary of x86/simd_*.h.
 file(GLOB PBAC_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc
      ${CMAKE_CURRENT_SOURCE_DIR}/ref/*.cc)
 set(PBAC_KERNEL_AVX2_SOURCES)
+set(PBAC_KERNEL_AVX512_SOURCES)
 if(PBAC_ENABLE_AVX2)
   file(GLOB PBAC_KERNEL_AVX2_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/x86/*_avx2.cc)
   pbac_avx2_sources(${PBAC_KERNEL_AVX2_SOURCES})
 endif()
-add_library(pbac_kernels STATIC ${PBAC_KERNEL_SOURCES} ${PBAC_KERNEL_AVX2_SOURCES})
+if(PBAC_ENABLE_AVX512)
+  file(GLOB PBAC_KERNEL_AVX512_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/x86/*_avx512.cc)
+  pbac_avx512_sources(${PBAC_KERNEL_AVX512_SOURCES})
+endif()
+add_library(pbac_kernels STATIC ${PBAC_KERNEL_SOURCES} ${PBAC_KERNEL_AVX2_SOURCES}
+            ${PBAC_KERNEL_AVX512_SOURCES})
 add_library(pbac::kernels ALIAS pbac_kernels)
-target_link_libraries(pbac_kernels PUBLIC pbac::core PRIVATE Eigen3::Eigen)
-target_compile_definitions(pbac_kernels PUBLIC $<$<BOOL:${PBAC_ENABLE_AVX2}>:PBAC_HAVE_AVX2=1>)
+# oneDNN: the GEMM (kernels/gemm.h); OpenMP: oneDNN's CPU runtime, held to one thread per caller.
+target_link_libraries(pbac_kernels PUBLIC pbac::core PRIVATE DNNL::dnnl OpenMP::OpenMP_CXX)
 pbac_set_warnings(pbac_kernels)

@@ -27,12 +27,17 @@ const bool kAllocatorTuned = [] {
   return true;
 }();
 
-// The AVX2 member kernels, or null when this CPU (or PBAC_ISA) rules them out.
+// The member kernels of core::ActiveIsa(), or null on kScalar (the reference path).
 const internal::MemberKernels* FastKernels() {
-#ifdef PBAC_HAVE_AVX2
-  if (core::ActiveIsa() == core::Isa::kAvx2Fma) return &internal::avx2::kMemberKernels;
+  switch (core::ActiveIsa()) {
+#ifdef PBAC_HAVE_AVX512
+    case core::Isa::kAvx512: return &internal::avx512::kMemberKernels;
 #endif
-  return nullptr;
+#ifdef PBAC_HAVE_AVX2
+    case core::Isa::kAvx2Fma: return &internal::avx2::kMemberKernels;
+#endif
+    default: return nullptr;
+  }
 }
 
 int MaxWidth(const EnsembleMlpShape& s) {
@@ -42,6 +47,25 @@ int MaxWidth(const EnsembleMlpShape& s) {
 }
 
 }  // namespace
+
+namespace internal {
+
+TaskScratch ScratchFor(const EnsembleMlpShape& s, int rows, int max_width) {
+  struct Buffers {
+    std::vector<float> hidden, inv_std, activated, grad_a, grad_z;
+  };
+  thread_local Buffers buffers;
+  auto at_least = [](std::vector<float>& v, size_t n) {
+    if (v.size() < n) v.resize(n);
+    return v.data();
+  };
+  const size_t wide = size_t(rows) * size_t(max_width);
+  return {at_least(buffers.hidden, size_t(rows) * size_t(s.hidden_dim)),
+          at_least(buffers.inv_std, size_t(rows)), at_least(buffers.activated, wide),
+          at_least(buffers.grad_a, wide), at_least(buffers.grad_z, wide)};
+}
+
+}  // namespace internal
 
 void EnsembleMlpShape::Validate() const {
   core::RequireConfig(num_members >= 1, "num_members", num_members, "an integer >= 1");

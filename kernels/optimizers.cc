@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "core/error.h"
-#include "kernels/x86/optimizers_avx2.h"
+#include "kernels/internal/optimizers_impl.h"
 
 namespace pbac::kernels {
 namespace {
@@ -29,34 +29,39 @@ void PolyakUpdateScalar(float tau, float one_minus_tau, const float* online, flo
   for (int64_t i = 0; i < n; ++i) target[i] = one_minus_tau * target[i] + tau * online[i];
 }
 
-bool Avx2Active() {
-#ifdef PBAC_HAVE_AVX2
-  return core::ActiveIsa() == core::Isa::kAvx2Fma;
-#else
-  return false;
+using AdamPass = void (*)(const AdamCoefficients&, float*, const float*, float*, float*, int64_t);
+using PolyakPass = void (*)(float, float, const float*, float*, int64_t);
+struct Passes {
+  AdamPass adam;
+  PolyakPass polyak;
+};
+
+// The element passes of `isa`, which must be available (OptimizerIsaAvailable).
+Passes PassesFor(core::Isa isa) {
+  switch (isa) {
+#ifdef PBAC_HAVE_AVX512
+    case core::Isa::kAvx512: return {&internal::avx512::AdamUpdate, &internal::avx512::PolyakUpdate};
 #endif
+#ifdef PBAC_HAVE_AVX2
+    case core::Isa::kAvx2Fma: return {&internal::avx2::AdamUpdate, &internal::avx2::PolyakUpdate};
+#endif
+    default: return {&AdamUpdateScalar, &PolyakUpdateScalar};
+  }
+}
+
+const Passes& ActivePasses() {
+  static const Passes passes = PassesFor(core::ActiveIsa());
+  return passes;
 }
 
 void AdamUpdateDispatch(const AdamCoefficients& c, float* params, const float* grads, float* m,
                         float* v, int64_t n) {
-#ifdef PBAC_HAVE_AVX2
-  if (Avx2Active()) {
-    internal::AdamUpdateAvx2(c, params, grads, m, v, n);
-    return;
-  }
-#endif
-  AdamUpdateScalar(c, params, grads, m, v, n);
+  ActivePasses().adam(c, params, grads, m, v, n);
 }
 
 void PolyakUpdateDispatch(float tau, float one_minus_tau, const float* online, float* target,
                           int64_t n) {
-#ifdef PBAC_HAVE_AVX2
-  if (Avx2Active()) {
-    internal::PolyakUpdateAvx2(tau, one_minus_tau, online, target, n);
-    return;
-  }
-#endif
-  PolyakUpdateScalar(tau, one_minus_tau, online, target, n);
+  ActivePasses().polyak(tau, one_minus_tau, online, target, n);
 }
 
 // Validates sizes, advances the step and returns this step's scalars.
@@ -150,6 +155,12 @@ bool OptimizerIsaAvailable(core::Isa isa) {
 #else
       return false;
 #endif
+    case core::Isa::kAvx512:
+#ifdef PBAC_HAVE_AVX512
+      return core::CpuSupports(core::Isa::kAvx512);
+#else
+      return false;
+#endif
   }
   return false;
 }
@@ -157,25 +168,13 @@ bool OptimizerIsaAvailable(core::Isa isa) {
 void AdamUpdate(core::Isa isa, const AdamCoefficients& c, float* params, const float* grads,
                 float* m, float* v, int64_t n) {
   CheckIsa(isa);
-#ifdef PBAC_HAVE_AVX2
-  if (isa == core::Isa::kAvx2Fma) {
-    internal::AdamUpdateAvx2(c, params, grads, m, v, n);
-    return;
-  }
-#endif
-  AdamUpdateScalar(c, params, grads, m, v, n);
+  PassesFor(isa).adam(c, params, grads, m, v, n);
 }
 
 void PolyakUpdate(core::Isa isa, float tau, float one_minus_tau, const float* online,
                   float* target, int64_t n) {
   CheckIsa(isa);
-#ifdef PBAC_HAVE_AVX2
-  if (isa == core::Isa::kAvx2Fma) {
-    internal::PolyakUpdateAvx2(tau, one_minus_tau, online, target, n);
-    return;
-  }
-#endif
-  PolyakUpdateScalar(tau, one_minus_tau, online, target, n);
+  PassesFor(isa).polyak(tau, one_minus_tau, online, target, n);
 }
 
 }  // namespace pbac::kernels

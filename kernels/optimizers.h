@@ -14,10 +14,11 @@
 //   The per-step scalars (bias corrections, step size) are computed in double like Python does,
 //   then rounded to float; the per-element arithmetic is float, as in torch.
 // - Polyak: target ← (1−τ)·target + τ·online, with 1−τ computed in double and rounded.
-// - Dispatch: the AVX2+FMA path (kernels/x86/optimizers_avx2.cc) when core::ActiveIsa() says so,
-//   the scalar loop otherwise. The AVX2 path uses FMA for the moment updates and Polyak (so it
-//   may differ from the scalar path by an ulp); every element takes the same instructions
-//   wherever it sits (body or tail), so results never depend on n, alignment or chunking.
+// - Dispatch: the vector path of core::ActiveIsa() (kernels/x86/optimizers_simd.inc, AVX2 or
+//   AVX-512), the scalar loop on kScalar. The vector paths use FMA for the moment updates and
+//   Polyak (so they may differ from the scalar path by an ulp) and give the same bytes as each
+//   other; every element takes the same instructions wherever it sits (body or masked last
+//   block), so results never depend on n, alignment or chunking.
 // - Pool overloads split [0, n) into fixed chunks; elementwise, so byte-identical to the
 //   pool-less call for any thread count.
 // - AdamState is plain data for checkpoints.

@@ -7,7 +7,8 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libmujoco-dev libqhull-dev      # physics; MuJoCo's CMake config needs qhull's headers
-  libeigen3-dev libtbb-dev
+  libtbb-dev
+  libdnnl-dev                  # oneDNN: the kernels' GEMM, JIT-compiled for the CPU's ISA
   libbenchmark-dev libgtest-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev

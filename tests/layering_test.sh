@@ -32,11 +32,20 @@ for module in core kernels vecenv plot agents train run report apps bench tests;
     echo "layering: $module uses another module's internal headers:"; echo "$hits"; status=1
   fi
 done
-# Eigen's GEMM templates are weak symbols: instantiated under two ISA flag sets, the linker may
-# mix them. Only files compiled with -mavx2 -mfma may include Eigen.
-if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' '#include <Eigen/' "$root"/core "$root"/kernels "$root"/vecenv "$root"/plot "$root"/agents \
-            "$root"/run "$root"/report "$root"/apps "$root"/bench "$root"/tests 2>/dev/null | grep -vE '_avx2\.cc$'); then
-  echo "layering: Eigen included outside the AVX2 translation units:"; echo "$hits"; status=1
+# ISA code stays in its translation units (tests/isa_symbols_test.sh checks the objects): SIMD
+# intrinsics only in files named for an ISA and their Simd headers, and the shared bodies
+# (kernels/x86/*.inc, included inside an ISA namespace) include nothing themselves.
+src_dirs=("$root"/core "$root"/kernels "$root"/vecenv "$root"/plot "$root"/agents "$root"/run "$root"/report \
+          "$root"/apps "$root"/bench "$root"/render "$root"/python)
+if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' -E '#include <(immintrin|x86intrin)\.h>' \
+            "${src_dirs[@]}" 2>/dev/null | grep -vE '(_avx2\.cc|_avx512\.cc|/simd_avx2\.h|/simd_avx512\.h)$'); then
+  echo "layering: SIMD intrinsics outside the ISA translation units:"; echo "$hits"; status=1
+fi
+if hits=$(grep -ln '^[[:space:]]*#[[:space:]]*include' "$root"/kernels/x86/*.inc 2>/dev/null); then
+  echo "layering: an ISA body (.inc) includes a header (it is included inside a namespace):"; echo "$hits"; status=1
+fi
+if hits=$(grep -rln --include='*.h' --include='*.cc' '#include <Eigen/' "${src_dirs[@]}" "$root"/tests 2>/dev/null); then
+  echo "layering: Eigen is not a dependency (the GEMM is kernels/gemm.h):"; echo "$hits"; status=1
 fi
 [ $status -eq 0 ] && echo "layering: ok"
 exit $status

@@ -8,6 +8,7 @@
 #include "git_info.h"  // generated: PBAC_GIT_COMMIT, PBAC_GIT_DIRTY
 #include "core/parallel.h"
 #include "core/strings.h"
+#include "kernels/gemm.h"
 #include "vecenv/mujoco_model.h"
 
 #ifndef PBAC_BUILD_TYPE
@@ -15,9 +16,6 @@
 #endif
 #ifndef PBAC_BUILD_FLAGS
 #define PBAC_BUILD_FLAGS "unknown"
-#endif
-#ifndef PBAC_EIGEN_VERSION
-#define PBAC_EIGEN_VERSION "unknown"
 #endif
 
 namespace pbac::train {
@@ -62,7 +60,8 @@ nlohmann::json Provenance(int threads) {
           {"build_type", PBAC_BUILD_TYPE},
           {"build_flags", PBAC_BUILD_FLAGS},
           {"mujoco", std::string(vecenv::MujocoVersionString())},
-          {"eigen", PBAC_EIGEN_VERSION},
+          {"gemm", std::string(kernels::GemmLibraryVersion()) + " " +
+                       std::string(kernels::GemmIsaName())},
           {"tbb", core::ThreadPool::VersionString()},
           {"cpu", std::string(core::CpuModelName())},
           {"isa", std::string(core::IsaName(core::ActiveIsa()))},

@@ -65,6 +65,12 @@ std::string Rate(const json& stat) {
                      Number(stat["min"].get<double>()), Number(stat["max"].get<double>()));
 }
 
+// A share of the FMA peak as a percentage ("64.2 %"), "--" without one (no vector ISA).
+std::string Share(const json& stat) {
+  if (stat.is_null()) return "--";
+  return fmt::format("{:.1f} %", 100 * stat["median"].get<double>());
+}
+
 std::string Ratio(const json& stat) {
   if (!stat.is_object()) return "n/a";
   return fmt::format("{:.3f} [{:.3f}, {:.3f}]", stat["median"].get<double>(),
@@ -106,10 +112,10 @@ const char* ThroughputKey(const std::string& bench) {
 std::string MachineText(const json& m) {
   return fmt::format(
       "machine: {}, {} hardware threads, {} thread(s) used, isa {}\n"
-      "         {}, Eigen {}, {}, {}\n"
+      "         {}, GEMM {}, {}, {}\n"
       "         build {} [{}]\n",
       m.value("cpu", "?"), m.value("hardware_threads", 0), m.value("threads", 0),
-      m.value("isa", "?"), m.value("mujoco", "?"), m.value("eigen", "?"), m.value("tbb", "?"),
+      m.value("isa", "?"), m.value("mujoco", "?"), m.value("gemm", "?"), m.value("tbb", "?"),
       m.value("compiler", "?"), m.value("build_type", "?"), m.value("build_flags", "?"));
 }
 
@@ -124,7 +130,7 @@ std::string TableText(const std::vector<json>& points) {
               "raw_steps/s median [min, max]", "ratio_to_raw", "ms/step"};
   } else if (bench == "update") {
     header = {"env", "agent", "K", "batch", "width", "threads", "updates/s median [min, max]",
-              "floor updates/s", "ratio_to_floor"};
+              "floor updates/s", "ratio_to_floor", "GFLOP/s", "share_of_peak", "floor_share"};
     for (const auto& p : phase_names) header.push_back(p + "_ms");
   } else {
     header = {"env", "K", "batch", "width", "num_envs", "threads", "upd/step",
@@ -141,7 +147,8 @@ std::string TableText(const std::vector<json>& points) {
       row = {pt["env"], pt["agent"], Scalar(pt["num_critics"]), Scalar(pt["batch_size"]),
              Scalar(pt["width"]), Scalar(pt["threads"]), Rate(pt["updates_per_s"]),
              Number(pt["floor_updates_per_s"]["median"].get<double>()),
-             Ratio(pt["ratio_to_floor"])};
+             Ratio(pt["ratio_to_floor"]), Number(pt["gflops"]["median"].get<double>()),
+             Share(pt["share_of_peak"]), Share(pt["floor_share_of_peak"])};
       for (const auto& p : phase_names) {
         row.push_back(fmt::format("{:.3f}", pt["phases"][p].get<double>()));
       }
@@ -178,6 +185,14 @@ std::string TableText(const std::vector<json>& points) {
   }
   if (bench == "update") {
     out += "phases: ms per update (median over repetitions); floor = the GEMMs alone, same shapes\n";
+    std::string peaks;
+    for (const auto& [isa, gflops] : points[0]["peak_gflops"].items()) {
+      peaks += fmt::format("{}{} {:.0f}", peaks.empty() ? "" : ", ", isa, gflops.get<double>());
+    }
+    if (!peaks.empty()) {
+      out += "GFLOP/s: the floor's GEMM flops per update at each rate; share = of the best measured "
+             "FMA peak (" + peaks + " GFLOP/s on the row's first thread count)\n";
+    }
   } else if (bench == "train") {
     out += "phases: % of the wall time of a run (median over repetitions)\n";
   }
@@ -284,9 +299,9 @@ void WriteSweepFiles(const std::string& dir, const std::vector<json>& points,
   figure.title = title + fixed;
   const json& m = p0["machine"];
   figure.footer = fmt::format(
-      "{} | {} hw threads | isa {} | {} | Eigen {} | {} | {} {}", m.value("cpu", "?"),
+      "{} | {} hw threads | isa {} | {} | GEMM {} | {} | {} {}", m.value("cpu", "?"),
       m.value("hardware_threads", 0), m.value("isa", "?"), m.value("mujoco", "?"),
-      m.value("eigen", "?"), m.value("tbb", "?"), m.value("compiler", "?"),
+      m.value("gemm", "?"), m.value("tbb", "?"), m.value("compiler", "?"),
       m.value("build_type", "?"));
   plot::WriteFigures({figure});
 }

@@ -13,6 +13,7 @@
 
 #include "agents/train/model_file_record.h"
 #include "agents/train/provenance.h"
+#include "kernels/gemm.h"
 #include "agents/replay_buffer.h"
 #include "agents/train/run_config.h"
 #include "agents/train/run_resume.h"
@@ -69,6 +70,8 @@ class CheckpointControl : public train::TrainControl {
     w.AddCopy("run.config", std::as_bytes(std::span(config_.data(), config_.size())));
     const std::string mujoco(vecenv::MujocoVersionString());
     w.AddCopy("run.mujoco", std::as_bytes(std::span(mujoco.data(), mujoco.size())));
+    const std::string isa = kernels::KernelIsaSummary();
+    w.AddCopy("run.isa", std::as_bytes(std::span(isa.data(), isa.size())));
     last_ = step;
     return store_.Save(w, step);
   }
@@ -247,6 +250,15 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                  core::JoinComma(diff));
     }
     const std::string mujoco = SectionText(reader, "run.mujoco");
+    // Checkpoints from before the ISA was recorded ran Eigen's AVX2 GEMM: not these bits either.
+    const std::string isa = reader.Has("run.isa") ? SectionText(reader, "run.isa")
+                                                  : "an unrecorded ISA (Eigen GEMM)";
+    if (isa != kernels::KernelIsaSummary()) {
+      std::fprintf(stderr,
+                   "pbac train: warning: the checkpoint was computed with %s, this process uses "
+                   "%s: the resumed run is no longer bit-identical to an uninterrupted one\n",
+                   isa.c_str(), kernels::KernelIsaSummary().c_str());
+    }
     const int approximate = trainer.LoadState(reader);
     if (mujoco != vecenv::MujocoVersionString() || approximate > 0) {
       std::fprintf(stderr,

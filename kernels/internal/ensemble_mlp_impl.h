@@ -1,6 +1,6 @@
 // Private to kernels/: the per-member forward/backward of the fast ensemble MLP
-// (x86/ensemble_mlp_avx2.cc). EnsembleMlp uses it when core::ActiveIsa() reports AVX2+FMA and
-// falls back to the scalar reference (kernels/ref) otherwise.
+// (x86/ensemble_mlp_member.inc, compiled per ISA). EnsembleMlp uses the variant of
+// core::ActiveIsa() and falls back to the scalar reference (kernels/ref) on kScalar.
 #pragma once
 
 #include "kernels/ensemble_mlp.h"
@@ -16,6 +16,24 @@ struct WorkspaceRefs {
   int max_batch;
   int max_width;  // max over layers of in_l and out_l: the per-thread scratch's row width
 };
+
+// What one member task needs only while it runs: the activation matrix (the next Linear's
+// input), the backward's two gradient buffers ([rows x max_width] each), and, for a forward
+// without a cache, the hidden rows ([rows x W]) and their 1/std. It is per thread, not in the
+// workspace, so that it stays in the core's L2 cache from one member to the next: keeping every
+// member's activations in the workspace (K·B·m·W floats per layer, 10 MB at K = 10, B = 256)
+// made each epilogue store a cache miss. The backward rebuilds the activations from the cached
+// hidden rows, which is exact. Defined in ensemble_mlp.cc (outside the ISA translation units,
+// which must not instantiate library templates); grows to the largest task seen on the calling
+// thread, never shrinks; valid until that thread's next call.
+struct TaskScratch {
+  float* hidden;
+  float* inv_std;
+  float* activated;
+  float* grad_a;
+  float* grad_z;
+};
+TaskScratch ScratchFor(const EnsembleMlpShape& s, int rows, int max_width);
 
 // Rows [begin, end) of the batch.
 struct RowRange {
@@ -77,6 +95,11 @@ inline RowRange RowTile(int batch_size, int tiles, int t) {
 
 #ifdef PBAC_HAVE_AVX2
 namespace avx2 {
+extern const MemberKernels kMemberKernels;
+}
+#endif
+#ifdef PBAC_HAVE_AVX512
+namespace avx512 {
 extern const MemberKernels kMemberKernels;
 }
 #endif

@@ -55,7 +55,7 @@ class PbacBenchTest : public ::testing::Test {
     EXPECT_LE(s["median"].get<double>(), s["max"].get<double>()) << what;
   }
   static void ExpectMachine(const json& p) {
-    for (const char* key : {"cpu", "hardware_threads", "isa", "threads", "mujoco", "eigen", "tbb",
+    for (const char* key : {"cpu", "hardware_threads", "isa", "threads", "mujoco", "gemm", "tbb",
                             "compiler", "build_type", "build_flags"}) {
       EXPECT_TRUE(p["machine"].contains(key)) << key;
     }

@@ -1,7 +1,10 @@
 // core/cpu_features.h: ISA detection, the PBAC_ISA cap, the CPU brand string.
 #include "core/cpu_features.h"
 
+#include <algorithm>
 #include <cstdlib>
+#include <fstream>
+#include <initializer_list>
 #include <iostream>
 #include <string>
 #include <string_view>
@@ -16,6 +19,7 @@ namespace {
 TEST(CpuFeatures, IsaNames) {
   EXPECT_EQ(IsaName(Isa::kScalar), "scalar");
   EXPECT_EQ(IsaName(Isa::kAvx2Fma), "avx2+fma");
+  EXPECT_EQ(IsaName(Isa::kAvx512), "avx512");
   EXPECT_EQ(IsaName(static_cast<Isa>(42)), "unknown");
 }
 
@@ -25,16 +29,55 @@ TEST(CpuFeatures, ScalarAlwaysSupported) {
   EXPECT_EQ(CpuSupports(Isa::kAvx2Fma), CpuSupports(Isa::kAvx2Fma));  // stable
 }
 
+// The kernel's view of the CPU (/proc/cpuinfo, which also drops what the OS does not enable),
+// as an independent check of the cpuid/xgetbv detection.
+bool CpuinfoHas(std::initializer_list<const char*> flags) {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("flags", 0) != 0) continue;
+    std::string padded(1, ' ');
+    padded.append(line, line.find(':') + 1).push_back(' ');
+    for (const char* f : flags) {
+      std::string word(1, ' ');
+      word.append(f).push_back(' ');
+      if (padded.find(word) == std::string::npos) return false;
+    }
+    return true;
+  }
+  return false;
+}
+
+TEST(CpuFeatures, SupportAgreesWithProcCpuinfo) {
+  EXPECT_EQ(CpuSupports(Isa::kAvx2Fma), CpuinfoHas({"avx2", "fma"}));
+  EXPECT_EQ(CpuSupports(Isa::kAvx512),
+            CpuinfoHas({"avx2", "fma", "avx512f", "avx512bw", "avx512dq", "avx512vl"}));
+}
+
+// What an uncapped process picks: the best ISA of the CPU that the build has.
+Isa BestBuilt() {
+  Isa best = Isa::kScalar;
+#ifdef PBAC_HAVE_AVX2
+  if (CpuSupports(Isa::kAvx2Fma)) best = Isa::kAvx2Fma;
+#endif
+#ifdef PBAC_HAVE_AVX512
+  if (CpuSupports(Isa::kAvx512)) best = Isa::kAvx512;
+#endif
+  return best;
+}
+
 TEST(CpuFeatures, ActiveIsaConsistentWithCpuSupports) {
   const Isa active = ActiveIsa();
   EXPECT_TRUE(CpuSupports(active)) << IsaName(active);
   EXPECT_EQ(ActiveIsa(), active);  // detected once
   const char* cap = std::getenv("PBAC_ISA");
-  if (cap != nullptr && std::string_view(cap) == "scalar") {
+  const std::string_view requested = cap == nullptr ? "" : cap;
+  if (requested == "scalar") {
     EXPECT_EQ(active, Isa::kScalar);
+  } else if (requested == "avx2") {
+    EXPECT_EQ(active, std::min(BestBuilt(), Isa::kAvx2Fma));
   } else {
-    // Uncapped (or capped at avx2): the best the CPU supports.
-    EXPECT_EQ(active, CpuSupports(Isa::kAvx2Fma) ? Isa::kAvx2Fma : Isa::kScalar);
+    EXPECT_EQ(active, BestBuilt());
   }
 }
 
@@ -52,9 +95,12 @@ int ChildActiveIsa(const char* cap) {
 
 TEST(CpuFeaturesDeathTest, IsaCapFromEnvironment) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
-  const int best = CpuSupports(Isa::kAvx2Fma) ? 1 : 0;
+  const int best = static_cast<int>(BestBuilt());
   EXPECT_EXIT(std::_Exit(ChildActiveIsa("scalar")), ::testing::ExitedWithCode(0), "");
-  EXPECT_EXIT(std::_Exit(ChildActiveIsa("avx2")), ::testing::ExitedWithCode(best), "");
+  EXPECT_EXIT(std::_Exit(ChildActiveIsa("avx2")), ::testing::ExitedWithCode(std::min(best, 1)),
+              "");
+  // A cap above what the CPU has changes nothing.
+  EXPECT_EXIT(std::_Exit(ChildActiveIsa("avx512")), ::testing::ExitedWithCode(best), "");
   EXPECT_EXIT(std::_Exit(ChildActiveIsa("sse9")), ::testing::ExitedWithCode(102), "");
 }
 

@@ -35,6 +35,7 @@ bool SameBytes(const std::vector<float>& a, const std::vector<float>& b) {
 std::vector<core::Isa> AvailableIsas() {
   std::vector<core::Isa> out = {core::Isa::kScalar};
   if (OptimizerIsaAvailable(core::Isa::kAvx2Fma)) out.push_back(core::Isa::kAvx2Fma);
+  if (OptimizerIsaAvailable(core::Isa::kAvx512)) out.push_back(core::Isa::kAvx512);
   return out;
 }
 
@@ -99,6 +100,33 @@ TEST(Adam, Coefficients) {
 }
 
 // ---- ISA paths vs reference, tails --------------------------------------------------------------
+
+// The vector paths take the same operations per element, so AVX2 and AVX-512 agree bit for bit
+// (the contract in kernels/optimizers.h), tails included.
+TEST(Optimizers, VectorIsasGiveTheSameBytes) {
+  if (!OptimizerIsaAvailable(core::Isa::kAvx2Fma) || !OptimizerIsaAvailable(core::Isa::kAvx512)) {
+    GTEST_SKIP() << "needs both AVX2 and AVX-512";
+  }
+  const AdamConfig config;
+  for (int64_t n : kSizes) {
+    const std::vector<float> p0 = RandomVector(n, 3, -1.0, 1.0), g = RandomVector(n, 4, -1.0, 1.0);
+    std::vector<float> p_avx2 = p0, p_avx512 = p0, t_avx2 = g, t_avx512 = g;
+    AdamState s_avx2 = MakeAdamState(n), s_avx512 = MakeAdamState(n);
+    for (int step = 1; step <= 3; ++step) {
+      const AdamCoefficients c = MakeAdamCoefficients(config, step);
+      AdamUpdate(core::Isa::kAvx2Fma, c, p_avx2.data(), g.data(), s_avx2.m.data(),
+                 s_avx2.v.data(), n);
+      AdamUpdate(core::Isa::kAvx512, c, p_avx512.data(), g.data(), s_avx512.m.data(),
+                 s_avx512.v.data(), n);
+      PolyakUpdate(core::Isa::kAvx2Fma, 0.005f, 0.995f, p_avx2.data(), t_avx2.data(), n);
+      PolyakUpdate(core::Isa::kAvx512, 0.005f, 0.995f, p_avx512.data(), t_avx512.data(), n);
+    }
+    EXPECT_TRUE(SameBytes(p_avx2, p_avx512)) << n;
+    EXPECT_TRUE(SameBytes(s_avx2.m, s_avx512.m)) << n;
+    EXPECT_TRUE(SameBytes(s_avx2.v, s_avx512.v)) << n;
+    EXPECT_TRUE(SameBytes(t_avx2, t_avx512)) << n;
+  }
+}
 
 TEST(Adam, EveryIsaMatchesReference) {
   const AdamConfig config;

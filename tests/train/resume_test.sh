@@ -183,6 +183,19 @@ PY
   || fail "no single warning about the other MuJoCo build: $(cat "$tmp/k6.log")"
 same_as_reference "$root" "resume of a checkpoint from another MuJoCo build"
 
+# A checkpoint computed under another ISA (PBAC_ISA=scalar here; the resume runs the best this
+# CPU has) resumes and finishes, with one warning naming both.
+if grep -q -w avx2 /proc/cpuinfo; then
+  root="$tmp/other_isa"
+  PBAC_ISA=scalar "$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
+  pid=$!; sleep 0.5; kill -TERM "$pid"; wait "$pid"
+  "$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/isa.log" 2>&1 \
+    || fail "resume of a checkpoint computed under another ISA: $(tail -1 "$tmp/isa.log")"
+  [ "$(grep -c "warning: the checkpoint was computed with scalar, .* this process uses avx" "$tmp/isa.log")" -eq 1 ] \
+    || fail "no single warning about the other ISA: $(cat "$tmp/isa.log")"
+  [ -f "$(run_dir "$root")/$final" ] || fail "the resumed run under another ISA did not finish"
+fi
+
 # L1: a diverging run (absurd learning rate) stops with exit 5 at its first update, naming the
 # gradient step; the checkpoints taken before stay valid.
 root="$tmp/diverge"
@@ -195,4 +208,4 @@ dir=$(run_dir "$root")
   && [ -f "$dir/checkpoints/ckpt_000000000400.pbac" ] || fail "divergence: checkpoints 200 and 400 not kept"
 
 if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
-echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1 (checkpoint, metrics), F2, K6, L1, SIGUSR1: all passed"
+echo "resume_test: $points kill points, damaged checkpoint, C6, C7, F1 (checkpoint, metrics), F2, K6, another ISA, L1, SIGUSR1: all passed"

@@ -1,0 +1,91 @@
+#include "kernels/gemm.h"
+
+#include <omp.h>
+
+#include <string>
+
+#include <dnnl.h>
+
+#include "core/cpu_features.h"
+#include "core/error.h"
+
+namespace pbac::kernels {
+namespace {
+
+// Caps oneDNN's JIT to the ISA the rest of the kernels dispatch to, once, before its first
+// kernel is generated (oneDNN accepts the cap only then).
+void CapGemmIsaOnce() {
+  static const bool capped = [] {
+    dnnl_cpu_isa_t cap = dnnl_cpu_isa_sse41;
+    switch (core::ActiveIsa()) {
+      case core::Isa::kAvx512: cap = dnnl_cpu_isa_avx512_core; break;
+      case core::Isa::kAvx2Fma: cap = dnnl_cpu_isa_avx2; break;
+      case core::Isa::kScalar: cap = dnnl_cpu_isa_sse41; break;
+    }
+    const dnnl_status_t status = dnnl_set_max_cpu_isa(cap);
+    if (status != dnnl_success) {
+      core::Fail(core::ErrorKind::kInternal,
+                 "oneDNN refused its ISA cap (status {}): a oneDNN kernel ran before pbac's first "
+                 "GEMM",
+                 static_cast<int>(status));
+    }
+    return true;
+  }();
+  (void)capped;
+}
+
+// oneDNN's CPU runtime is OpenMP: one OpenMP thread per calling thread keeps each GEMM inside
+// the pool task that calls it (no second thread pool, no oversubscription). The OpenMP thread
+// count is per calling thread, so every pool worker sets it on its first GEMM.
+void OneOpenMpThreadOnThisThread() {
+  thread_local const bool set = [] {
+    omp_set_num_threads(1);
+    return true;
+  }();
+  (void)set;
+}
+
+}  // namespace
+
+void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
+          float* c, int ldc) {
+  CapGemmIsaOnce();
+  OneOpenMpThreadOnThisThread();
+  const dnnl_status_t status =
+      dnnl_sgemm(op_a == Op::kTranspose ? 'T' : 'N', op_b == Op::kTranspose ? 'T' : 'N', m, n, k,
+                 1.0f, a, lda, b, ldb, 0.0f, c, ldc);
+  if (status != dnnl_success) {
+    core::Fail(core::ErrorKind::kInternal,
+               "dnnl_sgemm failed (status {}) for m={} n={} k={} lda={} ldb={} ldc={}",
+               static_cast<int>(status), m, n, k, lda, ldb, ldc);
+  }
+}
+
+std::string_view GemmIsaName() {
+  CapGemmIsaOnce();
+  switch (dnnl_get_effective_cpu_isa()) {
+    case dnnl_cpu_isa_sse41: return "sse41";
+    case dnnl_cpu_isa_avx: return "avx";
+    case dnnl_cpu_isa_avx2: return "avx2";
+    case dnnl_cpu_isa_avx512_core: return "avx512_core";
+    case dnnl_cpu_isa_avx512_core_vnni: return "avx512_core_vnni";
+    case dnnl_cpu_isa_avx512_core_bf16: return "avx512_core_bf16";
+    default: return "other";
+  }
+}
+
+std::string_view GemmLibraryVersion() {
+  static const std::string version = [] {
+    const dnnl_version_t* v = dnnl_version();
+    return "oneDNN " + std::to_string(v->major) + "." + std::to_string(v->minor) + "." +
+           std::to_string(v->patch);
+  }();
+  return version;
+}
+
+std::string KernelIsaSummary() {
+  return std::string(core::IsaName(core::ActiveIsa())) + ", " + std::string(GemmLibraryVersion()) +
+         " GEMM " + std::string(GemmIsaName());
+}
+
+}  // namespace pbac::kernels
