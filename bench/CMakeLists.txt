@@ -2,7 +2,7 @@
 # google-benchmark micro-benchmarks (`make bench`): the raw physics loop, the GEMM-only floor of
 # an update, warm-up / repetitions / median-min-max, and the env, update and train measurements.
 add_library(pbac_bench_lib STATIC bench_agent.cc measure.cc measure_env.cc measure_update.cc measure_train.cc
-            raw_physics.cc update_floor.cc gemm_floor.cc fma_peak.cc)
+            raw_physics.cc update_floor.cc gemm_floor.cc fma_peak.cc thread_model.cc)
 # The FMA loops of each ISA, in translation units of their own.
 if(PBAC_ENABLE_AVX2)
   target_sources(pbac_bench_lib PRIVATE fma_peak_avx2.cc)

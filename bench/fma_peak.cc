@@ -44,12 +44,13 @@ double RunOnAllThreads(core::ThreadPool& pool, Loop loop, long iterations) {
 }
 
 double PeakOf(core::ThreadPool& pool, Loop loop) {
-  // Calibrate to about 20 ms per run on one thread, then keep the best of 5 runs.
+  // Calibrate to about 10 ms per run on one thread, then keep the best of 20 runs: the peak is
+  // what the machine can do at best, and a shared machine's slow spells last longer than one run.
   long iterations = 1 << 16;
   for (;;) {
     const auto start = std::chrono::steady_clock::now();
     loop(iterations);
-    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > 0.005 ||
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > 0.0025 ||
         iterations > (1L << 40)) {
       iterations *= 4;
       break;
@@ -57,7 +58,7 @@ double PeakOf(core::ThreadPool& pool, Loop loop) {
     iterations *= 2;
   }
   double best = 0;
-  for (int run = 0; run < 5; ++run) best = std::max(best, RunOnAllThreads(pool, loop, iterations));
+  for (int run = 0; run < 20; ++run) best = std::max(best, RunOnAllThreads(pool, loop, iterations));
   return best;
 }
 

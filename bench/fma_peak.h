@@ -21,8 +21,8 @@ struct FmaPeak {
 };
 
 // Every vector ISA this CPU and build support (AVX2+FMA, AVX-512), in increasing order; empty on
-// a CPU without AVX2+FMA. Measured once per thread count in a process (about 0.1 s per ISA) and
-// then remembered: the best of 5 runs of about 20 ms each.
+// a CPU without AVX2+FMA. Measured once per thread count in a process (about 0.2 s per ISA) and
+// then remembered: the best of 20 runs of about 10 ms each.
 const std::vector<FmaPeak>& MeasureFmaPeaks(core::ThreadPool& pool);
 
 // {"avx2+fma": GFLOP/s, "avx512": GFLOP/s} for the JSON of a measurement.

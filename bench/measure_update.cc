@@ -1,6 +1,7 @@
 #include "bench/measure_update.h"
 
 #include <algorithm>
+#include <chrono>
 #include <memory>
 
 #include "agents/registry.h"
@@ -10,6 +11,7 @@
 #include "bench/bench_agent.h"
 #include "bench/fma_peak.h"
 #include "bench/side_by_side.h"
+#include "bench/thread_model.h"
 #include "bench/update_floor.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -41,11 +43,30 @@ class UpdateSubject {
   UpdateFloor floor_;
 };
 
+// Updates on a traced one-thread pool, modelled for r.model_threads.
+nlohmann::json ModelUpdateThreads(const UpdateRequest& r, const agents::AgentConfig& config,
+                                  int obs_dim, int act_dim, const MeasureOptions& options) {
+  core::ThreadPool pool(1);
+  const auto subject = std::make_unique<UpdateSubject>(config, obs_dim, act_dim);
+  RunFor(options.warmup_s, 1, [&] { subject->Update(pool, nullptr); });
+  core::ParallelTrace trace;
+  pool.SetTrace(&trace);
+  const auto start = std::chrono::steady_clock::now();
+  const int64_t updates = RunFor(options.min_time_s, 3, [&] { subject->Update(pool, nullptr); });
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  pool.SetTrace(nullptr);
+  return ThreadModelJson(trace, wall, updates, r.model_threads);
+}
+
 }  // namespace
 
 void ValidateUpdateRequest(const UpdateRequest& r) {
   (void)MakeBenchAgent(r.shape);  // unknown agents name the known ones
   core::ThreadPool::RequireValidThreadCount("--threads", r.threads);
+  for (int t : r.model_threads) {
+    core::RequireConfig(t >= 1 && t <= 4096, "--model-threads", t, "thread counts in [1, 4096]");
+  }
   (void)vecenv::MakeTask(r.env);  // unknown ids name the closest one
 }
 
@@ -91,7 +112,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
     phase_json[name] = Median(ms[p]);
     if (floor_phases.count(p) > 0) floor_json[name] = Median(floor_ms[p]);
   }
-  return {{"bench", "update"},
+  nlohmann::json result = {{"bench", "update"},
           {"env", r.env},
           {"obs_dim", obs_dim},
           {"act_dim", act_dim},
@@ -115,6 +136,10 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
           {"phases", phase_json},
           {"floor_phases", floor_json},
           {"machine", train::Provenance(r.threads)}};
+  if (!r.model_threads.empty()) {
+    result["thread_model"] = ModelUpdateThreads(r, *agent.config, obs_dim, act_dim, options);
+  }
+  return result;
 }
 
 }  // namespace pbac::bench

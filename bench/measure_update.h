@@ -19,6 +19,8 @@ struct UpdateRequest {
   AgentShape shape;            // the algorithm and what of its shape is given
   std::string env = "hopper";  // obs_dim and act_dim come from the task
   int threads = 1;
+  // Thread counts to model (bench/thread_model.h) from a traced one-thread run; empty: none.
+  std::vector<int> model_threads;
 };
 
 // Throws core::Error(kUsage) for an unknown agent (naming the known ones), a shape the agent
@@ -32,7 +34,8 @@ void ValidateUpdateRequest(const UpdateRequest& request);
 // at the floor's rate), peak_gflops (bench/fma_peak.h: the FMA peak of each vector ISA on the
 // same threads), share_of_peak and floor_share_of_peak (the two GFLOP/s over the best ISA's
 // peak; null without a vector ISA), phases (ms per update, median over repetitions),
-// floor_phases, and the machine block.
+// floor_phases, and the machine block; with model_threads, thread_model
+// (bench/thread_model.h's ThreadModelJson, from one-thread updates traced for min_time_s).
 nlohmann::json MeasureUpdate(const UpdateRequest& request, const MeasureOptions& options);
 
 }  // namespace pbac::bench

@@ -1,6 +1,7 @@
 #include "core/parallel.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
@@ -45,6 +46,26 @@ void ThreadPool::ParallelFor(int64_t n, int64_t chunk_size,
     const int64_t begin = c * chunk_size;
     fn(begin, begin + std::min(chunk_size, n - begin));
   };
+  if (trace_ != nullptr) {
+    // One thread: chunks in order on the caller, each timed when this call is the outermost.
+    const bool top = trace_depth_++ == 0;
+    if (top) trace_->regions.emplace_back();
+    try {
+      for (int64_t c = 0; c < num_chunks; ++c) {
+        const auto start = std::chrono::steady_clock::now();
+        run_chunk(c);
+        if (top) {
+          trace_->regions.back().push_back(
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+        }
+      }
+    } catch (...) {
+      --trace_depth_;
+      throw;
+    }
+    --trace_depth_;
+    return;
+  }
   if (!impl_ || num_chunks <= 1) {
     for (int64_t c = 0; c < num_chunks; ++c) run_chunk(c);
     return;
@@ -58,6 +79,13 @@ void ThreadPool::ParallelFor(int64_t n, int64_t chunk_size,
         },
         tbb::simple_partitioner());
   });
+}
+
+void ThreadPool::SetTrace(ParallelTrace* trace) {
+  PBAC_CHECK(num_threads_ == 1 || trace == nullptr,
+             "SetTrace on a pool of {} threads (one-thread pools only)", num_threads_);
+  trace_ = trace;
+  trace_depth_ = 0;
 }
 
 int ThreadPool::CurrentThreadIndex() const {

@@ -20,10 +20,18 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/function_ref.h"
 
 namespace pbac::core {
+
+// The work of a one-thread pool as it ran: the seconds of every chunk of every top-level
+// ParallelFor (nested calls run inside a chunk and are counted there), in call and chunk order.
+// Benchmarks model from it how the same work would spread over more threads.
+struct ParallelTrace {
+  std::vector<std::vector<double>> regions;
+};
 
 class ThreadPool {
  public:
@@ -47,6 +55,11 @@ class ThreadPool {
   // per-thread scratch only, never for results.
   int CurrentThreadIndex() const;
 
+  // Records every top-level ParallelFor's chunk times into `trace` (null: stop). One-thread
+  // pools only (chunks then run in order on the caller; anything else throws kInternal). The
+  // timing adds two clock reads per chunk and changes no result.
+  void SetTrace(ParallelTrace* trace);
+
   // Number of hardware threads this process may use.
   static int HardwareConcurrency();
   // The most threads a pool may have: kThreadsPerHardwareThread x HardwareConcurrency(). The one
@@ -63,6 +76,8 @@ class ThreadPool {
   struct Impl;
   int num_threads_;
   std::unique_ptr<Impl> impl_;
+  ParallelTrace* trace_ = nullptr;
+  int trace_depth_ = 0;  // ParallelFor calls in progress while tracing
 };
 
 }  // namespace pbac::core

@@ -4,8 +4,6 @@
 #include <cmath>
 #include <cstring>
 
-#include <malloc.h>
-
 #include "core/config.h"
 #include "core/cpu_features.h"
 #include "core/error.h"
@@ -14,18 +12,6 @@
 
 namespace pbac::kernels {
 namespace {
-
-// Eigen's GEMM allocates its packing buffers (~256 KB for these shapes) on the heap at every
-// product. With glibc's default thresholds each free hands the top of the heap back to the
-// kernel (brk) and the next product faults fresh zeroed pages in again: a third of an update's
-// time was system time. Keeping freed memory in the process (no trim below 256 MB, no mmap
-// below 32 MB, glibc's maximum) makes those allocations plain reuse. Process-wide, set once
-// when the kernels are loaded; large buffers (replay, parameters) are allocated once anyway.
-const bool kAllocatorTuned = [] {
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  return true;
-}();
 
 // The member kernels of core::ActiveIsa(), or null on kScalar (the reference path).
 const internal::MemberKernels* FastKernels() {

@@ -2,12 +2,14 @@
 
 #include <omp.h>
 
+#include <cstdint>
 #include <string>
 
 #include <dnnl.h>
 
 #include "core/cpu_features.h"
 #include "core/error.h"
+#include "kernels/internal/gemm_small.h"
 
 namespace pbac::kernels {
 namespace {
@@ -45,10 +47,36 @@ void OneOpenMpThreadOnThisThread() {
   (void)set;
 }
 
+// Our loops for shapes with a tiny dimension on the active ISA (kernels/internal/gemm_small.h),
+// null on kScalar.
+internal::SmallGemmFn SmallGemmOfActiveIsa() {
+  switch (core::ActiveIsa()) {
+#ifdef PBAC_HAVE_AVX512
+    case core::Isa::kAvx512: return &internal::avx512::SmallGemm;
+#endif
+#ifdef PBAC_HAVE_AVX2
+    case core::Isa::kAvx2Fma: return &internal::avx2::SmallGemm;
+#endif
+    default: return nullptr;
+  }
+}
+
 }  // namespace
 
 void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
           float* c, int ldc) {
+  if (m <= 0 || n <= 0) return;
+  if (k <= 0) {
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) c[int64_t{i} * ldc + j] = 0.0f;
+    }
+    return;
+  }
+  static const internal::SmallGemmFn small = SmallGemmOfActiveIsa();
+  if (small != nullptr && small(op_a == Op::kTranspose, op_b == Op::kTranspose, m, n, k, a, lda, b,
+                                ldb, c, ldc)) {
+    return;
+  }
   CapGemmIsaOnce();
   OneOpenMpThreadOnThisThread();
   const dnnl_status_t status =

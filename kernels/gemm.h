@@ -10,14 +10,16 @@
 // - Deterministic: the same inputs give the same bytes on the same machine and ISA, whatever the
 //   buffers' alignment and whichever thread calls it. The ISA is core::ActiveIsa()'s (its
 //   results differ in the last bits between ISAs).
-// - m, n, k >= 1; leading dimensions at least the stored rows' lengths. A failure is a bug and
-//   throws core::Error(kInternal).
+// - m, n, k >= 0 (k = 0 gives zeros); leading dimensions at least the stored rows' lengths.
+//   A failure is a bug and throws core::Error(kInternal).
 //
 // Implementation: oneDNN's dnnl_sgemm (Debian libdnnl-dev), which JIT-compiles its kernels for
 // the CPU at run time; its ISA is capped to core::ActiveIsa() before its first use. It reached
 // 85-93 % of the AVX-512 FMA peak on one core at the update's shapes, against 19-48 % for Eigen's
 // AVX2 build and 68 % for Eigen's AVX-512 build (docs/performance.md). It allocates one packing
-// buffer per call through malloc; the kernels' own buffers are preallocated.
+// buffer per call through malloc; the kernels' own buffers are preallocated. Shapes with a
+// dimension of at most 8 (the networks' first and last layers) take our own vector loops
+// instead (kernels/x86/gemm_small.inc), where oneDNN's per-call set-up dominated.
 #pragma once
 
 #include <string>

@@ -48,6 +48,7 @@ struct Args {
   std::string agent = "pbac";
   std::string env = "hopper";
   std::vector<int> num_critics, batch_size, width, num_envs, threads;
+  std::vector<int> model_threads;  // update only
   std::vector<double> updates_per_step;
   int64_t steps = -1;
   int64_t warmup_steps = -1;
@@ -122,7 +123,8 @@ bench::AgentShape AgentShapeFor(const Args& a) {
 }
 
 bench::UpdateRequest UpdateRequestFor(const Args& a) {
-  return {.shape = AgentShapeFor(a), .env = a.env, .threads = One(a.threads, "--threads", 1)};
+  return {.shape = AgentShapeFor(a), .env = a.env, .threads = One(a.threads, "--threads", 1),
+          .model_threads = a.model_threads};
 }
 
 bench::TrainRequest TrainRequestFor(const Args& a) {
@@ -228,6 +230,11 @@ int Run(int argc, char** argv) {
   update_cmd->add_option("--env", a.env, "task id: obs and action dims");
   AddShape(update_cmd, a, false);
   AddCommon(update_cmd, a, false);
+  update_cmd
+      ->add_option("--model-threads", a.model_threads,
+                   "thread counts to predict from a traced one-thread run (list scheduling of "
+                   "each parallel region; comma list, e.g. 4,8,16,32,64)")
+      ->delimiter(',');
 
   CLI::App* train_cmd = app.add_subcommand(
       "train", "env steps/s of real training: env / act / buffer / update / eval / logging");
@@ -270,7 +277,7 @@ int Run(int argc, char** argv) {
     for (int i = 1; i < argc; ++i) {
       const std::string flag = argv[i];
       for (const char* list : {"--num-critics", "--batch-size", "--width", "--num-envs", "--threads",
-                               "--updates-per-step"}) {
+                               "--updates-per-step", "--model-threads"}) {
         if (flag == list && i + 1 < argc) core::SplitCommaList(argv[i + 1], list);
         if (flag.starts_with(std::string(list) + "=")) core::SplitCommaList(flag.substr(flag.find('=') + 1), list);
       }

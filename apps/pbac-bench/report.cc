@@ -193,6 +193,22 @@ std::string TableText(const std::vector<json>& points) {
       out += "GFLOP/s: the floor's GEMM flops per update at each rate; share = of the best measured "
              "FMA peak (" + peaks + " GFLOP/s on the row's first thread count)\n";
     }
+    for (const json& pt : points) {
+      if (!pt.contains("thread_model")) continue;
+      const json& model = pt["thread_model"];
+      out += fmt::format(
+          "\nthread model, {} {} (K {}, batch {}): one-thread trace, each parallel region list-"
+          "scheduled; serial share {:.1f} %, {:.0f} regions per update, at most {} chunks in one\n",
+          pt["env"].get<std::string>(), pt["agent"].get<std::string>(), Scalar(pt["num_critics"]),
+          Scalar(pt["batch_size"]), 100 * model["serial_share"].get<double>(),
+          model["regions_per_update"].get<double>(), model["max_chunks_per_region"].get<int>());
+      out += "threads  predicted updates/s  speed-up  efficiency\n";
+      for (const json& p : model["points"]) {
+        out += fmt::format("{:>7}  {:>19.1f}  {:>8.2f}  {:>10.2f}\n", p["threads"].get<int>(),
+                           p["updates_per_s"].get<double>(), p["speedup"].get<double>(),
+                           p["efficiency"].get<double>());
+      }
+    }
   } else if (bench == "train") {
     out += "phases: % of the wall time of a run (median over repetitions)\n";
   }

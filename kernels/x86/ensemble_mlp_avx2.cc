@@ -9,5 +9,6 @@
 #include "kernels/x86/simd_avx2.h"
 
 namespace pbac::kernels::internal::avx2 {
+#include "kernels/x86/simd_blocks.inc"
 #include "kernels/x86/ensemble_mlp_member.inc"
 }  // namespace pbac::kernels::internal::avx2

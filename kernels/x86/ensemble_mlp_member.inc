@@ -27,10 +27,6 @@ inline const float* MemberInput(const EnsembleMlpShape& s, const EnsembleInput& 
   return x.mode == InputMode::kShared ? x.data : x.data + int64_t{k} * x.batch_size * s.in_dim;
 }
 
-inline V LoadN(const float* p, int count) { return Simd::LoadN(p, count); }
-inline void StoreN(float* p, V v, int count) { Simd::StoreN(p, v, count); }
-inline int BlockCount(int n, int j) { return Simd::BlockCount(n, j); }
-
 // Four vector accumulators, summed as ((a0 + a1) + (a2 + a3)) and then lanes pairwise.
 struct Lanes4 {
   V a0 = Simd::Zero(), a1 = Simd::Zero(), a2 = Simd::Zero(), a3 = Simd::Zero();

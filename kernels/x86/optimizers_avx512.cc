@@ -8,5 +8,6 @@
 #include "kernels/x86/simd_avx512.h"
 
 namespace pbac::kernels::internal::avx512 {
+#include "kernels/x86/simd_blocks.inc"
 #include "kernels/x86/optimizers_simd.inc"
 }  // namespace pbac::kernels::internal::avx512

@@ -15,27 +15,27 @@ void AdamUpdate(const AdamCoefficients& c, float* params, const float* grads, fl
   const V step_size = Simd::Set1(c.step_size), bc2_sqrt = Simd::Set1(c.bias_correction2_sqrt);
   const V eps = Simd::Set1(c.eps);
   for (int64_t i = 0; i < n; i += Simd::kLanes) {
-    const int count = Simd::BlockCount(n, i);
-    const V g = Simd::LoadN(grads + i, count);
-    const V mi = Simd::Fmadd(one_minus_beta1, g, Simd::Mul(beta1, Simd::LoadN(m + i, count)));
+    const int count = BlockCount(n, i);
+    const V g = LoadN(grads + i, count);
+    const V mi = Simd::Fmadd(one_minus_beta1, g, Simd::Mul(beta1, LoadN(m + i, count)));
     const V vi = Simd::Fmadd(Simd::Mul(one_minus_beta2, g), g,
-                             Simd::Mul(beta2, Simd::LoadN(v + i, count)));
+                             Simd::Mul(beta2, LoadN(v + i, count)));
     const V denom = Simd::Add(Simd::Div(Simd::Sqrt(vi), bc2_sqrt), eps);
-    const V p = Simd::Sub(Simd::LoadN(params + i, count),
+    const V p = Simd::Sub(LoadN(params + i, count),
                           Simd::Div(Simd::Mul(step_size, mi), denom));
-    Simd::StoreN(m + i, mi, count);
-    Simd::StoreN(v + i, vi, count);
-    Simd::StoreN(params + i, p, count);
+    StoreN(m + i, mi, count);
+    StoreN(v + i, vi, count);
+    StoreN(params + i, p, count);
   }
 }
 
 void PolyakUpdate(float tau, float one_minus_tau, const float* online, float* target, int64_t n) {
   const Simd::V t = Simd::Set1(tau), omt = Simd::Set1(one_minus_tau);
   for (int64_t i = 0; i < n; i += Simd::kLanes) {
-    const int count = Simd::BlockCount(n, i);
-    Simd::StoreN(target + i,
-                 Simd::Fmadd(t, Simd::LoadN(online + i, count),
-                             Simd::Mul(omt, Simd::LoadN(target + i, count))),
+    const int count = BlockCount(n, i);
+    StoreN(target + i,
+                 Simd::Fmadd(t, LoadN(online + i, count),
+                             Simd::Mul(omt, LoadN(target + i, count))),
                  count);
   }
 }

@@ -21,22 +21,6 @@ struct Simd {
   static V LoadPartial(const float* p, int n) { return _mm512_maskz_loadu_ps(PartialMask(n), p); }
   static void StorePartial(float* p, V v, int n) { _mm512_mask_storeu_ps(p, PartialMask(n), v); }
 
-  // `count` (1..kLanes) floats at p, full or partial.
-  static V LoadN(const float* p, int count) {
-    return count == kLanes ? Load(p) : LoadPartial(p, count);
-  }
-  static void StoreN(float* p, V v, int count) {
-    if (count == kLanes) {
-      Store(p, v);
-    } else {
-      StorePartial(p, v, count);
-    }
-  }
-  // Floats in the block starting at j of a row of n.
-  static int BlockCount(int64_t n, int64_t j) {
-    return n - j < kLanes ? static_cast<int>(n - j) : kLanes;
-  }
-
   static V Add(V a, V b) { return _mm512_add_ps(a, b); }
   static V Sub(V a, V b) { return _mm512_sub_ps(a, b); }
   static V Mul(V a, V b) { return _mm512_mul_ps(a, b); }

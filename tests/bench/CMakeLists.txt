@@ -7,3 +7,6 @@ add_dependencies(pbac_bench_test pbac-bench)
 
 # The raw physics baseline mirrors the VecEnv's states (the env benchmarks' fairness).
 pbac_add_test(raw_physics_test SRCS raw_physics_test.cc DEPS pbac::bench LABELS bench)
+
+# The thread-scaling model (pbac-bench update --model-threads) and the pool's trace behind it.
+pbac_add_test(thread_model_test SRCS thread_model_test.cc DEPS pbac::bench LABELS bench)

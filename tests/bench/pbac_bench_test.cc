@@ -1,6 +1,7 @@
 // pbac-bench end to end, as a user runs it: a tiny sweep writes a JSON array, a CSV with a header
 // and one row per point, and a PNG; env and train print one --json object each, with the keys of
 // the documented schema (README.md, pbac-bench).
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -188,6 +189,32 @@ TEST_F(PbacBenchTest, UpdateMeasuresEveryAlgorithm) {
       EXPECT_GE(p["num_critics"].get<int>(), 2);
     }
   }
+  // The FMA peaks, the shares of the best one, and the thread model on request.
+  const json pbac = json::parse(Run("update --agent pbac --env pendulum --width 8 --batch-size 16 "
+                                    "--repetitions 1 --min-time 0.01 --warmup 0 --json "
+                                    "--model-threads 1,4,16"));
+  if (!pbac["peak_gflops"].empty()) {
+    double best = 0;
+    for (const auto& [isa, gflops] : pbac["peak_gflops"].items()) {
+      EXPECT_GT(gflops.get<double>(), 1.0) << isa;
+      best = std::max(best, gflops.get<double>());
+    }
+    EXPECT_NEAR(pbac["share_of_peak"]["median"].get<double>(),
+                pbac["gflops"]["median"].get<double>() / best, 1e-9);
+    EXPECT_NEAR(pbac["floor_share_of_peak"]["median"].get<double>(),
+                pbac["floor_gflops"]["median"].get<double>() / best, 1e-9);
+  }
+  const json& model = pbac["thread_model"];
+  ASSERT_EQ(model["points"].size(), 3u);
+  EXPECT_NEAR(model["points"][0]["speedup"].get<double>(), 1.0, 1e-9);  // serial = wall - chunks
+  double last = 0;
+  for (const json& point : model["points"]) {
+    EXPECT_GE(point["speedup"].get<double>(), last);
+    EXPECT_LE(point["speedup"].get<double>(), point["threads"].get<int>() + 1e-9);
+    last = point["speedup"].get<double>();
+  }
+  EXPECT_GE(model["regions_per_update"].get<double>(), 1.0);
+
   const json drnd = json::parse(Run("update --agent drnd --env pendulum --width 8 --batch-size 16 "
                                     "--repetitions 1 --min-time 0.01 --warmup 0 --json"));
   EXPECT_GT(drnd["phases"]["auxiliary"].get<double>(), 0);  // the predictor step

@@ -3,3 +3,5 @@ pbac_add_test(kernels_pbac_loss_test SRCS pbac_loss_test.cc DEPS pbac::kernels L
 pbac_add_test(kernels_squashed_gaussian_test SRCS squashed_gaussian_test.cc DEPS pbac::kernels
               LABELS kernels)
 pbac_add_test(kernels_optimizers_test SRCS optimizers_test.cc DEPS pbac::kernels LABELS kernels)
+# The GEMM behind the fast kernels (oneDNN, and our loops for tiny dimensions).
+pbac_add_test(kernels_gemm_test SRCS gemm_test.cc DEPS pbac::kernels LABELS kernels)
