@@ -21,6 +21,8 @@
 // Inputs: shared (all members see the same [B x in] rows: critic update and target) or
 //   per-member ([K x B x in], member k sees its own rows: actor update with head k's action).
 // Output: [K x B x out], member-major.
+// ISAs: the fast path of core::ActiveIsa() (AVX2 or AVX-512), the scalar reference on kScalar;
+//   results are for one ISA (they differ between ISAs in the last bits).
 // Threads and determinism: work is split over (member, row tile) tasks; the tiling depends on
 //   K and B only (members for ensembles; up to 4 row tiles for a single network such as the
 //   multi-head actor, B >= 128). A single network's backward goes layer by layer: row tiles
@@ -30,7 +32,8 @@
 //   outputs and gradients are byte-identical for any thread count and any buffer alignment.
 // Allocation: Forward and Backward write only into the workspace, the caller's buffers and a
 //   per-thread scratch of the fast kernels (one member task's activations and gradients, kept
-//   per thread so that it stays in cache; it grows on a thread's first, or largest, task). The
+//   per thread so that it stays in cache; it grows on a thread's first, or largest, task), plus
+//   the one packing buffer oneDNN allocates per large GEMM call (kernels/gemm.h). The
 //   activations the backward needs are rebuilt there from the cached hidden rows, exactly.
 #pragma once
 

@@ -343,8 +343,8 @@ TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
   }
 }
 
-// Results must not depend on where the caller's buffers start (Eigen's reductions peel to the
-// destination's alignment; the kernels avoid them).
+// Results must not depend on where the caller's buffers start (a loop that peels to the
+// destination's alignment would put elements in other lanes; the kernels never do).
 // K = 6: one task per member; K = 1 with B = 256: the single network's split backward.
 TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
   for (auto [K, B, out_dim] : {std::tuple{6, 50, 1}, {6, 50, 7}, {1, 256, 7}}) {
