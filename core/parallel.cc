@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <chrono>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <xmmintrin.h>
+#endif
+
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -14,6 +18,27 @@
 #include "core/error.h"
 
 namespace pbac::core {
+namespace {
+
+// Denormals off inside every chunk, on whichever thread runs it: results flushed to zero (FTZ)
+// and denormal inputs read as zero (DAZ), for float and double SSE/AVX arithmetic alike. A
+// denormal operand can cost a microcode assist of 100+ cycles per instruction on some CPUs, and
+// training values such as Adam's second moments of tiny gradients fall there. The caller's own
+// mode is restored when the chunk ends, so code outside ParallelFor keeps the thread's setting;
+// code inside always runs with flushing, so results stay the same for any thread count.
+class ScopedFlushDenormals {
+ public:
+#if defined(__x86_64__) || defined(__i386__)
+  ScopedFlushDenormals() : saved_(_mm_getcsr()) { _mm_setcsr(saved_ | kFtzDaz); }
+  ~ScopedFlushDenormals() { _mm_setcsr(saved_); }
+
+ private:
+  static constexpr unsigned kFtzDaz = 0x8040;  // MXCSR bits 15 (FTZ) and 6 (DAZ)
+  unsigned saved_;
+#endif
+};
+
+}  // namespace
 
 struct ThreadPool::Impl {
   // TBB caps every arena at the machine's concurrency unless told otherwise; a pool asked for
@@ -44,6 +69,7 @@ void ThreadPool::ParallelFor(int64_t n, int64_t chunk_size,
   // when chunk_size is near INT64_MAX.
   auto run_chunk = [&](int64_t c) {
     const int64_t begin = c * chunk_size;
+    const ScopedFlushDenormals flush;
     fn(begin, begin + std::min(chunk_size, n - begin));
   };
   if (trace_ != nullptr) {

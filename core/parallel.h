@@ -14,6 +14,8 @@
 // - An exception thrown by fn cancels the chunks not yet started and is rethrown in the caller
 //   after the running ones finish; nothing is left running.
 // - With one thread everything runs inline on the caller, chunks in order.
+// - Every chunk runs with denormals flushed to zero (x86 MXCSR FTZ and DAZ), whichever thread
+//   runs it; the caller's floating-point mode is untouched outside the chunks.
 // - Library code never creates threads: it receives a ThreadPool&. No TBB header leaks out.
 #pragma once
 

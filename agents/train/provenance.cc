@@ -9,6 +9,7 @@
 #include "core/parallel.h"
 #include "core/strings.h"
 #include "kernels/gemm.h"
+#include "kernels/kernel_isas.h"
 #include "vecenv/mujoco_model.h"
 
 #ifndef PBAC_BUILD_TYPE
@@ -55,6 +56,8 @@ std::string CommandLine() {
 }  // namespace
 
 nlohmann::json Provenance(int threads) {
+  nlohmann::json kernels = nlohmann::json::object();
+  for (const kernels::KernelIsa& k : kernels::KernelIsas()) kernels[k.family] = k.isa;
   return {{"pbac_version", "0.1.0"},
           {"compiler", Compiler()},
           {"build_type", PBAC_BUILD_TYPE},
@@ -65,6 +68,7 @@ nlohmann::json Provenance(int threads) {
           {"tbb", core::ThreadPool::VersionString()},
           {"cpu", std::string(core::CpuModelName())},
           {"isa", std::string(core::IsaName(core::ActiveIsa()))},
+          {"kernels", kernels},
           {"hardware_threads", core::ThreadPool::HardwareConcurrency()},
           {"threads", threads},
           {"command_line", CommandLine()},

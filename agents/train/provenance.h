@@ -3,8 +3,8 @@
 //
 //   nlohmann::json machine = train::Provenance(/*threads=*/2);
 //
-// Keys: pbac_version, compiler, build_type, build_flags, mujoco, gemm, tbb, cpu, isa,
-// hardware_threads (cores this process may use), threads (the pool's thread count),
+// Keys: pbac_version, compiler, build_type, build_flags, mujoco, gemm, tbb, cpu, isa, kernels
+// ({family: ISA} from kernels/kernel_isas.h), hardware_threads (cores this process may use), threads (the pool's thread count),
 // command_line (this process's, shell-quoted), git ({commit, dirty}: the source tree the binary
 // was built from, dirty when tracked files differed from the commit; null outside a checkout).
 #pragma once

@@ -110,13 +110,21 @@ const char* ThroughputKey(const std::string& bench) {
 }
 
 std::string MachineText(const json& m) {
+  std::string kernels;
+  if (m.contains("kernels")) {
+    for (const auto& [family, isa] : m["kernels"].items()) {
+      kernels += fmt::format("{}{} {}", kernels.empty() ? "" : "; ", family, isa.get<std::string>());
+    }
+  }
   return fmt::format(
       "machine: {}, {} hardware threads, {} thread(s) used, isa {}\n"
+      "         kernels: {}\n"
       "         {}, GEMM {}, {}, {}\n"
       "         build {} [{}]\n",
       m.value("cpu", "?"), m.value("hardware_threads", 0), m.value("threads", 0),
-      m.value("isa", "?"), m.value("mujoco", "?"), m.value("gemm", "?"), m.value("tbb", "?"),
-      m.value("compiler", "?"), m.value("build_type", "?"), m.value("build_flags", "?"));
+      m.value("isa", "?"), kernels.empty() ? "?" : kernels, m.value("mujoco", "?"),
+      m.value("gemm", "?"), m.value("tbb", "?"), m.value("compiler", "?"),
+      m.value("build_type", "?"), m.value("build_flags", "?"));
 }
 
 std::string TableText(const std::vector<json>& points) {

@@ -145,8 +145,9 @@ inline void HiddenBackwardRow(const EnsembleMlpShape& s, const float* h, float i
   }
 }
 
-void ForwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
-                   const RowRange& rows, float* out, const WorkspaceRefs& ws) {
+// All layers for one block of rows (at most kForwardRowBlock).
+void ForwardBlock(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                  const RowRange& rows, float* out, const WorkspaceRefs& ws) {
   const int n = rows.size();
   const int64_t r0 = rows.begin;
   const TaskScratch scratch = ScratchFor(s, n, ws.max_width);
@@ -177,6 +178,19 @@ void ForwardMember(const EnsembleMlpShape& s, const float* params, const Ensembl
                         act + int64_t{r} * next_in);
     }
     input = act;
+  }
+}
+
+// Rows per pass through all layers: a block's activations ([rows x m·W] floats, 512 KB at
+// m·W = 512) stay in the core's L2 cache from one layer's epilogue to the next layer's GEMM,
+// whatever the batch size. A constant, so the blocking depends on the shape only.
+constexpr int kForwardRowBlock = 256;
+
+void ForwardMember(const EnsembleMlpShape& s, const float* params, const EnsembleInput& x, int k,
+                   const RowRange& rows, float* out, const WorkspaceRefs& ws) {
+  for (int begin = rows.begin; begin < rows.end; begin += kForwardRowBlock) {
+    const int end = rows.end - begin < kForwardRowBlock ? rows.end : begin + kForwardRowBlock;
+    ForwardBlock(s, params, x, k, {begin, end}, out, ws);
   }
 }
 

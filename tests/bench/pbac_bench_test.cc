@@ -56,8 +56,8 @@ class PbacBenchTest : public ::testing::Test {
     EXPECT_LE(s["median"].get<double>(), s["max"].get<double>()) << what;
   }
   static void ExpectMachine(const json& p) {
-    for (const char* key : {"cpu", "hardware_threads", "isa", "threads", "mujoco", "gemm", "tbb",
-                            "compiler", "build_type", "build_flags"}) {
+    for (const char* key : {"cpu", "hardware_threads", "isa", "threads", "mujoco", "gemm",
+                            "kernels", "tbb", "compiler", "build_type", "build_flags"}) {
       EXPECT_TRUE(p["machine"].contains(key)) << key;
     }
   }

@@ -278,3 +278,34 @@ TEST(ThreadPool, CurrentThreadIndexInRange) {
 
 }  // namespace
 }  // namespace pbac::core
+
+namespace pbac::core {
+namespace {
+
+// A product in the denormal range, computed at run time.
+float DenormalProduct() {
+  volatile float a = 1e-30f, b = 1e-10f;
+  return a * b;  // 1e-40: denormal
+}
+
+// Chunks run with denormals flushed (FTZ/DAZ) on every thread, the caller's mode is unchanged
+// outside them.
+TEST(ThreadPool, ChunksFlushDenormalsAndRestoreTheCallersMode) {
+#if defined(__x86_64__) || defined(__i386__)
+  ASSERT_NE(DenormalProduct(), 0.0f) << "the test thread itself must not flush";
+  for (int threads : {1, 2, 4}) {
+    ThreadPool pool(threads);
+    std::vector<float> inside(64, -1.0f);
+    pool.ParallelFor(64, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t i = begin; i < end; ++i) inside[size_t(i)] = DenormalProduct();
+    });
+    for (float v : inside) EXPECT_EQ(v, 0.0f) << threads << " threads";
+    EXPECT_NE(DenormalProduct(), 0.0f) << "caller's mode after ParallelFor, " << threads;
+  }
+#else
+  GTEST_SKIP() << "x86 only";
+#endif
+}
+
+}  // namespace
+}  // namespace pbac::core

@@ -314,13 +314,14 @@ TEST(EnsembleMlp, ZeroOutputGradientGivesZeroGradients) {
   }
 }
 
-// K = 10 and 3: one task per member. K = 1 with B = 256: the network is split into row tiles,
-// its parameter gradient into output columns.
+// K = 10 and 3: one task per member (K = 3 with B = 600: a member's forward in row blocks of
+// 256). K = 1 with B = 256: the network is split into row tiles, its parameter gradient into
+// output columns.
 TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
   for (int K : {10, 1, 3}) {
     const EnsembleMlp mlp({.num_members = K, .in_dim = 14, .hidden_dim = 128, .num_layers = 3,
                            .out_dim = 2});
-    const int B = K == 10 ? 100 : 256;
+    const int B = K == 10 ? 100 : K == 3 ? 600 : 256;
     const auto params = RandomVector(mlp.num_params(), 41, 0.5);
     const auto x = RandomVector(int64_t{K} * B * 14, 42);
     const auto d_out = RandomVector(int64_t{K} * B * 2, 43);

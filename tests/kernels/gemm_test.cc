@@ -11,7 +11,9 @@
 
 #include <gtest/gtest.h>
 
+#include "core/cpu_features.h"
 #include "core/rng.h"
+#include "kernels/kernel_isas.h"
 
 namespace pbac::kernels {
 namespace {
@@ -132,6 +134,21 @@ TEST(Gemm, NamesItsLibraryAndIsa) {
   EXPECT_EQ(std::string(GemmLibraryVersion()).rfind("oneDNN ", 0), 0u);
   EXPECT_FALSE(GemmIsaName().empty());
   EXPECT_NE(KernelIsaSummary().find(std::string(GemmIsaName())), std::string::npos);
+  // The kernel families' ISAs follow the dispatch (PBAC_ISA in the per-ISA runs of this suite).
+  const std::vector<KernelIsa> isas = KernelIsas();
+  ASSERT_EQ(isas.size(), 4u);
+  const std::string active(core::IsaName(core::ActiveIsa()));
+  EXPECT_EQ(isas[0].family, "ensemble_mlp");
+  EXPECT_EQ(isas[0].isa, core::ActiveIsa() == core::Isa::kScalar ? "scalar reference" : active);
+  EXPECT_EQ(isas[1].family, "gemm");
+  EXPECT_NE(isas[1].isa.find(std::string(GemmIsaName())), std::string::npos);
+  EXPECT_EQ(isas[2].family, "optimizers");
+  EXPECT_EQ(isas[2].isa, active);
+  if (core::ActiveIsa() == core::Isa::kAvx512) {
+    EXPECT_EQ(std::string(GemmIsaName()), "avx512_core");
+  } else if (core::ActiveIsa() == core::Isa::kAvx2Fma) {
+    EXPECT_EQ(std::string(GemmIsaName()), "avx2");
+  }
 }
 
 }  // namespace
