@@ -15,12 +15,14 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/fma_peak.h"
 #include "bench/gemm_floor.h"
 #include "bench/side_by_side.h"
 
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "kernels/ensemble_mlp.h"
+#include "kernels/gemm.h"
 
 namespace pbac {
 namespace {
@@ -96,6 +98,47 @@ void CriticArgs(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_CriticFwdBwd)->Apply(CriticArgs);
 BENCHMARK(BM_CriticForward)->Apply(CriticArgs);
+
+// BM_Gemm/m/n/k/op: one kernels::Gemm on one thread (oneDNN, or our loops when a dimension is
+// <= 8) at the update's shapes; op 0: A·Bᵀ (forward), 1: Aᵀ·B (weight gradients), 2: A·B (input
+// gradients). Counters: gflops, and share_of_peak (of the best ISA's one-thread FMA peak,
+// bench/fma_peak.h). docs/performance.md compares these with other libraries.
+void BM_Gemm(benchmark::State& state) {
+  const int m = static_cast<int>(state.range(0)), n = static_cast<int>(state.range(1)),
+            k = static_cast<int>(state.range(2)), op = static_cast<int>(state.range(3));
+  const kernels::Op op_a = op == 1 ? kernels::Op::kTranspose : kernels::Op::kNone;
+  const kernels::Op op_b = op == 0 ? kernels::Op::kTranspose : kernels::Op::kNone;
+  const auto a = Random(int64_t{m} * k, 1), b = Random(int64_t{k} * n, 2);
+  std::vector<float> c(size_t(m) * size_t(n));
+  const int lda = op_a == kernels::Op::kNone ? k : m, ldb = op_b == kernels::Op::kNone ? n : k;
+  for (auto _ : state) {
+    kernels::Gemm(op_a, op_b, m, n, k, a.data(), lda, b.data(), ldb, c.data(), n);
+    benchmark::DoNotOptimize(c.data());
+  }
+  const double flops = 2.0 * m * n * k * static_cast<double>(state.iterations());
+  state.counters["gflops"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsRate);
+  core::ThreadPool one(1);
+  const std::vector<bench::FmaPeak>& peaks = bench::MeasureFmaPeaks(one);
+  if (!peaks.empty()) {
+    state.counters["share_of_peak"] =
+        benchmark::Counter(flops * 1e-9 / peaks.back().gflops, benchmark::Counter::kIsRate);
+  }
+}
+BENCHMARK(BM_Gemm)
+    ->ArgNames({"m", "n", "k", "op"})
+    ->Args({512, 256, 256, 0})
+    ->Args({256, 256, 512, 0})
+    ->Args({256, 512, 256, 0})
+    ->Args({256, 512, 256, 1})
+    ->Args({512, 256, 256, 2})
+    ->Args({256, 2560, 14, 0})
+    ->Args({100, 64, 128, 0})
+    ->Args({64, 128, 100, 1})
+    ->Args({100, 128, 64, 2})
+    ->Args({100, 1, 128, 0})
+    ->Args({100, 2, 128, 0})
+    ->Args({100, 64, 4, 0})
+    ->MinTime(0.2);
 
 }  // namespace
 }  // namespace pbac

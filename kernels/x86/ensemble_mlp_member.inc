@@ -27,17 +27,11 @@ inline const float* MemberInput(const EnsembleMlpShape& s, const EnsembleInput& 
   return x.mode == InputMode::kShared ? x.data : x.data + int64_t{k} * x.batch_size * s.in_dim;
 }
 
-// Four vector accumulators, summed as ((a0 + a1) + (a2 + a3)) and then lanes pairwise.
+// Four vector accumulators, summed as ((a0 + a1) + (a2 + a3)) and then across lanes as a fixed
+// tree (Simd::ReduceAdd).
 struct Lanes4 {
   V a0 = Simd::Zero(), a1 = Simd::Zero(), a2 = Simd::Zero(), a3 = Simd::Zero();
-  float Total() const {
-    float lanes[kLanes];
-    Simd::StoreLanes(lanes, Simd::Add(Simd::Add(a0, a1), Simd::Add(a2, a3)));
-    for (int half = kLanes / 2; half >= 1; half /= 2) {
-      for (int i = 0; i < half; ++i) lanes[i] += lanes[i + half];
-    }
-    return lanes[0];
-  }
+  float Total() const { return Simd::ReduceAdd(Simd::Add(Simd::Add(a0, a1), Simd::Add(a2, a3))); }
 };
 
 // Adds term(j, count) for every block of n floats into acc: blocks of 4·kLanes spread over the

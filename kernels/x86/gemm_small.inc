@@ -19,14 +19,7 @@ constexpr int kMaxPacked = 8 * 2048;  // floats of a packed operand (on the stac
 inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, int ldb, float* c,
                  int ldc) {
   constexpr int L = Simd::kLanes;
-  auto total = [](typename Simd::V v) {
-    float lanes[L];
-    Simd::StoreLanes(lanes, v);
-    for (int half = L / 2; half >= 1; half /= 2) {
-      for (int i = 0; i < half; ++i) lanes[i] += lanes[i + half];
-    }
-    return lanes[0];
-  };
+  auto total = [](typename Simd::V v) { return Simd::ReduceAdd(v); };
   int i = 0;
   for (; i + 4 <= m; i += 4) {
     const float* a0 = a + int64_t{i} * lda;

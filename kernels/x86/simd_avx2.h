@@ -40,6 +40,13 @@ struct Simd {
     return _mm256_and_ps(_mm256_cmp_ps(h, _mm256_setzero_ps(), _CMP_LT_OQ), x);
   }
   static void StoreLanes(float* lanes, V v) { _mm256_storeu_ps(lanes, v); }
+  // The sum of the lanes as a fixed tree: halves, then quarters, then pairs.
+  static float ReduceAdd(V v) {
+    __m128 x = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    x = _mm_add_ps(x, _mm_movehl_ps(x, x));
+    x = _mm_add_ss(x, _mm_movehdup_ps(x));
+    return _mm_cvtss_f32(x);
+  }
   // sqrt(x) for one float, without <cmath>'s inline functions (emitted as weak symbols at -O0,
   // they would be compiled for this ISA and could be picked by the linker for other code).
   static float ScalarSqrt(float x) { return _mm_cvtss_f32(_mm_sqrt_ss(_mm_set_ss(x))); }
