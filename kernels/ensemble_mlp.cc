@@ -8,12 +8,11 @@
 #include "core/cpu_features.h"
 #include "core/error.h"
 #include "kernels/internal/ensemble_mlp_impl.h"
-#include "kernels/ref/ensemble_mlp_ref.h"
 
 namespace pbac::kernels {
 namespace {
 
-// The member kernels of core::ActiveIsa(), or null on kScalar (the reference path).
+// The member kernels of core::ActiveIsa() (the generic ones on kScalar).
 const internal::MemberKernels* FastKernels() {
   switch (core::ActiveIsa()) {
 #ifdef PBAC_HAVE_AVX512
@@ -22,7 +21,7 @@ const internal::MemberKernels* FastKernels() {
 #ifdef PBAC_HAVE_AVX2
     case core::Isa::kAvx2Fma: return &internal::avx2::kMemberKernels;
 #endif
-    default: return nullptr;
+    default: return &internal::generic::kMemberKernels;
   }
 }
 
@@ -229,11 +228,6 @@ void EnsembleMlp::Forward(const float* params, const EnsembleInput& x, float* ou
                           EnsembleWorkspace* ws, core::ThreadPool& pool) const {
   CheckInput(shape_, x, ws);
   const internal::MemberKernels* fast = FastKernels();
-  if (fast == nullptr) {
-    ref::EnsembleForward(shape_, params, x.data, x.mode, x.batch_size, out);
-    if (ws) ws->cached_batch_ = x.batch_size;
-    return;
-  }
   // Without a workspace (inference) the kernels keep the hidden rows in their own scratch.
   const internal::WorkspaceRefs refs{ws ? ws->normalized_.data() : nullptr,
                                      ws ? ws->inv_std_.data() : nullptr,
@@ -261,11 +255,6 @@ void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, Ensemble
              shape_.in_dim);
   PBAC_CHECK(input_grad.size() == 0 || d_input != nullptr, "input gradient requested, no buffer");
   const internal::MemberKernels* fast = FastKernels();
-  if (fast == nullptr) {
-    ref::EnsembleBackward(shape_, params, x.data, x.mode, x.batch_size, d_out, d_params,
-                          input_grad, d_input);
-    return;
-  }
   const internal::WorkspaceRefs refs{ws.normalized_.data(), ws.inv_std_.data(), ws.max_batch_,
                                      MaxWidth(shape_)};
   const int batch = x.batch_size;

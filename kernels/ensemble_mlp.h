@@ -21,8 +21,9 @@
 // Inputs: shared (all members see the same [B x in] rows: critic update and target) or
 //   per-member ([K x B x in], member k sees its own rows: actor update with head k's action).
 // Output: [K x B x out], member-major.
-// ISAs: the fast path of core::ActiveIsa() (AVX2 or AVX-512), the scalar reference on kScalar;
-//   results are for one ISA (they differ between ISAs in the last bits).
+// ISAs: the fast path of core::ActiveIsa(): AVX-512, AVX2, or on kScalar the same bodies
+//   compiled for the baseline ISA (kernels/generic); results are for one ISA (they differ
+//   between ISAs in the last bits). kernels/ref is the tests' double-precision oracle.
 // Threads and determinism: work is split over (member, row tile) tasks; the tiling depends on
 //   K and B only (members for ensembles; up to 4 row tiles for a single network such as the
 //   multi-head actor, B >= 128). A single network's backward goes layer by layer: row tiles

@@ -47,8 +47,7 @@ void OneOpenMpThreadOnThisThread() {
   (void)set;
 }
 
-// Our loops for shapes with a tiny dimension on the active ISA (kernels/internal/gemm_small.h),
-// null on kScalar.
+// Our loops for shapes with a tiny dimension on the active ISA (kernels/internal/gemm_small.h).
 internal::SmallGemmFn SmallGemmOfActiveIsa() {
   switch (core::ActiveIsa()) {
 #ifdef PBAC_HAVE_AVX512
@@ -57,7 +56,7 @@ internal::SmallGemmFn SmallGemmOfActiveIsa() {
 #ifdef PBAC_HAVE_AVX2
     case core::Isa::kAvx2Fma: return &internal::avx2::SmallGemm;
 #endif
-    default: return nullptr;
+    default: return &internal::generic::SmallGemm;
   }
 }
 
@@ -73,7 +72,7 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const 
     return;
   }
   static const internal::SmallGemmFn small = SmallGemmOfActiveIsa();
-  if (small != nullptr && small(op_a == Op::kTranspose, op_b == Op::kTranspose, m, n, k, a, lda, b,
+  if (small(op_a == Op::kTranspose, op_b == Op::kTranspose, m, n, k, a, lda, b,
                                 ldb, c, ldc)) {
     return;
   }

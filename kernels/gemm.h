@@ -19,7 +19,7 @@
 // AVX2 build and 68 % for Eigen's AVX-512 build (docs/performance.md). It allocates one packing
 // buffer per call through malloc; the kernels' own buffers are preallocated. Shapes with a
 // dimension of at most 8 (the networks' first and last layers) take our own vector loops
-// instead (kernels/x86/gemm_small.inc), where oneDNN's per-call set-up dominated.
+// instead (kernels/simd/gemm_small.inc), where oneDNN's per-call set-up dominated.
 #pragma once
 
 #include <string>

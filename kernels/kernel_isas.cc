@@ -6,13 +6,15 @@
 namespace pbac::kernels {
 
 std::vector<KernelIsa> KernelIsas() {
-  const std::string active(core::IsaName(core::ActiveIsa()));
   const bool vector = core::ActiveIsa() != core::Isa::kScalar;
+  // kScalar runs the generic bodies, which the compiler vectorizes for the baseline ISA.
+  const std::string active =
+      vector ? std::string(core::IsaName(core::ActiveIsa())) : "generic (x86-64 baseline)";
   return {
-      {"ensemble_mlp", vector ? active : "scalar reference"},
+      {"ensemble_mlp", active},
       {"gemm", std::string(GemmLibraryVersion()) + " " + std::string(GemmIsaName()) +
-                   (vector ? ", tiny dimensions " + active : "")},
-      {"optimizers", active},
+                   ", tiny dimensions " + active},
+      {"optimizers", vector ? active : "scalar"},
       // pbac_loss and squashed_gaussian have no ISA variants (their time is in libm's exp, log
       // and tanh): compiled for the baseline x86-64 and run as such under every ISA.
       {"loss_and_heads", "x86-64 baseline"},

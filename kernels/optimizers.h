@@ -14,7 +14,7 @@
 //   The per-step scalars (bias corrections, step size) are computed in double like Python does,
 //   then rounded to float; the per-element arithmetic is float, as in torch.
 // - Polyak: target ← (1−τ)·target + τ·online, with 1−τ computed in double and rounded.
-// - Dispatch: the vector path of core::ActiveIsa() (kernels/x86/optimizers_simd.inc, AVX2 or
+// - Dispatch: the vector path of core::ActiveIsa() (kernels/simd/optimizers_simd.inc, AVX2 or
 //   AVX-512), the scalar loop on kScalar. The vector paths use FMA for the moment updates and
 //   Polyak (so they may differ from the scalar path by an ulp) and give the same bytes as each
 //   other; every element takes the same instructions wherever it sits (body or masked last

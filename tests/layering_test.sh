@@ -34,14 +34,14 @@ for module in core kernels vecenv plot agents train run report apps bench tests;
 done
 # ISA code stays in its translation units (tests/isa_symbols_test.sh checks the objects): SIMD
 # intrinsics only in files named for an ISA and their Simd headers, and the shared bodies
-# (kernels/x86/*.inc, included inside an ISA namespace) include nothing themselves.
+# (kernels/simd/*.inc, included inside an ISA namespace) include nothing themselves.
 src_dirs=("$root"/core "$root"/kernels "$root"/vecenv "$root"/plot "$root"/agents "$root"/run "$root"/report \
           "$root"/apps "$root"/bench "$root"/render "$root"/python)
 if hits=$(grep -rln --include='*.h' --include='*.cc' --include='*.inc' -E '#include <(immintrin|x86intrin)\.h>' \
             "${src_dirs[@]}" 2>/dev/null | grep -vE '(_avx2\.cc|_avx512\.cc|/simd_avx2\.h|/simd_avx512\.h)$'); then
   echo "layering: SIMD intrinsics outside the ISA translation units:"; echo "$hits"; status=1
 fi
-if hits=$(grep -ln '^[[:space:]]*#[[:space:]]*include' "$root"/kernels/x86/*.inc 2>/dev/null); then
+if hits=$(grep -ln '^[[:space:]]*#[[:space:]]*include' "$root"/kernels/simd/*.inc 2>/dev/null); then
   echo "layering: an ISA body (.inc) includes a header (it is included inside a namespace):"; echo "$hits"; status=1
 fi
 if hits=$(grep -rln --include='*.h' --include='*.cc' '#include <Eigen/' "${src_dirs[@]}" "$root"/tests 2>/dev/null); then

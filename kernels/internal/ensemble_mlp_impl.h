@@ -1,6 +1,6 @@
 // Private to kernels/: the per-member forward/backward of the fast ensemble MLP
-// (x86/ensemble_mlp_member.inc, compiled per ISA). EnsembleMlp uses the variant of
-// core::ActiveIsa() and falls back to the scalar reference (kernels/ref) on kScalar.
+// (simd/ensemble_mlp_member.inc, compiled per ISA). EnsembleMlp uses the variant of
+// core::ActiveIsa(): AVX-512, AVX2, or the generic one on kScalar.
 #pragma once
 
 #include "kernels/ensemble_mlp.h"
@@ -93,6 +93,9 @@ inline RowRange RowTile(int batch_size, int tiles, int t) {
   return {begin, begin + rows < batch_size ? begin + rows : batch_size};
 }
 
+namespace generic {
+extern const MemberKernels kMemberKernels;
+}
 #ifdef PBAC_HAVE_AVX2
 namespace avx2 {
 extern const MemberKernels kMemberKernels;

@@ -1,5 +1,5 @@
 // Private to kernels/: kernels::Gemm's own loops for shapes with a tiny dimension
-// (kernels/x86/gemm_small.inc, compiled per ISA). Each returns false, touching nothing, for a
+// (kernels/simd/gemm_small.inc, compiled per ISA). Each returns false, touching nothing, for a
 // shape it does not handle; kernels/gemm.cc then calls oneDNN.
 #pragma once
 
@@ -8,6 +8,10 @@ namespace pbac::kernels::internal {
 using SmallGemmFn = bool (*)(bool trans_a, bool trans_b, int m, int n, int k, const float* a,
                              int lda, const float* b, int ldb, float* c, int ldc);
 
+namespace generic {
+bool SmallGemm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, int lda,
+               const float* b, int ldb, float* c, int ldc);
+}
 #ifdef PBAC_HAVE_AVX2
 namespace avx2 {
 bool SmallGemm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, int lda,

@@ -1,5 +1,5 @@
 // Private to kernels/: the vectorized element passes behind kernels/optimizers.h, one namespace
-// per ISA (kernels/x86/optimizers_simd.inc compiled per ISA), declared only when the build has
+// per ISA (kernels/simd/optimizers_simd.inc compiled per ISA), declared only when the build has
 // them. Reached only through kernels/optimizers.cc's dispatch.
 #pragma once
 

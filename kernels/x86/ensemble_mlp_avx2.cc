@@ -1,4 +1,4 @@
-// The fast ensemble MLP's member kernels for AVX2+FMA (8-wide): kernels/x86/ensemble_mlp_member.inc
+// The fast ensemble MLP's member kernels for AVX2+FMA (8-wide): kernels/simd/ensemble_mlp_member.inc
 // over simd_avx2.h. Compiled with -mavx2 -mfma, reached only when core::ActiveIsa() is kAvx2Fma.
 #include <immintrin.h>
 
@@ -9,6 +9,6 @@
 #include "kernels/x86/simd_avx2.h"
 
 namespace pbac::kernels::internal::avx2 {
-#include "kernels/x86/simd_blocks.inc"
-#include "kernels/x86/ensemble_mlp_member.inc"
+#include "kernels/simd/simd_blocks.inc"
+#include "kernels/simd/ensemble_mlp_member.inc"
 }  // namespace pbac::kernels::internal::avx2

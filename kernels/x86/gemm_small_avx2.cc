@@ -1,4 +1,4 @@
-// kernels::Gemm's small-dimension loops for AVX2+FMA: kernels/x86/gemm_small.inc over simd_avx2.h.
+// kernels::Gemm's small-dimension loops for AVX2+FMA: kernels/simd/gemm_small.inc over simd_avx2.h.
 // Compiled with pbac_avx2_sources; reached only through kernels/gemm.cc's dispatch.
 #include <immintrin.h>
 
@@ -8,6 +8,6 @@
 #include "kernels/x86/simd_avx2.h"
 
 namespace pbac::kernels::internal::avx2 {
-#include "kernels/x86/simd_blocks.inc"
-#include "kernels/x86/gemm_small.inc"
+#include "kernels/simd/simd_blocks.inc"
+#include "kernels/simd/gemm_small.inc"
 }  // namespace pbac::kernels::internal::avx2

@@ -1,4 +1,4 @@
-// 8-wide float vectors for the kernel bodies shared between ISAs (kernels/x86/*.inc): the one
+// 8-wide float vectors for the kernel bodies shared between ISAs (kernels/simd/*.inc): the one
 // vocabulary those bodies use, defined here with AVX2+FMA intrinsics and in simd_avx512.h with
 // AVX-512 ones. Include only from translation units compiled with pbac_avx2_sources; everything
 // is in namespace internal::avx2, so no symbol is shared with another ISA's code.

@@ -27,3 +27,10 @@ pbac_add_test(agents_sunrise_test SRCS sunrise_test.cc DEPS pbac::agents LABELS 
 # No operator new inside whole updates of any algorithm, on 1 and 2 threads (well under 1 s).
 pbac_add_test(agents_update_allocation_test SRCS update_allocation_test.cc DEPS pbac::bench
               LABELS agents)
+foreach(isa scalar avx2 avx512)
+  add_test(NAME agents_update_allocation_test_${isa}
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/kernels/run_on_isa.sh ${isa}
+                   $<TARGET_FILE:agents_update_allocation_test>)
+  set_tests_properties(agents_update_allocation_test_${isa} PROPERTIES LABELS agents TIMEOUT 300
+                       SKIP_RETURN_CODE 77)
+endforeach()

@@ -2,8 +2,7 @@
 // updates (per-thread kernel scratch, the thread pool's first tasks), whole updates on 1 and 2
 // threads make no call to operator new. Counted by replacing the global operator new in this
 // test binary; oneDNN's GEMM allocates its packing buffers with malloc (kernels/gemm.h states
-// it), which this does not count. The scalar path (PBAC_ISA=scalar: kernels/ref, which is also
-// the tests' oracle) still allocates per row and is not checked.
+// it), which this does not count. Runs on every ISA (agents_update_allocation_test_<isa>).
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -15,7 +14,6 @@
 #include "agents/replay_buffer.h"
 #include "bench/bench_agent.h"
 #include "bench/update_floor.h"
-#include "core/cpu_features.h"
 #include "core/parallel.h"
 
 namespace {
@@ -49,7 +47,6 @@ namespace pbac {
 namespace {
 
 TEST(UpdateAllocations, NoneInsideUpdatesOfAnyAlgorithm) {
-  if (core::ActiveIsa() == core::Isa::kScalar) GTEST_SKIP() << "the scalar reference path allocates";
   for (const std::string& name : agents::AlgorithmNames()) {
     for (int threads : {1, 2}) {
       SCOPED_TRACE(name + ", " + std::to_string(threads) + " thread(s)");
@@ -59,7 +56,10 @@ TEST(UpdateAllocations, NoneInsideUpdatesOfAnyAlgorithm) {
       agents::SampledBatch batch(32, 5, 2, agent->insertion_mask_width());
       bench::FillRandomBatch(batch);
       core::ThreadPool pool(threads);
-      for (int i = 0; i < 4; ++i) agent->Update(pool, batch, nullptr);  // warm-up
+      // Warm-up: the kernels' per-thread scratch grows on a thread's first task of each size, so
+      // every pool thread must have run them; 20 updates make that all but certain on 2 threads
+      // even on a loaded machine (4 were once not enough under a parallel ctest).
+      for (int i = 0; i < 20; ++i) agent->Update(pool, batch, nullptr);
       allocations = 0;
       counting = true;
       for (int i = 0; i < 6; ++i) agent->Update(pool, batch, nullptr);  // odd and even: delays

@@ -137,13 +137,15 @@ TEST(Gemm, NamesItsLibraryAndIsa) {
   // The kernel families' ISAs follow the dispatch (PBAC_ISA in the per-ISA runs of this suite).
   const std::vector<KernelIsa> isas = KernelIsas();
   ASSERT_EQ(isas.size(), 4u);
-  const std::string active(core::IsaName(core::ActiveIsa()));
+  const bool scalar = core::ActiveIsa() == core::Isa::kScalar;
+  const std::string active =
+      scalar ? "generic (x86-64 baseline)" : std::string(core::IsaName(core::ActiveIsa()));
   EXPECT_EQ(isas[0].family, "ensemble_mlp");
-  EXPECT_EQ(isas[0].isa, core::ActiveIsa() == core::Isa::kScalar ? "scalar reference" : active);
+  EXPECT_EQ(isas[0].isa, active);
   EXPECT_EQ(isas[1].family, "gemm");
   EXPECT_NE(isas[1].isa.find(std::string(GemmIsaName())), std::string::npos);
   EXPECT_EQ(isas[2].family, "optimizers");
-  EXPECT_EQ(isas[2].isa, active);
+  EXPECT_EQ(isas[2].isa, scalar ? "scalar" : active);
   if (core::ActiveIsa() == core::Isa::kAvx512) {
     EXPECT_EQ(std::string(GemmIsaName()), "avx512_core");
   } else if (core::ActiveIsa() == core::Isa::kAvx2Fma) {

@@ -1,4 +1,4 @@
-// Block helpers over the Simd vocabulary, shared by the ISA bodies (kernels/x86/*.inc): included
+// Block helpers over the Simd vocabulary, shared by the ISA bodies (kernels/simd/*.inc): included
 // inside the ISA's namespace after its Simd header, before the body; nothing may be included here.
 
 // `count` (1..kLanes) floats at p: a full vector, or a masked short block that reads zeros beyond
