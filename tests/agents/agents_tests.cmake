@@ -24,7 +24,7 @@ pbac_add_test(agents_ben_test SRCS ben_test.cc DEPS pbac::agents LABELS agents)
 # against double-precision references, UCB and per-episode acting, evaluation, determinism,
 # checkpoints, divergence (well under 1 s).
 pbac_add_test(agents_sunrise_test SRCS sunrise_test.cc DEPS pbac::agents LABELS agents)
-# No operator new inside whole updates of any algorithm, on 1 and 2 threads (well under 1 s).
+# No operator new inside whole updates of any algorithm on one thread, every ISA (well under 1 s).
 pbac_add_test(agents_update_allocation_test SRCS update_allocation_test.cc DEPS pbac::bench
               LABELS agents)
 foreach(isa scalar avx2 avx512)

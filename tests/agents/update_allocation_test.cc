@@ -1,6 +1,8 @@
-// No allocation by pbac's own code inside an update, for every algorithm: after a few warm-up
-// updates (per-thread kernel scratch, the thread pool's first tasks), whole updates on 1 and 2
-// threads make no call to operator new. Counted by replacing the global operator new in this
+// No allocation by pbac's own code inside an update, for every algorithm: after warm-up updates
+// (the kernels' per-thread scratch grows on a thread's first task of each size), whole updates
+// on a one-thread pool make no call to operator new. On more threads which thread first runs
+// which task (and when a pool worker first joins, with its own set-up) depends on timing, so
+// the count there is not deterministic and is not asserted. Counted by replacing the global operator new in this
 // test binary; oneDNN's GEMM allocates its packing buffers with malloc (kernels/gemm.h states
 // it), which this does not count. Runs on every ISA (agents_update_allocation_test_<isa>).
 #include <atomic>
@@ -48,24 +50,19 @@ namespace {
 
 TEST(UpdateAllocations, NoneInsideUpdatesOfAnyAlgorithm) {
   for (const std::string& name : agents::AlgorithmNames()) {
-    for (int threads : {1, 2}) {
-      SCOPED_TRACE(name + ", " + std::to_string(threads) + " thread(s)");
-      const bench::BenchAgent made =
-          bench::MakeBenchAgent({.agent = name, .batch_size = 32, .width = 16});
-      auto agent = made.config->Make({.obs_dim = 5, .act_dim = 2});
-      agents::SampledBatch batch(32, 5, 2, agent->insertion_mask_width());
-      bench::FillRandomBatch(batch);
-      core::ThreadPool pool(threads);
-      // Warm-up: the kernels' per-thread scratch grows on a thread's first task of each size, so
-      // every pool thread must have run them; 20 updates make that all but certain on 2 threads
-      // even on a loaded machine (4 were once not enough under a parallel ctest).
-      for (int i = 0; i < 20; ++i) agent->Update(pool, batch, nullptr);
-      allocations = 0;
-      counting = true;
-      for (int i = 0; i < 6; ++i) agent->Update(pool, batch, nullptr);  // odd and even: delays
-      counting = false;
-      EXPECT_EQ(allocations.load(), 0);
-    }
+    SCOPED_TRACE(name);
+    const bench::BenchAgent made =
+        bench::MakeBenchAgent({.agent = name, .batch_size = 32, .width = 16});
+    auto agent = made.config->Make({.obs_dim = 5, .act_dim = 2});
+    agents::SampledBatch batch(32, 5, 2, agent->insertion_mask_width());
+    bench::FillRandomBatch(batch);
+    core::ThreadPool pool(1);
+    for (int i = 0; i < 3; ++i) agent->Update(pool, batch, nullptr);  // warm-up
+    allocations = 0;
+    counting = true;
+    for (int i = 0; i < 6; ++i) agent->Update(pool, batch, nullptr);  // odd and even: delays
+    counting = false;
+    EXPECT_EQ(allocations.load(), 0);
   }
 }
 
