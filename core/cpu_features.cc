@@ -47,6 +47,13 @@ constexpr Isa kBestBuiltIsa =
     Isa::kScalar;
 #endif
 
+// The best ISA this CPU supports, whatever the build and PBAC_ISA say.
+Isa BestCpuIsa() {
+  return CpuSupports(Isa::kAvx512)    ? Isa::kAvx512
+         : CpuSupports(Isa::kAvx2Fma) ? Isa::kAvx2Fma
+                                      : Isa::kScalar;
+}
+
 Isa DetectIsa() {
   Isa best = std::min(BestCpuIsa(), kBestBuiltIsa);
   if (const char* cap = std::getenv("PBAC_ISA")) {
@@ -82,13 +89,6 @@ std::string ReadCpuModelName() {
 }
 
 }  // namespace
-
-Isa BestCpuIsa() {
-  static const Isa isa = CpuSupports(Isa::kAvx512)    ? Isa::kAvx512
-                         : CpuSupports(Isa::kAvx2Fma) ? Isa::kAvx2Fma
-                                                      : Isa::kScalar;
-  return isa;
-}
 
 Isa ActiveIsa() {
   static const Isa isa = DetectIsa();

@@ -22,8 +22,6 @@ std::string_view IsaName(Isa isa);  // "scalar", "avx2+fma", "avx512"
 bool CpuSupports(Isa isa);
 // The ISA dispatch uses: detected once, thread-safe.
 Isa ActiveIsa();
-// The best ISA this CPU supports, whatever the build and PBAC_ISA say (benchmarks' FMA peaks).
-Isa BestCpuIsa();
 // The CPU's brand string, e.g. "AMD EPYC 7551 32-Core Processor" (for run metadata).
 std::string_view CpuModelName();
 

@@ -110,6 +110,10 @@ std::string_view GemmLibraryVersion() {
   return version;
 }
 
+std::string GemmDescription() {
+  return std::string(GemmLibraryVersion()) + " " + std::string(GemmIsaName());
+}
+
 std::string KernelIsaSummary() {
   return std::string(core::IsaName(core::ActiveIsa())) + ", " + std::string(GemmLibraryVersion()) +
          " GEMM " + std::string(GemmIsaName());

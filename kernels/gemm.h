@@ -36,6 +36,8 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const 
 std::string_view GemmIsaName();
 // "oneDNN 2.6.3" (run metadata).
 std::string_view GemmLibraryVersion();
+// The two together, "oneDNN 2.6.3 avx512_core" (run metadata and the machine block).
+std::string GemmDescription();
 // What decides the kernels' bits on this machine: "avx512, oneDNN 2.6.3 GEMM avx512_core".
 // Checkpoints record it; a resume under another one warns that the run is no longer
 // bit-identical to an uninterrupted one.

@@ -12,8 +12,7 @@ std::vector<KernelIsa> KernelIsas() {
       vector ? std::string(core::IsaName(core::ActiveIsa())) : "generic (x86-64 baseline)";
   return {
       {"ensemble_mlp", active},
-      {"gemm", std::string(GemmLibraryVersion()) + " " + std::string(GemmIsaName()) +
-                   ", tiny dimensions " + active},
+      {"gemm", GemmDescription() + ", tiny dimensions " + active},
       {"optimizers", vector ? active : "scalar"},
       // pbac_loss and squashed_gaussian have no ISA variants (their time is in libm's exp, log
       // and tanh): compiled for the baseline x86-64 and run as such under every ISA.

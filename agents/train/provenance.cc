@@ -63,8 +63,7 @@ nlohmann::json Provenance(int threads) {
           {"build_type", PBAC_BUILD_TYPE},
           {"build_flags", PBAC_BUILD_FLAGS},
           {"mujoco", std::string(vecenv::MujocoVersionString())},
-          {"gemm", std::string(kernels::GemmLibraryVersion()) + " " +
-                       std::string(kernels::GemmIsaName())},
+          {"gemm", kernels::GemmDescription()},
           {"tbb", core::ThreadPool::VersionString()},
           {"cpu", std::string(core::CpuModelName())},
           {"isa", std::string(core::IsaName(core::ActiveIsa()))},

@@ -253,11 +253,12 @@ int RunTrainCommand(const std::vector<std::string>& args) {
     // Checkpoints from before the ISA was recorded ran Eigen's AVX2 GEMM: not these bits either.
     const std::string isa = reader.Has("run.isa") ? SectionText(reader, "run.isa")
                                                   : "an unrecorded ISA (Eigen GEMM)";
-    if (isa != kernels::KernelIsaSummary()) {
+    const std::string this_isa = kernels::KernelIsaSummary();
+    if (isa != this_isa) {
       std::fprintf(stderr,
                    "pbac train: warning: the checkpoint was computed with %s, this process uses "
                    "%s: the resumed run is no longer bit-identical to an uninterrupted one\n",
-                   isa.c_str(), kernels::KernelIsaSummary().c_str());
+                   isa.c_str(), this_isa.c_str());
     }
     const int approximate = trainer.LoadState(reader);
     if (mujoco != vecenv::MujocoVersionString() || approximate > 0) {

@@ -19,7 +19,6 @@ constexpr int kMaxPacked = 8 * 2048;  // floats of a packed operand (on the stac
 inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, int ldb, float* c,
                  int ldc) {
   constexpr int L = Simd::kLanes;
-  auto total = [](typename Simd::V v) { return Simd::ReduceAdd(v); };
   int i = 0;
   for (; i + 4 <= m; i += 4) {
     const float* a0 = a + int64_t{i} * lda;
@@ -34,10 +33,10 @@ inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, i
         s2 = Simd::Fmadd(LoadN(a0 + 2 * int64_t{lda} + p, count), bv, s2);
         s3 = Simd::Fmadd(LoadN(a0 + 3 * int64_t{lda} + p, count), bv, s3);
       }
-      c[int64_t{i} * ldc + j] = total(s0);
-      c[int64_t{i + 1} * ldc + j] = total(s1);
-      c[int64_t{i + 2} * ldc + j] = total(s2);
-      c[int64_t{i + 3} * ldc + j] = total(s3);
+      c[int64_t{i} * ldc + j] = Simd::ReduceAdd(s0);
+      c[int64_t{i + 1} * ldc + j] = Simd::ReduceAdd(s1);
+      c[int64_t{i + 2} * ldc + j] = Simd::ReduceAdd(s2);
+      c[int64_t{i + 3} * ldc + j] = Simd::ReduceAdd(s3);
     }
   }
   for (; i < m; ++i) {
@@ -49,7 +48,7 @@ inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, i
         const int count = BlockCount(k, p);
         s = Simd::Fmadd(LoadN(ai + p, count), LoadN(bj + p, count), s);
       }
-      c[int64_t{i} * ldc + j] = total(s);
+      c[int64_t{i} * ldc + j] = Simd::ReduceAdd(s);
     }
   }
 }
