@@ -40,6 +40,9 @@
 
 namespace pbac::agents {
 
+class CriticEnsemble;
+class MultiHeadActor;
+
 struct AgentDims {
   int obs_dim = 1;
   int act_dim = 1;
@@ -126,6 +129,11 @@ class Agent {
 
   virtual ExportLayout Export() = 0;
   virtual std::vector<GemmPass> UpdateGemms() const = 0;
+
+  // The online critics and the actor, for what reads the networks between updates (the
+  // exploration diagnostics, agents/ensemble_spread.h; tests).
+  virtual CriticEnsemble& critics() = 0;
+  virtual MultiHeadActor& actor() = 0;
 };
 
 // What an algorithm asks of the training loop by default (set before the training.* keys are

@@ -98,8 +98,8 @@ class Ben final : public Agent {
 
   const BenConfig& config() const { return config_; }
   const BenUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
   std::span<const uint8_t> last_mask() const { return mask_; }
 
  private:

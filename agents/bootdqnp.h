@@ -83,8 +83,8 @@ class BootDqnP final : public Agent {
 
   const BootDqnPConfig& config() const { return config_; }
   const BootDqnPUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<const uint8_t> last_mask() const { return mask_; }
 

@@ -55,6 +55,11 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
   s.AddDouble("model.prior_variance", &p.prior_variance, "σ0²").Above(0);
   s.AddDouble("model.variance_clamp", &p.variance_clamp, "lower clamp of the ensemble variance")
       .Above(0);
+  s.AddBool("model.loss_kl_term", &p.loss_kl_term,
+            "ablation: false drops the kl_term of the PAC-Bayes critic loss (algorithms.md §2.3)");
+  s.AddBool("model.loss_var_offset", &p.loss_var_offset,
+            "ablation: false drops the var_offset of the PAC-Bayes critic loss (algorithms.md "
+            "§2.3)");
   s.AddInt("model.posterior_sampling_rate", &p.posterior_sampling_rate,
            "policy steps between head resamples")
       .Min(1);
@@ -349,8 +354,12 @@ std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch&
       {q_.data(), K, B}, {y_.data(), K, B},
       {{dims_.seed, core::StreamPurpose::kBootstrapMask, 0}, static_cast<uint64_t>(update_index_),
        config_.bootstrap_rate},
-      {config_.gamma, config_.prior_variance, config_.variance_clamp}, {dq_.data(), K, B}, {},
-      pool);
+      {.gamma = config_.gamma,
+       .prior_variance = config_.prior_variance,
+       .variance_clamp = config_.variance_clamp,
+       .kl_term = config_.loss_kl_term,
+       .var_offset = config_.loss_var_offset},
+      {dq_.data(), K, B}, {}, pool);
   m.critic_loss = terms.loss;
   m.emp = terms.emp;
   m.kl_term = terms.kl_term;

@@ -83,8 +83,8 @@ class Pbac final : public Agent {
   int64_t num_updates() const override { return update_index_; }
   double alpha() const;
   double target_entropy() const { return temperature_.target_entropy(); }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<float> log_alpha() { return temperature_.log_alpha(); }
   const CriticEnsemble& critics() const { return critics_; }

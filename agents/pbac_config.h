@@ -43,6 +43,11 @@ struct PbacConfig {
   double bootstrap_rate = 0.05;
   double prior_variance = 1.0;
   double variance_clamp = 1e-6;
+  // Ablations of the critic loss (§2.3): false drops kl_term (resp. var_offset) from the loss
+  // and its gradient; the critic's kl_term / var_offset metrics still report the term's value
+  // (kernels::PbacLossConfig).
+  bool loss_kl_term = true;
+  bool loss_var_offset = true;
   int posterior_sampling_rate = 5;
   double gamma = 0.99;
   double tau = 0.005;

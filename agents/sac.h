@@ -106,8 +106,8 @@ class Sac : public Agent {
   // The critics of the last target (all of them, or the drawn subset), in draw order.
   std::span<const int> last_target_members() const { return target_members_; }
   double alpha() const { return temperature_.alpha(); }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
   EntropyTemperature& temperature() { return temperature_; }
 
  protected:

@@ -100,8 +100,8 @@ class Sunrise final : public Agent {
 
   const SunriseConfig& config() const { return config_; }
   const SunriseUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
   std::span<float> log_alpha() { return log_alpha_; }
   // The member each env acted with at the last Act call.
   std::span<const int> last_acting_members() const { return acting_; }

@@ -87,8 +87,8 @@ class Td3 final : public Agent {
 
   const Td3Config& config() const { return config_; }
   const Td3UpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() { return critics_; }
-  MultiHeadActor& actor() { return actor_; }
+  CriticEnsemble& critics() override { return critics_; }
+  MultiHeadActor& actor() override { return actor_; }
 
  private:
   void ListMetrics();

@@ -55,9 +55,11 @@ struct Problem {
   double inv_k = 0.0;
   double inv_k_minus_1 = 0.0;
   double clamp = 0.0;
+  // The switches are folded into these: a disabled term's share is exactly 0.
   double emp_grad = 0.0;      // 2/(KB)
-  double prior_grad = 0.0;    // 1/(σ0² K B)
-  double log_var_grad = 0.0;  // (γ² + ½)(1/B)·2/(K−1), divided by σ²_b per column
+  double prior_grad = 0.0;    // 1/(σ0² K B) with kl_term, else 0
+  double log_var_grad = 0.0;  // ([var_offset] γ² + [kl_term] ½)(1/B)·2/(K−1), divided
+                              // by σ²_b per column (σ²_b >= c > 0, so 0 stays 0)
 };
 
 void FillMaskBlockRow(const BootstrapMaskSource& source, int64_t k, int64_t begin, int64_t width,
@@ -209,8 +211,10 @@ Problem MakeProblem(core::MatrixView<const float> q, core::MatrixView<const floa
   p.inv_k_minus_1 = 1.0 / (kd - 1.0);
   p.clamp = config.variance_clamp;
   p.emp_grad = 2.0 / (kd * bd);
-  p.prior_grad = 1.0 / (config.prior_variance * kd * bd);
-  p.log_var_grad = (config.gamma * config.gamma + 0.5) / bd * (2.0 / (kd - 1.0));
+  p.prior_grad = config.kl_term ? 1.0 / (config.prior_variance * kd * bd) : 0.0;
+  const double log_var_weight =
+      (config.var_offset ? config.gamma * config.gamma : 0.0) + (config.kl_term ? 0.5 : 0.0);
+  p.log_var_grad = log_var_weight / bd * (2.0 / (kd - 1.0));
   return p;
 }
 
@@ -242,7 +246,9 @@ PbacLossTerms Run(const Problem& p, const PbacLossConfig& config, core::ThreadPo
   terms.emp = total.emp / (kd * bd);
   terms.kl_term = -0.5 * mean_log_var + total.prior / (2.0 * config.prior_variance * kd * bd);
   terms.var_offset = -(config.gamma * config.gamma) * mean_log_var;
-  terms.loss = terms.emp + terms.kl_term + terms.var_offset;
+  terms.loss = terms.emp;
+  if (config.kl_term) terms.loss += terms.kl_term;
+  if (config.var_offset) terms.loss += terms.var_offset;
   terms.num_clamped = total.clamped;
   return terms;
 }

@@ -17,9 +17,15 @@
 //     emp        = (1/KB) Σ m (q − y)²
 //     kl_term    = (1/B) Σ_b [ −½ ℓ_b + (1/(2σ0²)) (1/K) Σ_k m (q − ȳ)² ]
 //     var_offset = −γ² (1/B) Σ_b ℓ_b
-//     loss       = emp + kl_term + var_offset
-//   dq is the exact gradient of loss (kernels.md); the variance term passes gradient where
-//   v_b >= c (torch.clamp's convention) and none where the clamp is active (v_b < c).
+//     loss       = emp + [config.kl_term] kl_term + [config.var_offset] var_offset
+//   where [s] x is x when the switch s is true and is left out of the sum when it is false
+//   (the sum is formed left to right, enabled terms only: with both switches true it is
+//   (emp + kl_term) + var_offset). The reported emp, kl_term and var_offset always hold each
+//   term's value as defined above, whatever the switches; only `loss` and dq depend on them.
+//   dq is the exact gradient of that loss (kernels.md): a disabled term contributes nothing to
+//   dq (never a NaN or inf either: its coefficients are exactly 0 and everything they multiply
+//   is finite for finite q and y). The log-variance terms pass gradient where v_b >= c
+//   (torch.clamp's convention) and none where the clamp is active (v_b < c).
 // - Explicit masks: uint8, any non-zero value counts as 1.
 // - Drawn masks: m_kb = 1[U_kb >= rate] with U_kb = core::BitsToUnitDouble(word b % 4 of
 //   core::RandomBlock(key, {update_index, k, b / 4, 0})). A mask bit depends only on (key,
@@ -46,6 +52,10 @@ struct PbacLossConfig {
   double gamma = 0.99;           // γ inside the loss (var_offset)
   double prior_variance = 1.0;   // σ0²
   double variance_clamp = 1e-6;  // c, the lower clamp on the ensemble variance
+  // Ablations of the loss (issue #21): false leaves that term out of `loss` and out of dq;
+  // PbacLossTerms still reports its value as computed (see the contract above).
+  bool kl_term = true;
+  bool var_offset = true;
 };
 
 // Where a drawn bootstrap mask comes from. rate = κ, the probability that an entry is masked out.
@@ -56,8 +66,8 @@ struct BootstrapMaskSource {
 };
 
 struct PbacLossTerms {
-  double loss = 0.0;
-  double emp = 0.0;
+  double loss = 0.0;  // the sum of the enabled terms only
+  double emp = 0.0;   // each term's value, whether enabled or not
   double kl_term = 0.0;
   double var_offset = 0.0;
   int64_t num_clamped = 0;  // columns b with v_b < c (diagnostic)

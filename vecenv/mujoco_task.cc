@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <numbers>
 #include <string>
 
 #include "core/error.h"
@@ -69,6 +70,17 @@ MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), m
   // built-in models use and the tests check bit for bit (RK4 needs the whole mj_step).
   first_substep_is_step2_ =
       this->spec().post_step == PostStep::kStep1 && model_->opt.integrator == mjINT_EULER;
+  for (const CoverageAxis* axis : {&this->spec().coverage.x, &this->spec().coverage.y}) {
+    if (!this->spec().coverage.defined()) break;
+    const int count = axis->source == CoverageAxis::Source::kBodyPos   ? model_->nbody
+                      : axis->source == CoverageAxis::Source::kGeomPos ? model_->ngeom
+                                                                       : model_->nq;
+    PBAC_CHECK(axis->index >= 0 && axis->index < count && axis->component >= 0 &&
+                   axis->component < 3 && axis->min < axis->max,
+               "task {}: coverage axis '{}' reads index {} (of {}), component {}, range [{}, {}]",
+               this->spec().id, axis->label, axis->index, count, axis->component, axis->min,
+               axis->max);
+  }
   const DataPtr probe = MakeData(*model_);
   step_input_offsets_ = StepInputOffsets(*model_, *probe);
   instance_bytes_ = static_cast<int64_t>(sizeof(mjData)) + probe->nbuffer +
@@ -114,6 +126,31 @@ void MujocoTask::RunPostStep(mjData* d) const noexcept {
 
 MujocoEnvInstance::MujocoEnvInstance(const MujocoTask& task)
     : task_(task), data_(MakeData(task.model())), last_inputs_(FieldsSize(task.model(), Fields::kStepInputs)) {}
+
+namespace {
+
+double ReadCoverageAxis(const CoverageAxis& axis, const mjData& d) {
+  switch (axis.source) {
+    case CoverageAxis::Source::kQpos: return d.qpos[axis.index];
+    case CoverageAxis::Source::kBodyPos: return d.xpos[3 * axis.index + axis.component];
+    case CoverageAxis::Source::kGeomPos: return d.geom_xpos[3 * axis.index + axis.component];
+    case CoverageAxis::Source::kQposAngle: {
+      const double a = std::remainder(d.qpos[axis.index] - axis.offset, 2.0 * std::numbers::pi);
+      return a >= std::numbers::pi ? a - 2.0 * std::numbers::pi : a;
+    }
+  }
+  return 0.0;
+}
+
+}  // namespace
+
+bool MujocoEnvInstance::Project(float* xy) const noexcept {
+  const CoverageProjection& c = task_.spec().coverage;
+  if (!c.defined()) return false;
+  xy[0] = static_cast<float>(ReadCoverageAxis(c.x, *data_));
+  xy[1] = static_cast<float>(ReadCoverageAxis(c.y, *data_));
+  return true;
+}
 
 void MujocoEnvInstance::Reset(core::RngStream& rng, float* obs) noexcept {
   reset_rng_before_ = rng.state();

@@ -93,6 +93,7 @@ class MujocoEnvInstance final : public EnvInstance {
   explicit MujocoEnvInstance(const MujocoTask& task);
   void Reset(core::RngStream& rng, float* obs) noexcept override;
   StepOutcome Step(const float* action, float* obs) noexcept override;
+  bool Project(float* xy) const noexcept override;
 
   mjData* data() { return data_.get(); }
   const mjData* data() const { return data_.get(); }

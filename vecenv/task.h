@@ -32,6 +32,33 @@ enum class PostStep {
   kStep1,               // dm_control tasks: mj_step1 so kinematics match the final state
 };
 
+// One axis of a task's state-space coverage projection (the exploration diagnostics of
+// agents/train/exploration_diagnostics.h): a scalar read from the state an env step reached,
+// and the range its histogram spans (values outside fall into the edge cells). MujocoTask reads
+// `source`, `index`, `component` and `offset` from mjData; other tasks implement
+// EnvInstance::Project themselves and use only the label and range.
+struct CoverageAxis {
+  enum class Source {
+    kQpos,        // qpos[index]
+    kBodyPos,     // xpos[3 * index + component] (world position of body `index`)
+    kGeomPos,     // geom_xpos[3 * index + component]
+    kQposAngle,   // qpos[index] as an angle wrapped into [-π, π) around `offset`
+  };
+  std::string label;  // what the axis shows, e.g. "torso x (m)"
+  Source source = Source::kQpos;
+  int index = 0;
+  int component = 0;
+  double offset = 0.0;  // kQposAngle: the angle shown as 0 (cartpole: upright, qpos π)
+  double min = 0.0, max = 1.0;
+};
+
+// The task-defined 2-D projection of the state that coverage counts cells of; tasks without one
+// (x.label empty) report no coverage.
+struct CoverageProjection {
+  CoverageAxis x, y;
+  bool defined() const { return !x.label.empty(); }
+};
+
 struct TaskSpec {
   std::string id;                // registry id, e.g. "hopper-sparse"
   std::string reward_variant;    // human-readable reward, e.g. "position-delay c=0 w=0.001"
@@ -42,6 +69,7 @@ struct TaskSpec {
   double timestep = 0.0;         // physics timestep (s)
   int max_episode_steps = 1000;  // truncation limit, applied by VecEnv
   PostStep post_step = PostStep::kNone;
+  CoverageProjection coverage;   // see CoverageProjection; optional
 
   double dt() const { return timestep * frame_skip; }  // seconds per env step
 };
@@ -64,6 +92,11 @@ class EnvInstance {
   // On a physics fault the observation is left untouched and the outcome says so. Reset (or a
   // LoadState of a reset or stepped instance) must have come first.
   virtual StepOutcome Step(const float* action, float* obs) noexcept = 0;
+
+  // The state's coverage projection (TaskSpec::coverage) after the last Step or Reset: xy[0],
+  // xy[1] as read from the state, not clamped to the axes' ranges. False when the task defines
+  // no projection.
+  virtual bool Project(float* /*xy*/) const noexcept { return false; }
 
   // Checkpoints. SaveState writes state_bytes() bytes (the same for every instance of a task);
   // LoadState rebuilds the instance from them so that its next Step and Reset give exactly the

@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 
 #include "core/config.h"
@@ -199,6 +200,12 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
   out.terminated[i] = outcome.terminated;
   out.truncated[i] = truncated;
   out.physics_reset[i] = outcome.physics_fault;
+  if (out.projection != nullptr) {
+    float* xy = out.projection + 2 * static_cast<size_t>(i);
+    if (outcome.physics_fault || !slot.instance->Project(xy)) {
+      xy[0] = xy[1] = std::numeric_limits<float>::quiet_NaN();
+    }
+  }
 
   float* obs = out.obs.row(i);
   if (outcome.terminated || truncated) [[unlikely]] {

@@ -64,6 +64,10 @@ struct StepOutput {
   uint8_t* terminated = nullptr;      // num_envs, 0 or 1
   uint8_t* truncated = nullptr;       // num_envs, 0 or 1
   uint8_t* physics_reset = nullptr;   // num_envs, 0 or 1
+  // Optional (null: not computed): num_envs x 2, the coverage projection (TaskSpec::coverage) of
+  // the state the step reached, before any autoreset; NaN after a physics fault or when the task
+  // defines no projection.
+  float* projection = nullptr;
 };
 
 // Per-env counters, cumulative since construction.

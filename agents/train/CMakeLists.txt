@@ -1,6 +1,6 @@
 # pbac::train: the training loop (VecEnv + replay + agent + evaluation). The one place where
 # agents and vecenv meet.
-add_library(pbac_train STATIC trainer.cc run_writer.cc run_config.cc statistics.cc
+add_library(pbac_train STATIC trainer.cc exploration_diagnostics.cc run_writer.cc run_config.cc statistics.cc
             safetensors.cc safetensors_file.cc provenance.cc run_resume.cc model_file_record.cc
             trained_run.cc)
 add_library(pbac::train ALIAS pbac_train)

@@ -82,6 +82,9 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddInt("training.eval_frequency", &t.eval_frequency, "env steps between evaluations").Min(1);
   s.AddInt("training.eval_episodes", &t.eval_episodes, "episodes per evaluation").Range(1, 1000);
   s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
+  s.AddBool("training.diagnostics", &t.diagnostics,
+            "exploration diagnostics at every evaluation: ensemble disagreement, rewarded "
+            "episodes, state coverage (metrics.jsonl diagnostics/*, diagnostics.jsonl)");
   // system
   s.AddInt("system.seed", &run.seed, "master seed").Min(0);
   // The range is core::ThreadPool::RequireValidThreadCount's (Validate), from the same bound.

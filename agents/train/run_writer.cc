@@ -50,6 +50,25 @@ RunWriter::RunWriter(std::filesystem::path dir, int64_t log_every_updates)
       log_every_updates_(log_every_updates),
       start_(std::chrono::steady_clock::now()) {}
 
+namespace {
+
+nlohmann::json CoverageAxisJson(const vecenv::CoverageAxis& axis) {
+  return {{"label", axis.label}, {"min", axis.min}, {"max", axis.max}};
+}
+
+// diagnostics.jsonl's first line.
+nlohmann::json DiagnosticsSchema(const vecenv::CoverageProjection& coverage) {
+  nlohmann::json projection = nullptr;
+  if (coverage.defined()) {
+    projection = {{"x", CoverageAxisJson(coverage.x)},
+                  {"y", CoverageAxisJson(coverage.y)},
+                  {"cells_per_axis", kCoverageCells}};
+  }
+  return {{"schema", {{"version", 1}, {"key", "step"}, {"coverage", projection}}}};
+}
+
+}  // namespace
+
 RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& info,
                      int64_t log_every_updates, bool overwrite)
     : RunWriter(result_root / info.env_id / info.algo / fmt::format("seed_{:03d}", info.seed) /
@@ -78,6 +97,12 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                                     "charts/physics_reset"};
   for (const std::string& name : info.update_metrics) tags.push_back("losses/" + name);
   tags.insert(tags.end(), {"eval/mean_return", "eval/iqm_return"});
+  if (info.diagnostics) {
+    tags.insert(tags.end(), {"diagnostics/critic_std_probe", "diagnostics/critic_std_batch",
+                             "diagnostics/head_std_probe", "diagnostics/episodes",
+                             "diagnostics/rewarded_episodes", "diagnostics/rewarded_episode_share"});
+    if (info.coverage.defined()) tags.push_back("diagnostics/coverage_cells");
+  }
   WriteLine(metrics_,
             nlohmann::json{{"schema", {{"version", kSchemaVersion}, {"key", "step"}, {"tags", tags}}}}
                 .dump());
@@ -90,6 +115,11 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                                               {"env_id", info.env_id}}
                                    .dump()));
   WriteLine(episodes_, "r,l,t");
+  if (info.diagnostics) {
+    diagnostics_.emplace();
+    Create(*diagnostics_, "diagnostics.jsonl");
+    WriteLine(*diagnostics_, DiagnosticsSchema(info.coverage).dump());
+  }
 }
 
 namespace {
@@ -161,13 +191,25 @@ RunWriter RunWriter::Resume(const std::filesystem::path& dir, core::DirLock lock
       w.elapsed_before_ = std::max(w.elapsed_before_, std::atof(last_episode.c_str() + comma + 1));
     }
   }
+  if (info.diagnostics) {
+    if (state.diagnostics_lines < 1) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "cannot resume {}: the checkpoint was written without diagnostics.jsonl, and "
+                 "this run has training.diagnostics = true",
+                 dir.string());
+    }
+    w.diagnostics_.emplace();
+    reopen(*w.diagnostics_, "diagnostics.jsonl", state.diagnostics_lines);
+  }
   w.last_timing_step_ = state.last_timing_step;
   return w;
 }
 
 RunWriter::State RunWriter::CurrentState() {
   FlushAll();
-  return {metrics_.lines, timing_.lines, eval_.lines, episodes_.lines, last_timing_step_};
+  return {metrics_.lines,     timing_.lines,
+          eval_.lines,        episodes_.lines,
+          diagnostics_ ? diagnostics_->lines : 0, last_timing_step_};
 }
 
 void RunWriter::WriteConfig(const RunInfo& info) const {
@@ -207,6 +249,10 @@ void RunWriter::FlushAll() {
   for (File* f : {&metrics_, &timing_, &eval_, &episodes_}) {
     f->out.flush();
     if (!f->out) FailFileWrite(dir_ / f->name);
+  }
+  if (diagnostics_) {
+    diagnostics_->out.flush();
+    if (!diagnostics_->out) FailFileWrite(dir_ / diagnostics_->name);
   }
 }
 
@@ -254,6 +300,30 @@ void RunWriter::OnEval(const EvalRecord& e) {
                            {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}}
                 .dump());
   FlushAll();
+}
+
+void RunWriter::OnDiagnostics(const DiagnosticsRecord& d) {
+  const nlohmann::json scalars{
+      {"critic_std_probe", JsonNumber(d.critic_std_probe)},
+      {"critic_std_batch", JsonNumber(d.critic_std_batch)},
+      {"head_std_probe", JsonNumber(d.head_std_probe)},
+      {"episodes", d.episodes},
+      {"rewarded_episodes", d.rewarded_episodes},
+      {"rewarded_episode_share", JsonNumber(d.rewarded_episode_share())}};
+  nlohmann::json metrics{{"step", d.global_step}};
+  for (const auto& [key, value] : scalars.items()) metrics[fmt::format("diagnostics/{}", key)] = value;
+  if (d.has_coverage) metrics["diagnostics/coverage_cells"] = d.coverage_cells;
+  WriteLine(metrics_, metrics.dump());
+  if (!diagnostics_) return;
+  nlohmann::json line = scalars;
+  line["step"] = d.global_step;
+  if (d.has_coverage) {
+    nlohmann::json cells = nlohmann::json::array();
+    for (const CoverageCell& c : d.cells) cells.push_back({c.x, c.y, c.visits});
+    line["coverage_cells"] = d.coverage_cells;
+    line["cells"] = std::move(cells);
+  }
+  WriteLine(*diagnostics_, line.dump());
 }
 
 nlohmann::json RunWriter::Finish(const TrainResult& result) {
@@ -304,6 +374,9 @@ EvalObserver MultiSink::ObserveEval(int64_t step) {
 }
 void MultiSink::OnEval(const EvalRecord& e) {
   for (TrainSink* s : sinks_) s->OnEval(e);
+}
+void MultiSink::OnDiagnostics(const DiagnosticsRecord& d) {
+  for (TrainSink* s : sinks_) s->OnDiagnostics(d);
 }
 
 }  // namespace pbac::train

@@ -6,6 +6,10 @@
 //   timing.jsonl   wall-clock figures only (charts/SPS, time/elapsed_s).
 //   eval.csv       step,episode,return,length — one row per evaluation episode. Deterministic.
 //   episodes.csv   SB3 monitor.csv layout: "#{json header}", then r,l,t (t is wall-clock).
+//   diagnostics.jsonl  with RunInfo::diagnostics: a schema line (the coverage projection: axis
+//                  labels, ranges, cells per axis), then one line per evaluation with every field
+//                  of train::DiagnosticsRecord, the visited cells as [x, y, visits] triples.
+//                  Deterministic. Its scalars also go to metrics.jsonl as diagnostics/*.
 //   summary.json   final mean return, IQM of the final evaluation, normalised area under the
 //                  evaluation curve, episodes, physics resets; wall time and steps/s under
 //                  "timing".
@@ -46,6 +50,8 @@ struct RunInfo {
   nlohmann::json config;     // the resolved configuration
   nlohmann::json provenance; // versions, compiler, CPU, threads
   std::vector<std::string> update_metrics;  // the agent's metric names (losses/<name> tags)
+  bool diagnostics = false;                  // TrainerConfig::diagnostics: diagnostics.jsonl
+  vecenv::CoverageProjection coverage;       // the task's, for diagnostics.jsonl's schema
 };
 
 class RunWriter : public TrainSink {
@@ -53,6 +59,7 @@ class RunWriter : public TrainSink {
   // What a checkpoint keeps of the writer (no padding: equal states give equal bytes).
   struct State {
     int64_t metrics_lines, timing_lines, eval_lines, episodes_lines;  // headers included
+    int64_t diagnostics_lines;  // 0 without diagnostics.jsonl
     int64_t last_timing_step;
   };
 
@@ -77,6 +84,7 @@ class RunWriter : public TrainSink {
   void OnUpdate(int64_t global_step, int64_t update,
                 std::span<const agents::Metric> metrics) override;
   void OnEval(const EvalRecord& eval) override;
+  void OnDiagnostics(const DiagnosticsRecord& diagnostics) override;
   // Writes summary.json and returns its contents.
   nlohmann::json Finish(const TrainResult& result);
 
@@ -103,6 +111,7 @@ class RunWriter : public TrainSink {
   int64_t last_timing_step_ = 0;
   double last_timing_seconds_ = 0;
   File metrics_, timing_, eval_, episodes_;
+  std::optional<File> diagnostics_;  // with RunInfo::diagnostics
 };
 
 // Fans one stream of events out to several sinks, in order.
@@ -114,6 +123,7 @@ class MultiSink : public TrainSink {
   void OnEvalStart(int64_t step) override;
   EvalObserver ObserveEval(int64_t step) override;  // every sink's, in order
   void OnEval(const EvalRecord& e) override;
+  void OnDiagnostics(const DiagnosticsRecord& d) override;
 
  private:
   std::vector<TrainSink*> sinks_;

@@ -114,6 +114,7 @@ struct Trainer::State {
         batch(a.batch_size(), replay.config()),
         sample_rng(c.seed, core::StreamPurpose::kReplaySample, 0),
         masks(static_cast<size_t>(c.num_envs) * agent->insertion_mask_width()) {
+    if (c.diagnostics) diagnostics.emplace(spec, c.num_envs, a.batch_size());
     for (int i = 0; i < c.num_envs; ++i) {
       warmup_rng.emplace_back(c.seed, core::StreamPurpose::kWarmupActions, i);
     }
@@ -132,6 +133,7 @@ struct Trainer::State {
   core::RngStream sample_rng;
   std::vector<uint8_t> masks;  // the insertion masks of one step's transitions
   std::vector<core::RngStream> warmup_rng;
+  std::optional<ExplorationDiagnostics> diagnostics;
   LoopState loop;
 };
 
@@ -243,6 +245,12 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
       if (!eval) return finish(true);
       L.evals.push_back(std::move(*eval));
       L.eval_pending = false;
+      if (s.diagnostics) {
+        const DiagnosticsRecord d = s.diagnostics->Measure(
+            pool, L.step, *s.agent, s.replay, s.agent->num_updates() > 0 ? &s.batch : nullptr);
+        PhaseTimer::Switch(timer, kTrainPhaseLogging);
+        sink->OnDiagnostics(d);
+      }
       PhaseTimer::Switch(timer, kTrainPhaseLogging);
       sink->OnEval(L.evals.back());
     }
@@ -267,7 +275,9 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     obs_before = s.buffers.obs;
     PhaseTimer::Switch(timer, kTrainPhaseEnv);
-    s.envs.Step(pool, {actions.data(), n, act_dim}, s.buffers.view());
+    vecenv::StepOutput out = s.buffers.view();
+    if (s.diagnostics) out.projection = s.diagnostics->projection_buffer();
+    s.envs.Step(pool, {actions.data(), n, act_dim}, out);
     PhaseTimer::Switch(timer, kTrainPhaseBuffer);
     for (int i = 0; i < n; ++i) keep[i] = !s.buffers.physics_reset[i];
     if (!s.masks.empty()) s.agent->DrawInsertionMasks(n, s.masks);
@@ -275,6 +285,9 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
                  s.buffers.reward, {s.buffers.final_obs.data(), n, obs_dim},
                  s.buffers.terminated, s.buffers.truncated, keep, s.masks);
     PhaseTimer::Switch(timer, kTrainPhaseLogging);
+    if (s.diagnostics) {
+      s.diagnostics->OnStep(s.buffers.reward, s.buffers.terminated, s.buffers.truncated);
+    }
     const int64_t step_before = L.step;
     L.step += n;
     for (int i = 0; i < n; ++i) {
@@ -334,6 +347,11 @@ void Trainer::SaveState(core::CheckpointWriter& w) const {
   w.AddCopy("trainer.eval_lengths", std::as_bytes(std::span<const int64_t>(eval_lengths)));
   s.envs.SaveState(w, "envs");
   s.replay.SaveState(w, "replay");
+  if (s.diagnostics) {
+    s.diagnostics->SaveState(w, "diagnostics");
+    core::AddArray(w, "diagnostics.last_batch_obs", std::span<const float>(s.batch.obs));
+    core::AddArray(w, "diagnostics.last_batch_actions", std::span<const float>(s.batch.action));
+  }
   s.agent->SaveState(w, "agent");
 }
 
@@ -377,6 +395,11 @@ int Trainer::LoadState(const core::CheckpointReader& r) {
   }
   const int approximate = s.envs.LoadState(r, "envs");
   s.replay.LoadState(r, "replay");
+  if (s.diagnostics) {
+    s.diagnostics->LoadState(r, "diagnostics");
+    core::ReadArray(r, "diagnostics.last_batch_obs", std::span<float>(s.batch.obs));
+    core::ReadArray(r, "diagnostics.last_batch_actions", std::span<float>(s.batch.action));
+  }
   s.agent->LoadState(r, "agent");
   return approximate;
 }

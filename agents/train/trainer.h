@@ -12,7 +12,7 @@
 //   3. once warm-up is over, updates_per_step · num_envs gradient updates are due (fractional
 //      credit carries over, so 0.25 means one update every 4 transitions);
 //   4. evaluation at step 0 and whenever the step count crosses a multiple of eval_frequency,
-//      and once more at the end.
+//      and once more at the end, followed by the exploration diagnostics (config.diagnostics).
 // Evaluation e (0, 1, ...) runs eval_episodes envs side by side, one episode each, with the
 // agent's evaluation action (the Bayesian model average of the heads); its env resets and noise
 // come from streams keyed by e alone (VecEnv::ReseedResetStreams, Agent::BeginEvaluation), so an
@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "agents/agent.h"
+#include "agents/train/exploration_diagnostics.h"
 #include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
@@ -54,6 +55,8 @@ struct TrainerConfig {
   int eval_episodes = 10;
   int64_t buffer_size = 1'000'000;
   uint64_t seed = 1;
+  // The exploration diagnostics (agents/train/exploration_diagnostics.h) at every evaluation.
+  bool diagnostics = true;
 
   void Validate() const;  // throws core::Error(kUsage) naming the training.* key
 };
@@ -108,6 +111,9 @@ class TrainSink {
   // What watches the evaluation starting at `global_step` (after OnEvalStart): empty for none.
   virtual EvalObserver ObserveEval(int64_t /*global_step*/) { return {}; }
   virtual void OnEval(const EvalRecord& /*eval*/) {}
+  // With TrainerConfig::diagnostics: the diagnostics at the end of each evaluation, just before
+  // its OnEval (so a resumed run never reports an evaluation's diagnostics twice).
+  virtual void OnDiagnostics(const DiagnosticsRecord& /*diagnostics*/) {}
 };
 
 struct TrainResult {
@@ -172,7 +178,8 @@ class Trainer {
 
   // Checkpoint sections: the loop position, current observations, episode bookkeeping and the
   // evaluations so far ("trainer.*"), the training envs ("envs.*"), the replay buffer
-  // ("replay.*"), the replay and warm-up streams, and the agent ("agent.*"). Between Run calls
+  // ("replay.*"), the replay and warm-up streams, the diagnostics ("diagnostics.*", with the last
+  // sampled batch's states and actions) and the agent ("agent.*"). Between Run calls
   // or inside TrainControl::Checkpoint only.
   // LoadState returns how many training envs could only be rebuilt approximately (a MuJoCo
   // build other than the saver's; 0 normally).

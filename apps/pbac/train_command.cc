@@ -227,8 +227,10 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   train::Trainer trainer(task, run.trainer, *run.model);
   nlohmann::json provenance = train::Provenance(run.threads);
   if (!run.model_file.empty()) provenance["model_file"] = train::ModelFileRecord(run.model_file);
-  const train::RunInfo info{run.env_name, run.model_name, static_cast<uint64_t>(run.seed), config,
-                            provenance, trainer.agent().MetricNames()};
+  const train::RunInfo info{run.env_name,           run.model_name,
+                            static_cast<uint64_t>(run.seed), config,
+                            provenance,                      trainer.agent().MetricNames(),
+                            run.trainer.diagnostics,         task->spec().coverage};
   std::optional<train::RunWriter> writer;
   if (resume_dir) {
     const core::CheckpointStore store(*resume_dir / "checkpoints", run.keep_checkpoints);

@@ -74,20 +74,27 @@ PbacLossTerms PbacLoss(std::span<const double> q, std::span<const double> y,
   double sum_log = 0.0;
   for (int64_t b = 0; b < B; ++b) sum_log += log_sig2[b];
   terms.var_offset = -config.gamma * config.gamma * sum_log / bd;
-  terms.loss = terms.emp + terms.kl_term + terms.var_offset;
+  // The enabled terms only; the reported terms are the values above either way.
+  terms.loss = terms.emp;
+  if (config.kl_term) terms.loss += terms.kl_term;
+  if (config.var_offset) terms.loss += terms.var_offset;
 
-  // Gradient (kernels.md): the M_b dependence of v_b drops out.
-  const double lv_coef = config.gamma * config.gamma + 0.5;
+  // Gradient (kernels.md), one term at a time: the M_b dependence of v_b drops out, and
+  // d log σ²_b / dq_kb = (1/σ²_b)·(2/(K−1))·(m q − M_b)·m where v_b >= c, else 0.
   for (int64_t k = 0; k < K; ++k) {
     for (int64_t b = 0; b < B; ++b) {
       const double mk = m(k, b);
       const double qv = q[at(k, b)];
-      double g = (2.0 / (kd * bd)) * mk * (qv - y[at(k, b)]);
-      g += (1.0 / (config.prior_variance * kd * bd)) * mk * (qv - ybar[b]);
-      if (var[b] >= config.variance_clamp) {
-        g -= lv_coef * (1.0 / bd) * (1.0 / sig2[b]) * (2.0 / (kd - 1.0)) * (mk * qv - mean_mq[b]) *
-             mk;
-      }
+      const double dlog = var[b] >= config.variance_clamp
+                              ? (1.0 / sig2[b]) * (2.0 / (kd - 1.0)) * (mk * qv - mean_mq[b]) * mk
+                              : 0.0;
+      const double g_emp = (2.0 / (kd * bd)) * mk * (qv - y[at(k, b)]);
+      const double g_kl = -0.5 * dlog / bd +
+                          (1.0 / (config.prior_variance * kd * bd)) * mk * (qv - ybar[b]);
+      const double g_var = -config.gamma * config.gamma * dlog / bd;
+      double g = g_emp;
+      if (config.kl_term) g += g_kl;
+      if (config.var_offset) g += g_var;
       dq[at(k, b)] = g;
     }
   }

@@ -5,7 +5,9 @@
 //
 // Straightforward loops in double, written from the spec's formulas term by term (separately
 // from the fused kernel in kernels/pbac_loss.cc). q, y, mask and dq are K×B row-major (row k =
-// critic k); mask entries are 0/1 (non-zero = 1). Allocates; not for hot paths.
+// critic k); mask entries are 0/1 (non-zero = 1). config.kl_term / config.var_offset as in
+// kernels/pbac_loss.h: a disabled term is left out of `loss` and of dq and still reported.
+// Allocates; not for hot paths.
 #pragma once
 
 #include <cstdint>

@@ -5,8 +5,9 @@
 //   with the squashed-Gaussian head, softplus log-prob and Adam of tests/agents/agent_reference.h;
 // - actor loss from the post-critic-step critics, its gradient by central finite differences of
 //   that loss (double), the actor's Adam step; α loss and the log α Adam step; Polyak;
-// - the head schedule (directly and through Act), evaluation averaging, the switches,
-//   thread-count determinism and the divergence error.
+// - the head schedule (directly and through Act), evaluation averaging, the switches (the loss
+//   ablations model.loss_kl_term / model.loss_var_offset included), thread-count determinism and
+//   the divergence error.
 #include "agents/pbac.h"
 
 #include <unistd.h>
@@ -21,15 +22,18 @@
 #include <numbers>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "core/checkpoint_file.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/rng.h"
+#include "core/settings.h"
 #include "kernels/ensemble_mlp.h"
 #include "kernels/pbac_loss.h"
 #include "kernels/ref/ensemble_mlp_ref.h"
@@ -196,6 +200,15 @@ Vec RefTargets(const Model& md, const Snapshot& s, const SampledBatch& batch, in
   return y;
 }
 
+// The loss constants and switches of `c`, as the agent gives them to the loss kernel.
+kernels::PbacLossConfig LossConfigOf(const PbacConfig& c) {
+  return {.gamma = c.gamma,
+          .prior_variance = c.prior_variance,
+          .variance_clamp = c.variance_clamp,
+          .kl_term = c.loss_kl_term,
+          .var_offset = c.loss_var_offset};
+}
+
 struct RefCritic {
   Vec q, y, dq, grad;
   std::vector<uint8_t> mask;
@@ -214,8 +227,7 @@ RefCritic RefCriticLoss(const Model& md, const Snapshot& s, const SampledBatch& 
                                    static_cast<uint64_t>(t), md.c.bootstrap_rate},
                                   K, B, r.mask);
   r.dq.resize(r.q.size());
-  r.terms = kernels::ref::PbacLoss(r.q, r.y, r.mask, K, B,
-                                   {md.c.gamma, md.c.prior_variance, md.c.variance_clamp}, r.dq);
+  r.terms = kernels::ref::PbacLoss(r.q, r.y, r.mask, K, B, LossConfigOf(md.c), r.dq);
   r.grad.resize(s.critic.size());
   kernels::ref::EnsembleBackward<double>(md.critic_shape, s.critic.data(), x.data(),
                                          InputMode::kShared, B, r.dq.data(), r.grad.data(), {},
@@ -448,6 +460,20 @@ TEST(PbacUpdate, DeterministicActorMatchesReference) {
   RunCheckedUpdates(c, kSeed + 5);
 }
 
+TEST(PbacUpdate, LossAblationsMatchReference) {
+  // model.loss_kl_term / model.loss_var_offset reach the loss and its gradient: the checked
+  // critic loss, gradient and Adam step are the reference's with the same terms dropped.
+  for (const auto& [kl_term, var_offset] :
+       {std::pair{false, true}, {true, false}, {false, false}}) {
+    SCOPED_TRACE(testing::Message() << "loss_kl_term=" << kl_term << " loss_var_offset="
+                                    << var_offset);
+    PbacConfig c = PaperConfig();
+    c.loss_kl_term = kl_term;
+    c.loss_var_offset = var_offset;
+    RunCheckedUpdates(c, kSeed + 6);
+  }
+}
+
 TEST(PbacUpdate, DeterministicActorHasNoAlphaAndNoEntropy) {
   PbacConfig c = PaperConfig();
   c.actor_kind = ActorKind::kDeterministic;
@@ -531,8 +557,8 @@ TEST(PbacUpdate, MaskHasZerosAndMatters) {
   EXPECT_LT(zeros, static_cast<int>(r.mask.size()));
   std::vector<uint8_t> ones(r.mask.size(), 1);
   Vec dq(r.q.size());
-  const kernels::PbacLossTerms all = kernels::ref::PbacLoss(
-      r.q, y, ones, c.num_critics, c.batch_size, {c.gamma, c.prior_variance, c.variance_clamp}, dq);
+  const kernels::PbacLossTerms all =
+      kernels::ref::PbacLoss(r.q, y, ones, c.num_critics, c.batch_size, LossConfigOf(c), dq);
   EXPECT_NEAR(m.critic_loss, r.terms.loss, 2e-5);
   EXPECT_GT(std::abs(m.critic_loss - all.loss), 1e-3);
 }
@@ -844,6 +870,74 @@ TEST(PbacSwitches, ActorLossAndLearnAlphaLeaveTheCriticStepAlone) {
   EXPECT_EQ(ma.actor_loss, md.actor_loss);
   EXPECT_NE(a.log_alpha()[0], d.log_alpha()[0]);
   EXPECT_EQ(d.log_alpha()[0], static_cast<float>(std::log(base.init_alpha)));
+}
+
+TEST(PbacSwitches, LossTermSwitches) {
+  // One update from the same seed and batch: the switches are read through the settings keys,
+  // both switches true is the default (the same bytes), and each false one drops its term from
+  // the critic loss (and from the critic step) while the reported terms stay the same.
+  auto configured = [](std::vector<std::string> flags) {
+    PbacConfig c = PaperConfig();
+    core::Settings s;
+    RegisterSettings(s, c);
+    s.ApplyFlags(flags);
+    return c;
+  };
+  const PbacConfig base = PaperConfig();
+  const PbacConfig on = configured({"--model.loss_kl_term", "--model.loss_var_offset=true"});
+  const PbacConfig no_kl = configured({"--no-model.loss_kl_term"});
+  const PbacConfig no_var = configured({"--model.loss_var_offset=false"});
+  EXPECT_TRUE(on.loss_kl_term && on.loss_var_offset);
+  EXPECT_TRUE(!no_kl.loss_kl_term && no_kl.loss_var_offset);
+  EXPECT_TRUE(no_var.loss_kl_term && !no_var.loss_var_offset);
+  core::ThreadPool pool(1);
+  Pbac a(base, kObs, kAct, 1, 1, kSeed), b(on, kObs, kAct, 1, 1, kSeed),
+      d(no_kl, kObs, kAct, 1, 1, kSeed), e(no_var, kObs, kAct, 1, 1, kSeed);
+  const SampledBatch batch = MakeBatch(base.batch_size, 12);
+  const PbacUpdateMetrics ma = UpdateAndReport(a, pool, batch),
+                          mb = UpdateAndReport(b, pool, batch),
+                          md = UpdateAndReport(d, pool, batch),
+                          me = UpdateAndReport(e, pool, batch);
+  EXPECT_EQ(ma.critic_loss, mb.critic_loss);
+  EXPECT_EQ(ma.actor_loss, mb.actor_loss);
+  EXPECT_TRUE(SameBytes(a.critics().params(), b.critics().params()));
+  EXPECT_TRUE(SameBytes(a.actor().params(), b.actor().params()));
+  ASSERT_GT(std::abs(ma.kl_term), 1e-3);
+  ASSERT_GT(std::abs(ma.var_offset), 1e-3);
+  for (const PbacUpdateMetrics* m : {&md, &me}) {
+    EXPECT_EQ(m->emp, ma.emp);
+    EXPECT_EQ(m->kl_term, ma.kl_term);
+    EXPECT_EQ(m->var_offset, ma.var_offset);
+  }
+  EXPECT_NE(md.critic_loss, ma.critic_loss);
+  EXPECT_EQ(md.critic_loss, ma.emp + ma.var_offset);
+  EXPECT_NE(me.critic_loss, ma.critic_loss);
+  EXPECT_EQ(me.critic_loss, ma.emp + ma.kl_term);
+  EXPECT_FALSE(SameBytes(a.critics().params(), d.critics().params()));
+  EXPECT_FALSE(SameBytes(a.critics().params(), e.critics().params()));
+  EXPECT_FALSE(SameBytes(d.critics().params(), e.critics().params()));
+}
+
+TEST(PbacSettings, LossSwitchKeys) {
+  PbacConfig c;
+  core::Settings s;
+  RegisterSettings(s, c);
+  const nlohmann::json j = s.ToJson();
+  EXPECT_EQ(j["model"]["loss_kl_term"], true);
+  EXPECT_EQ(j["model"]["loss_var_offset"], true);
+  const std::string help = s.HelpText();
+  EXPECT_NE(help.find("ablation: false drops the kl_term of the PAC-Bayes critic loss "
+                      "(algorithms.md §2.3)"),
+            std::string::npos)
+      << help;
+  EXPECT_NE(help.find("ablation: false drops the var_offset of the PAC-Bayes critic loss "
+                      "(algorithms.md §2.3)"),
+            std::string::npos)
+      << help;
+  s.ApplyFlags(std::vector<std::string>{"--no-model.loss_kl_term", "--no-model.loss_var_offset"});
+  EXPECT_FALSE(c.loss_kl_term);
+  EXPECT_FALSE(c.loss_var_offset);
+  EXPECT_EQ(s.ToJson()["model"]["loss_kl_term"], false);
 }
 
 // ---------------------------------------------------------------------------------------------

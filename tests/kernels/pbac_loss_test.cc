@@ -1,11 +1,12 @@
-// kernels/pbac_loss.h: the §2.3 test vector, fast vs reference, finite differences, drawn masks
-// and determinism across thread counts.
+// kernels/pbac_loss.h: the §2.3 test vector, fast vs reference, finite differences, the ablation
+// switches (kl_term, var_offset), drawn masks and determinism across thread counts.
 #include "kernels/pbac_loss.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -130,12 +131,11 @@ TEST(PbacLoss, SpecTestVectorAllOnesMask) {
 
 // ---- fused kernel vs reference -----------------------------------------------------------------
 
-void ExpectMatchesReference(const Problem& p, const PbacLossConfig& config) {
-  const size_t n = p.q.size();
-  std::vector<double> dq_ref(n);
-  const PbacLossTerms r = ref::PbacLoss(p.qd(), p.yd(), p.mask, p.K, p.B, config, dq_ref);
-  std::vector<float> dq(n);
-  const PbacLossTerms f = PbacLoss(p.qv(), p.yv(), p.mv(), config, {dq.data(), p.K, p.B});
+// The kernel's terms and dq (computed on float inputs) against the reference's on the same
+// values in double.
+void ExpectSameAsReference(const PbacLossTerms& f, const std::vector<float>& dq,
+                           const PbacLossTerms& r, const std::vector<double>& dq_ref,
+                           int64_t K, int64_t B) {
   auto near = [](double a, double b) { return std::abs(a - b) <= 1e-12 * (1.0 + std::abs(b)); };
   EXPECT_TRUE(near(f.emp, r.emp)) << f.emp << " vs " << r.emp;
   EXPECT_TRUE(near(f.kl_term, r.kl_term)) << f.kl_term << " vs " << r.kl_term;
@@ -145,15 +145,24 @@ void ExpectMatchesReference(const Problem& p, const PbacLossConfig& config) {
   double scale = 0.0;
   for (double g : dq_ref) scale = std::max(scale, std::abs(g));
   int bad = 0;
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t i = 0; i < dq.size(); ++i) {
     // Both compute in double; the kernel rounds to float once.
     const double tol = 0x1.0p-23 * std::abs(dq_ref[i]) + 1e-12 * scale;
     if (std::abs(static_cast<double>(dq[i]) - dq_ref[i]) > tol && ++bad <= 5) {
-      ADD_FAILURE() << "K=" << p.K << " B=" << p.B << " i=" << i << ": " << dq[i] << " vs "
+      ADD_FAILURE() << "K=" << K << " B=" << B << " i=" << i << ": " << dq[i] << " vs "
                     << dq_ref[i];
     }
   }
   EXPECT_EQ(bad, 0);
+}
+
+void ExpectMatchesReference(const Problem& p, const PbacLossConfig& config) {
+  const size_t n = p.q.size();
+  std::vector<double> dq_ref(n);
+  const PbacLossTerms r = ref::PbacLoss(p.qd(), p.yd(), p.mask, p.K, p.B, config, dq_ref);
+  std::vector<float> dq(n);
+  const PbacLossTerms f = PbacLoss(p.qv(), p.yv(), p.mv(), config, {dq.data(), p.K, p.B});
+  ExpectSameAsReference(f, dq, r, dq_ref, p.K, p.B);
 }
 
 TEST(PbacLoss, FastMatchesReference) {
@@ -361,6 +370,243 @@ TEST(PbacLossDeterminism, ByteIdenticalForAnyThreadCount) {
           PbacLoss(p.qv(), p.yv(), p.mv(), config, {dqe.data(), p.K, B}, pool);
       EXPECT_TRUE(SameBytes(e, e0));
       EXPECT_TRUE(SameBytes(dqe, dqe0));
+    }
+  }
+}
+
+// ---- ablation switches: PbacLossConfig::kl_term and ::var_offset ------------------------------
+
+struct Switches {
+  bool kl_term;
+  bool var_offset;
+};
+constexpr Switches kEverySwitch[] = {{true, true}, {false, true}, {true, false}, {false, false}};
+
+PbacLossConfig WithSwitches(PbacLossConfig config, Switches s) {
+  config.kl_term = s.kl_term;
+  config.var_offset = s.var_offset;
+  return config;
+}
+
+std::string Name(Switches s) {
+  return std::string("kl_term=") + (s.kl_term ? "on" : "off") +
+         " var_offset=" + (s.var_offset ? "on" : "off");
+}
+
+// The kernel's drawn mask as it reports it, after checking it against the reference's draw.
+std::vector<uint8_t> DrawnMaskOf(const Problem& p, const BootstrapMaskSource& source,
+                                 const PbacLossConfig& config) {
+  std::vector<float> dq(p.q.size());
+  std::vector<uint8_t> mask(p.q.size());
+  PbacLossDrawnMask(p.qv(), p.yv(), source, config, {dq.data(), p.K, p.B},
+                    {mask.data(), p.K, p.B});
+  std::vector<uint8_t> expected(p.q.size());
+  ref::DrawBootstrapMask(source, p.K, p.B, expected);
+  EXPECT_EQ(mask, expected);
+  return mask;
+}
+
+TEST(PbacLossSwitches, FastMatchesReferenceForEverySwitch) {
+  PbacLossConfig base;
+  base.gamma = 0.9;
+  base.prior_variance = 0.7;
+  // Column 0: all critics equal (v = 0, clamped); column 1: every critic masked out.
+  Problem clamped = RandomProblem(4, 9, 13);
+  for (int64_t k = 0; k < 4; ++k) {
+    clamped.q[static_cast<size_t>(k * 9)] = -0.75f;
+    clamped.mask[static_cast<size_t>(k * 9)] = 1;
+    clamped.mask[static_cast<size_t>(k * 9 + 1)] = 0;
+  }
+  for (const Switches s : kEverySwitch) {
+    SCOPED_TRACE(Name(s));
+    const PbacLossConfig config = WithSwitches(base, s);
+    // Explicit masks.
+    ExpectMatchesReference(RandomProblem(3, 7, 21, 0.7), config);
+    ExpectMatchesReference(RandomProblem(10, 1000, 22), config);
+    ExpectMatchesReference(clamped, config);
+    // Drawn masks (several chunks and tiles, a pool of 2), against the reference on the mask the
+    // kernel drew, and byte-identical to the explicit-mask kernel on that mask.
+    for (const int64_t B : {int64_t{7}, int64_t{5000}}) {
+      const Problem p = RandomProblem(5, B, 23);
+      BootstrapMaskSource source = MaskSource(14);
+      source.rate = 0.3;
+      core::ThreadPool pool(2);
+      std::vector<float> dq(p.q.size());
+      std::vector<uint8_t> mask(p.q.size());
+      const PbacLossTerms f = PbacLossDrawnMask(p.qv(), p.yv(), source, config,
+                                                {dq.data(), p.K, B}, {mask.data(), p.K, B}, pool);
+      EXPECT_EQ(mask, DrawnMaskOf(p, source, config));
+      std::vector<double> dq_ref(p.q.size());
+      const PbacLossTerms r = ref::PbacLoss(p.qd(), p.yd(), mask, p.K, B, config, dq_ref);
+      ExpectSameAsReference(f, dq, r, dq_ref, p.K, B);
+      std::vector<float> dq_explicit(p.q.size());
+      const PbacLossTerms e = PbacLoss(p.qv(), p.yv(), {mask.data(), p.K, B}, config,
+                                       {dq_explicit.data(), p.K, B});
+      EXPECT_TRUE(SameBytes(f, e));
+      EXPECT_TRUE(SameBytes(dq, dq_explicit));
+    }
+  }
+}
+
+// dq, of the kernel and of the reference, against central differences of the reference's loss
+// with the same switches, for each switch setting, explicit and drawn masks. Column 6 has q = 0
+// for every critic: v = 0 under any mask, and a perturbation of size h moves it to O(h²), far
+// below c, so it stays clamped; every other column is asserted to be far above c, so that no
+// difference crosses the clamp.
+TEST(PbacLossSwitches, GradientMatchesFiniteDifferencesForEverySwitch) {
+  PbacLossConfig base;
+  base.gamma = 0.9;
+  base.prior_variance = 0.7;
+  constexpr int64_t B = 7;
+  const double h = 1e-6;
+  for (int64_t K = 3; K <= 5; ++K) {
+    for (const bool drawn : {false, true}) {
+      Problem p = RandomProblem(K, B, 30 + static_cast<uint64_t>(K), 0.7);
+      for (int64_t k = 0; k < K; ++k) p.q[static_cast<size_t>(k * B + 6)] = 0.0f;
+      if (drawn) {
+        BootstrapMaskSource source = MaskSource(15);
+        source.rate = 0.3;
+        p.mask = DrawnMaskOf(p, source, base);
+      }
+      const std::vector<double> y = p.yd();
+      std::vector<double> q = p.qd();
+      // The case is what the test needs: masked-out entries, and every column but 6 far from c.
+      ASSERT_GT(std::count(p.mask.begin(), p.mask.end(), uint8_t{0}), 0);
+      auto mq = [&](int64_t k, int64_t b) {
+        const size_t i = static_cast<size_t>(k * B + b);
+        return p.mask[i] != 0 ? q[i] : 0.0;
+      };
+      for (int64_t b = 0; b < B; ++b) {
+        double mean = 0.0, ss = 0.0;
+        for (int64_t k = 0; k < K; ++k) mean += mq(k, b) / static_cast<double>(K);
+        for (int64_t k = 0; k < K; ++k) {
+          const double d = mq(k, b) - mean;
+          ss += d * d;
+        }
+        const double v = ss / static_cast<double>(K - 1);
+        if (b == 6) {
+          ASSERT_EQ(v, 0.0);
+        } else {
+          ASSERT_GT(v, 1e3 * base.variance_clamp) << "K=" << K << " b=" << b;
+        }
+      }
+      for (const Switches s : kEverySwitch) {
+        SCOPED_TRACE(testing::Message() << "K=" << K << " drawn=" << drawn << " " << Name(s));
+        const PbacLossConfig config = WithSwitches(base, s);
+        std::vector<double> dq_ref(q.size()), scratch(q.size());
+        const PbacLossTerms r = ref::PbacLoss(q, y, p.mask, K, B, config, dq_ref);
+        EXPECT_EQ(r.num_clamped, 1);
+        std::vector<float> dq(q.size());
+        PbacLoss(p.qv(), p.yv(), p.mv(), config, {dq.data(), K, B});
+        for (size_t i = 0; i < q.size(); ++i) {
+          const double q0 = q[i];
+          q[i] = q0 + h;
+          const double plus = ref::PbacLoss(q, y, p.mask, K, B, config, scratch).loss;
+          q[i] = q0 - h;
+          const double minus = ref::PbacLoss(q, y, p.mask, K, B, config, scratch).loss;
+          q[i] = q0;
+          const double fd = (plus - minus) / (2.0 * h);
+          EXPECT_NEAR(dq_ref[i], fd, 1e-8) << "i=" << i;
+          EXPECT_NEAR(dq[i], fd, 1e-8 + 0x1.0p-23 * std::abs(fd)) << "i=" << i;
+          if (p.mask[i] == 0) {
+            EXPECT_EQ(dq_ref[i], 0.0) << "i=" << i;
+            EXPECT_EQ(dq[i], 0.0f) << "i=" << i;
+          }
+        }
+      }
+    }
+  }
+}
+
+// A disabled term changes the loss by exactly that term, and changes no reported term.
+TEST(PbacLossSwitches, DisabledTermChangesTheLossByExactlyThatTerm) {
+  PbacLossConfig base;
+  const Problem p = RandomProblem(10, 256, 16);
+  std::vector<float> dq(p.q.size());
+  std::vector<double> dq_ref(p.q.size());
+  const PbacLossTerms f0 = PbacLoss(p.qv(), p.yv(), p.mv(), base, {dq.data(), p.K, p.B});
+  const PbacLossTerms r0 = ref::PbacLoss(p.qd(), p.yd(), p.mask, p.K, p.B, base, dq_ref);
+  EXPECT_EQ(f0.loss, f0.emp + f0.kl_term + f0.var_offset);
+  EXPECT_EQ(r0.loss, r0.emp + r0.kl_term + r0.var_offset);
+  // Neither term is negligible here, so a switch that did nothing would show.
+  ASSERT_GT(std::abs(f0.kl_term), 1e-3);
+  ASSERT_GT(std::abs(f0.var_offset), 1e-3);
+  for (const Switches s : kEverySwitch) {
+    SCOPED_TRACE(Name(s));
+    const PbacLossConfig config = WithSwitches(base, s);
+    for (const bool oracle : {false, true}) {
+      const PbacLossTerms all = oracle ? r0 : f0;
+      const PbacLossTerms t =
+          oracle ? ref::PbacLoss(p.qd(), p.yd(), p.mask, p.K, p.B, config, dq_ref)
+                 : PbacLoss(p.qv(), p.yv(), p.mv(), config, {dq.data(), p.K, p.B});
+      // The reported terms are the same bytes whatever the switches.
+      EXPECT_EQ(std::memcmp(&t.emp, &all.emp, sizeof(double)), 0);
+      EXPECT_EQ(std::memcmp(&t.kl_term, &all.kl_term, sizeof(double)), 0);
+      EXPECT_EQ(std::memcmp(&t.var_offset, &all.var_offset, sizeof(double)), 0);
+      EXPECT_EQ(t.num_clamped, all.num_clamped);
+      // loss is the left-to-right sum of the enabled terms.
+      double enabled = t.emp;
+      if (s.kl_term) enabled += t.kl_term;
+      if (s.var_offset) enabled += t.var_offset;
+      EXPECT_EQ(std::memcmp(&t.loss, &enabled, sizeof(double)), 0) << t.loss << " vs " << enabled;
+      const double dropped =
+          (s.kl_term ? 0.0 : all.kl_term) + (s.var_offset ? 0.0 : all.var_offset);
+      EXPECT_NEAR(all.loss - t.loss, dropped, 1e-14) << "oracle=" << oracle;
+    }
+  }
+  // The spec's test vector (§2.3 table): L without kl_term = emp + var_offset, and so on.
+  const Problem spec = SpecProblem();
+  const std::vector<double> qd = {1.0, 2.0, 1.5, 1.0, 0.5, 3.0};
+  const std::vector<double> yd = {1.2, 2.5, 1.4, 1.5, 0.9, 2.0};
+  const double emp = 0.2166666667, kl = 0.0178320675, var = -0.1510830813;
+  for (const Switches s : kEverySwitch) {
+    SCOPED_TRACE(Name(s));
+    const PbacLossConfig config = WithSwitches(base, s);
+    const double expected = emp + (s.kl_term ? kl : 0.0) + (s.var_offset ? var : 0.0);
+    std::vector<double> dq6(6);
+    EXPECT_NEAR(ref::PbacLoss(qd, yd, spec.mask, 3, 2, config, dq6).loss, expected, 1e-9);
+    std::vector<float> dqf(6);
+    EXPECT_NEAR(PbacLoss(spec.qv(), spec.yv(), spec.mv(), config, {dqf.data(), 3, 2}).loss,
+                expected, 1e-7);
+  }
+}
+
+// A disabled term injects no NaN or inf into dq, and leaves nothing of itself behind: with every
+// column clamped (an all-zero mask) and with all critics equal (v = 0, unmasked).
+TEST(PbacLossSwitches, DisabledTermsLeaveNoTraceInDq) {
+  PbacLossConfig base;
+  Problem zero = RandomProblem(10, 256, 17);
+  std::fill(zero.mask.begin(), zero.mask.end(), uint8_t{0});
+  Problem equal = RandomProblem(3, 5, 18);
+  std::fill(equal.mask.begin(), equal.mask.end(), uint8_t{1});
+  for (size_t i = 0; i < equal.q.size(); ++i) equal.q[i] = 2.0f;  // v = 0 everywhere
+  for (const Switches s : kEverySwitch) {
+    SCOPED_TRACE(Name(s));
+    const PbacLossConfig config = WithSwitches(base, s);
+    std::vector<float> dq(zero.q.size(), 123.0f);
+    const PbacLossTerms t = PbacLoss(zero.qv(), zero.yv(), zero.mv(), config,
+                                     {dq.data(), zero.K, zero.B});
+    for (float g : dq) ASSERT_EQ(g, 0.0f);
+    EXPECT_EQ(t.num_clamped, 256);
+    EXPECT_TRUE(std::isfinite(t.kl_term) && std::isfinite(t.var_offset));
+    if (!s.kl_term && !s.var_offset) {
+      EXPECT_EQ(t.loss, 0.0);  // emp = 0 and nothing else enabled
+    }
+    // All critics equal: only emp and (with kl_term) the prior term have a gradient.
+    std::vector<float> dqe(equal.q.size());
+    PbacLoss(equal.qv(), equal.yv(), equal.mv(), config, {dqe.data(), equal.K, equal.B});
+    for (int64_t b = 0; b < equal.B; ++b) {
+      double ybar = 0.0;
+      for (int64_t k = 0; k < equal.K; ++k) {
+        ybar += equal.y[static_cast<size_t>(k * equal.B + b)] / 3.0;
+      }
+      for (int64_t k = 0; k < equal.K; ++k) {
+        const size_t i = static_cast<size_t>(k * equal.B + b);
+        const double expected = 2.0 / 15.0 * (2.0 - equal.y[i]) +
+                                (s.kl_term ? 1.0 / 15.0 * (2.0 - ybar) : 0.0);
+        ASSERT_TRUE(std::isfinite(dqe[i]));
+        EXPECT_NEAR(dqe[i], expected, 1e-6 * std::abs(expected) + 1e-12) << i;
+      }
     }
   }
 }

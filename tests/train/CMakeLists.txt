@@ -19,3 +19,5 @@ set_tests_properties(train_resume_test PROPERTIES LABELS train TIMEOUT 600)
 add_test(NAME train_resume_long_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 40)
 set_tests_properties(train_resume_long_test PROPERTIES LABELS faults-long TIMEOUT 1800)
+# The exploration diagnostics: task projections, ensemble spread, counters and cells.
+pbac_add_test(train_diagnostics_test SRCS diagnostics_test.cc DEPS pbac::train LABELS train)

@@ -32,7 +32,7 @@ run_dir() {
 }
 same_as_reference() {  # same_as_reference <root> <what>
   local dir; dir=$(run_dir "$1")
-  for f in metrics.jsonl eval.csv "$final"; do
+  for f in metrics.jsonl eval.csv diagnostics.jsonl "$final"; do
     cmp -s "$ref/$f" "$dir/$f" || fail "$2: $f differs from the uninterrupted run"
   done
 }

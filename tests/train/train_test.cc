@@ -212,6 +212,13 @@ class RecordingSink : public TrainSink {
     }
     Add(line);
   }
+  void OnDiagnostics(const DiagnosticsRecord& d) override {
+    std::string line = fmt::format("diagnostics {} {:a} {:a} {:a} {} {} {}", d.global_step,
+                                   d.critic_std_probe, d.critic_std_batch, d.head_std_probe,
+                                   d.episodes, d.rewarded_episodes, d.coverage_cells);
+    for (const CoverageCell& c : d.cells) line += fmt::format(" {},{}:{}", c.x, c.y, c.visits);
+    Add(line);
+  }
   std::string text;
 
  private:
@@ -332,6 +339,23 @@ TEST_P(EveryAlgorithm, DeterministicAcrossThreadsAndResumesExactly) {
   run(5, 1, nullptr, &full);
   EXPECT_EQ(SavedBytes(resumed, dir / "a.pbac"), SavedBytes(full, dir / "b.pbac"));
   fs::remove_all(dir);
+
+  // The diagnostics read the networks without changing them: without them, the same events
+  // but theirs; they measured every evaluation (the probe from the second one on).
+  EXPECT_NE(one.find("diagnostics 0 nan nan nan 0 0 0"), std::string::npos) << one.substr(0, 400);
+  TrainerConfig off = tc;
+  off.seed = 5;
+  off.diagnostics = false;
+  Trainer plain(task, off, *config);
+  RecordingSink plain_sink;
+  core::ThreadPool pool(1);
+  plain.Run(pool, &plain_sink);
+  std::string without;
+  std::istringstream lines(one);
+  for (std::string line; std::getline(lines, line);) {
+    if (!line.starts_with("diagnostics ")) without += line + "\n";
+  }
+  EXPECT_EQ(plain_sink.text, without);
 }
 
 INSTANTIATE_TEST_SUITE_P(Registry, EveryAlgorithm,

@@ -90,7 +90,7 @@ std::shared_ptr<const Task> MakeBallInCup(const TaskRequest& request) {
                                  models::ball_in_cup_xml_size});
   const std::string name = TaskModelName(request, "ball_in_cup.xml");
   RequireModelDims(*model, name, 4, 4, 2);
-  RequireModelObject(*model, name, mjOBJ_BODY, "ball");
+  const int ball = RequireModelObject(*model, name, mjOBJ_BODY, "ball");
   RequireModelObject(*model, name, mjOBJ_GEOM, "ball");
   RequireModelObject(*model, name, mjOBJ_SITE, "target");
   TaskSpec spec{.id = std::string(request.id),
@@ -101,7 +101,9 @@ std::shared_ptr<const Task> MakeBallInCup(const TaskRequest& request) {
                 .frame_skip = kNSubSteps,
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
-                .post_step = PostStep::kStep1};
+                .post_step = PostStep::kStep1,
+                .coverage = {.x = {.label = "ball x (m)", .source = CoverageAxis::Source::kBodyPos, .index = ball, .component = 0, .min = -0.6, .max = 0.6},
+                             .y = {.label = "ball z (m)", .source = CoverageAxis::Source::kBodyPos, .index = ball, .component = 2, .min = 0, .max = 1.2}}};
   return std::make_shared<BallInCup>(std::move(spec), std::move(model));
 }
 

@@ -62,6 +62,13 @@ class PendulumEnv final : public EnvInstance {
     const double state[2] = {theta_, theta_dot_};
     std::memcpy(out.data(), state, sizeof state);
   }
+  // (angle from upright wrapped into [-π, π), angular velocity).
+  bool Project(float* xy) const noexcept override {
+    const double a = std::remainder(theta_, 2.0 * std::numbers::pi);
+    xy[0] = static_cast<float>(a >= std::numbers::pi ? a - 2.0 * std::numbers::pi : a);
+    xy[1] = static_cast<float>(theta_dot_);
+    return true;
+  }
   bool LoadState(std::span<const std::byte> in, const core::StreamKey& /*reset_key*/) override {
     PBAC_CHECK(in.size() == state_bytes(), "pendulum state is {} bytes", state_bytes());
     double state[2];
@@ -111,7 +118,12 @@ std::shared_ptr<const Task> MakePendulum(const TaskRequest& request) {
                 .frame_skip = 1,
                 .timestep = kDt,
                 .max_episode_steps = 200,
-                .post_step = PostStep::kNone};
+                .post_step = PostStep::kNone,
+                // Read by PendulumEnv::Project (no MuJoCo state: the sources are unused).
+                .coverage = {.x = {.label = "angle from upright (rad)",
+                                   .min = -std::numbers::pi, .max = std::numbers::pi},
+                             .y = {.label = "angular velocity (rad/s)",
+                                   .min = -kMaxSpeed, .max = kMaxSpeed}}};
   return std::make_shared<Pendulum>(std::move(spec));
 }
 

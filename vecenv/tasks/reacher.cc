@@ -94,7 +94,7 @@ std::shared_ptr<const Task> MakeReacher(const TaskRequest& request) {
                                                 models::reacher_xml_size});
   const std::string name = TaskModelName(request, "reacher.xml");
   RequireModelDims(*model, name, 2, 2, 2);
-  RequireModelObject(*model, name, mjOBJ_GEOM, "finger");
+  const int finger = RequireModelObject(*model, name, mjOBJ_GEOM, "finger");
   RequireModelObject(*model, name, mjOBJ_JOINT, "wrist");
   if (model->nuserdata < 3) {
     core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: nuserdata {} < 3", name,
@@ -109,7 +109,9 @@ std::shared_ptr<const Task> MakeReacher(const TaskRequest& request) {
                 .frame_skip = 1,
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
-                .post_step = PostStep::kStep1};
+                .post_step = PostStep::kStep1,
+                .coverage = {.x = {.label = "fingertip x (m)", .source = CoverageAxis::Source::kGeomPos, .index = finger, .component = 0, .min = -0.3, .max = 0.3},
+                             .y = {.label = "fingertip y (m)", .source = CoverageAxis::Source::kGeomPos, .index = finger, .component = 1, .min = -0.3, .max = 0.3}}};
   return std::make_shared<Reacher>(std::move(spec), std::move(model),
                                    hard ? kSmallTarget : kBigTarget);
 }

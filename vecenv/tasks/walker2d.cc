@@ -86,7 +86,9 @@ std::shared_ptr<const Task> MakeWalker2d(const TaskRequest& request) {
                 .frame_skip = 4,
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
-                .post_step = PostStep::kNone};
+                .post_step = PostStep::kNone,
+                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos, .index = 0, .component = 0, .min = -2, .max = 18},
+                             .y = {.label = "torso height (m)", .source = CoverageAxis::Source::kQpos, .index = 1, .component = 0, .min = 0, .max = 2}}};
   return std::make_shared<Walker2d>(std::move(spec), std::move(model), reward);
 }
 
