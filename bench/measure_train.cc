@@ -25,6 +25,7 @@ train::TrainerConfig TrainerConfigFor(const TrainRequest& r, int64_t steps) {
   c.eval_episodes = r.eval_episodes;
   c.buffer_size = std::max<int64_t>(steps, 1);
   c.seed = r.seed;
+  c.diagnostics = r.diagnostics;
   return c;
 }
 
@@ -97,6 +98,8 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
           {"steps", r.steps},
           {"warmup_steps", r.warmup_steps},
           {"eval_episodes", r.eval_episodes},
+          {"eval_frequency", r.eval_frequency},
+          {"diagnostics", r.diagnostics},
           {"repetitions", options.repetitions},
           {"updates", updates},
           {"physics_resets", physics_resets},

@@ -28,6 +28,7 @@ struct TrainRequest {
   int eval_episodes = 10;
   int64_t eval_frequency = 0;  // 0: evaluate at the start and the end only
   uint64_t seed = 1;
+  bool diagnostics = true;  // the exploration diagnostics at every evaluation (training.diagnostics)
 };
 
 // Throws core::Error(kUsage) for a bad request (flag names as pbac-bench spells them).

@@ -11,6 +11,7 @@
 #include "agents/train/statistics.h"
 #include "core/error.h"
 #include "plot/plot.h"
+#include "report/diagnostics.h"
 #include "report/statistics.h"
 
 namespace pbac::report {
@@ -224,7 +225,8 @@ Json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options)
          {"final", b.Summary(g.finals)}, {"aulc", b.Summary(g.aulcs)}, {"curve", b.Curve(g)},
          {"solve", {{"threshold", threshold ? Json(*threshold) : Json(nullptr)},
                     {"solved", solved_steps.size()}, {"of", g.runs.size()}, {"steps", solve_steps},
-                    {"median_steps", solved_steps.empty() ? Json(nullptr) : Json(Percentile(solved_steps, 50))}}}});
+                    {"median_steps", solved_steps.empty() ? Json(nullptr) : Json(Percentile(solved_steps, 50))}}},
+         {"diagnostics", GroupDiagnostics(g.runs, options.heatmap_steps)}});
   }
 
   // The baseline against every other group of its task.
@@ -432,6 +434,20 @@ std::string Markdown(const Json& r, const std::vector<std::string>& figure_files
                         PValue(c["aulc"]), Num(poi["value"], 2), Num(poi["ci"][0], 2), Num(poi["ci"][1], 2));
     }
     md += fmt::format("\n![{}](curves_{}.png)\n\n", task, FileSafe(task));
+    if (const std::string d = DiagnosticsMarkdown(r, task); !d.empty()) {
+      md += d;
+      md += fmt::format("\n![{} diagnostics](diagnostics_{}.png)\n\n", task, FileSafe(task));
+      std::set<double> map_steps;  // one figure per step, holding every group's map at it
+      for (const Json& g : r["groups"]) {
+        if (g["env"] != task || g["diagnostics"].is_null() || g["diagnostics"]["coverage"].is_null()) continue;
+        for (const Json& map : g["diagnostics"]["coverage"]["heatmaps"]) map_steps.insert(map["step"].get<double>());
+      }
+      for (double step : map_steps) {
+        md += fmt::format("![{} coverage at step {:.0f}](coverage_{}_{:.0f}.png)\n", task, step,
+                          FileSafe(task), step);
+      }
+      md += "\n";
+    }
   }
   const Json& agg = r["aggregate"];
   md += "## Across tasks\n\n";
@@ -520,6 +536,7 @@ std::vector<plot::Figure> Figures(const Json& r, const fs::path& out) {
                      .title = fmt::format("across {} task(s)\nbars: 95 % stratified bootstrap interval", r["tasks"].size()),
                      .footer = "", .width_px = 1400, .height_px = 700,
                      .panels = {std::move(bars), std::move(profile)}});
+  for (plot::Figure& f : DiagnosticsFigures(r, out, &FileSafe)) figures.push_back(std::move(f));
   return figures;
 }
 

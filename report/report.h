@@ -14,6 +14,8 @@
 // its interval. Across tasks (algorithms run on every task): the IQM of normalised final returns
 // with its interval and the performance profile; a score is normalised by the task's range of
 // final returns over every run in the report ((x - min) / (max - min)), or by --score-range.
+// With diagnostics.jsonl in the runs, each group also gets its exploration diagnostics
+// (report/diagnostics.h): curves, first rewarded step, coverage heat maps.
 // Unfinished runs (no summary.json) are listed as unfinished and left out of every statistic.
 #pragma once
 
@@ -38,6 +40,7 @@ struct ReportOptions {
   uint64_t seed = 1;              // of the resample streams
   std::map<std::string, double> thresholds;                     // task -> steps-to-solve threshold
   std::map<std::string, std::pair<double, double>> score_ranges;  // task -> (lo, hi) normalisation
+  std::vector<double> heatmap_steps;  // coverage heat maps at these steps (none: the last)
 };
 
 // The default steps-to-solve threshold of a task (the table in report.cc), or nullopt.
@@ -48,7 +51,8 @@ std::optional<double> DefaultSolveThreshold(std::string_view task);
 nlohmann::json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options);
 
 // Writes report.json, report.md, report.csv and comparisons.csv into `out` (created), and with
-// `figures` the PNGs: curves_<task>.png per task and aggregate.png. kIo on a failed write.
+// `figures` the PNGs: curves_<task>.png per task, aggregate.png, and where the runs have
+// diagnostics diagnostics_<task>.png and coverage_<task>_<step>.png. kIo on a failed write.
 void WriteReport(const nlohmann::json& report, const std::filesystem::path& out, bool figures);
 
 // One run's learning curve (evaluation mean return against env steps, shaded from the lowest to

@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <map>
 
 #include <fmt/format.h>
@@ -49,6 +50,97 @@ double ParseNumber(std::string_view text, const fs::path& file, int64_t line, co
                line, what, text);
   }
   return value;
+}
+
+// A diagnostics value: a number, or null / "nan" / "inf" / "-inf" (how run files write
+// non-finite values) as NaN.
+double DiagnosticValue(const nlohmann::json& line, const char* key, const fs::path& file,
+                       int64_t number) {
+  if (!line.contains(key)) {
+    core::Fail(core::ErrorKind::kInputData, "{}:{}: no \"{}\"", file.string(), number, key);
+  }
+  const nlohmann::json& v = line[key];
+  if (v.is_number()) return v.get<double>();
+  if (v.is_null() || (v.is_string() && (v == "nan" || v == "inf" || v == "-inf"))) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  core::Fail(core::ErrorKind::kInputData, "{}:{}: \"{}\" = {} is not a number", file.string(),
+             number, key, v.dump());
+}
+
+RunDiagnostics ReadDiagnostics(const fs::path& path) {
+  RunDiagnostics d;
+  std::ifstream in(path);
+  if (!in) core::Fail(core::ErrorKind::kInputData, "{}: cannot read it", path.string());
+  d.present = true;
+  int cells_per_axis = 0;
+  std::string text;
+  for (int64_t number = 1; std::getline(in, text); ++number) {
+    const nlohmann::json line = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+    if (!line.is_object()) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: not a JSON object", path.string(), number);
+    }
+    if (number == 1) {
+      if (!line.contains("schema") || !line["schema"].is_object() ||
+          !line["schema"].contains("coverage")) {
+        core::Fail(core::ErrorKind::kInputData, "{}:1: expected the schema line", path.string());
+      }
+      d.coverage = line["schema"]["coverage"];
+      if (!d.coverage.is_null()) {
+        const nlohmann::json& c = d.coverage;
+        const auto axis_ok = [](const nlohmann::json& a) {
+          return a.is_object() && a.contains("label") && a["label"].is_string() &&
+                 a.contains("min") && a["min"].is_number() && a.contains("max") &&
+                 a["max"].is_number() && a["min"].get<double>() < a["max"].get<double>();
+        };
+        if (!c.is_object() || !c.contains("x") || !axis_ok(c["x"]) || !c.contains("y") ||
+            !axis_ok(c["y"]) || !c.contains("cells_per_axis") ||
+            !c["cells_per_axis"].is_number_integer() || c["cells_per_axis"].get<int>() < 1) {
+          core::Fail(core::ErrorKind::kInputData, "{}:1: malformed coverage projection {}",
+                     path.string(), c.dump());
+        }
+        cells_per_axis = c["cells_per_axis"].get<int>();
+      }
+      continue;
+    }
+    const double step = DiagnosticValue(line, "step", path, number);
+    if (!std::isfinite(step) || (!d.steps.empty() && step <= d.steps.back())) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: step {} does not follow step {}",
+                 path.string(), number, line["step"].dump(), d.steps.empty() ? -1.0 : d.steps.back());
+    }
+    d.steps.push_back(step);
+    d.critic_std_probe.push_back(DiagnosticValue(line, "critic_std_probe", path, number));
+    d.critic_std_batch.push_back(DiagnosticValue(line, "critic_std_batch", path, number));
+    d.head_std_probe.push_back(DiagnosticValue(line, "head_std_probe", path, number));
+    d.episodes.push_back(DiagnosticValue(line, "episodes", path, number));
+    d.rewarded_episodes.push_back(DiagnosticValue(line, "rewarded_episodes", path, number));
+    d.rewarded_episode_share.push_back(DiagnosticValue(line, "rewarded_episode_share", path, number));
+    if (cells_per_axis == 0) {
+      d.coverage_cells.push_back(std::numeric_limits<double>::quiet_NaN());
+      continue;
+    }
+    d.coverage_cells.push_back(DiagnosticValue(line, "coverage_cells", path, number));
+    if (!line.contains("cells") || !line["cells"].is_array()) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: no \"cells\" array", path.string(), number);
+    }
+    std::vector<CoverageCell>& cells = d.cells.emplace_back();
+    for (const nlohmann::json& c : line["cells"]) {
+      if (!c.is_array() || c.size() != 3 || !c[0].is_number_integer() ||
+          !c[1].is_number_integer() || !c[2].is_number_integer() || c[0].get<int>() < 0 ||
+          c[0].get<int>() >= cells_per_axis || c[1].get<int>() < 0 ||
+          c[1].get<int>() >= cells_per_axis || c[2].get<int64_t>() < 1) {
+        core::Fail(core::ErrorKind::kInputData,
+                   "{}:{}: cell {} is not [x, y, visits] with x, y in [0, {}) and visits >= 1",
+                   path.string(), number, c.dump(), cells_per_axis);
+      }
+      cells.push_back({c[0].get<int>(), c[1].get<int>(), c[2].get<int64_t>()});
+    }
+    if (static_cast<double>(cells.size()) != d.coverage_cells.back()) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: coverage_cells = {} but {} cells are listed",
+                 path.string(), number, d.coverage_cells.back(), cells.size());
+    }
+  }
+  return d;
 }
 
 }  // namespace
@@ -170,6 +262,7 @@ RunData ReadRun(const fs::path& dir) {
     core::Fail(core::ErrorKind::kInputData, "run {} has no evaluations (eval.csv has no rows)",
                dir.string());
   }
+  if (fs::exists(dir / "diagnostics.jsonl")) r.diagnostics = ReadDiagnostics(dir / "diagnostics.jsonl");
   if (fs::exists(dir / "summary.json")) {
     const nlohmann::json summary = ReadJsonFile(dir / "summary.json");
     if (!summary.is_object() || !summary.contains("env_steps")) {
@@ -179,6 +272,20 @@ RunData ReadRun(const fs::path& dir) {
     r.finished = true;
   }
   return r;
+}
+
+void CopyRunSummaryFiles(const fs::path& dir, const fs::path& dest) {
+  std::error_code ec;
+  fs::create_directories(dest, ec);
+  if (ec) core::Fail(core::ErrorKind::kIo, "cannot create {}: {}", dest.string(), ec.message());
+  for (const char* name : {"config.json", "eval.csv", "summary.json", "diagnostics.jsonl"}) {
+    if (!fs::exists(dir / name)) continue;
+    fs::copy_file(dir / name, dest / name, fs::copy_options::overwrite_existing, ec);
+    if (ec) {
+      core::Fail(core::ErrorKind::kIo, "cannot copy {} to {}: {}", (dir / name).string(),
+                 dest.string(), ec.message());
+    }
+  }
 }
 
 }  // namespace pbac::report

@@ -1,5 +1,5 @@
 // What `pbac report` reads from a run folder (runs/{env}/{algo}/seed_NNN/{run_id}/): config.json,
-// eval.csv and, when the run finished, summary.json. Every file is checked as it is read: a
+// eval.csv, diagnostics.jsonl when the run wrote one, and, when the run finished, summary.json. Every file is checked as it is read: a
 // missing or malformed file, a row that is not four numbers, a non-finite return or steps that go
 // back are refused naming the file (and line), so nothing wrong reaches a table.
 #pragma once
@@ -12,6 +12,22 @@
 #include <nlohmann/json.hpp>
 
 namespace pbac::report {
+
+// One visited cell of the coverage grid (agents/train/exploration_diagnostics.h).
+struct CoverageCell {
+  int x = 0, y = 0;
+  int64_t visits = 0;
+};
+
+// diagnostics.jsonl: one entry per evaluation, in step order. Scalars NaN where the run had none
+// yet (before the probe, the first update, the first ended episode).
+struct RunDiagnostics {
+  bool present = false;
+  nlohmann::json coverage;  // the schema's projection: {x: {label, min, max}, y, cells_per_axis}, or null
+  std::vector<double> steps, critic_std_probe, critic_std_batch, head_std_probe;
+  std::vector<double> episodes, rewarded_episodes, rewarded_episode_share, coverage_cells;
+  std::vector<std::vector<CoverageCell>> cells;  // per evaluation (empty without a projection)
+};
 
 struct RunData {
   std::filesystem::path dir;
@@ -26,6 +42,7 @@ struct RunData {
   std::vector<double> eval_steps;   // one per evaluation, ascending
   std::vector<double> eval_means;   // the mean return of that evaluation's episodes
   std::vector<double> eval_mins, eval_maxs;  // and the lowest and highest episode return
+  RunDiagnostics diagnostics;
 };
 
 // Run folders (a folder holding config.json) under each root, or the root itself, as paths below
@@ -34,7 +51,14 @@ struct RunData {
 std::vector<std::filesystem::path> FindRunFolders(const std::vector<std::filesystem::path>& roots);
 
 // Reads one run folder (see the top of this file): core::Error(kInputData) or kNumerical naming
-// the file; a run without any evaluation is refused (kInputData, "has no evaluations").
+// the file; a run without any evaluation is refused (kInputData, "has no evaluations"). A
+// diagnostics.jsonl line that is not an object of the documented fields, with steps ascending
+// and cells inside the grid, is refused naming the file and line.
 RunData ReadRun(const std::filesystem::path& dir);
+
+// The files of a run folder that a committed result keeps (config.json, eval.csv, summary.json,
+// diagnostics.jsonl; no checkpoints, metrics or timings), copied from `dir` into `dest` (created).
+// kIo on failure.
+void CopyRunSummaryFiles(const std::filesystem::path& dir, const std::filesystem::path& dest);
 
 }  // namespace pbac::report

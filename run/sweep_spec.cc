@@ -125,7 +125,13 @@ void SweepSpec::SetKey(SweepKey key) {
 nlohmann::json SweepSpec::ToJson() const {
   nlohmann::json keys = nlohmann::json::object();
   for (const SweepKey& k : set) keys[k.key] = k.values;
-  return {{"algos", algos}, {"envs", envs}, {"seeds", seeds}, {"set", keys}};
+  nlohmann::json variants_json = nlohmann::json::object();
+  for (const SweepVariant& v : variants) {
+    nlohmann::json k = nlohmann::json::object();
+    for (const auto& [key, value] : v.keys) k[key] = value;
+    variants_json[v.name] = k;
+  }
+  return {{"algos", algos}, {"envs", envs}, {"seeds", seeds}, {"set", keys}, {"variants", variants_json}};
 }
 
 bool IsReservedSweepKey(std::string_view key) {
@@ -222,10 +228,33 @@ void LoadSweepFile(const fs::path& path, SweepSpec& spec) {
       const auto* table = node.as_table();
       if (table == nullptr) core::Fail(core::ErrorKind::kUsage, "{}: expected a table", where);
       AddSetTable(*table, "", file, spec);
+    } else if (key == "variants") {
+      const auto* table = node.as_table();
+      if (table == nullptr) core::Fail(core::ErrorKind::kUsage, "{}: expected tables [variants.NAME]", where);
+      spec.variants.clear();
+      for (const auto& [variant_name, variant_node] : *table) {
+        const std::string label(variant_name.str());
+        const auto* keys = variant_node.as_table();
+        if (keys == nullptr || label.empty() || label.find_first_of("/= ") != std::string::npos) {
+          core::Fail(core::ErrorKind::kUsage, "{}: variants.{}: expected a table [variants.NAME] "
+                     "with a name without '/', '=' or spaces", file, label);
+        }
+        SweepSpec keys_only;  // the variant's keys, read like [set], then checked single-valued
+        AddSetTable(*keys, "", fmt::format("{}: variants.{}", file, label), keys_only);
+        SweepVariant& v = spec.variants.emplace_back(SweepVariant{label, {}});
+        for (const SweepKey& k : keys_only.set) {
+          if (k.values.size() != 1) {
+            core::Fail(core::ErrorKind::kUsage, "{}: variants.{}.{}: a variant fixes one value "
+                       "(cross several in [set])", file, label, k.key);
+          }
+          v.keys.emplace_back(k.key, k.values.front());
+        }
+      }
+      if (spec.variants.empty()) core::Fail(core::ErrorKind::kUsage, "{}: no [variants.NAME] table", where);
     } else {
-      const std::string near = core::ClosestMatch(key, {"algos", "envs", "seeds", "set"});
+      const std::string near = core::ClosestMatch(key, {"algos", "envs", "seeds", "set", "variants"});
       core::Fail(core::ErrorKind::kUsage, "{}: unknown key{}; a sweep file has algos, envs, "
-                 "seeds and a [set] table of pbac train keys", where,
+                 "seeds, a [set] table of pbac train keys and [variants.NAME] tables", where,
                  near.empty() ? "" : fmt::format(" (did you mean {}?)", near));
     }
   }
@@ -276,52 +305,76 @@ std::vector<SweepRun> ExpandSweep(const SweepSpec& spec, int threads_per_run) {
       combinations *= k.values.size();
     }
   }
+  std::vector<const SweepVariant*> variants;
+  for (const SweepVariant& v : spec.variants) variants.push_back(&v);
+  if (variants.empty()) variants.push_back(nullptr);  // [set] alone
   std::vector<SweepRun> runs;
   for (int64_t seed : spec.seeds) {
     for (const std::string& env : spec.envs) {
       for (const std::string& algo : spec.algos) {
-        for (size_t c = 0; c < combinations; ++c) {
-          SweepRun r;
-          r.env = env;
-          r.algo = algo;
-          r.seed = seed;
-          size_t rest = c;
-          std::vector<std::string> values(crossed.size());
-          for (size_t i = crossed.size(); i-- > 0;) {
-            values[i] = crossed[i]->values[rest % crossed[i]->values.size()];
-            rest /= crossed[i]->values.size();
-          }
-          r.flags = {"--model.name=" + algo, "--env.name=" + env,
-                     fmt::format("--system.seed={}", seed),
-                     fmt::format("--system.threads={}", threads_per_run)};
-          std::vector<std::string> id_parts;
-          for (const SweepKey& k : spec.set) {
-            const auto it = std::find(crossed.begin(), crossed.end(), &k);
-            const std::string& value =
-                it == crossed.end() ? k.values.front() : values[static_cast<size_t>(it - crossed.begin())];
-            r.flags.push_back(fmt::format("--{}={}", k.key, value));
-            if (it != crossed.end()) {
-              r.crossed.emplace_back(k.key, value);
-              id_parts.push_back(fmt::format("{}={}", k.key, value));
+        for (const SweepVariant* variant : variants) {
+          for (size_t c = 0; c < combinations; ++c) {
+            SweepRun r;
+            r.env = env;
+            r.algo = algo;
+            r.seed = seed;
+            size_t rest = c;
+            std::vector<std::string> values(crossed.size());
+            for (size_t i = crossed.size(); i-- > 0;) {
+              values[i] = crossed[i]->values[rest % crossed[i]->values.size()];
+              rest /= crossed[i]->values.size();
             }
+            r.flags = {"--model.name=" + algo, "--env.name=" + env,
+                       fmt::format("--system.seed={}", seed),
+                       fmt::format("--system.threads={}", threads_per_run)};
+            std::vector<std::string> id_parts;
+            if (variant != nullptr) {
+              r.crossed.emplace_back("variant", variant->name);
+              id_parts.push_back(fmt::format("variant={}", variant->name));
+            }
+            const auto variant_sets = [&](const std::string& key) {
+              return variant != nullptr &&
+                     std::any_of(variant->keys.begin(), variant->keys.end(),
+                                 [&](const auto& kv) { return NormalizedKey(kv.first) == NormalizedKey(key); });
+            };
+            for (const SweepKey& k : spec.set) {
+              const auto it = std::find(crossed.begin(), crossed.end(), &k);
+              const std::string& value =
+                  it == crossed.end() ? k.values.front() : values[static_cast<size_t>(it - crossed.begin())];
+              if (variant_sets(k.key)) {
+                if (it != crossed.end()) {
+                  core::Fail(core::ErrorKind::kUsage, "variant {} fixes {}, which [set] crosses: "
+                             "cross it or fix it, not both", variant->name, k.key);
+                }
+                continue;  // the variant's value below
+              }
+              r.flags.push_back(fmt::format("--{}={}", k.key, value));
+              if (it != crossed.end()) {
+                r.crossed.emplace_back(k.key, value);
+                id_parts.push_back(fmt::format("{}={}", k.key, value));
+              }
+            }
+            if (variant != nullptr) {
+              for (const auto& [key, value] : variant->keys) r.flags.push_back(fmt::format("--{}={}", key, value));
+            }
+            std::string crossed_part;
+            for (const std::string& part : id_parts) crossed_part += part + "/";
+            r.id = fmt::format("{}/{}/{}seed_{:03d}", env, algo, crossed_part, seed);
+            try {
+              train::RunConfig config;
+              core::Settings settings;
+              train::LoadRunSettings(settings, config, "", r.flags);
+              config.Validate();
+              core::RequireOutputFolder("logging.result_path", config.result_path);
+              r.config = settings.ToJson();
+              r.max_steps = config.trainer.total_timesteps;
+              r.seed_dir = fs::path(config.result_path) / env / algo / fmt::format("seed_{:03d}", seed);
+            } catch (core::Error& e) {
+              e.AddContext(fmt::format("sweep run {}", r.id));
+              throw;
+            }
+            runs.push_back(std::move(r));
           }
-          std::string crossed_part;
-          for (const std::string& part : id_parts) crossed_part += part + "/";
-          r.id = fmt::format("{}/{}/{}seed_{:03d}", env, algo, crossed_part, seed);
-          try {
-            train::RunConfig config;
-            core::Settings settings;
-            train::LoadRunSettings(settings, config, "", r.flags);
-            config.Validate();
-            core::RequireOutputFolder("logging.result_path", config.result_path);
-            r.config = settings.ToJson();
-            r.max_steps = config.trainer.total_timesteps;
-            r.seed_dir = fs::path(config.result_path) / env / algo / fmt::format("seed_{:03d}", seed);
-          } catch (core::Error& e) {
-            e.AddContext(fmt::format("sweep run {}", r.id));
-            throw;
-          }
-          runs.push_back(std::move(r));
         }
       }
     }

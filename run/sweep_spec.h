@@ -14,11 +14,16 @@
 //   [set]                                   # any pbac train key: a value is fixed, an array of
 //   "training.max_steps" = 100000           # several values is crossed (nested tables such as
 //   "model.num_critics" = [5, 10]           # [set.training] work too)
+//   [variants.full]                         # optional: named configurations, each run in turn
+//   [variants.no_kl]                        # (one at a time, unlike the crossed keys; in name
+//   "model.loss_kl_term" = false            # order): each table's keys (single values) override
+//                                           # [set] for the runs of that variant
 //
 // ExpandSweep resolves and validates every run's configuration with the same strict parser as
 // `pbac train` before anything runs, so a bad key or value stops the sweep at once (exit 2, naming
 // the run). The order is seed-major (seed 1 of every configuration first, so the first results
-// cover the whole grid), then task, algorithm and the crossed keys in the order given. List
+// cover the whole grid), then task, algorithm, variant and the crossed keys in the order given.
+// A variant is part of the run's id ("variant=NAME/") and of its crossed values. List
 // problems (empty items, repeats, bad seed ranges, the reserved keys below in [set]) are
 // core::Error(kUsage) naming the flag or file.
 #pragma once
@@ -39,10 +44,17 @@ struct SweepKey {
   std::vector<std::string> values;  // as typed; one value: fixed, several: crossed
 };
 
+// A named configuration of the sweep: its keys override [set] (and --set) for its runs.
+struct SweepVariant {
+  std::string name;
+  std::vector<std::pair<std::string, std::string>> keys;  // key, value (one value each)
+};
+
 struct SweepSpec {
   std::vector<std::string> algos, envs;
   std::vector<int64_t> seeds;
   std::vector<SweepKey> set;  // in the order given; a key set again replaces its values
+  std::vector<SweepVariant> variants;  // empty: one configuration, [set] alone
 
   // Adds `key` or replaces its values (the command line after the file).
   void SetKey(SweepKey key);

@@ -55,6 +55,7 @@ struct Args {
   int eval_episodes = 10;
   int64_t eval_frequency = 0;
   uint64_t seed = 1;
+  bool diagnostics = true;
   double budget_hours = std::nan("");
   bench::MeasureOptions measure;
   bool json = false;
@@ -95,6 +96,8 @@ void AddTrain(CLI::App* cmd, Args& a, bool lists) {
   cmd->add_option("--eval-frequency", a.eval_frequency,
                   "env steps between evaluations (train; 0: start and end only)");
   cmd->add_option("--seed", a.seed, "seed (train)");
+  cmd->add_flag("!--no-diagnostics", a.diagnostics,
+                "train without the exploration diagnostics (train; their cost is the difference)");
 }
 
 template <typename T>
@@ -139,6 +142,7 @@ bench::TrainRequest TrainRequestFor(const Args& a) {
   r.eval_episodes = a.eval_episodes;
   r.eval_frequency = a.eval_frequency;
   r.seed = a.seed;
+  r.diagnostics = a.diagnostics;
   return r;
 }
 

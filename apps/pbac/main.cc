@@ -223,6 +223,13 @@ int Main(int argc, char** argv) {
   report_cmd->add_option("--score-range", report.score_ranges,
                          "TASK=LO:HI: normalisation of final returns across tasks");
   report_cmd->add_flag("!--no-figures", report.figures, "write no PNG figures");
+  report_cmd->add_option("--heatmap-step", report.heatmap_steps,
+                         "env step of a coverage heat map (repeatable; default: the last "
+                         "evaluation)")
+      ->check(CLI::NonNegativeNumber);
+  report_cmd->add_flag("--copy-runs", report.copy_runs,
+                       "copy each run's small files (config.json, eval.csv, summary.json, "
+                       "diagnostics.jsonl) into OUT/runs/, so OUT alone regenerates the report");
 
   app::EvalArgs eval;
   CLI::App* eval_cmd =

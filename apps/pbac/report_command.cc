@@ -55,6 +55,7 @@ int RunReportCommand(const ReportArgs& args) {
     if (!(hi > lo)) core::Fail(core::ErrorKind::kUsage, "--score-range {}: expected LO < HI", r);
     options.score_ranges[task] = {lo, hi};
   }
+  options.heatmap_steps = args.heatmap_steps;
   core::RequireOutputFolder("--out", args.out);
   std::vector<fs::path> roots(args.inputs.begin(), args.inputs.end());
   const std::vector<fs::path> dirs = report::FindRunFolders(roots);
@@ -73,6 +74,15 @@ int RunReportCommand(const ReportArgs& args) {
                  "in the report\n", r["unfinished"].size());
   }
   report::WriteReport(r, args.out, args.figures);
+  if (args.copy_runs) {
+    for (const report::RunData& run : runs) {
+      const fs::path dest = fs::path(args.out) / "runs" / run.env / run.algo /
+                            fmt::format("seed_{:03d}", run.seed) / run.dir.filename();
+      if (fs::weakly_canonical(dest) != fs::weakly_canonical(run.dir)) {
+        report::CopyRunSummaryFiles(run.dir, dest);
+      }
+    }
+  }
   std::printf("pbac report: %zu runs in %zu groups on %zu task(s) -> %s\n", runs.size() - r["unfinished"].size(),
               r["groups"].size(), r["tasks"].size(), (fs::path(args.out) / "report.md").string().c_str());
   return 0;

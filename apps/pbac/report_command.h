@@ -16,6 +16,8 @@ struct ReportArgs {
   std::vector<std::string> thresholds;    // TASK=VALUE
   std::vector<std::string> score_ranges;  // TASK=LO:HI
   bool figures = true;
+  std::vector<double> heatmap_steps;
+  bool copy_runs = false;
 };
 
 int RunReportCommand(const ReportArgs& args);

@@ -77,7 +77,50 @@ np.testing.assert_allclose(c["probability_of_improvement"]["value"], u, rtol=1e-
 assert report["bootstrap"]["reps"] == 2000
 rows = list(csv.DictReader(open(os.path.join(out, "report.csv"))))
 assert [r["label"] for r in rows] == ["sac", "td3"], rows
+
+# The exploration diagnostics, recomputed from every run's diagnostics.jsonl.
+for algo in ("sac", "td3"):
+    lines = []
+    for seed in (1, 2, 3):
+        (d,) = glob.glob(os.path.join(runs, "pendulum", algo, f"seed_{seed:03d}", "*"))
+        with open(os.path.join(d, "diagnostics.jsonl")) as f:
+            lines.append([json.loads(l) for l in f])
+    schema = lines[0][0]["schema"]["coverage"]
+    g = groups[algo]["diagnostics"]
+    assert g["steps"] == [e["step"] for e in lines[0][1:]], g["steps"]
+    num = lambda v: float("nan") if isinstance(v, str) else float(v)
+    for name in ("coverage_cells", "critic_std_probe", "rewarded_episode_share"):
+        per_step = np.array([[num(e[name]) for e in run[1:]] for run in lines])
+        want = [np.nanmean(c) if np.isfinite(c).any() else None for c in per_step.T]
+        got = g["series"][name]["mean"]
+        for w, v in zip(want, got):
+            assert (w is None and v is None) or abs(w - v) <= 1e-9 * (1 + abs(w)), (name, want, got)
+    firsts = [next((e["step"] for e in run[1:] if e["rewarded_episodes"] > 0), None) for run in lines]
+    assert g["first_rewarded_step"] == firsts, (g["first_rewarded_step"], firsts)
+    n = schema["cells_per_axis"]
+    grid = np.zeros(n * n, dtype=np.int64)
+    for run in lines:
+        for x, y, visits in run[-1]["cells"]:
+            grid[y * n + x] += visits
+    (hm,) = g["coverage"]["heatmaps"]
+    assert hm["step"] == lines[0][-1]["step"] and hm["grid"] == grid.tolist(), hm["step"]
+    # every training step of every seed is in a cell: 800 steps x 3 seeds
+    assert grid.sum() == 3 * 800, grid.sum()
+assert png_size(os.path.join(out, "diagnostics_pendulum.png")) == (2200, 650)
+assert png_size(os.path.join(out, "coverage_pendulum_800.png")) == (2 * 520 + 80, 560)
 PY
+grep -q "### Exploration diagnostics" "$tmp/r/report.md" || fail "report.md has no diagnostics section"
+# --copy-runs: the output folder alone regenerates the same tables.
+"$pbac" report "$tmp/runs" --out "$tmp/c" --baseline sac --reps 2000 --copy-runs --no-figures >/dev/null 2>&1 || fail "report --copy-runs"
+[ "$(find "$tmp/c/runs" -type f | wc -l)" = 24 ] || fail "--copy-runs: expected 4 files x 6 runs: $(find "$tmp/c/runs" -type f)"
+find "$tmp/c/runs" -name '*.pbac' -o -name metrics.jsonl | grep -q . && fail "--copy-runs copied more than the small files"
+"$pbac" report "$tmp/c/runs" --out "$tmp/c2" --baseline sac --reps 2000 --no-figures >/dev/null 2>&1 || fail "report of the copies"
+"$python" -c "
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+for g in a['groups'] + b['groups']: g.pop('run_dirs')
+assert a['groups'] == b['groups'] and a['comparisons'] == b['comparisons']
+" "$tmp/c/report.json" "$tmp/c2/report.json" || fail "the copied runs give another report"
 grep -q "| sac > td3 | paired t | 3 |" "$tmp/r/report.md" || fail "report.md has no comparison row: $(cat "$tmp/r/report.md")"
 grep -q "2000 resamples" "$tmp/r/report.md" || fail "report.md does not print the resample count"
 # The same seed gives the same report.
@@ -114,6 +157,15 @@ cp -r "$tmp/runs" "$tmp/nan"
 f=$(ls "$tmp"/nan/pendulum/td3/seed_001/*/eval.csv)
 sed -i '3s/,[^,]*,\([^,]*\)$/,nan,\1/' "$f"
 expect 5 "the return is nan: the run diverged" "$tmp/nan" --out "$tmp/x"
+
+# A damaged diagnostics.jsonl is refused naming its line.
+cp -r "$tmp/runs" "$tmp/baddiag"
+f=$(ls "$tmp"/baddiag/pendulum/sac/seed_001/*/diagnostics.jsonl)
+sed -i '3s/"cells":\[\[[0-9]*,/"cells":[[99,/' "$f"
+expect 3 "diagnostics.jsonl:3: cell \[99," "$tmp/baddiag" --out "$tmp/x"
+f=$(ls "$tmp"/baddiag/pendulum/sac/seed_001/*/diagnostics.jsonl)
+sed -i '3s/.*/{"step": 1}/' "$f"
+expect 3 "diagnostics.jsonl:3: no \"critic_std_probe\"" "$tmp/baddiag" --out "$tmp/x"
 
 # Finished and unfinished runs: the unfinished one is listed, never silently dropped.
 cp -r "$tmp/runs" "$tmp/mixed"

@@ -8,3 +8,9 @@ set_tests_properties(run_sweep_test PROPERTIES LABELS run TIMEOUT 600)
 add_test(NAME run_slurm_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh $<TARGET_FILE:pbac>)
 set_tests_properties(run_slurm_test PROPERTIES LABELS run TIMEOUT 600 RUN_SERIAL TRUE)
+# Every experiments/*.toml expands with --dry-run to the runs its grid holds (nothing runs).
+find_program(PBAC_EXPERIMENTS_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+add_test(NAME run_experiments_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/experiments_test.sh ${PROJECT_SOURCE_DIR}
+                 $<TARGET_FILE:pbac> ${PBAC_EXPERIMENTS_PYTHON})
+set_tests_properties(run_experiments_test PROPERTIES LABELS run TIMEOUT 300)

@@ -183,6 +183,60 @@ TEST(ExpandSweep, SeedMajorOrderCrossedKeysInIdsAndResolvedConfigs) {
   EXPECT_EQ(back.ToJson(), r.ToJson());
 }
 
+// Variants run one at a time (not crossed with each other), each overriding [set] for its runs.
+TEST_F(TempDir, VariantsRunOneAtATimeAndOverrideSet) {
+  const fs::path file = Write("v.toml", R"(
+algos = ["pbac"]
+envs = ["pendulum"]
+seeds = "1-2"
+[set]
+"training.max_steps" = 500
+"training.warmup_steps" = 100
+"model.num_critics" = 4
+"model.critic_hidden_dim" = [16, 32]
+[variants.full]
+[variants.no_kl]
+"model.loss_kl_term" = false
+[variants.k2]
+model.num_critics = 2
+)");
+  SweepSpec spec;
+  LoadSweepFile(file, spec);
+  ASSERT_EQ(spec.variants.size(), 3u);
+  const std::vector<SweepRun> runs = ExpandSweep(spec, 1);
+  ASSERT_EQ(runs.size(), 2u * 3u * 2u);  // seeds x variants x crossed widths
+  // Variants in name order (TOML tables are unordered), the crossed keys inside each.
+  EXPECT_EQ(runs[0].id, "pendulum/pbac/variant=full/model.critic_hidden_dim=16/seed_001");
+  EXPECT_EQ(runs[3].id, "pendulum/pbac/variant=k2/model.critic_hidden_dim=32/seed_001");
+  EXPECT_EQ(runs[4].id, "pendulum/pbac/variant=no_kl/model.critic_hidden_dim=16/seed_001");
+  EXPECT_EQ(runs[6].id, "pendulum/pbac/variant=full/model.critic_hidden_dim=16/seed_002");
+  EXPECT_EQ(runs[0].config["model"]["loss_kl_term"], true);
+  EXPECT_EQ(runs[0].config["model"]["num_critics"], 4);
+  EXPECT_EQ(runs[4].config["model"]["loss_kl_term"], false);
+  EXPECT_EQ(runs[4].config["model"]["num_critics"], 4);
+  EXPECT_EQ(runs[3].config["model"]["num_critics"], 2);  // the variant wins over [set]
+  EXPECT_EQ(runs[3].config["model"]["loss_kl_term"], true);
+  ASSERT_EQ(runs[4].crossed.size(), 2u);
+  EXPECT_EQ(runs[4].crossed[0], (std::pair<std::string, std::string>{"variant", "no_kl"}));
+  EXPECT_EQ(SweepRun::FromJson(runs[4].ToJson()).ToJson(), runs[4].ToJson());
+  EXPECT_EQ(spec.ToJson()["variants"]["no_kl"]["model.loss_kl_term"], "false");
+
+  const auto error = [&](const std::string& text) {
+    const fs::path f = Write("bad_variant.toml", "algos = [\"pbac\"]\nenvs = [\"pendulum\"]\nseeds = \"1\"\n" + text);
+    SweepSpec s;
+    return ErrorOf([&] {
+      LoadSweepFile(f, s);
+      ExpandSweep(s, 1);
+    });
+  };
+  EXPECT_TRUE(Contains(error("[variants.a]\n\"model.num_critics\" = [2, 3]\n"),
+                       "variants.a.model.num_critics: a variant fixes one value"));
+  EXPECT_TRUE(Contains(error("[set]\n\"model.num_critics\" = [2, 3]\n[variants.a]\n\"model.num_critics\" = 5\n"),
+                       "variant a fixes model.num_critics, which [set] crosses"));
+  EXPECT_TRUE(Contains(error("variants = 3\n"), "expected tables [variants.NAME]"));
+  EXPECT_TRUE(Contains(error("[variants.a]\n\"model.nope\" = 1\n"), "model.nope"));
+}
+
 TEST(ExpandSweep, EveryRunIsValidatedBeforeAnythingRuns) {
   SweepSpec spec = SmallSpec();
   spec.SetKey(ParseSetFlag("training.eval_episodes=5,0"));  // 0 is out of range
