@@ -245,7 +245,7 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
       if (!eval) return finish(true);
       L.evals.push_back(std::move(*eval));
       L.eval_pending = false;
-      if (s.diagnostics) {
+      if (s.diagnostics) {  // still timed as eval: they read the networks
         const DiagnosticsRecord d = s.diagnostics->Measure(
             pool, L.step, *s.agent, s.replay, s.agent->num_updates() > 0 ? &s.batch : nullptr);
         PhaseTimer::Switch(timer, kTrainPhaseLogging);

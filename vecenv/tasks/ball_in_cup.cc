@@ -102,8 +102,10 @@ std::shared_ptr<const Task> MakeBallInCup(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kStep1,
-                .coverage = {.x = {.label = "ball x (m)", .source = CoverageAxis::Source::kBodyPos, .index = ball, .component = 0, .min = -0.6, .max = 0.6},
-                             .y = {.label = "ball z (m)", .source = CoverageAxis::Source::kBodyPos, .index = ball, .component = 2, .min = 0, .max = 1.2}}};
+                .coverage = {.x = {.label = "ball x (m)", .source = CoverageAxis::Source::kBodyPos,
+                                    .index = ball, .component = 0, .min = -0.6, .max = 0.6},
+                             .y = {.label = "ball z (m)", .source = CoverageAxis::Source::kBodyPos,
+                                    .index = ball, .component = 2, .min = 0, .max = 1.2}}};
   return std::make_shared<BallInCup>(std::move(spec), std::move(model));
 }
 

@@ -93,8 +93,13 @@ std::shared_ptr<const Task> MakeCartpole(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kStep1,
-                .coverage = {.x = {.label = "cart position (m)", .source = CoverageAxis::Source::kQpos, .index = 0, .component = 0, .min = -1.8, .max = 1.8},
-                             .y = {.label = "pole angle from upright (rad)", .source = CoverageAxis::Source::kQposAngle, .index = 1, .component = 0, .offset = 0.0, .min = -std::numbers::pi, .max = std::numbers::pi}}};
+                .coverage = {.x = {.label = "cart position (m)",
+                                    .source = CoverageAxis::Source::kQpos, .index = 0,
+                                    .component = 0, .min = -1.8, .max = 1.8},
+                             .y = {.label = "pole angle from upright (rad)",
+                                    .source = CoverageAxis::Source::kQposAngle, .index = 1,
+                                    .component = 0, .offset = 0.0, .min = -std::numbers::pi,
+                                    .max = std::numbers::pi}}};
   return std::make_shared<Cartpole>(std::move(spec), std::move(model), sparse);
 }
 

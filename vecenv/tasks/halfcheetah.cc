@@ -78,8 +78,11 @@ std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos, .index = 0, .component = 0, .min = -10, .max = 90},
-                             .y = {.label = "torso height (m, from its start)", .source = CoverageAxis::Source::kQpos, .index = 1, .component = 0, .min = -1, .max = 1}}};
+                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
+                                    .index = 0, .component = 0, .min = -10, .max = 90},
+                             .y = {.label = "torso height (m, from its start)",
+                                    .source = CoverageAxis::Source::kQpos, .index = 1,
+                                    .component = 0, .min = -1, .max = 1}}};
   return std::make_shared<HalfCheetah>(std::move(spec), std::move(model), reward);
 }
 

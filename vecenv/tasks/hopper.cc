@@ -88,8 +88,11 @@ std::shared_ptr<const Task> MakeHopper(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos, .index = 0, .component = 0, .min = -2, .max = 18},
-                             .y = {.label = "torso height (m)", .source = CoverageAxis::Source::kQpos, .index = 1, .component = 0, .min = 0, .max = 2}}};
+                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
+                                    .index = 0, .component = 0, .min = -2, .max = 18},
+                             .y = {.label = "torso height (m)",
+                                    .source = CoverageAxis::Source::kQpos, .index = 1,
+                                    .component = 0, .min = 0, .max = 2}}};
   return std::make_shared<Hopper>(std::move(spec), std::move(model), reward);
 }
 

@@ -144,8 +144,10 @@ std::shared_ptr<const Task> MakeHumanoid(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kRnePostConstraint,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos, .index = 0, .component = 0, .min = -10, .max = 10},
-                             .y = {.label = "torso y (m)", .source = CoverageAxis::Source::kQpos, .index = 1, .component = 0, .min = -10, .max = 10}}};
+                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
+                                    .index = 0, .component = 0, .min = -10, .max = 10},
+                             .y = {.label = "torso y (m)", .source = CoverageAxis::Source::kQpos,
+                                    .index = 1, .component = 0, .min = -10, .max = 10}}};
   return std::make_shared<Humanoid>(std::move(spec), std::move(model), reward);
 }
 

@@ -121,9 +121,11 @@ std::shared_ptr<const Task> MakePendulum(const TaskRequest& request) {
                 .post_step = PostStep::kNone,
                 // Read by PendulumEnv::Project (no MuJoCo state: the sources are unused).
                 .coverage = {.x = {.label = "angle from upright (rad)",
-                                   .min = -std::numbers::pi, .max = std::numbers::pi},
+                                   .min = -std::numbers::pi,
+                                    .max = std::numbers::pi},
                              .y = {.label = "angular velocity (rad/s)",
-                                   .min = -kMaxSpeed, .max = kMaxSpeed}}};
+                                   .min = -kMaxSpeed,
+                                    .max = kMaxSpeed}}};
   return std::make_shared<Pendulum>(std::move(spec));
 }
 

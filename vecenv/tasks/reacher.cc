@@ -110,8 +110,12 @@ std::shared_ptr<const Task> MakeReacher(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kStep1,
-                .coverage = {.x = {.label = "fingertip x (m)", .source = CoverageAxis::Source::kGeomPos, .index = finger, .component = 0, .min = -0.3, .max = 0.3},
-                             .y = {.label = "fingertip y (m)", .source = CoverageAxis::Source::kGeomPos, .index = finger, .component = 1, .min = -0.3, .max = 0.3}}};
+                .coverage = {.x = {.label = "fingertip x (m)",
+                                    .source = CoverageAxis::Source::kGeomPos, .index = finger,
+                                    .component = 0, .min = -0.3, .max = 0.3},
+                             .y = {.label = "fingertip y (m)",
+                                    .source = CoverageAxis::Source::kGeomPos, .index = finger,
+                                    .component = 1, .min = -0.3, .max = 0.3}}};
   return std::make_shared<Reacher>(std::move(spec), std::move(model),
                                    hard ? kSmallTarget : kBigTarget);
 }
