@@ -51,10 +51,17 @@ std::map<std::string, Json> Flatten(const Json& config) {
 
 std::string ValueText(const Json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); }
 
-// Labels: the algorithm name, plus the keys in which its groups differ (when it has several).
+// Labels: the runs' logging.label when they have one, else the algorithm name plus the keys in
+// which its groups differ (when it has several).
 void LabelGroups(std::vector<Group>& groups) {
   std::map<std::string, std::vector<Group*>> by_algo;
-  for (Group& g : groups) by_algo[g.algo].push_back(&g);
+  for (Group& g : groups) {
+    if (!g.runs.front()->label.empty()) {
+      g.label = g.runs.front()->label;
+      continue;
+    }
+    by_algo[g.algo].push_back(&g);
+  }
   for (auto& [algo, list] : by_algo) {
     std::set<std::string> differing;
     const auto first = Flatten(list.front()->group_config);
@@ -194,6 +201,16 @@ Json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options)
     return std::tie(a.env, a.algo) < std::tie(b.env, b.algo);
   });
   LabelGroups(groups);
+  for (size_t i = 0; i < groups.size(); ++i) {
+    for (size_t j = i + 1; j < groups.size(); ++j) {
+      if (groups[i].env == groups[j].env && groups[i].label == groups[j].label) {
+        core::Fail(core::ErrorKind::kInputData,
+                   "two configurations on {} are both labelled \"{}\" (logging.label): e.g. {} "
+                   "and {}; give them distinct labels", groups[i].env, groups[i].label,
+                   groups[i].runs.front()->dir.string(), groups[j].runs.front()->dir.string());
+      }
+    }
+  }
   std::stable_sort(groups.begin(), groups.end(), [](const Group& a, const Group& b) {
     return std::tie(a.env, a.label) < std::tie(b.env, b.label);
   });
@@ -231,8 +248,12 @@ Json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options)
 
   // The baseline against every other group of its task.
   Json comparisons = Json::array();
+  // --baseline names a group label when one has it, else every group of that algorithm.
+  const bool baseline_is_label = std::any_of(groups.begin(), groups.end(), [&](const Group& g) {
+    return g.label == options.baseline;
+  });
   for (const Group& base : groups) {
-    if (base.algo != options.baseline && base.label != options.baseline) continue;
+    if (baseline_is_label ? base.label != options.baseline : base.algo != options.baseline) continue;
     for (const Group& other : groups) {
       if (&other == &base || other.env != base.env) continue;
       std::vector<double> fa, fb, aa, ab;

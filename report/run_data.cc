@@ -208,6 +208,10 @@ RunData ReadRun(const fs::path& dir) {
                  dir.string(), path_env, path_algo, seed_dir.filename().string(), r.env, r.algo, r.seed);
     }
   }
+  if (r.config.contains("logging") && r.config["logging"].is_object() &&
+      r.config["logging"].contains("label") && r.config["logging"]["label"].is_string()) {
+    r.label = r.config["logging"]["label"].get<std::string>();
+  }
   r.group_config = r.config;
   r.group_config["system"].erase("seed");
   r.group_config["system"].erase("threads");

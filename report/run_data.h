@@ -32,6 +32,7 @@ struct RunDiagnostics {
 struct RunData {
   std::filesystem::path dir;
   std::string env, algo;
+  std::string label;  // logging.label ("" when not set): the group's name in the report
   int64_t seed = 0;
   nlohmann::json config;  // config.json's resolved "config"
   // The configuration without what differs between seeds of one experiment (system.seed,

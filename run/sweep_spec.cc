@@ -355,7 +355,12 @@ std::vector<SweepRun> ExpandSweep(const SweepSpec& spec, int threads_per_run) {
               }
             }
             if (variant != nullptr) {
-              for (const auto& [key, value] : variant->keys) r.flags.push_back(fmt::format("--{}={}", key, value));
+              for (const auto& [key, value] : variant->keys) {
+                r.flags.push_back(fmt::format("--{}={}", key, value));
+              }
+              if (!variant_sets("logging.label")) {  // the report names the group after it
+                r.flags.push_back(fmt::format("--logging.label={}:{}", algo, variant->name));
+              }
             }
             std::string crossed_part;
             for (const std::string& part : id_parts) crossed_part += part + "/";

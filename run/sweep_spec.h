@@ -17,7 +17,8 @@
 //   [variants.full]                         # optional: named configurations, each run in turn
 //   [variants.no_kl]                        # (one at a time, unlike the crossed keys; in name
 //   "model.loss_kl_term" = false            # order): each table's keys (single values) override
-//                                           # [set] for the runs of that variant
+//                                           # [set] for the runs of that variant, labelled
+//                                           # ALGO:NAME in pbac report (logging.label)
 //
 // ExpandSweep resolves and validates every run's configuration with the same strict parser as
 // `pbac train` before anything runs, so a bad key or value stops the sweep at once (exit 2, naming

@@ -96,6 +96,9 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
       .Range(1, core::ThreadPool::MaxThreadCount());
   // logging
   s.AddString("logging.result_path", &run.result_path, "root folder of the run folders");
+  s.AddString("logging.label", &run.label,
+              "the run's name in pbac report's tables (empty: the algorithm, with the keys that "
+              "tell its configurations apart; sweep variants set ALGO:VARIANT)");
   s.AddInt("logging.log_every_updates", &run.log_every_updates,
            "updates between loss records in metrics.jsonl (0: none)")
       .Min(0);

@@ -42,6 +42,7 @@ struct RunConfig {
   int threads = 1;
   // logging
   std::string result_path = "runs";
+  std::string label;  // logging.label: the run's name in pbac report (empty: derived there)
   int64_t log_every_updates = 1000;
   bool progress = true;
   int64_t video_every = 0;  // env steps between evaluation videos in the run folder (0: none)

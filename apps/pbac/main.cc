@@ -213,7 +213,7 @@ int Main(int argc, char** argv) {
       "report", "Compare runs: tables (report.md/.json/.csv), statistics and PNG figures");
   report_cmd->add_option("dirs", report.inputs, "run or sweep folders (searched for run folders)")
       ->required();
-  report_cmd->add_option("--out", report.out, "output folder");
+  report_cmd->add_option("--out", report.out, "output folder (default reports/)");
   report_cmd->add_option("--baseline", report.baseline,
                          "algorithm (or group label) compared against every other");
   report_cmd->add_option("--reps", report.reps, "bootstrap resamples")->check(CLI::Range(100, 10'000'000));

@@ -9,7 +9,7 @@ namespace pbac::app {
 
 struct ReportArgs {
   std::vector<std::string> inputs;
-  std::string out = "report";
+  std::string out = "reports";  // not "report": that is the source folder of the report module
   std::string baseline = "pbac";
   int reps = 50'000;
   uint64_t seed = 1;

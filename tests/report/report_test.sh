@@ -158,6 +158,29 @@ f=$(ls "$tmp"/nan/pendulum/td3/seed_001/*/eval.csv)
 sed -i '3s/,[^,]*,\([^,]*\)$/,nan,\1/' "$f"
 expect 5 "the return is nan: the run diverged" "$tmp/nan" --out "$tmp/x"
 
+# logging.label names a group; two configurations with one label on a task are refused.
+cp -r "$tmp/runs" "$tmp/labelled"
+for f in "$tmp"/labelled/pendulum/td3/seed_*/*/config.json; do
+  "$python" -c "
+import json, sys
+j = json.load(open(sys.argv[1])); j['config']['logging']['label'] = sys.argv[2]
+json.dump(j, open(sys.argv[1], 'w'))" "$f" "td3:tuned"
+done
+"$pbac" report "$tmp/labelled" --out "$tmp/l" --baseline td3:tuned --reps 500 --no-figures >/dev/null 2>&1 || fail "labelled report"
+"$python" -c "
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert sorted(g['label'] for g in r['groups']) == ['sac', 'td3:tuned'], [g['label'] for g in r['groups']]
+(c,) = r['comparisons']; assert (c['baseline'], c['other']) == ('td3:tuned', 'sac'), c
+" "$tmp/l/report.json" || fail "logging.label does not name the group"
+for f in "$tmp"/labelled/pendulum/sac/seed_*/*/config.json; do
+  "$python" -c "
+import json, sys
+j = json.load(open(sys.argv[1])); j['config']['logging']['label'] = 'td3:tuned'
+json.dump(j, open(sys.argv[1], 'w'))" "$f"
+done
+expect 3 'two configurations on pendulum are both labelled "td3:tuned"' "$tmp/labelled" --out "$tmp/x"
+
 # A damaged diagnostics.jsonl is refused naming its line.
 cp -r "$tmp/runs" "$tmp/baddiag"
 f=$(ls "$tmp"/baddiag/pendulum/sac/seed_001/*/diagnostics.jsonl)

@@ -216,6 +216,7 @@ model.num_critics = 2
   EXPECT_EQ(runs[4].config["model"]["num_critics"], 4);
   EXPECT_EQ(runs[3].config["model"]["num_critics"], 2);  // the variant wins over [set]
   EXPECT_EQ(runs[3].config["model"]["loss_kl_term"], true);
+  EXPECT_EQ(runs[4].config["logging"]["label"], "pbac:no_kl");  // the report's group name
   ASSERT_EQ(runs[4].crossed.size(), 2u);
   EXPECT_EQ(runs[4].crossed[0], (std::pair<std::string, std::string>{"variant", "no_kl"}));
   EXPECT_EQ(SweepRun::FromJson(runs[4].ToJson()).ToJson(), runs[4].ToJson());
