@@ -1,12 +1,16 @@
 #include "bench/raw_physics.h"
 
 #include <algorithm>
+#include <array>
 #include <iterator>
 
 #include "core/error.h"
 
 namespace pbac::bench {
 namespace {
+
+// VecEnv's limit on act_dim (its constructor refuses more), so a clipped action fits the stack.
+constexpr int kMaxActDim = 64;
 
 const vecenv::MujocoTask& RequireMujocoTask(const vecenv::VecEnv& envs) {
   const auto* task = dynamic_cast<const vecenv::MujocoTask*>(envs.task().get());
@@ -23,8 +27,7 @@ const vecenv::MujocoTask& RequireMujocoTask(const vecenv::VecEnv& envs) {
 RawPhysicsLoop::RawPhysicsLoop(vecenv::VecEnv& envs)
     : envs_(envs),
       task_(RequireMujocoTask(envs)),
-      act_dim_(envs.spec().act_dim),
-      action_scale_(envs.spec().action_scale) {
+      act_dim_(envs.spec().act_dim) {
   for (int i = 0; i < envs.num_envs(); ++i) {
     raw_.push_back(vecenv::MakeData(task_.model()));
     CopyState(i);
@@ -45,6 +48,9 @@ void RawPhysicsLoop::CopyState(int i) {
   std::copy_n(from.act, m.na, to->act);
   std::copy_n(from.ctrl, m.nu, to->ctrl);
   std::copy_n(from.qacc_warmstart, m.nv, to->qacc_warmstart);
+  std::copy_n(from.userdata, m.nuserdata, to->userdata);
+  std::copy_n(from.mocap_pos, 3 * m.nmocap, to->mocap_pos);
+  std::copy_n(from.mocap_quat, 4 * m.nmocap, to->mocap_quat);
   std::fill(std::begin(to->warning), std::end(to->warning), mjWarningStat{});
   if (task_.first_substep_is_step2()) {
     mj_forward(&m, to);
@@ -63,7 +69,9 @@ void RawPhysicsLoop::Step(core::ThreadPool& pool, const float* actions) {
     for (int64_t i = begin; i < end; ++i) {
       mjData* d = raw_[i].get();
       const float* a = &actions[i * act_dim_];
-      for (int j = 0; j < act_dim_; ++j) d->ctrl[j] = action_scale_ * std::clamp(a[j], -1.0f, 1.0f);
+      std::array<float, kMaxActDim> clipped;
+      for (int j = 0; j < act_dim_; ++j) clipped[j] = std::clamp(a[j], -1.0f, 1.0f);
+      task_.ApplyAction(d, clipped.data());
       (void)task_.AdvancePhysics(d);  // a fault only ends the loop early, as in the env step
     }
   });

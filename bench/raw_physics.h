@@ -1,7 +1,8 @@
 // The raw physics loop a VecEnv step is measured against: one spare mjData per env that mirrors
-// the VecEnv's env, stepped with the task's own control mapping (ctrl = action_scale x the action
-// clipped to [-1, 1]) and exactly MujocoTask::AdvancePhysics (mj_step x frame_skip, then the
-// PostStep call), split over the same pool with the VecEnv's chunking. No observation, reward,
+// the VecEnv's env, stepped with the task's own action mapping (MujocoTask::ApplyAction on the
+// action clipped to [-1, 1]; for most tasks ctrl = action_scale x that action) and exactly
+// MujocoTask::AdvancePhysics (mj_step x frame_skip, then the PostStep call), split over the
+// same pool with the VecEnv's chunking. No observation, reward,
 // autoreset or checks: 1.0 / ratio is what the engine adds on top of MuJoCo.
 // Used by pbac_micro_bench and `pbac-bench env`.
 //
@@ -53,7 +54,6 @@ class RawPhysicsLoop {
   vecenv::VecEnv& envs_;
   const vecenv::MujocoTask& task_;
   int act_dim_;
-  double action_scale_;
   std::vector<vecenv::DataPtr> raw_;
 };
 

@@ -35,6 +35,8 @@ enum class StreamPurpose : uint32_t {
   kMemberDraw = 13,     // members drawn per update; index 0: REDQ's target subset, 1: DRND's
                         // predictor target
   kReportBootstrap = 14,  // pbac report's resamples; index = the interval's number in the report
+  kMetaWorldLayout = 15,  // a Meta-World task's goal-hidden layout, drawn once per run seed;
+                          // index = the task's number (metaworld-reach: 0)
   kTest = 1000,         // tests only
 };
 

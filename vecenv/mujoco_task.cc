@@ -17,8 +17,9 @@ namespace pbac::vecenv {
 namespace {
 
 // The mjData fields a checkpoint keeps, in order: the inputs of one mj_step (time, qpos, qvel,
-// act, ctrl, qacc_warmstart, userdata), or the end state a rebuild is checked against (time,
-// qpos, qvel, act, qacc_warmstart).
+// act, ctrl, qacc_warmstart, userdata, mocap_pos, mocap_quat), or the end state a rebuild is
+// checked against (time, qpos, qvel, act, qacc_warmstart). The mocap fields come last, so a
+// model without mocap bodies keeps exactly the record it kept before they were added.
 enum class Fields { kStepInputs, kEndState };
 
 template <typename Data, typename F>
@@ -29,12 +30,17 @@ void ForEachField(const mjModel& m, Data* d, Fields which, F&& f) {
   f(d->act, m.na);
   if (which == Fields::kStepInputs) f(d->ctrl, m.nu);
   f(d->qacc_warmstart, m.nv);
-  if (which == Fields::kStepInputs) f(d->userdata, m.nuserdata);
+  if (which == Fields::kStepInputs) {
+    f(d->userdata, m.nuserdata);
+    f(d->mocap_pos, 3 * m.nmocap);
+    f(d->mocap_quat, 4 * m.nmocap);
+  }
 }
 
 // The number of values ForEachField visits.
 int FieldsSize(const mjModel& m, Fields which) {
-  return 1 + m.nq + 2 * m.nv + m.na + (which == Fields::kStepInputs ? m.nu + m.nuserdata : 0);
+  return 1 + m.nq + 2 * m.nv + m.na +
+         (which == Fields::kStepInputs ? m.nu + m.nuserdata + 7 * m.nmocap : 0);
 }
 
 void Gather(const mjModel& m, const mjData* d, Fields which, double* out) {
@@ -62,10 +68,12 @@ std::vector<int> StepInputOffsets(const mjModel& m, const mjData& probe) {
 
 }  // namespace
 
-MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model) : Task(std::move(spec)), model_(std::move(model)) {
+MujocoTask::MujocoTask(TaskSpec spec, ModelPtr model, ActionMapping action_mapping)
+    : Task(std::move(spec)), model_(std::move(model)), action_mapping_(action_mapping) {
   PBAC_CHECK(model_ != nullptr, "task {} has no model", this->spec().id);
-  PBAC_CHECK(this->spec().act_dim == model_->nu, "task {}: act_dim {} but model nu {}",
-             this->spec().id, this->spec().act_dim, model_->nu);
+  PBAC_CHECK(action_mapping_ == ActionMapping::kTask || this->spec().act_dim == model_->nu,
+             "task {}: act_dim {} but model nu {}", this->spec().id, this->spec().act_dim,
+             model_->nu);
   // dm_control takes this path for every integrator but RK4; it is kept to Euler, the one the
   // built-in models use and the tests check bit for bit (RK4 needs the whole mj_step).
   first_substep_is_step2_ =
@@ -112,7 +120,8 @@ bool MujocoTask::AdvancePhysics(mjData* d, double* last_substep_inputs) const no
     if (PhysicsFaultWarnings(*d) != 0) [[unlikely]] return false;
   }
   RunPostStep(d);
-  // The PostStep can find a fault too: mj_step1 checks the integrated qpos and qvel.
+  // The PostStep can find a fault too: mj_step1 checks the integrated qpos and qvel, and the
+  // collision pass of mj_step1 or mj_forward can overflow the contact capacity.
   return PhysicsFaultWarnings(*d) == 0;
 }
 
@@ -121,6 +130,10 @@ void MujocoTask::RunPostStep(mjData* d) const noexcept {
     case PostStep::kNone: break;
     case PostStep::kRnePostConstraint: mj_rnePostConstraint(model_.get(), d); break;
     case PostStep::kStep1: mj_step1(model_.get(), d); break;
+    case PostStep::kRnePostConstraintForward:
+      mj_rnePostConstraint(model_.get(), d);
+      mj_forward(model_.get(), d);
+      break;
   }
 }
 
@@ -160,8 +173,7 @@ void MujocoEnvInstance::Reset(core::RngStream& rng, float* obs) noexcept {
 
 StepOutcome MujocoEnvInstance::Step(const float* action, float* obs) noexcept {
   mjData* d = data_.get();
-  const double scale = task_.spec().action_scale;
-  for (int i = 0; i < task_.spec().act_dim; ++i) d->ctrl[i] = scale * action[i];
+  task_.ApplyAction(d, action);
   const PreStep pre = task_.BeforeStep(d);
   // Written only when it changes: while an env keeps stepping, this object is then only read,
   // and its cache line is not dirtied on whichever thread steps the env (see VecEnv::Slot).

@@ -8,6 +8,9 @@
 // The base class does the rest of a step, identically for every task:
 //   ctrl = action_scale * action; mj_step x frame_skip, then the spec's PostStep, with the warning
 //   counters checked after each call (a silent MuJoCo reset ends the step as a physics fault).
+// A task whose action is not one control per actuator (Meta-World's arm: a mocap displacement and
+// a gripper command) is constructed with ActionMapping::kTask and writes the step's inputs from
+// the action itself in ApplyTaskAction, before the physics.
 // dm_control tasks (PostStep kStep1) step as dm_control's legacy step does: with the Euler
 // integrator the first substep is mj_step2 alone, because the position and velocity
 // stages of the current state are already computed (by the previous step's mj_step1, or by the
@@ -19,13 +22,16 @@
 // xpos/xipos, which mj_step leaves at the kinematics of its last substep's start). So the
 // instance keeps how its data came about: after a Reset, the reset stream state before it,
 // replayed with Reset; after a Step, the step inputs (time, qpos, qvel, act, ctrl,
-// qacc_warmstart, userdata) that rebuild it:
-// - PostStep kNone, kRnePostConstraint: those of the last substep, gathered during every step and
-//   replayed with mj_step + PostStep on load (the derived fields belong to that substep's start);
+// qacc_warmstart, userdata, mocap_pos, mocap_quat) that rebuild it:
+// - PostStep kNone, kRnePostConstraint, kRnePostConstraintForward: those of the last substep,
+//   gathered during every step and replayed with mj_step + PostStep on load (the derived fields
+//   belong to that substep's start, or to the final state after the PostStep's mj_forward);
 // - PostStep kStep1: those of the current state, gathered at save time and followed by mj_step1
 //   on load (mj_step1 recomputed every derived field the next step or the task reads from the
 //   current state, so nothing is kept per step).
-// Per-env task state must therefore live in those fields (reacher's target is in userdata).
+// Per-env task state must therefore live in those fields (reacher's target is in userdata,
+// Meta-World's hand target in mocap_pos). Models without mocap bodies add no values for them, so
+// their records are the same size as before mocap bodies were kept.
 #pragma once
 
 #include <cstdint>
@@ -45,29 +51,48 @@ struct PreStep {
   double x = 0.0;
 };
 
+// How an env step turns the agent's action into the inputs of the physics.
+enum class ActionMapping {
+  kCtrl,  // ctrl[i] = action_scale * action[i], one action value per actuator (act_dim == nu)
+  kTask,  // the task's ApplyTaskAction writes whatever the step needs (act_dim is the task's)
+};
+
 class MujocoTask : public Task {
  public:
-  MujocoTask(TaskSpec spec, ModelPtr model);
+  MujocoTask(TaskSpec spec, ModelPtr model, ActionMapping action_mapping = ActionMapping::kCtrl);
 
   const mjModel& model() const { return *model_; }
   std::unique_ptr<EnvInstance> MakeInstance() const final;
   // One mjData (its struct, main buffer and stack) and the instance's own copy of the inputs.
   int64_t InstanceBytes() const final { return instance_bytes_; }
 
+  // Writes the inputs of one env step from `action` (act_dim values, already clipped to [-1, 1])
+  // into d, as this task's env step does before AdvancePhysics: ctrl = action_scale * action for
+  // ActionMapping::kCtrl, ApplyTaskAction for kTask. Used by the env step and by benchmarks.
+  void ApplyAction(mjData* d, const float* action) const noexcept {
+    if (action_mapping_ == ActionMapping::kTask) {
+      ApplyTaskAction(d, action);
+      return;
+    }
+    const double scale = spec().action_scale;
+    for (int i = 0; i < spec().act_dim; ++i) d->ctrl[i] = scale * action[i];
+  }
+
   // The raw physics of one env step, exactly as this task runs it: mj_step x frame_skip (the first
   // one mj_step2 for dm_control's Euler models, see above), then the PostStep call. False on a
   // physics fault (PhysicsFaultWarnings; the loop stops there). Used by the
   // env step below, and by benchmarks as the baseline that engine overhead is measured against.
   // With last_substep_inputs (as many values as the inputs of one mj_step: time, qpos, qvel,
-  // act, ctrl, qacc_warmstart, userdata), those of the last mj_step are copied there first (for
-  // checkpoints).
+  // act, ctrl, qacc_warmstart, userdata, mocap_pos, mocap_quat), those of the last mj_step are
+  // copied there first (for checkpoints).
   bool AdvancePhysics(mjData* d, double* last_substep_inputs = nullptr) const noexcept;
   void RunPostStep(mjData* d) const noexcept;
   // True when AdvancePhysics starts with mj_step2: it then needs the position and velocity
   // stages of the current state computed (see the file comment).
   bool first_substep_is_step2() const { return first_substep_is_step2_; }
   // True when a checkpoint rebuilds a stepped env by replaying its last substep (PostStep kNone,
-  // kRnePostConstraint), false when from its current state (kStep1; see the file comment).
+  // kRnePostConstraint, kRnePostConstraintForward), false when from its current state (kStep1;
+  // see the file comment).
   bool replays_last_substep() const { return spec().post_step != PostStep::kStep1; }
   // The inputs of one mj_step into `out` (as many values as the file comment lists, in that
   // order): one indexed load each (a copy call per field cost 1.4 % of reacher's env step).
@@ -79,8 +104,15 @@ class MujocoTask : public Task {
   virtual StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
                                 float* obs) const noexcept = 0;
 
+ protected:
+  // ActionMapping::kTask only: writes the step's inputs (ctrl, mocap_pos/quat, per-env state in
+  // userdata) from the clipped action, before BeforeStep and the physics. Whatever it writes
+  // must be one of the step inputs a checkpoint keeps (see the file comment).
+  virtual void ApplyTaskAction(mjData* /*d*/, const float* /*action*/) const noexcept {}
+
  private:
   ModelPtr model_;
+  ActionMapping action_mapping_;
   bool first_substep_is_step2_ = false;
   int64_t instance_bytes_ = 0;
   std::vector<int> step_input_offsets_;  // the inputs after time, as offsets into d->buffer

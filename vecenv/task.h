@@ -30,6 +30,12 @@ enum class PostStep {
   kNone,                // Gymnasium tasks whose observation and reward use no contact forces
   kRnePostConstraint,   // Gymnasium tasks that read cfrc_ext (Ant, Humanoid)
   kStep1,               // dm_control tasks: mj_step1 so kinematics match the final state
+  // Meta-World v2: Gymnasium's do_simulation ends with mj_rnePostConstraint, then Meta-World's
+  // step calls mj_forward before it observes (added to v2 in 2024-04), so that the observation
+  // and success read the final state's kinematics. The forward is not only a read: MuJoCo 2.2.2's
+  // mj_forward rewrites qacc_warmstart, which the next step's solver starts from, so dropping it
+  // would change the trajectory.
+  kRnePostConstraintForward,
 };
 
 // One axis of a task's state-space coverage projection (the exploration diagnostics of

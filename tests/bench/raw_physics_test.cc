@@ -49,7 +49,9 @@ int64_t RunMirrored(const std::string& task_id, int num_envs, int threads, int i
                         SameDoubles(ours.qvel, mirror.qvel, m.nv) &&
                         SameDoubles(ours.act, mirror.act, m.na) &&
                         SameDoubles(ours.ctrl, mirror.ctrl, m.nu) &&
-                        SameDoubles(ours.qacc_warmstart, mirror.qacc_warmstart, m.nv);
+                        SameDoubles(ours.qacc_warmstart, mirror.qacc_warmstart, m.nv) &&
+                        SameDoubles(ours.mocap_pos, mirror.mocap_pos, 3 * m.nmocap) &&
+                        SameDoubles(ours.mocap_quat, mirror.mocap_quat, 4 * m.nmocap);
       if (!same) {
         ADD_FAILURE() << task_id << ": env " << i << " differs from its raw mirror after iteration "
                       << it;
@@ -75,6 +77,12 @@ TEST(RawPhysicsLoop, MirrorsEveryEnvAcrossTimeLimits) {
   // mj_step substeps), reacher with Euler (a first mj_step2 substep).
   EXPECT_EQ(RunMirrored("cartpole-swingup", 4, 2, 1001), 4);
   EXPECT_EQ(RunMirrored("reacher-hard", 3, 2, 1001), 3);
+}
+
+TEST(RawPhysicsLoop, MirrorsTheTasksOwnActionMapping) {
+  // Meta-World's action moves a mocap target and drives two gripper servos (act_dim 4, nu 2);
+  // its episodes end at the 500-step limit.
+  EXPECT_EQ(RunMirrored("metaworld-reach", 3, 2, 501), 3);
 }
 
 TEST(RawPhysicsLoop, RefusesAnAnalyticTask) {

@@ -76,6 +76,11 @@ TEST(CoverageProjection, EveryTaskProjectsItsResetState) {
       EXPECT_NEAR(xy[0], obs[2], 1e-6);  // the ball's x joint is its world x
       EXPECT_GE(xy[1], 0.4 - 1e-6);      // reset draws the ball's world z in [0.4, 0.7]
       EXPECT_LE(xy[1], 0.7 + 1e-6);
+    } else if (id.starts_with("metaworld")) {
+      EXPECT_EQ(xy[0], obs[0]);  // the hand's x and y, the observation's first values
+      EXPECT_EQ(xy[1], obs[1]);
+      EXPECT_NEAR(xy[0], 0.0, 0.01);  // the reset brings the hand to (0, 0.6, 0.2)
+      EXPECT_NEAR(xy[1], 0.6, 0.01);
     } else if (id == "pendulum") {
       EXPECT_NEAR(std::cos(xy[0]), obs[0], 1e-6);
       EXPECT_NEAR(std::sin(xy[0]), obs[1], 1e-6);

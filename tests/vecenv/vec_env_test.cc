@@ -103,7 +103,9 @@ bool DerivedFieldsEqual(const mjModel& m, const mjData& a, const mjData& b) {
   return a.time == b.time && a.ncon == b.ncon && a.nefc == b.nefc && same(a.qpos, b.qpos, m.nq) &&
          same(a.qvel, b.qvel, m.nv) && same(a.ctrl, b.ctrl, m.nu) &&
          same(a.qacc_warmstart, b.qacc_warmstart, m.nv) &&
-         same(a.userdata, b.userdata, m.nuserdata) && same(a.xpos, b.xpos, 3 * m.nbody) &&
+         same(a.userdata, b.userdata, m.nuserdata) &&
+         same(a.mocap_pos, b.mocap_pos, 3 * m.nmocap) &&
+         same(a.mocap_quat, b.mocap_quat, 4 * m.nmocap) && same(a.xpos, b.xpos, 3 * m.nbody) &&
          same(a.xmat, b.xmat, 9 * m.nbody) && same(a.xipos, b.xipos, 3 * m.nbody) &&
          same(a.geom_xpos, b.geom_xpos, 3 * m.ngeom) &&
          same(a.site_xpos, b.site_xpos, 3 * m.nsite) &&
@@ -575,7 +577,7 @@ TEST(VecEnv, RejectsBadConfigAndBuffers) {
 
 TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
   const auto ids = TaskIds();
-  EXPECT_EQ(ids.size(), 19u);
+  EXPECT_EQ(ids.size(), 20u);
   for (const auto& id : ids) {
     auto task = MakeTask(id);
     EXPECT_EQ(task->spec().id, id);
