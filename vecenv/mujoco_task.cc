@@ -18,8 +18,8 @@ namespace {
 
 // The mjData fields a checkpoint keeps, in order: the inputs of one mj_step (time, qpos, qvel,
 // act, ctrl, qacc_warmstart, userdata, mocap_pos, mocap_quat), or the end state a rebuild is
-// checked against (time, qpos, qvel, act, qacc_warmstart). The mocap fields come last, so a
-// model without mocap bodies keeps exactly the record it kept before they were added.
+// checked against (time, qpos, qvel, act, qacc_warmstart). The mocap fields come last and are
+// empty for a model without mocap bodies, whose record therefore does not change with them.
 enum class Fields { kStepInputs, kEndState };
 
 template <typename Data, typename F>

@@ -30,8 +30,8 @@
 //   on load (mj_step1 recomputed every derived field the next step or the task reads from the
 //   current state, so nothing is kept per step).
 // Per-env task state must therefore live in those fields (reacher's target is in userdata,
-// Meta-World's hand target in mocap_pos). Models without mocap bodies add no values for them, so
-// their records are the same size as before mocap bodies were kept.
+// Meta-World's hand target in mocap_pos). A model without mocap bodies has no mocap values, so
+// its record does not change with them (checkpoints written before they were kept still load).
 #pragma once
 
 #include <cstdint>
