@@ -76,6 +76,10 @@ struct TaskSpec {
   int max_episode_steps = 1000;  // truncation limit, applied by VecEnv
   PostStep post_step = PostStep::kNone;
   CoverageProjection coverage;   // see CoverageProjection; optional
+  // A step whose reward exceeds this was paid (the exploration diagnostics' rewarded episodes):
+  // 0 for the 0/1 and gated sparse rewards, -1 for Meta-World's success - 1, where a success
+  // step has reward 0.
+  double rewarded_above = 0.0;
 
   double dt() const { return timestep * frame_skip; }  // seconds per env step
 };

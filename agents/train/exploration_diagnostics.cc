@@ -21,6 +21,7 @@ ExplorationDiagnostics::ExplorationDiagnostics(const vecenv::TaskSpec& spec, int
       obs_dim_(spec.obs_dim),
       act_dim_(spec.act_dim),
       probe_rows_(probe_rows),
+      rewarded_above_(static_cast<float>(spec.rewarded_above)),
       episode_rewarded_(num_envs, 0) {
   if (projection_.defined()) {
     projection_xy_.assign(static_cast<size_t>(num_envs) * 2, 0.0f);
@@ -48,7 +49,7 @@ void ExplorationDiagnostics::OnStep(std::span<const float> reward,
                   Cell(projection_.x, x)];
       }
     }
-    if (reward[i] > 0.0f) episode_rewarded_[i] = 1;
+    if (reward[i] > rewarded_above_) episode_rewarded_[i] = 1;
     if (terminated[i] || truncated[i]) {
       ++counts_.episodes;
       counts_.rewarded_episodes += episode_rewarded_[i];

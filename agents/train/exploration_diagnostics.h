@@ -6,10 +6,11 @@
 //   head_std_probe    the actor heads' disagreement on the probe observations (NaN with one
 //                     head, or before the probe exists);
 //   episodes, rewarded_episodes
-//                     ended training episodes, and those with at least one step of reward > 0
-//                     (for the sparse tasks, reward > 0 exactly when the sparse reward is paid:
-//                     DMC's 0/1 rewards, and the delay variants' gated velocity, whose only
-//                     other term is a non-positive control cost);
+//                     ended training episodes, and those with at least one step of reward >
+//                     TaskSpec::rewarded_above (0, or -1 for Meta-World's success - 1; for the
+//                     sparse tasks that is exactly when the sparse reward is paid: DMC's 0/1
+//                     rewards, the delay variants' gated velocity, whose only other term is a
+//                     non-positive control cost, and Meta-World's success steps);
 //   coverage          visits of every training env step to the cells of a kCoverageCells x
 //                     kCoverageCells grid over the task's 2-D projection (TaskSpec::coverage;
 //                     values outside the ranges count in the edge cells), and how many cells
@@ -73,6 +74,7 @@ class ExplorationDiagnostics {
 
   vecenv::CoverageProjection projection_;
   int num_envs_, obs_dim_, act_dim_, probe_rows_;
+  float rewarded_above_;  // TaskSpec::rewarded_above, compared with the float rewards
   std::vector<float> projection_xy_;          // num_envs x 2
   std::vector<int64_t> visits_;               // kCoverageCells² (empty without a projection)
   std::vector<uint8_t> episode_rewarded_;     // per env: the current episode was paid

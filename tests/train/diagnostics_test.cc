@@ -184,6 +184,24 @@ TEST(EnsembleSpread, MatchesTheMembersOutputs) {
 
 // A pendulum-shaped run of two envs, stepped by hand: the cells, the edge clamp, a fault's NaN,
 // the rewarded episodes, the probe, and the checkpoint round trip.
+// Meta-World's success - 1: a step of reward 0 is a success, so an episode with one is rewarded;
+// an episode of -1 throughout is not.
+TEST(ExplorationDiagnostics, SuccessMinusOneRewardsCountSuccessEpisodes) {
+  const vecenv::TaskSpec spec = vecenv::MakeTask("metaworld-reach")->spec();
+  EXPECT_EQ(spec.rewarded_above, -1.0);
+  ExplorationDiagnostics d(spec, 2, 4);
+  const std::vector<uint8_t> no(2, 0), both(2, 1);
+  d.OnStep(std::vector<float>{-1, -1}, no, no);
+  d.OnStep(std::vector<float>{0, -1}, no, no);  // env 0 succeeds once
+  d.OnStep(std::vector<float>{-1, -1}, no, both);
+  agents::ReplayBuffer replay({.capacity = 4, .obs_dim = spec.obs_dim, .act_dim = spec.act_dim});
+  std::unique_ptr<agents::Agent> agent = SmallAgent("sac", spec.obs_dim, spec.act_dim, 4);
+  core::ThreadPool pool(1);
+  const DiagnosticsRecord r = d.Measure(pool, 3, *agent, replay, nullptr);
+  EXPECT_EQ(r.episodes, 2);
+  EXPECT_EQ(r.rewarded_episodes, 1);
+}
+
 TEST(ExplorationDiagnostics, CountsCellsEpisodesAndRoundTrips) {
   vecenv::TaskSpec spec = vecenv::MakeTask("pendulum")->spec();
   spec.coverage.x.min = 0.0;

@@ -333,7 +333,8 @@ std::shared_ptr<const Task> MakeMetaWorldReach(const TaskRequest& request) {
                                    .index = hand,
                                    .component = 1,
                                    .min = kMocapLow[1],
-                                   .max = kMocapHigh[1]}}};
+                                   .max = kMocapHigh[1]}},
+                .rewarded_above = -1.0};  // a success step has reward 0
   return std::make_shared<MetaWorldReach>(std::move(spec), std::move(model), name);
 }
 
