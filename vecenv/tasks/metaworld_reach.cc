@@ -9,8 +9,9 @@
 // (PostStep kRnePostConstraintForward). The displacement is computed in float32, as numpy does
 // for the float32 actions Meta-World receives (float32 array * Python float stays float32), then
 // added in double.
-// Observation (§3), 39 floats: [frame(18), previous frame(18), goal(3)], frame = hand xpos (3),
-// gripper opening clip(|xpos(rightclaw) - xpos(leftclaw)| / 0.1, 0, 1), object xpos (3), the
+// Observation (§3), 39 floats: [frame(18), previous frame(18), goal(3)], frame = hand xpos (3:
+// the origin of body "hand", Meta-World's get_endeff_pos, about 4.5 cm above the tcp), gripper
+// opening clip(|xpos(rightclaw) - xpos(leftclaw)| / 0.1, 0, 1), object xpos (3), the
 // object's quaternion (x, y, z, w) as scipy's Rotation.from_matrix(geom xmat).as_quat() computes
 // it, 7 zeros (a second object's slot). The previous frame is the frame of the state the step
 // started from (at a reset: the reset's own frame). Goal hidden: the goal part is 0. Both frames
