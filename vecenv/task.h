@@ -30,6 +30,12 @@ enum class PostStep {
   kNone,                // Gymnasium tasks whose observation and reward use no contact forces
   kRnePostConstraint,   // Gymnasium tasks that read cfrc_ext (Ant, Humanoid)
   kStep1,               // dm_control tasks: mj_step1 so kinematics match the final state
+  // Meta-World v2: Gymnasium's do_simulation ends with mj_rnePostConstraint, then Meta-World's
+  // step calls mj_forward before it observes (added to v2 in 2024-04), so that the observation
+  // and success read the final state's kinematics. The forward is not only a read: MuJoCo 2.2.2's
+  // mj_forward rewrites qacc_warmstart, which the next step's solver starts from, so dropping it
+  // would change the trajectory.
+  kRnePostConstraintForward,
 };
 
 // One axis of a task's state-space coverage projection (the exploration diagnostics of
@@ -70,6 +76,10 @@ struct TaskSpec {
   int max_episode_steps = 1000;  // truncation limit, applied by VecEnv
   PostStep post_step = PostStep::kNone;
   CoverageProjection coverage;   // see CoverageProjection; optional
+  // A step whose reward exceeds this was paid (the exploration diagnostics' rewarded episodes):
+  // 0 for the 0/1 and gated sparse rewards, -1 for Meta-World's success - 1, where a success
+  // step has reward 0.
+  double rewarded_above = 0.0;
 
   double dt() const { return timestep * frame_skip; }  // seconds per env step
 };
