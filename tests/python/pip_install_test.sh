@@ -11,10 +11,11 @@ trap 'rm -rf "$tmp"' EXIT
 "$python" -m venv --system-site-packages "$tmp/venv" || { echo "FAIL: python3 -m venv"; exit 1; }
 PBAC_CMAKE_BUILD_DIR="$build" "$tmp/venv/bin/pip" install -q --no-build-isolation --no-deps \
   --no-index "$src" >"$tmp/pip.log" 2>&1 || { echo "FAIL: pip install:"; cat "$tmp/pip.log"; exit 1; }
-cd "$tmp" && "$tmp/venv/bin/python" - "$tmp/venv" <<'PY' || exit 1
+cd "$tmp" && "$tmp/venv/bin/python" - "$tmp/venv" "$src/vecenv/tasks/tasks.inc" <<'PY' || exit 1
 import sys, numpy as np, pbac
 assert pbac.__file__.startswith(sys.argv[1]), pbac.__file__  # the installed copy, not the tree
-assert len(pbac.envs()) == 19
+registered = sum(line.startswith("PBAC_TASK(") for line in open(sys.argv[2]))  # the registry
+assert len(pbac.envs()) == registered, (len(pbac.envs()), registered)
 envs = pbac.make_vec("reacher-easy", num_envs=4, threads=2, seed=3)
 obs, _ = envs.reset()
 obs, reward, terminated, truncated, info = envs.step(np.zeros((4, 2), np.float32))

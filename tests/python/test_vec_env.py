@@ -115,7 +115,10 @@ def test_same_step_autoreset_and_final_observation():
 
 def test_spaces_and_envs_table():
     table = {e["id"]: e for e in pbac.envs()}
-    assert len(table) == 19
+    tasks_inc = os.path.join(os.path.dirname(__file__), "..", "..", "vecenv", "tasks", "tasks.inc")
+    with open(tasks_inc) as f:  # the registry itself, one PBAC_TASK line per task
+        assert len(table) == sum(line.startswith("PBAC_TASK(") for line in f)
+    assert (table["metaworld-reach"]["obs_dim"], table["metaworld-reach"]["act_dim"]) == (39, 4)
     assert (table["humanoid"]["obs_dim"], table["humanoid"]["act_dim"]) == (348, 17)
     envs = pbac.make_vec("walker2d", num_envs=4, threads=2)
     assert envs.single_observation_space.shape == (17,)
