@@ -36,7 +36,8 @@ enum class StreamPurpose : uint32_t {
                         // predictor target
   kReportBootstrap = 14,  // pbac report's resamples; index = the interval's number in the report
   kMetaWorldLayout = 15,  // a Meta-World task's goal-hidden layout, drawn once per run seed;
-                          // index = the task's number (metaworld-reach: 0)
+                          // index = the task's number (metaworld-reach: 0,
+                          // metaworld-drawer-close: 1, metaworld-drawer-open: 2)
   kTest = 1000,         // tests only
 };
 

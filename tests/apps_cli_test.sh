@@ -98,7 +98,8 @@ for row in hopper:11:3 hopper-sparse:11:3 hopper-verysparse:11:3 walker2d:17:6 w
            halfcheetah:17:6 halfcheetah-sparse:17:6 ant:105:8 ant-sparse:105:8 ant-verysparse:105:8 \
            humanoid:348:17 humanoid-sparse:348:17 humanoid-verysparse:348:17 cartpole-swingup:5:1 \
            cartpole-swingup_sparse:5:1 ball_in_cup-catch:8:2 reacher-easy:6:2 reacher-hard:6:2 \
-           pendulum:3:1 metaworld-reach:39:4; do
+           pendulum:3:1 metaworld-reach:39:4 metaworld-drawer-close:39:4 \
+           metaworld-drawer-open:39:4; do
   IFS=: read -r id obs act <<<"$row"
   [ "$(awk -v id="$id" '$1 == id {print $2 ":" $3}' <<<"$table")" = "$obs:$act" ] \
     || { echo "FAIL: pbac envs: $row"; failures=$((failures + 1)); }

@@ -40,17 +40,22 @@ void InstallMujocoHandlers() {
   });
 }
 
-ModelPtr CompileModel(std::string_view file_name, std::string_view xml) {
+ModelPtr CompileModel(std::string_view file_name, std::string_view xml,
+                      std::span<const ModelText> includes) {
   InstallMujocoHandlers();
   // mjVFS is ~2 MB of fixed arrays: keep it off the stack.
   std::unique_ptr<mjVFS, VfsDeleter> vfs(new mjVFS);
   mj_defaultVFS(vfs.get());
+  const auto add = [&vfs](const std::string& name, std::string_view text) {
+    if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(text.size())) != 0) {
+      core::Fail(core::ErrorKind::kInternal, "cannot create in-memory file {}", name);
+    }
+    const int index = mj_findFileVFS(vfs.get(), name.c_str());
+    std::memcpy(vfs->filedata[index], text.data(), text.size());
+  };
   const std::string name(file_name);
-  if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(xml.size())) != 0) {
-    core::Fail(core::ErrorKind::kInternal, "cannot create in-memory file {}", name);
-  }
-  const int index = mj_findFileVFS(vfs.get(), name.c_str());
-  std::memcpy(vfs->filedata[index], xml.data(), xml.size());
+  add(name, xml);
+  for (const ModelText& include : includes) add(std::string(include.file_name), include.xml);
 
   char error[1024] = {};
   mjModel* model = mj_loadXML(name.c_str(), vfs.get(), error, sizeof(error));

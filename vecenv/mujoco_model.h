@@ -11,6 +11,7 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <string_view>
 
 #include <mujoco/mujoco.h>
@@ -29,10 +30,19 @@ using DataPtr = std::unique_ptr<mjData, MjDataDeleter>;
 
 void InstallMujocoHandlers();
 
-// Compiles MJCF text held in memory. `file_name` names it in MuJoCo's messages. Throws
+// One MJCF file held in memory: its name (as an <include file="..."> names it) and its text.
+struct ModelText {
+  std::string_view file_name;
+  std::string_view xml;
+};
+
+// Compiles MJCF text held in memory. `file_name` names it in MuJoCo's messages. `includes` are
+// further files the text may <include> by name (the shared Meta-World arm): they go into the
+// same MuJoCo virtual file system, where MuJoCo 2.2.2 resolves includes. Throws
 // core::Error(kInputData) with MuJoCo's message (which carries the XML line) on failure.
 // Not thread-safe (MuJoCo's compiler swaps global handlers): call from the main thread.
-ModelPtr CompileModel(std::string_view file_name, std::string_view xml);
+ModelPtr CompileModel(std::string_view file_name, std::string_view xml,
+                      std::span<const ModelText> includes = {});
 
 DataPtr MakeData(const mjModel& model);
 

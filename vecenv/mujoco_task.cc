@@ -332,8 +332,11 @@ ModelPtr LoadModelFile(const std::string& path) {
 }  // namespace
 
 ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
-                       std::string_view builtin_xml) {
-  if (!request.options.model_file) return CompileModel(builtin_file_name, builtin_xml);
+                       std::string_view builtin_xml,
+                       std::span<const ModelText> builtin_includes) {
+  if (!request.options.model_file) {
+    return CompileModel(builtin_file_name, builtin_xml, builtin_includes);
+  }
   return LoadModelFile(*request.options.model_file);
 }
 

@@ -154,8 +154,10 @@ void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, i
 // <include> resolves relative to its folder), after refusing a missing path, a directory or an
 // unreadable file. Every actuator of a user model must be ctrllimited with a finite range.
 // Throws core::Error(kInputData), one line naming the path.
+// `builtin_includes`: the files the built-in model <include>s (see CompileModel).
 ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
-                       std::string_view builtin_xml);
+                       std::string_view builtin_xml,
+                       std::span<const ModelText> builtin_includes = {});
 
 // How messages name the task's model: the user's path, or the built-in file name.
 std::string TaskModelName(const TaskRequest& request, std::string_view builtin_file_name);

@@ -101,6 +101,23 @@ TEST_F(ModelFile, IncludeResolvesRelativeToTheModelsFolder) {
   EXPECT_NO_THROW(MakeTask("hopper", {.model_file = path}));
 }
 
+// The built-in Meta-World models include the shared arm from memory: CompileModel puts the
+// includes into MuJoCo's virtual file system, where MuJoCo 2.2.2 resolves <include>.
+TEST(CompileModel, IncludesResolveFromMemory) {
+  const std::string body =
+      "<mujocoinclude><worldbody><body name=\"b\"><joint type=\"slide\"/>"
+      "<geom size=\"0.1\"/></body></worldbody></mujocoinclude>";
+  const std::string scene =
+      "<mujoco><include file=\"part.xml\"/><worldbody><geom type=\"plane\" size=\"1 1 1\"/>"
+      "</worldbody></mujoco>";
+  const ModelText part[] = {{"part.xml", body}};
+  ModelPtr m = CompileModel("scene.xml", scene, part);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->nbody, 2);
+  EXPECT_EQ(m->nq, 1);
+  EXPECT_THROW(CompileModel("scene.xml", scene), core::Error);  // without it: not found
+}
+
 TEST_F(ModelFile, MissingPathIsRefused) {
   ExpectRefused("hopper", (dir_ / "nope.xml").string(), core::ErrorKind::kInputData);
 }

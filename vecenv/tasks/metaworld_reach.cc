@@ -1,5 +1,6 @@
 // Meta-World v2 reach in the sparse goal-hidden setting (FuRL's reach-v2-goal-hidden).
-// ../shared/spec/metaworld.md §2-§6; model vecenv/models/metaworld_sawyer_reach.xml. Registry id:
+// ../shared/spec/metaworld.md §2-§6; model vecenv/models/metaworld_sawyer_reach.xml (which includes
+// the shared arm, metaworld_sawyer_arm.xml). Registry id:
 // metaworld-reach.
 //
 // Step (§2): the action's first three values move the mocap target (the hand's welded pose) by
@@ -56,6 +57,8 @@ namespace pbac::vecenv {
 namespace models {
 extern const unsigned char metaworld_sawyer_reach_xml[];
 extern const std::size_t metaworld_sawyer_reach_xml_size;
+extern const unsigned char metaworld_sawyer_arm_xml[];
+extern const std::size_t metaworld_sawyer_arm_xml_size;
 }  // namespace models
 
 namespace {
@@ -284,10 +287,15 @@ class MetaWorldReach final : public MujocoTask {
 
 std::shared_ptr<const Task> MakeMetaWorldReach(const TaskRequest& request) {
   RequireNoTaskOptions(request);
+  // The model includes the shared arm (vecenv/models/metaworld_sawyer_arm.xml).
+  const ModelText arm[] = {{"metaworld_sawyer_arm.xml",
+                            {reinterpret_cast<const char*>(models::metaworld_sawyer_arm_xml),
+                             models::metaworld_sawyer_arm_xml_size}}};
   ModelPtr model = LoadTaskModel(
       request, kModelFile,
       {reinterpret_cast<const char*>(models::metaworld_sawyer_reach_xml),
-       models::metaworld_sawyer_reach_xml_size});
+       models::metaworld_sawyer_reach_xml_size},
+      arm);
   const std::string name = TaskModelName(request, kModelFile);
   RequireModelDims(*model, name, kNq, kNv, kNu);
   for (const char* body : {"hand", "rightclaw", "leftclaw", "obj", "mocap"}) {

@@ -1,0 +1,591 @@
+// Meta-World v2 drawer-close and drawer-open, sparse goal-hidden (metaworld-drawer-close,
+// metaworld-drawer-open), against ../shared/spec/metaworld.md §2-§6: the model (the drawer as a
+// mocap body), the reset (settling once, the layout once per seed, close's pulled-out start,
+// open's stale first observation), the observation read back from the state, success and
+// reward, scripted policies, fingerprints against Meta-World's own model, determinism and
+// checkpoints.
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/checkpoint_file.h"
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "test_util.h"
+#include "vecenv/vec_env.h"
+
+namespace pbac::vecenv {
+namespace {
+
+using testing::BodyId;
+using testing::DataOf;
+using testing::MakeMujocoTask;
+
+constexpr char kClose[] = "metaworld-drawer-close";
+constexpr char kOpen[] = "metaworld-drawer-open";
+constexpr std::array<const char*, 2> kIds = {kClose, kOpen};
+constexpr std::array<double, 3> kMocapLow = {-0.5, 0.40, 0.05}, kMocapHigh = {0.5, 1.0, 0.5};
+
+bool IsOpen(const std::string& id) { return id == kOpen; }
+
+struct Ids {
+  int hand, right_claw, left_claw, link, right_tip, left_tip, mocap, drawer_mocap;
+};
+
+Ids IdsOf(const mjModel& m) {
+  return {BodyId(m, "hand"),
+          BodyId(m, "rightclaw"),
+          BodyId(m, "leftclaw"),
+          BodyId(m, "drawer_link"),
+          mj_name2id(&m, mjOBJ_SITE, "rightEndEffector"),
+          mj_name2id(&m, mjOBJ_SITE, "leftEndEffector"),
+          m.body_mocapid[BodyId(m, "mocap")],
+          m.body_mocapid[BodyId(m, "drawer")]};
+}
+
+std::array<double, 3> Tcp(const Ids& ids, const mjData* d) {
+  std::array<double, 3> tcp;
+  for (int k = 0; k < 3; ++k) {
+    tcp[k] = (d->site_xpos[3 * ids.right_tip + k] + d->site_xpos[3 * ids.left_tip + k]) / 2.0;
+  }
+  return tcp;
+}
+
+core::RngStream ResetStream(uint64_t seed, uint64_t index = 0) {
+  return core::RngStream(seed, core::StreamPurpose::kEnvReset, index);
+}
+
+// The scripted policies, on the state: the handle bar's centre is xpos(drawer_link) + (0, -0.15,
+// 0) (tcp = the fingertip midpoint). Gains 25 (10 for open's pull), clipped to [-1, 1].
+// close (fist closed): up out of the drawer's way, over to 5 cm in front of the bar, down to its
+// height, push it 10 cm further in. open (fingers open): over the bar, down with one finger on
+// each side of it (tcp 1 cm in front of its centre, 4 cm below), pull the drawer to q = -0.18
+// (an absolute target, 2 cm past the stop; the mocap then holds the drawer there).
+std::array<float, 4> ScriptedAction(bool open, const Ids& ids, const mjData* d) {
+  const std::array<double, 3> tcp = Tcp(ids, d);
+  const double h[3] = {d->xpos[3 * ids.link], d->xpos[3 * ids.link + 1] - 0.15,
+                       d->xpos[3 * ids.link + 2]};
+  const double drawer_y = d->mocap_pos[3 * ids.drawer_mocap + 1];
+  double target[3];
+  bool pull = false;
+  if (!open) {
+    const bool behind = tcp[1] > h[1] - 0.03;
+    if (behind && tcp[2] < h[2] + 0.09) {
+      target[0] = tcp[0], target[1] = tcp[1], target[2] = h[2] + 0.15;
+    } else if (behind || std::abs(tcp[0] - h[0]) > 0.01) {
+      target[0] = h[0], target[1] = h[1] - 0.05, target[2] = h[2] + 0.15;
+    } else if (std::abs(tcp[2] - h[2]) > 0.02) {
+      target[0] = h[0], target[1] = h[1] - 0.05, target[2] = h[2];
+    } else {
+      target[0] = h[0], target[1] = h[1] + 0.1, target[2] = h[2];
+    }
+  } else {
+    const double y = h[1] - 0.01;
+    if (std::hypot(tcp[0] - h[0], tcp[1] - y) > 0.01 && tcp[2] > h[2] + 0.03) {
+      target[0] = h[0], target[1] = y, target[2] = h[2] + 0.12;
+    } else if (tcp[2] > h[2] - 0.03 && tcp[1] > h[1] - 0.03) {
+      target[0] = h[0], target[1] = y, target[2] = h[2] - 0.04;
+    } else {
+      target[0] = h[0], target[1] = drawer_y - 0.01 - 0.18 - 0.15 - 0.036, target[2] = h[2] - 0.04;
+      pull = true;
+    }
+  }
+  std::array<float, 4> a;
+  for (int k = 0; k < 3; ++k) {
+    const double gain = pull && k == 1 ? 10.0 : 25.0;
+    a[k] = static_cast<float>(std::clamp(gain * (target[k] - tcp[k]), -1.0, 1.0));
+  }
+  a[3] = open ? -1.0f : 1.0f;
+  return a;
+}
+
+// The success distance recomputed from the state (§5.1).
+double HandleToGoal(bool open, const Ids& ids, const mjData* d) {
+  const double offset[3] = {0.0, -0.16, open ? 0.0 : 0.05};
+  double sq = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double e = d->xpos[3 * ids.link + k] + offset[k] - d->userdata[k];
+    sq += e * e;
+  }
+  return std::sqrt(sq);
+}
+
+TEST(MetaWorldDrawer, SpecAndModel) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const TaskSpec& s = task->spec();
+    EXPECT_EQ(s.obs_dim, 39);
+    EXPECT_EQ(s.act_dim, 4);
+    EXPECT_EQ(s.frame_skip, 5);
+    EXPECT_DOUBLE_EQ(s.dt(), 0.0125);
+    EXPECT_EQ(s.max_episode_steps, 500);
+    EXPECT_EQ(s.post_step, PostStep::kRnePostConstraintForward);
+    EXPECT_EQ(s.rewarded_above, -1.0);
+    const mjModel& m = task->model();
+    EXPECT_EQ(m.nq, 10);
+    EXPECT_EQ(m.nv, 10);
+    EXPECT_EQ(m.nu, 2);
+    EXPECT_EQ(m.nmocap, 2);
+    EXPECT_GE(m.nuserdata, 24);
+    EXPECT_EQ(m.opt.solver, mjSOL_NEWTON);
+    EXPECT_EQ(m.opt.cone, mjCONE_ELLIPTIC);
+    EXPECT_DOUBLE_EQ(m.opt.timestep, 0.0025);
+    ASSERT_EQ(m.neq, 1);
+    const double weld[11] = {0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1};
+    for (int i = 0; i < 11; ++i) EXPECT_EQ(m.eq_data[i], weld[i]) << i;
+    // The drawer: a mocap body, weld id 0 as a static body (so contact filtering is the
+    // original's), its slide at qpos[9] with the original's range, damping and armature.
+    const int drawer = BodyId(m, "drawer");
+    EXPECT_GE(m.body_mocapid[drawer], 0);
+    EXPECT_EQ(m.body_weldid[drawer], 0);
+    EXPECT_EQ(m.body_weldid[BodyId(m, "drawercase_link")], 0);
+    const int slide = mj_name2id(&m, mjOBJ_JOINT, "goal_slidey");
+    EXPECT_EQ(m.jnt_type[slide], mjJNT_SLIDE);
+    EXPECT_EQ(m.jnt_qposadr[slide], 9);
+    EXPECT_EQ(m.jnt_limited[slide], 1);
+    EXPECT_DOUBLE_EQ(m.jnt_range[2 * slide], -0.16);
+    EXPECT_DOUBLE_EQ(m.jnt_range[2 * slide + 1], 0.0);
+    EXPECT_DOUBLE_EQ(m.dof_damping[9], 2.0);
+    EXPECT_DOUBLE_EQ(m.dof_armature[9], 0.001);
+    // drawer_link's mass and inertia as Meta-World's model compiles them (MuJoCo 2.2.2).
+    const int link = BodyId(m, "drawer_link");
+    EXPECT_NEAR(m.body_mass[link], 0.38, 1e-12);
+    EXPECT_NEAR(m.body_inertia[3 * link], 0.00392952643, 1e-11);
+    EXPECT_NEAR(m.body_inertia[3 * link + 1], 0.00274958939, 1e-11);
+    EXPECT_NEAR(m.body_inertia[3 * link + 2], 0.00170839036, 1e-11);
+    EXPECT_NEAR(m.body_ipos[3 * link + 1], -0.0615789474, 1e-10);
+    EXPECT_NEAR(m.body_ipos[3 * link + 2], -0.00210526316, 1e-10);
+    EXPECT_EQ(s.coverage.x.index, BodyId(m, "hand"));
+    EXPECT_DOUBLE_EQ(s.coverage.y.min, 0.4);
+    EXPECT_DOUBLE_EQ(s.coverage.y.max, 1.0);
+  }
+}
+
+// Reference values from Meta-World's own model (sawyer_xyz/sawyer_drawer.xml at fb7ee00e with its
+// includes and meshes, loaded by MuJoCo 2.2.2, the weld rewritten, the drawer moved through the
+// model's body_pos as Meta-World does), run through Meta-World's reset and step with the layout
+// of seed 9 and the scripted policy above: 300 steps that press the fingers onto the handle,
+// push or pull the drawer and hold it (close: up to 12 contacts, the fist on the handle and the
+// drawer; open: 2, a finger hooked behind the bar). Ours reproduced every value below to all 9
+// printed digits, at every 50th step; the tolerances leave room for another libm.
+struct FingerprintPoint {
+  int step;
+  double hand[3], slide, slide_vel, sum_abs_arm_qpos;
+};
+
+TEST(MetaWorldDrawer, RolloutFingerprintMatchesMetaWorldsModel) {
+  const std::array<std::pair<const char*, std::array<FingerprintPoint, 4>>, 2> references = {{
+      {kClose,
+       {{
+           {100, {0.090570043, 0.636633199, 0.153872599}, -0.050580830, 0.030714691, 8.923383226},
+           {200, {0.083640871, 0.685613065, 0.141520633}, -0.003335592, -0.003158116, 8.599228072},
+           {250, {0.083001633, 0.701840925, 0.126960738}, -0.002306756, -0.001720644, 8.411984496},
+           {300, {0.085897959, 0.712374875, 0.127231916}, 0.001744238, -0.021305376, 8.307664255}
+       }}},
+      {kOpen,
+       {{
+           {100, {0.080278375, 0.531296720, 0.092167322}, -0.173081370, -0.022278224, 8.512098725},
+           {200, {0.083201316, 0.524229960, 0.095148474}, -0.179515593, -0.000418188, 8.762333043},
+           {250, {0.083013219, 0.524091024, 0.094616637}, -0.179644546, -0.000164745, 8.917717786},
+           {300, {0.083160898, 0.524051042, 0.095296958}, -0.179682096, -0.000029340, 9.126575418}
+       }}},
+  }};
+  for (const auto& [id, points] : references) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const Ids ids = IdsOf(task->model());
+    auto env = task->MakeInstance();
+    const mjData* d = DataOf(*env);
+    std::vector<float> obs(39);
+    core::RngStream rng = ResetStream(9);
+    env->Reset(rng, obs.data());
+    // The layouts of seed 9: x = 0.084902722726480861 (close), 0.083142290632242516 (open).
+    ASSERT_NEAR(d->userdata[3], IsOpen(id) ? 0.083142290632242516 : 0.084902722726480861, 1e-17);
+    int t = 0;
+    for (const FingerprintPoint& p : points) {
+      for (; t < p.step; ++t) {
+        const std::array<float, 4> a = ScriptedAction(IsOpen(id), ids, d);
+        ASSERT_FALSE(env->Step(a.data(), obs.data()).physics_fault);
+      }
+      SCOPED_TRACE(t);
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(d->xpos[3 * ids.hand + k], p.hand[k], 1e-7) << k;
+      EXPECT_NEAR(d->qpos[9], p.slide, 1e-7);
+      EXPECT_NEAR(d->qvel[9], p.slide_vel, 1e-6);
+      double sum = 0;
+      for (int i = 0; i < 9; ++i) sum += std::abs(d->qpos[i]);
+      EXPECT_NEAR(sum, p.sum_abs_arm_qpos, 1e-6);
+    }
+  }
+}
+
+// The env's reset equals Meta-World's procedure run by hand, with the drawer placed before the
+// settling substeps (Meta-World's steady state: the model already holds the layout), bit for
+// bit: so settling once without the layout, and open's replayed last substep, are exact.
+TEST(MetaWorldDrawer, ResetEqualsTheSettlingProcedure) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const mjModel& m = task->model();
+    const Ids ids = IdsOf(m);
+    auto env = task->MakeInstance();
+    std::vector<float> obs(39);
+    core::RngStream rng = ResetStream(7);
+    env->Reset(rng, obs.data());
+    const mjData* a = DataOf(*env);
+
+    DataPtr b = MakeData(m);
+    mj_resetData(&m, b.get());
+    for (int k = 0; k < 3; ++k) b->mocap_pos[3 * ids.drawer_mocap + k] = a->userdata[3 + k];
+    for (int i = 0; i < 50; ++i) {
+      const double hand[3] = {0.0, static_cast<double>(0.6f), static_cast<double>(0.2f)};
+      std::copy(hand, hand + 3, b->mocap_pos + 3 * ids.mocap);
+      const double quat[4] = {1, 0, 1, 0};
+      std::copy(quat, quat + 4, b->mocap_quat + 4 * ids.mocap);
+      b->ctrl[0] = -1;
+      b->ctrl[1] = 1;
+      for (int k = 0; k < 5; ++k) mj_step(&m, b.get());
+      mj_rnePostConstraint(&m, b.get());
+    }
+    if (!IsOpen(id)) {
+      b->qpos[9] = -0.15;
+      mj_forward(&m, b.get());
+    }
+    const auto same = [](const mjtNum* x, const mjtNum* y, int n) {
+      return std::memcmp(x, y, sizeof(mjtNum) * n) == 0;
+    };
+    EXPECT_EQ(a->time, b->time);
+    EXPECT_TRUE(same(a->qpos, b->qpos, m.nq));
+    EXPECT_TRUE(same(a->qvel, b->qvel, m.nv));
+    EXPECT_TRUE(same(a->qacc_warmstart, b->qacc_warmstart, m.nv));
+    EXPECT_TRUE(same(a->mocap_pos, b->mocap_pos, 3 * m.nmocap));
+    EXPECT_TRUE(same(a->mocap_quat, b->mocap_quat, 4 * m.nmocap));
+    EXPECT_TRUE(same(a->xpos, b->xpos, 3 * m.nbody));
+    EXPECT_TRUE(same(a->xquat, b->xquat, 4 * m.nbody));
+    EXPECT_TRUE(same(a->qacc, b->qacc, m.nv));
+    EXPECT_EQ(a->ncon, b->ncon);
+    if (IsOpen(id)) {
+      // Stale: the hand's xpos are those of the last substep's start, not of the final qpos.
+      DataPtr c = MakeData(m);
+      mj_copyData(c.get(), &m, b.get());
+      mj_kinematics(&m, c.get());
+      EXPECT_FALSE(same(a->xpos + 3 * ids.hand, c->xpos + 3 * ids.hand, 3));
+      EXPECT_NEAR(a->xpos[3 * ids.hand], c->xpos[3 * ids.hand], 2e-5);
+      EXPECT_TRUE(same(a->xpos + 3 * ids.link, c->xpos + 3 * ids.link, 3));
+    }
+  }
+}
+
+// §4: the hand at its start pose, the fingers open, the drawer closed (open) or pulled out to
+// -0.15 (close), the layout once per seed (every env index, stream, epoch and episode), inside
+// its range, the goal at its offset; different seeds cover the range.
+TEST(MetaWorldDrawer, ResetStartPoseAndLayoutOncePerSeed) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const Ids ids = IdsOf(task->model());
+    auto env = task->MakeInstance();
+    const mjData* d = DataOf(*env);
+    std::vector<float> obs(39);
+    double lo = 1, hi = -1;
+    for (uint64_t seed = 1; seed <= 100; ++seed) {
+      core::RngStream rng = ResetStream(seed);
+      env->Reset(rng, obs.data());
+      const double x = d->userdata[3];
+      ASSERT_GE(x, -0.1);
+      ASSERT_LT(x, 0.1);
+      lo = std::min(lo, x);
+      hi = std::max(hi, x);
+      ASSERT_EQ(d->userdata[4], 0.9);
+      ASSERT_EQ(d->userdata[5], 0.0);
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_EQ(d->mocap_pos[3 * ids.drawer_mocap + k], d->userdata[3 + k]);
+        ASSERT_NEAR(d->xpos[3 * ids.hand + k], k == 0 ? 0.0 : k == 1 ? 0.6 : 0.2, 0.01);
+      }
+      const double goal_y = IsOpen(id) ? 0.9 - 0.36 : 0.9 - 0.16;
+      ASSERT_EQ(d->userdata[0], x);
+      ASSERT_EQ(d->userdata[1], 0.9 + (IsOpen(id) ? -0.36 : -0.16));
+      ASSERT_NEAR(d->userdata[1], goal_y, 1e-15);
+      ASSERT_EQ(d->userdata[2], 0.09);
+      if (IsOpen(id)) {
+        ASSERT_NEAR(d->qpos[9], 0.0, 1e-12);  // closed, resting at its stop
+      } else {
+        ASSERT_EQ(d->qpos[9], -0.15);
+      }
+      ASSERT_GT(obs[3], 0.95f);
+      // The observed handle: drawer_link + (0, -0.16, 0 or 0.05); drawer_link sits at the
+      // drawer's base + (0, -0.01 + q, 0.09).
+      ASSERT_NEAR(obs[4], x, 1e-7);
+      ASSERT_NEAR(obs[5], 0.9 - 0.01 - 0.16 + d->qpos[9], 1e-6);
+      ASSERT_NEAR(obs[6], IsOpen(id) ? 0.09 : 0.14, 1e-7);
+      for (core::RngStream other :
+           {ResetStream(seed, 5), core::RngStream(seed, core::StreamPurpose::kEvalEnvReset, 3),
+            ResetStream(seed, (uint64_t{4} << 32) | 2), rng}) {
+        std::vector<float> again(39);
+        env->Reset(other, again.data());
+        ASSERT_EQ(std::memcmp(obs.data(), again.data(), sizeof(float) * 39), 0) << seed;
+      }
+    }
+    EXPECT_LT(lo, -0.09);
+    EXPECT_GT(hi, 0.09);
+  }
+}
+
+// One frame of the observation recomputed from the state (§3), clipped, as floats.
+std::array<float, 18> FrameFromState(bool open, const Ids& ids, const mjData* d) {
+  std::array<float, 18> f{};
+  const double lo[3] = {-0.525, 0.348, -0.0525}, hi[3] = {0.525, 1.025, 0.7};
+  for (int k = 0; k < 3; ++k) f[k] = static_cast<float>(std::clamp(d->xpos[3 * ids.hand + k], lo[k], hi[k]));
+  double sq = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double g = d->xpos[3 * ids.right_claw + k] - d->xpos[3 * ids.left_claw + k];
+    sq += g * g;
+  }
+  f[3] = static_cast<float>(std::clamp(std::sqrt(sq) / 0.1, 0.0, 1.0));
+  const double offset[3] = {0.0, -0.16, open ? 0.0 : 0.05};
+  for (int k = 0; k < 3; ++k) f[4 + k] = static_cast<float>(d->xpos[3 * ids.link + k] + offset[k]);
+  for (int k = 0; k < 4; ++k) f[7 + k] = open ? static_cast<float>(d->xquat[4 * ids.link + k]) : 0.0f;
+  return f;
+}
+
+// Every observation of a random rollout (pushed toward the drawer for contacts) against the
+// state: the frame, the previous frame (the previous observation's first half, byte for byte),
+// the hidden goal, the mocap update and gripper controls, and the reward from the state.
+TEST(MetaWorldDrawer, ObservationControlAndRewardFromState) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const Ids ids = IdsOf(task->model());
+    auto env = task->MakeInstance();
+    mjData* d = DataOf(*env);
+    core::RngStream rng = ResetStream(3);
+    core::RngStream action_rng(3, core::StreamPurpose::kTest, 1);
+    std::vector<float> obs(39), prev(39);
+    env->Reset(rng, obs.data());
+    EXPECT_EQ(std::memcmp(obs.data(), obs.data() + 18, sizeof(float) * 18), 0);
+    const std::array<float, 18> first = FrameFromState(IsOpen(id), ids, d);
+    for (int k = 0; k < 18; ++k) EXPECT_EQ(obs[k], first[k]) << k;
+    if (IsOpen(id)) {
+      EXPECT_EQ(obs[7], 1.0f);  // drawer_link's (w, x, y, z) = (1, 0, 0, 0)
+    }
+    int contact_steps = 0;
+    for (int t = 0; t < 300; ++t) {
+      prev = obs;
+      std::array<double, 3> mocap_before;
+      std::copy_n(d->mocap_pos + 3 * ids.mocap, 3, mocap_before.begin());
+      float a[4];
+      for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
+      if (t < 40) a[1] = 1.0f, a[2] = -0.6f;  // into the drawer
+      const StepOutcome out = env->Step(a, obs.data());
+      ASSERT_FALSE(out.physics_fault) << t;
+      EXPECT_FALSE(out.terminated);
+      contact_steps += d->ncon > 0;
+      for (int k = 0; k < 3; ++k) {
+        const double expected = std::clamp(mocap_before[k] + static_cast<double>(a[k] * 0.01f),
+                                           kMocapLow[k], kMocapHigh[k]);
+        EXPECT_EQ(d->mocap_pos[3 * ids.mocap + k], expected) << t << " " << k;
+        EXPECT_EQ(d->mocap_pos[3 * ids.drawer_mocap + k], d->userdata[3 + k]);
+      }
+      EXPECT_EQ(d->ctrl[0], static_cast<double>(a[3]));
+      EXPECT_EQ(d->ctrl[1], -static_cast<double>(a[3]));
+      const std::array<float, 18> f = FrameFromState(IsOpen(id), ids, d);
+      for (int k = 0; k < 18; ++k) EXPECT_EQ(obs[k], f[k]) << t << " " << k;
+      EXPECT_EQ(std::memcmp(obs.data() + 18, prev.data(), sizeof(float) * 18), 0) << t;
+      for (int k = 36; k < 39; ++k) EXPECT_EQ(obs[k], 0.0f);
+      const double limit = IsOpen(id) ? 0.03 : 0.065;
+      EXPECT_EQ(out.reward, HandleToGoal(IsOpen(id), ids, d) <= limit ? 0.0 : -1.0) << t;
+    }
+    EXPECT_GT(contact_steps, 10);
+  }
+}
+
+// The thresholds (§5.1) on the slide: close succeeds for q >= about -0.0315, open only at or past
+// the stop, q in [-0.22, -0.16].
+TEST(MetaWorldDrawer, SuccessThresholdOnTheSlide) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const mjModel& m = task->model();
+    auto env = task->MakeInstance();
+    mjData* d = DataOf(*env);
+    std::vector<float> obs(39);
+    core::RngStream rng = ResetStream(2);
+    env->Reset(rng, obs.data());
+    const float action[4] = {0, 0, 0, 0};
+    auto reward_at = [&](double q) {
+      d->qpos[9] = q;
+      mj_forward(&m, d);
+      return task->AfterStep(d, PreStep{}, action, obs.data()).reward;
+    };
+    if (IsOpen(id)) {
+      EXPECT_EQ(reward_at(0.0), -1.0);
+      EXPECT_EQ(reward_at(-0.158), -1.0);
+      EXPECT_EQ(reward_at(-0.1601), 0.0);
+      EXPECT_EQ(reward_at(-0.19), 0.0);
+      EXPECT_EQ(reward_at(-0.2199), 0.0);
+      EXPECT_EQ(reward_at(-0.2201), -1.0);
+    } else {
+      EXPECT_EQ(reward_at(-0.15), -1.0);
+      EXPECT_EQ(reward_at(-0.032), -1.0);
+      EXPECT_EQ(reward_at(-0.031), 0.0);
+      EXPECT_EQ(reward_at(0.0), 0.0);
+    }
+    for (int k = 36; k < 39; ++k) EXPECT_EQ(obs[k], 0.0f);
+  }
+}
+
+// The scripted policies succeed in most of 20 seeds' layouts, hold success to step 500 once
+// they have it, and every reward matches the state; the contacts they make stay far inside the
+// model's capacities.
+TEST(MetaWorldDrawer, ScriptedPolicySucceedsAndHoldsToTheLastStep) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeMujocoTask(id);
+    const mjModel& m = task->model();
+    const Ids ids = IdsOf(m);
+    auto env = task->MakeInstance();
+    const mjData* d = DataOf(*env);
+    std::vector<float> obs(39);
+    int succeeded_at_500 = 0, held = 0, max_ncon = 0, max_nefc = 0, max_stack = 0;
+    double first_sum = 0;
+    for (uint64_t seed = 1; seed <= 20; ++seed) {
+      core::RngStream rng = ResetStream(seed);
+      env->Reset(rng, obs.data());
+      int first_success = -1;
+      bool lost = false;
+      double reward = -1;
+      for (int t = 1; t <= 500; ++t) {
+        const std::array<float, 4> a = ScriptedAction(IsOpen(id), ids, d);
+        const StepOutcome out = env->Step(a.data(), obs.data());
+        ASSERT_FALSE(out.physics_fault) << seed << " " << t;
+        reward = out.reward;
+        const double limit = IsOpen(id) ? 0.03 : 0.065;
+        ASSERT_EQ(reward, HandleToGoal(IsOpen(id), ids, d) <= limit ? 0.0 : -1.0) << seed << " " << t;
+        if (reward == 0.0 && first_success < 0) first_success = t;
+        if (reward != 0.0 && first_success >= 0) lost = true;
+        max_ncon = std::max(max_ncon, d->ncon);
+        max_nefc = std::max(max_nefc, d->nefc);
+      }
+      max_stack = std::max(max_stack, d->maxuse_stack);
+      succeeded_at_500 += reward == 0.0;
+      held += first_success >= 0 && !lost;
+      first_sum += first_success;
+    }
+    std::printf("%s scripted: success at step 500 in %d of 20 layouts, held from the first "
+                "success in %d, mean first success step %.0f; most contacts %d (capacity %d), "
+                "rows %d (%d), stack %d (%d)\n",
+                id, succeeded_at_500, held, first_sum / 20, max_ncon, m.nconmax, max_nefc,
+                m.njmax, max_stack, m.nstack);
+    EXPECT_GE(succeeded_at_500, 18);
+    EXPECT_EQ(held, succeeded_at_500);
+    EXPECT_LT(max_ncon, m.nconmax / 4);
+    EXPECT_LT(max_nefc, m.njmax / 4);
+    EXPECT_LT(max_stack, m.nstack / 8);
+  }
+}
+
+TEST(MetaWorldDrawer, ByteIdenticalAcrossThreadCounts) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    auto task = MakeTask(id);
+    auto run = [&](int threads) {
+      VecEnv envs(task, {.num_envs = 6, .seed = 11});
+      core::ThreadPool pool(threads);
+      StepBuffers buf(envs);
+      std::vector<float> actions(6 * 4), trace;
+      core::RngStream action_rng(11, core::StreamPurpose::kTest, 2);
+      envs.Reset(pool, buf.obs_view());
+      trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
+      for (int t = 0; t < 200; ++t) {
+        for (int i = 0; i < 6 * 4; ++i) {
+          actions[i] = static_cast<float>(action_rng.Uniform(-1.2, 1.2));
+          if (i % 4 == 1 && t < 50) actions[i] = 1.0f;  // toward the drawer
+        }
+        envs.Step(pool, {actions.data(), 6, 4}, buf.view());
+        trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
+        trace.insert(trace.end(), buf.reward.begin(), buf.reward.end());
+        for (int i = 0; i < 6; ++i) trace.push_back(static_cast<float>(buf.truncated[i] + 2 * buf.terminated[i]));
+      }
+      return trace;
+    };
+    const std::vector<float> one = run(1), two = run(2);
+    ASSERT_EQ(one.size(), two.size());
+    EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0);
+  }
+}
+
+// SaveState / LoadState right after a reset, mid-episode and right after the time-limit
+// autoreset: the loaded VecEnv continues byte-identically, with the same mocap targets and
+// drawer positions.
+TEST(MetaWorldDrawer, CheckpointContinuesByteIdentically) {
+  for (const char* id : kIds) {
+    SCOPED_TRACE(id);
+    const auto path = std::filesystem::temp_directory_path() /
+                      ("pbac_metaworld_drawer_ckpt_" + std::to_string(::getpid()) + ".pbac");
+    auto task = MakeTask(id);
+    const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get());
+    ASSERT_NE(mujoco, nullptr);
+    const mjModel& m = mujoco->model();
+    for (const int save_at : {0, 120, 500}) {
+      SCOPED_TRACE(save_at);
+      constexpr int kEnvs = 3;
+      VecEnv a(task, {.num_envs = kEnvs, .seed = 5});
+      core::ThreadPool one(1), two(2);
+      StepBuffers buf_a(a);
+      std::vector<float> actions(kEnvs * 4);
+      core::RngStream action_rng(5, core::StreamPurpose::kTest, 3);
+      a.Reset(one, buf_a.obs_view());
+      for (int t = 0; t < save_at; ++t) {
+        for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
+        a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
+      }
+      core::CheckpointWriter w;
+      a.SaveState(w, "envs");
+      w.Commit(path);
+      VecEnv b(task, {.num_envs = kEnvs, .seed = 5});
+      StepBuffers buf_b(b);
+      b.Reset(two, buf_b.obs_view());
+      EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
+      for (int i = 0; i < kEnvs; ++i) {
+        const mjData* da = DataOf(a.env(i));
+        const mjData* db = DataOf(b.env(i));
+        EXPECT_EQ(std::memcmp(da->mocap_pos, db->mocap_pos, sizeof(mjtNum) * 3 * m.nmocap), 0);
+        EXPECT_EQ(std::memcmp(da->qpos, db->qpos, sizeof(mjtNum) * m.nq), 0);
+        EXPECT_EQ(std::memcmp(da->xpos, db->xpos, sizeof(mjtNum) * 3 * m.nbody), 0);
+        EXPECT_EQ(std::memcmp(da->qacc_warmstart, db->qacc_warmstart, sizeof(mjtNum) * m.nv), 0);
+      }
+      std::vector<float> trace_a, trace_b;
+      for (int t = 0; t < 60; ++t) {
+        for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
+        a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
+        b.Step(two, {actions.data(), kEnvs, 4}, buf_b.view());
+        trace_a.insert(trace_a.end(), buf_a.obs.begin(), buf_a.obs.end());
+        trace_b.insert(trace_b.end(), buf_b.obs.begin(), buf_b.obs.end());
+        trace_a.insert(trace_a.end(), buf_a.reward.begin(), buf_a.reward.end());
+        trace_b.insert(trace_b.end(), buf_b.reward.begin(), buf_b.reward.end());
+      }
+      ASSERT_EQ(trace_a.size(), trace_b.size());
+      EXPECT_EQ(std::memcmp(trace_a.data(), trace_b.data(), sizeof(float) * trace_a.size()), 0);
+    }
+    std::filesystem::remove(path);
+  }
+}
+
+TEST(MetaWorldDrawer, HasNoTaskOptions) {
+  for (const char* id : kIds) {
+    EXPECT_THROW(MakeTask(id, {.delay = 1.0}), core::Error);
+    EXPECT_THROW(MakeTask(id, {.ctrl_cost_weight = 0.1}), core::Error);
+  }
+}
+
+}  // namespace
+}  // namespace pbac::vecenv
