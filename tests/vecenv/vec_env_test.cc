@@ -577,7 +577,7 @@ TEST(VecEnv, RejectsBadConfigAndBuffers) {
 
 TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
   const auto ids = TaskIds();
-  EXPECT_EQ(ids.size(), 20u);
+  EXPECT_EQ(ids.size(), 22u);
   for (const auto& id : ids) {
     auto task = MakeTask(id);
     EXPECT_EQ(task->spec().id, id);
