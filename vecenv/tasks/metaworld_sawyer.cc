@@ -1,0 +1,194 @@
+// The Sawyer arm shared by the Meta-World tasks; see metaworld_sawyer.h.
+#include "vecenv/tasks/metaworld_sawyer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "core/error.h"
+
+namespace pbac::vecenv {
+namespace models {
+extern const unsigned char metaworld_sawyer_arm_xml[];
+extern const std::size_t metaworld_sawyer_arm_xml_size;
+}  // namespace models
+
+namespace metaworld {
+namespace {
+
+constexpr float kActionScale = 0.01f;  // metres of mocap displacement per unit action
+constexpr std::array<double, 3> kMocapLow = {-0.5, 0.40, 0.05}, kMocapHigh = {0.5, 1.0, 0.5};
+constexpr std::array<double, 4> kMocapQuat = {1.0, 0.0, 1.0, 0.0};
+constexpr int kSettleIterations = 50;  // x kFrameSkip substeps
+constexpr std::array<double, 3> kHandObsLow = {-0.525, 0.348, -0.0525},
+                                kHandObsHigh = {0.525, 1.025, 0.7};
+constexpr double kGripperSpan = 0.1;  // fingers about 0.1 m apart when open
+
+StepInputs Take(const mjModel& m, const mjData& d) {
+  return {d.time,
+          {d.qpos, d.qpos + m.nq},
+          {d.qvel, d.qvel + m.nv},
+          {d.act, d.act + m.na},
+          {d.ctrl, d.ctrl + m.nu},
+          {d.qacc_warmstart, d.qacc_warmstart + m.nv},
+          {d.mocap_pos, d.mocap_pos + 3 * m.nmocap},
+          {d.mocap_quat, d.mocap_quat + 4 * m.nmocap}};
+}
+
+double ClipFrameValue(int i, double v) {
+  if (i < 3) return std::clamp(v, kHandObsLow[i], kHandObsHigh[i]);
+  if (i == 3) return std::clamp(v, -1.0, 1.0);
+  return v;  // the object's entries are unbounded
+}
+
+void Observe(const double* frame, const double* previous, float* obs) {
+  for (int i = 0; i < kFrameDim; ++i) {
+    obs[i] = static_cast<float>(ClipFrameValue(i, frame[i]));
+    obs[kFrameDim + i] = static_cast<float>(ClipFrameValue(i, previous[i]));
+  }
+  for (int i = 2 * kFrameDim; i < kObsDim; ++i) obs[i] = 0.0f;  // the goal, hidden
+}
+
+}  // namespace
+
+ModelPtr LoadSawyerModel(const TaskRequest& request, std::string_view builtin_file_name,
+                         const unsigned char* builtin_xml, std::size_t builtin_xml_size) {
+  const ModelText arm[] = {{"metaworld_sawyer_arm.xml",
+                            {reinterpret_cast<const char*>(models::metaworld_sawyer_arm_xml),
+                             models::metaworld_sawyer_arm_xml_size}}};
+  return LoadTaskModel(request, builtin_file_name,
+                       {reinterpret_cast<const char*>(builtin_xml), builtin_xml_size}, arm);
+}
+
+bool MocapWeldedToHand(const mjModel& m) {
+  const int hand = mj_name2id(&m, mjOBJ_BODY, "hand");
+  const int mocap = mj_name2id(&m, mjOBJ_BODY, "mocap");
+  bool welded = false;
+  for (int i = 0; i < m.neq; ++i) {
+    welded |= m.eq_type[i] == mjEQ_WELD && m.eq_obj1id[i] == mocap && m.eq_obj2id[i] == hand;
+  }
+  return m.body_mocapid[mocap] >= 0 && welded;
+}
+
+void ResetMocapWelds(const ModelPtr& model) {
+  static_assert(mjNEQDATA == 11, "the weld layout below is MuJoCo 2.2.2's");
+  constexpr std::array<mjtNum, mjNEQDATA> kWeld = {0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1};
+  mjModel* m = const_cast<mjModel*>(model.get());
+  if (m->nmocap == 0) return;
+  for (int i = 0; i < m->neq; ++i) {
+    if (m->eq_type[i] == mjEQ_WELD) std::copy(kWeld.begin(), kWeld.end(), m->eq_data + mjNEQDATA * i);
+  }
+}
+
+TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjModel& m) {
+  const int hand = mj_name2id(&m, mjOBJ_BODY, "hand");
+  return TaskSpec{.id = std::move(id),
+                  .reward_variant = std::move(reward_variant),
+                  .obs_dim = kObsDim,
+                  .act_dim = kActDim,
+                  .action_scale = 1.0,
+                  .frame_skip = kFrameSkip,
+                  .timestep = m.opt.timestep,
+                  .max_episode_steps = kMaxEpisodeSteps,
+                  .post_step = PostStep::kRnePostConstraintForward,
+                  .coverage = {.x = {.label = "hand x (m)",
+                                     .source = CoverageAxis::Source::kBodyPos,
+                                     .index = hand,
+                                     .component = 0,
+                                     .min = kMocapLow[0],
+                                     .max = kMocapHigh[0]},
+                               .y = {.label = "hand y (m)",
+                                     .source = CoverageAxis::Source::kBodyPos,
+                                     .index = hand,
+                                     .component = 1,
+                                     .min = kMocapLow[1],
+                                     .max = kMocapHigh[1]}},
+                  .rewarded_above = -1.0};  // a success step has reward 0
+}
+
+SawyerTask::SawyerTask(TaskSpec spec, ModelPtr model, const std::string& model_name,
+                       const std::array<double, 3>& hand_init)
+    : MujocoTask(std::move(spec), std::move(model), ActionMapping::kTask) {
+  const mjModel& m = this->model();
+  hand_ = mj_name2id(&m, mjOBJ_BODY, "hand");
+  right_claw_ = mj_name2id(&m, mjOBJ_BODY, "rightclaw");
+  left_claw_ = mj_name2id(&m, mjOBJ_BODY, "leftclaw");
+  mocap_ = m.body_mocapid[mj_name2id(&m, mjOBJ_BODY, "mocap")];
+  Settle(model_name, hand_init);
+}
+
+StepOutcome SawyerTask::AfterStep(const mjData* d, const PreStep& /*pre*/,
+                                  const float* /*action*/, float* obs) const noexcept {
+  double frame[kFrameDim];
+  Frame(d, frame);
+  Observe(frame, d->userdata + kUserPrevFrame, obs);
+  return {Success(frame, d) ? 0.0 : -1.0, false, false};
+}
+
+void SawyerTask::ApplyTaskAction(mjData* d, const float* action) const noexcept {
+  Frame(d, d->userdata + kUserPrevFrame);  // the state the action was chosen from
+  double* target = d->mocap_pos + 3 * mocap_;
+  for (int k = 0; k < 3; ++k) {
+    const float delta = action[k] * kActionScale;
+    target[k] = std::clamp(target[k] + static_cast<double>(delta), kMocapLow[k], kMocapHigh[k]);
+  }
+  std::copy(kMocapQuat.begin(), kMocapQuat.end(), d->mocap_quat + 4 * mocap_);
+  d->ctrl[0] = action[3];
+  d->ctrl[1] = -action[3];
+}
+
+void SawyerTask::Restore(const StepInputs& s, mjData* d) noexcept {
+  d->time = s.time;
+  std::copy(s.qpos.begin(), s.qpos.end(), d->qpos);
+  std::copy(s.qvel.begin(), s.qvel.end(), d->qvel);
+  std::copy(s.act.begin(), s.act.end(), d->act);
+  std::copy(s.ctrl.begin(), s.ctrl.end(), d->ctrl);
+  std::copy(s.warmstart.begin(), s.warmstart.end(), d->qacc_warmstart);
+  std::copy(s.mocap_pos.begin(), s.mocap_pos.end(), d->mocap_pos);
+  std::copy(s.mocap_quat.begin(), s.mocap_quat.end(), d->mocap_quat);
+}
+
+void SawyerTask::ObserveReset(mjData* d, float* obs) const noexcept {
+  double* frame = d->userdata + kUserPrevFrame;
+  Frame(d, frame);
+  Observe(frame, frame, obs);
+}
+
+// The 250 settling substeps of every reset, from mj_resetData, with the scene where the model
+// puts it.
+void SawyerTask::Settle(const std::string& model_name, const std::array<double, 3>& hand_init) {
+  const mjModel& m = model();
+  DataPtr d = MakeData(m);
+  mj_resetData(&m, d.get());
+  for (int i = 0; i < kSettleIterations; ++i) {
+    std::copy(hand_init.begin(), hand_init.end(), d->mocap_pos + 3 * mocap_);
+    std::copy(kMocapQuat.begin(), kMocapQuat.end(), d->mocap_quat + 4 * mocap_);
+    d->ctrl[0] = -1.0;
+    d->ctrl[1] = 1.0;
+    for (int k = 0; k < kFrameSkip; ++k) {
+      if (i == kSettleIterations - 1 && k == kFrameSkip - 1) before_last_substep_ = Take(m, *d);
+      mj_step(&m, d.get());
+    }
+    mj_rnePostConstraint(&m, d.get());
+    if (PhysicsFaultWarnings(*d) != 0) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "model {} diverges: physics fault in the reset's settling steps", model_name);
+    }
+  }
+  settled_ = Take(m, *d);
+}
+
+void SawyerTask::Frame(const mjData* d, double* f) const noexcept {
+  for (int k = 0; k < 3; ++k) f[k] = d->xpos[3 * hand_ + k];
+  double sq = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double g = d->xpos[3 * right_claw_ + k] - d->xpos[3 * left_claw_ + k];
+    sq += g * g;
+  }
+  f[3] = std::clamp(std::sqrt(sq) / kGripperSpan, 0.0, 1.0);
+  ObjectFrame(d, f + kFrameObject);
+  std::fill(f + kFrameObject + 7, f + kFrameDim, 0.0);
+}
+
+}  // namespace metaworld
+}  // namespace pbac::vecenv
