@@ -1,0 +1,185 @@
+// Meta-World v2 drawer-close and drawer-open in the sparse goal-hidden setting (FuRL's
+// drawer-close-v2-goal-hidden and drawer-open-v2-goal-hidden). ../shared/spec/metaworld.md
+// §2-§6; model vecenv/models/metaworld_sawyer_drawer.xml (which includes the shared arm,
+// metaworld_sawyer_arm.xml). Registry ids: metaworld-drawer-close (variant "close"),
+// metaworld-drawer-open (variant "open"). The arm's step, observation frame and settling are
+// metaworld_sawyer.h's; what is the drawer's own is below.
+//
+// Layout (§4.1, §4.3): the drawer's base position (x, 0.9, 0) with x uniform in [-0.1, 0.1],
+// drawn once per seed from the stream (seed, kMetaWorldLayout, 1 for close / 2 for open), so
+// every env, episode and evaluation of a run gets the same drawer. Meta-World writes it into the
+// model's body_pos; here the body "drawer" is a mocap body (the model file says why that leaves
+// contacts and dynamics unchanged) and the reset writes its mocap_pos, so one read-only mjModel
+// serves every layout and every env keeps its own, in a field checkpoints keep. The goal is
+// drawer + (0, -0.16, 0.09) for close, drawer + (0, -0.36, 0.09) for open.
+// Reset: the hand's start (0, 0.6, 0.2) is stored as float32 in Meta-World (init_config), so the
+// mocap goes to (0, 0.6f, 0.2f) in the 250 settling substeps. These do not touch the drawer (the
+// hand stays 20 cm in front of it, and the drawer's slide is decoupled from the arm), so they are
+// run once, when the task is built, and their result does not depend on the layout (tested).
+// - close: the settled state, the drawer's slide qpos[9] = -0.15 (pulled out), then mj_forward:
+//   Meta-World's _set_obj_xyz, a set_state, which keeps the settled velocities.
+// - open: Meta-World places the drawer and observes without a forward, so the first
+//   observation's hand and gripper entries are the kinematics of the last settling substep's
+//   start state, one substep (2.5 ms) stale, while the drawer's entries are current (in the
+//   goal-hidden steady state the model already held the layout during the settling). The reset
+//   reproduces that exactly: it restores the inputs of the last settling substep, places the
+//   drawer, and runs that substep (mj_step, mj_rnePostConstraint) again, so the data is bit for
+//   bit what Meta-World's reset leaves, stale kinematics and solver warm start included.
+// Observation (§3): frame = hand xpos, gripper opening, then the "object": xpos(drawer_link) +
+// (0, -0.16, 0.05) and four zeros for close; xpos(drawer_link) + (0, -0.16, 0) and
+// xquat(drawer_link) in MuJoCo's (w, x, y, z) order for open; then 7 zeros. Previous frame and
+// hidden goal as in reach.
+// Success (§5.1): close: |obj - goal| <= 0.065 (TARGET_RADIUS 0.05 + 0.015; the class's own
+// _TARGET_RADIUS 0.04 is not the one evaluate_state reads), reached for q >= about -0.0315.
+// open: |obj - goal| <= 0.03, i.e. |0.19 + q| <= 0.03: only at or past the slide's lower stop
+// q = -0.16, reachable because the joint limit is soft (a pull holds q in [-0.22, -0.16]).
+// Reward success - 1, never terminated, 500 steps.
+// Per-env state: the arm's (metaworld_sawyer.h), with the drawer's base in its mocap_pos and in
+// userdata[3..5].
+#include <array>
+#include <cmath>
+#include <string>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "vecenv/mujoco_task.h"
+#include "vecenv/registry.h"
+#include "vecenv/tasks/metaworld_sawyer.h"
+
+namespace pbac::vecenv {
+namespace models {
+extern const unsigned char metaworld_sawyer_drawer_xml[];
+extern const std::size_t metaworld_sawyer_drawer_xml_size;
+}  // namespace models
+
+namespace {
+
+using metaworld::kUserGoal;
+using metaworld::kUserSize;
+
+constexpr char kModelFile[] = "metaworld_sawyer_drawer.xml";
+constexpr int kNq = 10, kNv = 10, kNu = 2;
+constexpr int kSlideQpos = 9;  // goal_slidey
+constexpr int kUserDrawer = metaworld::kUserTask;
+
+// float32 in Meta-World's drawer tasks: (0, 0.6f, 0.2f) widened to double.
+constexpr std::array<double, 3> kHandInit = {0.0, static_cast<double>(0.6f),
+                                             static_cast<double>(0.2f)};
+
+constexpr double kDrawerXLow = -0.1, kDrawerXHigh = 0.1, kDrawerY = 0.9, kDrawerZ = 0.0;
+constexpr double kPulledOut = -0.15;  // drawer-close's start (Meta-World's -maxDist)
+
+enum class Variant { kClose, kOpen };
+
+struct VariantConstants {
+  uint64_t layout_stream_index;         // the task's number in kMetaWorldLayout
+  std::array<double, 3> goal_offset;    // goal = drawer base + this
+  std::array<double, 3> object_offset;  // observed object = xpos(drawer_link) + this
+  double success_distance;
+};
+
+constexpr VariantConstants kClose = {1, {0.0, -0.16, 0.09}, {0.0, -0.16, 0.05}, 0.05 + 0.015};
+constexpr VariantConstants kOpen = {2, {0.0, -0.36, 0.09}, {0.0, -0.16, 0.0}, 0.03};
+
+const VariantConstants& ConstantsOf(Variant v) { return v == Variant::kClose ? kClose : kOpen; }
+
+std::array<double, 3> DrawLayout(uint64_t seed, uint64_t stream_index) {
+  core::RngStream rng(seed, core::StreamPurpose::kMetaWorldLayout, stream_index);
+  return {rng.Uniform(kDrawerXLow, kDrawerXHigh), kDrawerY, kDrawerZ};
+}
+
+class MetaWorldDrawer final : public metaworld::SawyerTask {
+ public:
+  MetaWorldDrawer(TaskSpec spec, ModelPtr model, const std::string& model_name, Variant variant)
+      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit),
+        variant_(variant),
+        constants_(ConstantsOf(variant)) {
+    const mjModel& m = this->model();
+    drawer_link_ = mj_name2id(&m, mjOBJ_BODY, "drawer_link");
+    drawer_mocap_ = m.body_mocapid[mj_name2id(&m, mjOBJ_BODY, "drawer")];
+  }
+
+  void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
+    const mjModel& m = model();
+    const std::array<double, 3> drawer = DrawLayout(rng.key().seed, constants_.layout_stream_index);
+    mj_resetData(&m, d);
+    // close: the settled state; open: the state before the last settling substep.
+    Restore(variant_ == Variant::kClose ? settled() : before_last_settling_substep(), d);
+    for (int k = 0; k < 3; ++k) {
+      d->mocap_pos[3 * drawer_mocap_ + k] = drawer[k];
+      d->userdata[kUserDrawer + k] = drawer[k];
+      d->userdata[kUserGoal + k] = drawer[k] + constants_.goal_offset[k];
+    }
+    if (variant_ == Variant::kClose) {
+      d->qpos[kSlideQpos] = kPulledOut;
+      mj_forward(&m, d);
+    } else {
+      mj_step(&m, d);  // the last settling substep, replayed with the drawer in place
+      mj_rnePostConstraint(&m, d);
+    }
+    ObserveReset(d, obs);
+  }
+
+ protected:
+  void ObjectFrame(const mjData* d, double* object) const noexcept override {
+    for (int k = 0; k < 3; ++k) {
+      object[k] = d->xpos[3 * drawer_link_ + k] + constants_.object_offset[k];
+    }
+    for (int k = 0; k < 4; ++k) {
+      object[3 + k] = variant_ == Variant::kOpen ? d->xquat[4 * drawer_link_ + k] : 0.0;
+    }
+  }
+
+  // Meta-World reads the object from the (clipped, float64) observation; the object's entries
+  // are not clipped, so the frame's values are the same.
+  bool Success(const double* frame, const mjData* d) const noexcept override {
+    double sq = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double e = frame[metaworld::kFrameObject + k] - d->userdata[kUserGoal + k];
+      sq += e * e;
+    }
+    return std::sqrt(sq) <= constants_.success_distance;
+  }
+
+ private:
+  Variant variant_;
+  const VariantConstants& constants_;
+  int drawer_link_ = -1, drawer_mocap_ = -1;
+};
+
+}  // namespace
+
+std::shared_ptr<const Task> MakeMetaWorldDrawer(const TaskRequest& request) {
+  RequireNoTaskOptions(request);
+  PBAC_CHECK(request.variant == "close" || request.variant == "open",
+             "metaworld drawer: unknown variant {}", request.variant);
+  const Variant variant = request.variant == "close" ? Variant::kClose : Variant::kOpen;
+  ModelPtr model = metaworld::LoadSawyerModel(request, kModelFile,
+                                              models::metaworld_sawyer_drawer_xml,
+                                              models::metaworld_sawyer_drawer_xml_size);
+  const std::string name = TaskModelName(request, kModelFile);
+  RequireModelDims(*model, name, kNq, kNv, kNu);
+  for (const char* body : {"hand", "rightclaw", "leftclaw", "drawer_link", "mocap", "drawer"}) {
+    RequireModelObject(*model, name, mjOBJ_BODY, body);
+  }
+  const int slide = RequireModelObject(*model, name, mjOBJ_JOINT, "goal_slidey");
+  const int drawer = mj_name2id(model.get(), mjOBJ_BODY, "drawer");
+  if (!metaworld::MocapWeldedToHand(*model) || model->body_mocapid[drawer] < 0 ||
+      model->jnt_type[slide] != mjJNT_SLIDE || model->jnt_qposadr[slide] != kSlideQpos ||
+      model->nuserdata < kUserSize) {
+    core::Fail(core::ErrorKind::kInputData,
+               "{} does not fit the task: it needs bodies 'mocap' (welded to 'hand') and "
+               "'drawer' to be mocap bodies, the slide 'goal_slidey' at qpos[{}] and "
+               "nuserdata >= {}",
+               name, kSlideQpos, kUserSize);
+  }
+  metaworld::ResetMocapWelds(model);
+  TaskSpec spec = metaworld::SawyerTaskSpec(
+      std::string(request.id),
+      variant == Variant::kClose ? "goal-hidden sparse (success - 1, |handle - goal| <= 0.065)"
+                                 : "goal-hidden sparse (success - 1, |handle - goal| <= 0.03)",
+      *model);
+  return std::make_shared<MetaWorldDrawer>(std::move(spec), std::move(model), name, variant);
+}
+
+}  // namespace pbac::vecenv
