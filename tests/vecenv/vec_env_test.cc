@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -577,7 +578,8 @@ TEST(VecEnv, RejectsBadConfigAndBuffers) {
 
 TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
   const auto ids = TaskIds();
-  EXPECT_EQ(ids.size(), 22u);
+  EXPECT_GE(ids.size(), 22u);  // at least the tasks of this writing; a new one needs no edit here
+  EXPECT_EQ(std::set<std::string>(ids.begin(), ids.end()).size(), ids.size()) << "an id twice";
   for (const auto& id : ids) {
     auto task = MakeTask(id);
     EXPECT_EQ(task->spec().id, id);
