@@ -79,8 +79,9 @@ TEST(CoverageProjection, EveryTaskProjectsItsResetState) {
     } else if (id.starts_with("metaworld")) {
       EXPECT_EQ(xy[0], obs[0]);  // the hand's x and y, the observation's first values
       EXPECT_EQ(xy[1], obs[1]);
-      EXPECT_NEAR(xy[0], 0.0, 0.01);  // the reset brings the hand to (0, 0.6, 0.2)
-      EXPECT_NEAR(xy[1], 0.6, 0.01);
+      // The reset brings the hand to (0, 0.6, 0.2), or (0, 0.4, 0.2) for the window tasks.
+      EXPECT_NEAR(xy[0], 0.0, 0.01);
+      EXPECT_NEAR(xy[1], id.starts_with("metaworld-window") ? 0.4 : 0.6, 0.01);
     } else if (id == "pendulum") {
       EXPECT_NEAR(std::cos(xy[0]), obs[0], 1e-6);
       EXPECT_NEAR(std::sin(xy[0]), obs[1], 1e-6);

@@ -4,24 +4,16 @@
 // open's stale first observation), the observation read back from the state, success and
 // reward, scripted policies, fingerprints against Meta-World's own model, determinism and
 // checkpoints.
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "core/checkpoint_file.h"
-#include "core/error.h"
-#include "core/parallel.h"
-#include "core/rng.h"
-#include "test_util.h"
-#include "vecenv/vec_env.h"
+#include "metaworld_test_util.h"
 
 namespace pbac::vecenv {
 namespace {
@@ -29,11 +21,12 @@ namespace {
 using testing::BodyId;
 using testing::DataOf;
 using testing::MakeMujocoTask;
+namespace mw = testing::metaworld;
+using mw::ResetStream;
 
 constexpr char kClose[] = "metaworld-drawer-close";
 constexpr char kOpen[] = "metaworld-drawer-open";
 constexpr std::array<const char*, 2> kIds = {kClose, kOpen};
-constexpr std::array<double, 3> kMocapLow = {-0.5, 0.40, 0.05}, kMocapHigh = {0.5, 1.0, 0.5};
 
 bool IsOpen(const std::string& id) { return id == kOpen; }
 
@@ -58,10 +51,6 @@ std::array<double, 3> Tcp(const Ids& ids, const mjData* d) {
     tcp[k] = (d->site_xpos[3 * ids.right_tip + k] + d->site_xpos[3 * ids.left_tip + k]) / 2.0;
   }
   return tcp;
-}
-
-core::RngStream ResetStream(uint64_t seed, uint64_t index = 0) {
-  return core::RngStream(seed, core::StreamPurpose::kEnvReset, index);
 }
 
 // The scripted policies, on the state: the handle bar's centre is xpos(drawer_link) + (0, -0.15,
@@ -246,16 +235,8 @@ TEST(MetaWorldDrawer, ResetEqualsTheSettlingProcedure) {
     DataPtr b = MakeData(m);
     mj_resetData(&m, b.get());
     for (int k = 0; k < 3; ++k) b->mocap_pos[3 * ids.drawer_mocap + k] = a->userdata[3 + k];
-    for (int i = 0; i < 50; ++i) {
-      const double hand[3] = {0.0, static_cast<double>(0.6f), static_cast<double>(0.2f)};
-      std::copy(hand, hand + 3, b->mocap_pos + 3 * ids.mocap);
-      const double quat[4] = {1, 0, 1, 0};
-      std::copy(quat, quat + 4, b->mocap_quat + 4 * ids.mocap);
-      b->ctrl[0] = -1;
-      b->ctrl[1] = 1;
-      for (int k = 0; k < 5; ++k) mj_step(&m, b.get());
-      mj_rnePostConstraint(&m, b.get());
-    }
+    mw::SettleByHand(m, b.get(), mw::ArmIdsOf(m),
+                     {0.0, static_cast<double>(0.6f), static_cast<double>(0.2f)});
     if (!IsOpen(id)) {
       b->qpos[9] = -0.15;
       mj_forward(&m, b.get());
@@ -389,14 +370,10 @@ TEST(MetaWorldDrawer, ObservationControlAndRewardFromState) {
       ASSERT_FALSE(out.physics_fault) << t;
       EXPECT_FALSE(out.terminated);
       contact_steps += d->ncon > 0;
+      mw::ExpectArmControl(mw::ArmIdsOf(task->model()), d, mocap_before, a, t);
       for (int k = 0; k < 3; ++k) {
-        const double expected = std::clamp(mocap_before[k] + static_cast<double>(a[k] * 0.01f),
-                                           kMocapLow[k], kMocapHigh[k]);
-        EXPECT_EQ(d->mocap_pos[3 * ids.mocap + k], expected) << t << " " << k;
         EXPECT_EQ(d->mocap_pos[3 * ids.drawer_mocap + k], d->userdata[3 + k]);
       }
-      EXPECT_EQ(d->ctrl[0], static_cast<double>(a[3]));
-      EXPECT_EQ(d->ctrl[1], -static_cast<double>(a[3]));
       const std::array<float, 18> f = FrameFromState(IsOpen(id), ids, d);
       for (int k = 0; k < 18; ++k) EXPECT_EQ(obs[k], f[k]) << t << " " << k;
       EXPECT_EQ(std::memcmp(obs.data() + 18, prev.data(), sizeof(float) * 18), 0) << t;
@@ -496,95 +473,19 @@ TEST(MetaWorldDrawer, ScriptedPolicySucceedsAndHoldsToTheLastStep) {
 TEST(MetaWorldDrawer, ByteIdenticalAcrossThreadCounts) {
   for (const char* id : kIds) {
     SCOPED_TRACE(id);
-    auto task = MakeTask(id);
-    auto run = [&](int threads) {
-      VecEnv envs(task, {.num_envs = 6, .seed = 11});
-      core::ThreadPool pool(threads);
-      StepBuffers buf(envs);
-      std::vector<float> actions(6 * 4), trace;
-      core::RngStream action_rng(11, core::StreamPurpose::kTest, 2);
-      envs.Reset(pool, buf.obs_view());
-      trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-      for (int t = 0; t < 200; ++t) {
-        for (int i = 0; i < 6 * 4; ++i) {
-          actions[i] = static_cast<float>(action_rng.Uniform(-1.2, 1.2));
-          if (i % 4 == 1 && t < 50) actions[i] = 1.0f;  // toward the drawer
-        }
-        envs.Step(pool, {actions.data(), 6, 4}, buf.view());
-        trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-        trace.insert(trace.end(), buf.reward.begin(), buf.reward.end());
-        for (int i = 0; i < 6; ++i) trace.push_back(static_cast<float>(buf.truncated[i] + 2 * buf.terminated[i]));
-      }
-      return trace;
-    };
-    const std::vector<float> one = run(1), two = run(2);
-    ASSERT_EQ(one.size(), two.size());
-    EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0);
+    mw::ExpectByteIdenticalAcrossThreadCounts(id, 1, 1.0f);  // toward the drawer
   }
 }
 
-// SaveState / LoadState right after a reset, mid-episode and right after the time-limit
-// autoreset: the loaded VecEnv continues byte-identically, with the same mocap targets and
-// drawer positions.
 TEST(MetaWorldDrawer, CheckpointContinuesByteIdentically) {
   for (const char* id : kIds) {
     SCOPED_TRACE(id);
-    const auto path = std::filesystem::temp_directory_path() /
-                      ("pbac_metaworld_drawer_ckpt_" + std::to_string(::getpid()) + ".pbac");
-    auto task = MakeTask(id);
-    const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get());
-    ASSERT_NE(mujoco, nullptr);
-    const mjModel& m = mujoco->model();
-    for (const int save_at : {0, 120, 500}) {
-      SCOPED_TRACE(save_at);
-      constexpr int kEnvs = 3;
-      VecEnv a(task, {.num_envs = kEnvs, .seed = 5});
-      core::ThreadPool one(1), two(2);
-      StepBuffers buf_a(a);
-      std::vector<float> actions(kEnvs * 4);
-      core::RngStream action_rng(5, core::StreamPurpose::kTest, 3);
-      a.Reset(one, buf_a.obs_view());
-      for (int t = 0; t < save_at; ++t) {
-        for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-        a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-      }
-      core::CheckpointWriter w;
-      a.SaveState(w, "envs");
-      w.Commit(path);
-      VecEnv b(task, {.num_envs = kEnvs, .seed = 5});
-      StepBuffers buf_b(b);
-      b.Reset(two, buf_b.obs_view());
-      EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
-      for (int i = 0; i < kEnvs; ++i) {
-        const mjData* da = DataOf(a.env(i));
-        const mjData* db = DataOf(b.env(i));
-        EXPECT_EQ(std::memcmp(da->mocap_pos, db->mocap_pos, sizeof(mjtNum) * 3 * m.nmocap), 0);
-        EXPECT_EQ(std::memcmp(da->qpos, db->qpos, sizeof(mjtNum) * m.nq), 0);
-        EXPECT_EQ(std::memcmp(da->xpos, db->xpos, sizeof(mjtNum) * 3 * m.nbody), 0);
-        EXPECT_EQ(std::memcmp(da->qacc_warmstart, db->qacc_warmstart, sizeof(mjtNum) * m.nv), 0);
-      }
-      std::vector<float> trace_a, trace_b;
-      for (int t = 0; t < 60; ++t) {
-        for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-        a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-        b.Step(two, {actions.data(), kEnvs, 4}, buf_b.view());
-        trace_a.insert(trace_a.end(), buf_a.obs.begin(), buf_a.obs.end());
-        trace_b.insert(trace_b.end(), buf_b.obs.begin(), buf_b.obs.end());
-        trace_a.insert(trace_a.end(), buf_a.reward.begin(), buf_a.reward.end());
-        trace_b.insert(trace_b.end(), buf_b.reward.begin(), buf_b.reward.end());
-      }
-      ASSERT_EQ(trace_a.size(), trace_b.size());
-      EXPECT_EQ(std::memcmp(trace_a.data(), trace_b.data(), sizeof(float) * trace_a.size()), 0);
-    }
-    std::filesystem::remove(path);
+    mw::ExpectCheckpointContinuesByteIdentically(id);
   }
 }
 
 TEST(MetaWorldDrawer, HasNoTaskOptions) {
-  for (const char* id : kIds) {
-    EXPECT_THROW(MakeTask(id, {.delay = 1.0}), core::Error);
-    EXPECT_THROW(MakeTask(id, {.ctrl_cost_weight = 0.1}), core::Error);
-  }
+  for (const char* id : kIds) mw::ExpectNoTaskOptions(id);
 }
 
 }  // namespace

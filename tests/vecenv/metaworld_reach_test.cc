@@ -2,24 +2,16 @@
 // §2-§6: the model, the mocap control, the reset (settling steps, layout once per seed), the
 // observation read back from the state, success and reward, a scripted reach, determinism and
 // checkpoints.
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "core/checkpoint_file.h"
-#include "core/error.h"
-#include "core/parallel.h"
-#include "core/rng.h"
-#include "test_util.h"
-#include "vecenv/vec_env.h"
+#include "metaworld_test_util.h"
 
 namespace pbac::vecenv {
 namespace {
@@ -27,10 +19,13 @@ namespace {
 using testing::BodyId;
 using testing::DataOf;
 using testing::MakeMujocoTask;
+namespace mw = testing::metaworld;
+using mw::ResetStream;
 
 constexpr char kId[] = "metaworld-reach";
 constexpr std::array<double, 3> kHandInit = {0.0, 0.6, 0.2};
-constexpr std::array<double, 3> kMocapLow = {-0.5, 0.40, 0.05}, kMocapHigh = {0.5, 1.0, 0.5};
+using mw::kMocapHigh;
+using mw::kMocapLow;
 
 struct Ids {
   int hand, right_claw, left_claw, obj, obj_geom, right_tip, left_tip, mocap;
@@ -60,10 +55,6 @@ std::array<double, 3> Goal(const mjData* d) { return {d->userdata[0], d->userdat
 double Distance(const std::array<double, 3>& a, const std::array<double, 3>& b) {
   return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
                    (a[2] - b[2]) * (a[2] - b[2]));
-}
-
-core::RngStream ResetStream(uint64_t seed, uint64_t index = 0) {
-  return core::RngStream(seed, core::StreamPurpose::kEnvReset, index);
 }
 
 TEST(MetaWorldReach, SpecAndModel) {
@@ -215,7 +206,6 @@ TEST(MetaWorldReach, RolloutFingerprintMatchesMetaWorldsModel) {
 TEST(MetaWorldReach, ResetEqualsTheSettlingProcedure) {
   auto task = MakeMujocoTask(kId);
   const mjModel& m = task->model();
-  const Ids ids = IdsOf(m);
   auto env = task->MakeInstance();
   std::vector<float> obs(39);
   core::RngStream rng = ResetStream(7);
@@ -224,15 +214,7 @@ TEST(MetaWorldReach, ResetEqualsTheSettlingProcedure) {
 
   DataPtr b = MakeData(m);
   mj_resetData(&m, b.get());
-  for (int i = 0; i < 50; ++i) {
-    for (int k = 0; k < 3; ++k) b->mocap_pos[3 * ids.mocap + k] = kHandInit[k];
-    const double quat[4] = {1, 0, 1, 0};
-    std::copy(quat, quat + 4, b->mocap_quat + 4 * ids.mocap);
-    b->ctrl[0] = -1;
-    b->ctrl[1] = 1;
-    for (int k = 0; k < 5; ++k) mj_step(&m, b.get());
-    mj_rnePostConstraint(&m, b.get());
-  }
+  mw::SettleByHand(m, b.get(), mw::ArmIdsOf(m), kHandInit);
   for (int k = 0; k < 3; ++k) b->qpos[9 + k] = a->userdata[3 + k];
   for (int k = 0; k < 6; ++k) b->qvel[9 + k] = 0;
   mj_forward(&m, b.get());
@@ -406,15 +388,9 @@ TEST(MetaWorldReach, ObservationControlAndRewardFromState) {
     ASSERT_FALSE(out.physics_fault) << t;
     EXPECT_FALSE(out.terminated);
     // Mocap: + 0.01 a (float32), clipped to the box; orientation (1, 0, 1, 0) normalised.
-    for (int k = 0; k < 3; ++k) {
-      const double expected = std::clamp(mocap_before[k] + static_cast<double>(a[k] * 0.01f),
-                                         kMocapLow[k], kMocapHigh[k]);
-      EXPECT_EQ(d->mocap_pos[3 * ids.mocap + k], expected) << t << " " << k;
-    }
+    mw::ExpectArmControl(mw::ArmIdsOf(m), d, mocap_before, a, t);
     EXPECT_NEAR(d->mocap_quat[4 * ids.mocap], std::sqrt(0.5), 1e-15);
     EXPECT_NEAR(d->mocap_quat[4 * ids.mocap + 2], std::sqrt(0.5), 1e-15);
-    EXPECT_EQ(d->ctrl[0], static_cast<double>(a[3]));
-    EXPECT_EQ(d->ctrl[1], -static_cast<double>(a[3]));
     // Observation.
     const std::array<float, 18> f = FrameFromState(ids, d);
     for (int k = 0; k < 7; ++k) EXPECT_EQ(obs[k], f[k]) << t << " " << k;
@@ -571,89 +547,14 @@ TEST(MetaWorldReach, ScriptedReachSucceedsAndHoldsToTheLastStep) {
 
 // Two VecEnvs on 1 and 2 threads: byte-identical observations, rewards and flags over 200 steps.
 TEST(MetaWorldReach, ByteIdenticalAcrossThreadCounts) {
-  auto task = MakeTask(kId);
-  auto run = [&](int threads) {
-    VecEnv envs(task, {.num_envs = 6, .seed = 11});
-    core::ThreadPool pool(threads);
-    StepBuffers buf(envs);
-    std::vector<float> actions(6 * 4), trace;
-    core::RngStream action_rng(11, core::StreamPurpose::kTest, 2);
-    envs.Reset(pool, buf.obs_view());
-    trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-    for (int t = 0; t < 200; ++t) {
-      for (float& a : actions) a = static_cast<float>(action_rng.Uniform(-1.2, 1.2));
-      envs.Step(pool, {actions.data(), 6, 4}, buf.view());
-      trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-      trace.insert(trace.end(), buf.reward.begin(), buf.reward.end());
-      for (int i = 0; i < 6; ++i) trace.push_back(static_cast<float>(buf.truncated[i] + 2 * buf.terminated[i]));
-    }
-    return trace;
-  };
-  const std::vector<float> one = run(1), two = run(2);
-  ASSERT_EQ(one.size(), two.size());
-  EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0);
+  mw::ExpectByteIdenticalAcrossThreadCounts(kId);
 }
 
-// SaveState / LoadState right after a reset, mid-episode and right after the time-limit
-// autoreset: the loaded VecEnv continues byte-identically, with the same mocap targets.
 TEST(MetaWorldReach, CheckpointContinuesByteIdentically) {
-  const auto path = std::filesystem::temp_directory_path() /
-                    ("pbac_metaworld_ckpt_" + std::to_string(::getpid()) + ".pbac");
-  auto task = MakeTask(kId);
-  const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get());
-  ASSERT_NE(mujoco, nullptr);
-  const mjModel& m = mujoco->model();
-  for (const int save_at : {0, 120, 500}) {
-    SCOPED_TRACE(save_at);
-    constexpr int kEnvs = 3;
-    VecEnv a(task, {.num_envs = kEnvs, .seed = 5});
-    core::ThreadPool one(1), two(2);
-    StepBuffers buf_a(a);
-    std::vector<float> actions(kEnvs * 4);
-    core::RngStream action_rng(5, core::StreamPurpose::kTest, 3);
-    a.Reset(one, buf_a.obs_view());
-    for (int t = 0; t < save_at; ++t) {
-      for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-      a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-    }
-    if (save_at == 500) {
-      EXPECT_TRUE(buf_a.truncated[0]);
-    }
-    core::CheckpointWriter w;
-    a.SaveState(w, "envs");
-    w.Commit(path);
-    VecEnv b(task, {.num_envs = kEnvs, .seed = 5});
-    StepBuffers buf_b(b);
-    b.Reset(two, buf_b.obs_view());
-    EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
-    for (int i = 0; i < kEnvs; ++i) {
-      const mjData* da = DataOf(a.env(i));
-      const mjData* db = DataOf(b.env(i));
-      EXPECT_EQ(std::memcmp(da->mocap_pos, db->mocap_pos, sizeof(mjtNum) * 3), 0);
-      EXPECT_EQ(std::memcmp(da->qpos, db->qpos, sizeof(mjtNum) * m.nq), 0);
-      EXPECT_EQ(std::memcmp(da->xpos, db->xpos, sizeof(mjtNum) * 3 * m.nbody), 0);
-      EXPECT_EQ(std::memcmp(da->qacc_warmstart, db->qacc_warmstart, sizeof(mjtNum) * m.nv), 0);
-    }
-    std::vector<float> trace_a, trace_b;
-    for (int t = 0; t < 60; ++t) {
-      for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-      a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-      b.Step(two, {actions.data(), kEnvs, 4}, buf_b.view());
-      trace_a.insert(trace_a.end(), buf_a.obs.begin(), buf_a.obs.end());
-      trace_b.insert(trace_b.end(), buf_b.obs.begin(), buf_b.obs.end());
-      trace_a.insert(trace_a.end(), buf_a.reward.begin(), buf_a.reward.end());
-      trace_b.insert(trace_b.end(), buf_b.reward.begin(), buf_b.reward.end());
-    }
-    ASSERT_EQ(trace_a.size(), trace_b.size());
-    EXPECT_EQ(std::memcmp(trace_a.data(), trace_b.data(), sizeof(float) * trace_a.size()), 0);
-  }
-  std::filesystem::remove(path);
+  mw::ExpectCheckpointContinuesByteIdentically(kId);
 }
 
-TEST(MetaWorldReach, HasNoTaskOptions) {
-  EXPECT_THROW(MakeTask(kId, {.delay = 1.0}), core::Error);
-  EXPECT_THROW(MakeTask(kId, {.ctrl_cost_weight = 0.1}), core::Error);
-}
+TEST(MetaWorldReach, HasNoTaskOptions) { mw::ExpectNoTaskOptions(kId); }
 
 }  // namespace
 }  // namespace pbac::vecenv

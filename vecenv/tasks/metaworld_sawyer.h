@@ -3,7 +3,7 @@
 // ../shared/spec/metaworld.md §2-§5; the arm's model is vecenv/models/metaworld_sawyer_arm.xml,
 // which each task's model includes. A task derives from SawyerTask and writes only its own part:
 // its scene (model file and checks), reset layout, object observation and success
-// (vecenv/tasks/metaworld_reach.cc, metaworld_drawer.cc).
+// (vecenv/tasks/metaworld_reach.cc, metaworld_drawer.cc, metaworld_window.cc).
 //
 // Step (§2): the action's first three values move the mocap target (the hand's welded pose) by
 // 0.01 * a[k] per axis, clipped to the mocap box [(-0.5, 0.40, 0.05), (0.5, 1.0, 0.5)], with the
