@@ -192,13 +192,17 @@ PYBIND11_MODULE(_pbac, m) {
   py::class_<PyVecEnv>(m, "VecEnv")
       .def(py::init([](const std::string& env_id, int num_envs, int threads, uint64_t seed,
                        std::optional<double> delay, std::optional<double> ctrl_cost_weight,
-                       std::optional<std::string> model_file) {
-             return std::make_unique<PyVecEnv>(env_id, num_envs, threads, seed,
-                                               vecenv::TaskOptions{delay, ctrl_cost_weight, model_file});
+                       std::optional<std::string> model_file, bool goal_observable,
+                       bool dense_reward) {
+             return std::make_unique<PyVecEnv>(
+                 env_id, num_envs, threads, seed,
+                 vecenv::TaskOptions{delay, ctrl_cost_weight, model_file, goal_observable,
+                                     dense_reward});
            }),
            py::arg("env_id"), py::arg("num_envs"), py::arg("threads"), py::arg("seed"),
            py::arg("delay") = py::none(), py::arg("ctrl_cost_weight") = py::none(),
-           py::arg("model_file") = py::none())
+           py::arg("model_file") = py::none(), py::arg("goal_observable") = false,
+           py::arg("dense_reward") = false)
       .def("reset", &PyVecEnv::Reset, py::arg("seed") = py::none())
       .def("step", &PyVecEnv::Step, py::arg("actions"))
       .def("counters", &PyVecEnv::Counters)

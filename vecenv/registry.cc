@@ -79,6 +79,14 @@ void RequireNoTaskOptions(const TaskRequest& request) {
     core::Fail(core::ErrorKind::kUsage,
                "env.ctrl_cost_weight is set, but env {} has no control-cost weight", request.id);
   }
+  RequireNoMetaWorldOptions(request);
+}
+
+void RequireNoMetaWorldOptions(const TaskRequest& request) {
+  if (request.options.goal_observable || request.options.dense_reward) {
+    core::Fail(core::ErrorKind::kUsage, "env.{} is set, but env {} is not a Meta-World task",
+               request.options.goal_observable ? "goal_observable" : "dense_reward", request.id);
+  }
 }
 
 }  // namespace pbac::vecenv

@@ -26,6 +26,11 @@ struct TaskOptions {
   // refuses it with core::Error(kInputData) if it cannot be read or compiled, does not fit the
   // task, has an actuator without a control range, or faults in a short load-time rollout.
   std::optional<std::string> model_file;
+  // Meta-World's other settings (the Meta-World tasks only): the goal shown in the observation's
+  // last 3 values (env.goal_observable; hidden by default), Meta-World's own v2 shaped reward in
+  // place of success - 1 (env.dense_reward). vecenv/tasks/metaworld_sawyer.h says what each does.
+  bool goal_observable = false;
+  bool dense_reward = false;
 };
 
 // What a factory receives: the registry line's id and variant, and the user's options.
@@ -44,5 +49,7 @@ std::vector<std::string> TaskIds();
 
 // Throws core::Error(kUsage) naming the option if any option is set (for tasks without options).
 void RequireNoTaskOptions(const TaskRequest& request);
+// The same for env.goal_observable and env.dense_reward alone (tasks with options of their own).
+void RequireNoMetaWorldOptions(const TaskRequest& request);
 
 }  // namespace pbac::vecenv

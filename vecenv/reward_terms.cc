@@ -87,6 +87,7 @@ LocomotionReward LocomotionReward::Resolve(const TaskRequest& request, const Def
     core::Fail(core::ErrorKind::kInternal, "task {}: unknown locomotion variant '{}'", request.id,
                request.variant);
   }
+  RequireNoMetaWorldOptions(request);
   const TaskOptions& options = request.options;
   if (options.delay) {
     core::RequireConfig(std::isfinite(*options.delay), "env.delay", *options.delay,

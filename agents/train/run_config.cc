@@ -68,6 +68,10 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddOptionalDouble("env.ctrl_cost_weight", &run.task_options.ctrl_cost_weight,
                       "control-cost weight w (locomotion tasks)")
       .Min(0);
+  s.AddBool("env.goal_observable", &run.task_options.goal_observable,
+            "show the goal in the observation (Meta-World tasks; hidden by default)");
+  s.AddBool("env.dense_reward", &run.task_options.dense_reward,
+            "Meta-World's shaped v2 reward instead of success - 1 (Meta-World tasks)");
   s.AddString("env.model_file", &run.model_file,
               "MJCF file loaded in place of the task's built-in model (empty: built-in)");
   // training

@@ -91,10 +91,12 @@ class VecEnv:
     docstring for the conventions). Use make_vec() to create one."""
 
     def __init__(self, env_id: str, num_envs: int, threads: int, seed: int, **env_options):
-        unknown = set(env_options) - {"delay", "ctrl_cost_weight", "model_file"}
+        unknown = set(env_options) - {"delay", "ctrl_cost_weight", "model_file",
+                                      "goal_observable", "dense_reward"}
         if unknown:
             raise UsageError(f"make_vec: unknown env option(s) {sorted(unknown)}; expected "
-                             "delay, ctrl_cost_weight or model_file")
+                             "delay, ctrl_cost_weight, model_file, goal_observable or "
+                             "dense_reward")
         self._env = _pbac.VecEnv(env_id, int(num_envs), int(threads), int(seed), **env_options)
         self.spec = self._env.spec
         self.num_envs = self._env.num_envs
@@ -135,7 +137,8 @@ def make_vec(env_id: str, num_envs: int = 1, threads: int = 1, seed: int = 0,
              **env_options) -> VecEnv:
     """A VecEnv of `num_envs` envs of task `env_id` (see envs()) on `threads` threads (counting
     the caller's), reset streams from `seed`. env_options: delay, ctrl_cost_weight (locomotion
-    tasks), model_file (an MJCF file in place of the built-in model)."""
+    tasks), model_file (an MJCF file in place of the built-in model), goal_observable and
+    dense_reward (Meta-World tasks: the goal in the observation, Meta-World's shaped reward)."""
     return VecEnv(env_id, num_envs, threads, seed, **env_options)
 
 

@@ -127,6 +127,26 @@ def test_spaces_and_envs_table():
     assert envs.spec["max_episode_steps"] == 1000
 
 
+def test_metaworld_settings_goal_observable_and_dense_reward():
+    hidden = pbac.make_vec("metaworld-reach", num_envs=2, seed=3)
+    shown = pbac.make_vec("metaworld-reach", num_envs=2, seed=3, goal_observable=True)
+    dense = pbac.make_vec("metaworld-reach", num_envs=2, seed=3, dense_reward=True)
+    obs_h, _ = hidden.reset()
+    obs_s, _ = shown.reset()
+    dense.reset()
+    assert (obs_h[:, 36:] == 0).all()
+    # The goal, in reach's goal space [(-0.1, 0.8, 0.05), (0.1, 0.9, 0.3)], the rest unchanged.
+    assert ((obs_s[:, 36:] >= [-0.1, 0.8, 0.05]) & (obs_s[:, 36:] <= [0.1, 0.9, 0.3])).all()
+    assert np.array_equal(obs_h[:, :36], obs_s[:, :36])
+    a = np.random.default_rng(0).uniform(-1, 1, (2, 4)).astype(np.float32)
+    _, r_sparse, *_ = hidden.step(a)
+    _, r_dense, *_ = dense.step(a)
+    assert set(np.unique(r_sparse)) <= {-1.0, 0.0}
+    assert ((r_dense > 0) & (r_dense <= 10)).all()
+    with pytest.raises(pbac.UsageError, match="not a Meta-World task"):
+        pbac.make_vec("hopper", dense_reward=True)
+
+
 def test_errors_map_to_exceptions_with_the_engines_messages():
     with pytest.raises(pbac.UsageError, match=r"unknown env 'hoper'.*hopper"):
         pbac.make_vec("hoper")

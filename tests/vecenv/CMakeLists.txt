@@ -10,6 +10,7 @@ pbac_add_test(vecenv_pendulum_test SRCS pendulum_test.cc DEPS pbac::vecenv LABEL
 pbac_add_test(vecenv_metaworld_reach_test SRCS metaworld_reach_test.cc DEPS pbac::vecenv LABELS vecenv)
 pbac_add_test(vecenv_metaworld_drawer_test SRCS metaworld_drawer_test.cc DEPS pbac::vecenv LABELS vecenv)
 pbac_add_test(vecenv_metaworld_window_test SRCS metaworld_window_test.cc DEPS pbac::vecenv LABELS vecenv)
+pbac_add_test(vecenv_metaworld_settings_test SRCS metaworld_settings_test.cc DEPS pbac::vecenv LABELS vecenv)
 pbac_add_test(vecenv_reward_terms_test SRCS reward_terms_test.cc DEPS pbac::vecenv LABELS vecenv)
 pbac_add_test(vecenv_vec_env_test SRCS vec_env_test.cc DEPS pbac::vecenv LABELS vecenv)
 pbac_add_test(vecenv_model_file_test SRCS model_file_test.cc DEPS pbac::vecenv LABELS vecenv)

@@ -125,7 +125,7 @@ TEST(MetaWorldDrawer, SpecAndModel) {
     EXPECT_EQ(m.nv, 10);
     EXPECT_EQ(m.nu, 2);
     EXPECT_EQ(m.nmocap, 2);
-    EXPECT_GE(m.nuserdata, 24);
+    EXPECT_GE(m.nuserdata, 27);
     EXPECT_EQ(m.opt.solver, mjSOL_NEWTON);
     EXPECT_EQ(m.opt.cone, mjCONE_ELLIPTIC);
     EXPECT_DOUBLE_EQ(m.opt.timestep, 0.0025);

@@ -72,7 +72,7 @@ TEST(MetaWorldReach, SpecAndModel) {
   EXPECT_EQ(m.nv, 15);
   EXPECT_EQ(m.nu, 2);
   EXPECT_EQ(m.nmocap, 1);
-  EXPECT_GE(m.nuserdata, 24);
+  EXPECT_GE(m.nuserdata, 27);
   EXPECT_EQ(m.opt.integrator, mjINT_EULER);
   EXPECT_EQ(m.opt.solver, mjSOL_NEWTON);
   EXPECT_EQ(m.opt.jacobian, mjJAC_DENSE);

@@ -38,7 +38,7 @@
 -->
 <mujoco model="metaworld_sawyer_drawer">
   <include file="metaworld_sawyer_arm.xml"/>
-  <size nconmax="160" njmax="600" nstack="131072" nuserdata="24"/>
+  <size nconmax="160" njmax="600" nstack="131072" nuserdata="27"/>
 
   <default>
     <default class="drawer_col">

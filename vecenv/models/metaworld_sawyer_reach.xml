@@ -16,7 +16,7 @@
   keeps a 200-step fingerprint of that model. Splitting the arm into its own file left the
   compiled model byte for byte the same (its mj_saveModel bytes were compared).
   The site "goal" stays where the model puts it: the goal is drawn per seed and kept in each
-  env's mjData (userdata[0..2], see vecenv/tasks/metaworld_sawyer.h; nuserdata="24"), never
+  env's mjData (userdata[0..2], see vecenv/tasks/metaworld_sawyer.h; nuserdata="27"), never
   written to the shared model.
   <size>: capacities only, no effect on the dynamics (MuJoCo 2.2.2's defaults make every mjData
   ~12 MB). Upper bound on contacts: the 6 colliding gripper boxes (2 base, 2 claws, 2 pads)
@@ -33,7 +33,7 @@
 -->
 <mujoco model="metaworld_sawyer_reach">
   <include file="metaworld_sawyer_arm.xml"/>
-  <size nconmax="128" njmax="480" nstack="131072" nuserdata="24"/>
+  <size nconmax="128" njmax="480" nstack="131072" nuserdata="27"/>
 
   <worldbody>
     <!-- The reach object: irrelevant to success, shown in the observation. -->

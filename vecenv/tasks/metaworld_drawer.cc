@@ -36,6 +36,7 @@
 // Reward success - 1, never terminated, 500 steps.
 // Per-env state: the arm's (metaworld_sawyer.h), with the drawer's base in its mocap_pos and in
 // userdata[3..5].
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <string>
@@ -88,10 +89,14 @@ std::array<double, 3> DrawLayout(uint64_t seed, uint64_t stream_index) {
   return {rng.Uniform(kDrawerXLow, kDrawerXHigh), kDrawerY, kDrawerZ};
 }
 
+double Norm(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+
 class MetaWorldDrawer final : public metaworld::SawyerTask {
  public:
-  MetaWorldDrawer(TaskSpec spec, ModelPtr model, const std::string& model_name, Variant variant)
-      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit),
+  MetaWorldDrawer(TaskSpec spec, ModelPtr model, const std::string& model_name, Variant variant,
+                  const metaworld::SawyerSetting& setting)
+      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit, setting,
+                   metaworld::kHandSpaceLow, metaworld::kHandSpaceHigh),
         variant_(variant),
         constants_(ConstantsOf(variant)) {
     const mjModel& m = this->model();
@@ -141,7 +146,68 @@ class MetaWorldDrawer final : public metaworld::SawyerTask {
     return std::sqrt(sq) <= constants_.success_distance;
   }
 
+  double DenseReward(const double* obs_frame, const mjData* d,
+                     const float* action) const noexcept override {
+    return variant_ == Variant::kClose ? CloseReward(obs_frame, d, action)
+                                       : OpenReward(obs_frame, d);
+  }
+
  private:
+  // drawer-close's compute_reward: obj = the observed handle, obj_init = the first
+  // observation's, tcp; in place = tolerance(|obj - goal|, [0, 0.05], margin
+  // | |obj_init - goal| - 0.05 |, long tail); reach = tolerance(|obj - tcp|, [0, 0.005], margin
+  // | |obj_init - init_tcp| - 0.005 |, gaussian), Hamacher with clip(a3, 0, 1) (the fist
+  // closed); 10 Hamacher(reach, in place), or 10 once |obj - goal| <= 0.065.
+  double CloseReward(const double* obs_frame, const mjData* d, const float* action) const noexcept {
+    constexpr double kTargetRadius = 0.05, kHandleReachRadius = 0.005;
+    const std::array<double, 3> tcp = TcpCenter(d), obj_init = ResetObject(d);
+    std::array<double, 3> obj_to_goal, obj_init_to_goal, obj_to_tcp, obj_init_to_tcp;
+    for (int k = 0; k < 3; ++k) {
+      const double obj = obs_frame[metaworld::kFrameObject + k], goal = d->userdata[kUserGoal + k];
+      obj_to_goal[k] = obj - goal;
+      obj_init_to_goal[k] = obj_init[k] - goal;
+      obj_to_tcp[k] = obj - tcp[k];
+      obj_init_to_tcp[k] = obj_init[k] - init_tcp()[k];
+    }
+    const double target_to_obj = Norm(obj_to_goal);
+    const double in_place =
+        metaworld::Tolerance(target_to_obj, 0.0, kTargetRadius,
+                             std::abs(Norm(obj_init_to_goal) - kTargetRadius),
+                             metaworld::Sigmoid::kLongTail);
+    double reach = metaworld::Tolerance(Norm(obj_to_tcp), 0.0, kHandleReachRadius,
+                                        std::abs(Norm(obj_init_to_tcp) - kHandleReachRadius),
+                                        metaworld::Sigmoid::kGaussian);
+    reach = metaworld::HamacherProduct(reach, std::clamp(static_cast<double>(action[3]), 0.0, 1.0));
+    const double reward = target_to_obj <= kTargetRadius + 0.015
+                              ? 1.0
+                              : metaworld::HamacherProduct(reach, in_place);
+    return 10.0 * reward;
+  }
+
+  // drawer-open's compute_reward: gripper = the observed (clipped) hand position, handle = the
+  // observed handle; opening = tolerance(|handle - goal|, [0, 0.02], margin 0.2, long tail);
+  // caging = tolerance(|(handle - gripper) s|, [0, 0.01], margin
+  // |(goal + (0, 0.2, 0) - init_tcp) s|, long tail) with s = (3, 3, 1); 5 (caging + opening).
+  double OpenReward(const double* obs_frame, const mjData* d) const noexcept {
+    constexpr double kMaxDist = 0.2;
+    constexpr std::array<double, 3> kScale = {3.0, 3.0, 1.0};
+    std::array<double, 3> handle_error, gripper_error, gripper_error_init;
+    for (int k = 0; k < 3; ++k) {
+      const double handle = obs_frame[metaworld::kFrameObject + k];
+      const double goal = d->userdata[kUserGoal + k];
+      const double handle_init = goal + (k == 1 ? kMaxDist : 0.0);
+      handle_error[k] = handle - goal;
+      gripper_error[k] = (handle - obs_frame[k]) * kScale[k];
+      gripper_error_init[k] = (handle_init - init_tcp()[k]) * kScale[k];
+    }
+    const double opening = metaworld::Tolerance(Norm(handle_error), 0.0, 0.02, kMaxDist,
+                                                metaworld::Sigmoid::kLongTail);
+    const double caging = metaworld::Tolerance(Norm(gripper_error), 0.0, 0.01,
+                                               Norm(gripper_error_init),
+                                               metaworld::Sigmoid::kLongTail);
+    return 5.0 * (caging + opening);
+  }
+
   Variant variant_;
   const VariantConstants& constants_;
   int drawer_link_ = -1, drawer_mocap_ = -1;
@@ -150,7 +216,7 @@ class MetaWorldDrawer final : public metaworld::SawyerTask {
 }  // namespace
 
 std::shared_ptr<const Task> MakeMetaWorldDrawer(const TaskRequest& request) {
-  RequireNoTaskOptions(request);
+  const metaworld::SawyerSetting setting = metaworld::ResolveSawyerSetting(request);
   PBAC_CHECK(request.variant == "close" || request.variant == "open",
              "metaworld drawer: unknown variant {}", request.variant);
   const Variant variant = request.variant == "close" ? Variant::kClose : Variant::kOpen;
@@ -176,10 +242,10 @@ std::shared_ptr<const Task> MakeMetaWorldDrawer(const TaskRequest& request) {
   metaworld::ResetMocapWelds(model);
   TaskSpec spec = metaworld::SawyerTaskSpec(
       std::string(request.id),
-      variant == Variant::kClose ? "goal-hidden sparse (success - 1, |handle - goal| <= 0.065)"
-                                 : "goal-hidden sparse (success - 1, |handle - goal| <= 0.03)",
-      *model);
-  return std::make_shared<MetaWorldDrawer>(std::move(spec), std::move(model), name, variant);
+      variant == Variant::kClose ? "|handle - goal| <= 0.065" : "|handle - goal| <= 0.03",
+      setting, *model);
+  return std::make_shared<MetaWorldDrawer>(std::move(spec), std::move(model), name, variant,
+                                           setting);
 }
 
 }  // namespace pbac::vecenv

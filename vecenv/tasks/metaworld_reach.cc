@@ -50,6 +50,8 @@ constexpr int kUserObjStart = metaworld::kUserTask;
 
 constexpr std::array<double, 3> kHandInit = {0.0, 0.6, 0.2};
 constexpr double kSuccessDistance = 0.05;  // |tcp - goal| (reach's evaluate_state)
+// The goal space (the observation's bounds on the goal when it is observable).
+constexpr std::array<double, 3> kGoalLow = {-0.1, 0.8, 0.05}, kGoalHigh = {0.1, 0.9, 0.3};
 
 // The random reset space: [object xyz, goal xyz].
 constexpr std::array<double, 6> kLayoutLow = {-0.1, 0.6, 0.02, -0.1, 0.8, 0.05};
@@ -103,13 +105,13 @@ void ScipyQuatFromMatrix(const mjtNum* m, double* q) {
 
 class MetaWorldReach final : public metaworld::SawyerTask {
  public:
-  MetaWorldReach(TaskSpec spec, ModelPtr model, const std::string& model_name)
-      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit) {
+  MetaWorldReach(TaskSpec spec, ModelPtr model, const std::string& model_name,
+                 const metaworld::SawyerSetting& setting)
+      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit, setting, kGoalLow,
+                   kGoalHigh) {
     const mjModel& m = this->model();
     obj_ = mj_name2id(&m, mjOBJ_BODY, "obj");
     obj_geom_ = mj_name2id(&m, mjOBJ_GEOM, "objGeom");
-    right_tip_ = mj_name2id(&m, mjOBJ_SITE, "rightEndEffector");
-    left_tip_ = mj_name2id(&m, mjOBJ_SITE, "leftEndEffector");
   }
 
   void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
@@ -134,23 +136,40 @@ class MetaWorldReach final : public metaworld::SawyerTask {
   }
 
   bool Success(const double* /*frame*/, const mjData* d) const noexcept override {
-    double sq = 0.0;
+    return TcpToGoal(d) <= kSuccessDistance;
+  }
+
+  // reach's compute_reward: 10 tolerance(|tcp - goal|, [0, 0.05], margin |hand_init - goal|,
+  // long tail).
+  double DenseReward(const double* /*obs_frame*/, const mjData* d,
+                     const float* /*action*/) const noexcept override {
+    double margin_sq = 0.0;
     for (int k = 0; k < 3; ++k) {
-      const double tcp = (d->site_xpos[3 * right_tip_ + k] + d->site_xpos[3 * left_tip_ + k]) / 2.0;
-      const double e = tcp - d->userdata[kUserGoal + k];
-      sq += e * e;
+      const double e = kHandInit[k] - d->userdata[kUserGoal + k];
+      margin_sq += e * e;
     }
-    return std::sqrt(sq) <= kSuccessDistance;
+    return 10.0 * metaworld::Tolerance(TcpToGoal(d), 0.0, kSuccessDistance,
+                                       std::sqrt(margin_sq), metaworld::Sigmoid::kLongTail);
   }
 
  private:
-  int obj_ = -1, obj_geom_ = -1, right_tip_ = -1, left_tip_ = -1;
+  double TcpToGoal(const mjData* d) const noexcept {
+    const std::array<double, 3> tcp = TcpCenter(d);
+    double sq = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double e = tcp[k] - d->userdata[kUserGoal + k];
+      sq += e * e;
+    }
+    return std::sqrt(sq);
+  }
+
+  int obj_ = -1, obj_geom_ = -1;
 };
 
 }  // namespace
 
 std::shared_ptr<const Task> MakeMetaWorldReach(const TaskRequest& request) {
-  RequireNoTaskOptions(request);
+  const metaworld::SawyerSetting setting = metaworld::ResolveSawyerSetting(request);
   ModelPtr model = metaworld::LoadSawyerModel(request, kModelFile,
                                               models::metaworld_sawyer_reach_xml,
                                               models::metaworld_sawyer_reach_xml_size);
@@ -171,9 +190,9 @@ std::shared_ptr<const Task> MakeMetaWorldReach(const TaskRequest& request) {
                name, kObjQpos, kUserSize);
   }
   metaworld::ResetMocapWelds(model);
-  TaskSpec spec = metaworld::SawyerTaskSpec(
-      std::string(request.id), "goal-hidden sparse (success - 1, |tcp - goal| <= 0.05)", *model);
-  return std::make_shared<MetaWorldReach>(std::move(spec), std::move(model), name);
+  TaskSpec spec =
+      metaworld::SawyerTaskSpec(std::string(request.id), "|tcp - goal| <= 0.05", setting, *model);
+  return std::make_shared<MetaWorldReach>(std::move(spec), std::move(model), name, setting);
 }
 
 }  // namespace pbac::vecenv

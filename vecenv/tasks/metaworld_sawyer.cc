@@ -5,6 +5,8 @@
 #include <cmath>
 #include <utility>
 
+#include <fmt/format.h>
+
 #include "core/error.h"
 
 namespace pbac::vecenv {
@@ -17,7 +19,8 @@ namespace metaworld {
 namespace {
 
 constexpr float kActionScale = 0.01f;  // metres of mocap displacement per unit action
-constexpr std::array<double, 3> kMocapLow = {-0.5, 0.40, 0.05}, kMocapHigh = {0.5, 1.0, 0.5};
+constexpr const std::array<double, 3>& kMocapLow = kHandSpaceLow;
+constexpr const std::array<double, 3>& kMocapHigh = kHandSpaceHigh;
 constexpr std::array<double, 4> kMocapQuat = {1.0, 0.0, 1.0, 0.0};
 constexpr int kSettleIterations = 50;  // x kFrameSkip substeps
 constexpr std::array<double, 3> kHandObsLow = {-0.525, 0.348, -0.0525},
@@ -41,15 +44,33 @@ double ClipFrameValue(int i, double v) {
   return v;  // the object's entries are unbounded
 }
 
-void Observe(const double* frame, const double* previous, float* obs) {
-  for (int i = 0; i < kFrameDim; ++i) {
-    obs[i] = static_cast<float>(ClipFrameValue(i, frame[i]));
-    obs[kFrameDim + i] = static_cast<float>(ClipFrameValue(i, previous[i]));
-  }
-  for (int i = 2 * kFrameDim; i < kObsDim; ++i) obs[i] = 0.0f;  // the goal, hidden
+}  // namespace
+
+SawyerSetting ResolveSawyerSetting(const TaskRequest& request) {
+  RequireNoTaskOptions(TaskRequest{request.id, request.variant,
+                                   {.delay = request.options.delay,
+                                    .ctrl_cost_weight = request.options.ctrl_cost_weight}});
+  return {.goal_observable = request.options.goal_observable,
+          .dense_reward = request.options.dense_reward};
 }
 
-}  // namespace
+double Tolerance(double x, double lower, double upper, double margin, Sigmoid sigmoid) {
+  constexpr double kValueAtMargin = 0.1;
+  if (lower <= x && x <= upper) return 1.0;
+  if (margin == 0.0) return 0.0;
+  const double d = (x < lower ? lower - x : x - upper) / margin;
+  if (sigmoid == Sigmoid::kGaussian) {
+    const double scale = std::sqrt(-2.0 * std::log(kValueAtMargin));
+    return std::exp(-0.5 * (d * scale) * (d * scale));
+  }
+  const double scale = std::sqrt(1.0 / kValueAtMargin - 1.0);
+  return 1.0 / ((d * scale) * (d * scale) + 1.0);
+}
+
+double HamacherProduct(double a, double b) {
+  const double denominator = a + b - a * b;
+  return denominator > 0.0 ? a * b / denominator : 0.0;
+}
 
 ModelPtr LoadSawyerModel(const TaskRequest& request, std::string_view builtin_file_name,
                          const unsigned char* builtin_xml, std::size_t builtin_xml_size) {
@@ -80,8 +101,13 @@ void ResetMocapWelds(const ModelPtr& model) {
   }
 }
 
-TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjModel& m) {
+TaskSpec SawyerTaskSpec(std::string id, const std::string& sparse_reward,
+                        const SawyerSetting& setting, const mjModel& m) {
   const int hand = mj_name2id(&m, mjOBJ_BODY, "hand");
+  std::string reward_variant = fmt::format(
+      "goal-{} {}", setting.goal_observable ? "observable" : "hidden",
+      setting.dense_reward ? "dense (Meta-World v2 shaped reward, 0 to 10)"
+                           : fmt::format("sparse (success - 1, {})", sparse_reward));
   return TaskSpec{.id = std::move(id),
                   .reward_variant = std::move(reward_variant),
                   .obs_dim = kObsDim,
@@ -103,26 +129,73 @@ TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjMode
                                      .component = 1,
                                      .min = kMocapLow[1],
                                      .max = kMocapHigh[1]}},
-                  .rewarded_above = -1.0};  // a success step has reward 0
+                  // sparse: a success step has reward 0; dense: any step paid
+                  .rewarded_above = setting.dense_reward ? 0.0 : -1.0};
 }
 
 SawyerTask::SawyerTask(TaskSpec spec, ModelPtr model, const std::string& model_name,
-                       const std::array<double, 3>& hand_init)
-    : MujocoTask(std::move(spec), std::move(model), ActionMapping::kTask) {
+                       const std::array<double, 3>& hand_init, const SawyerSetting& setting,
+                       const std::array<double, 3>& goal_low,
+                       const std::array<double, 3>& goal_high)
+    : MujocoTask(std::move(spec), std::move(model), ActionMapping::kTask),
+      setting_(setting),
+      goal_low_(goal_low),
+      goal_high_(goal_high) {
   const mjModel& m = this->model();
   hand_ = mj_name2id(&m, mjOBJ_BODY, "hand");
   right_claw_ = mj_name2id(&m, mjOBJ_BODY, "rightclaw");
   left_claw_ = mj_name2id(&m, mjOBJ_BODY, "leftclaw");
   mocap_ = m.body_mocapid[mj_name2id(&m, mjOBJ_BODY, "mocap")];
+  right_tip_ = mj_name2id(&m, mjOBJ_SITE, "rightEndEffector");
+  left_tip_ = mj_name2id(&m, mjOBJ_SITE, "leftEndEffector");
+  if (setting.dense_reward && (right_tip_ < 0 || left_tip_ < 0)) {
+    core::Fail(core::ErrorKind::kInputData,
+               "{} does not fit env.dense_reward: it needs the sites 'rightEndEffector' and "
+               "'leftEndEffector' (the fingertips)",
+               model_name);
+  }
   Settle(model_name, hand_init);
 }
 
-StepOutcome SawyerTask::AfterStep(const mjData* d, const PreStep& /*pre*/,
-                                  const float* /*action*/, float* obs) const noexcept {
+StepOutcome SawyerTask::AfterStep(const mjData* d, const PreStep& /*pre*/, const float* action,
+                                  float* obs) const noexcept {
   double frame[kFrameDim];
   Frame(d, frame);
-  Observe(frame, d->userdata + kUserPrevFrame, obs);
-  return {Success(frame, d) ? 0.0 : -1.0, false, false};
+  Observe(frame, d->userdata + kUserPrevFrame, d, obs);
+  double reward = Success(frame, d) ? 0.0 : -1.0;
+  if (setting_.dense_reward) {
+    double clipped[kFrameDim];
+    for (int i = 0; i < kFrameDim; ++i) clipped[i] = ClipFrameValue(i, frame[i]);
+    reward = DenseReward(clipped, d, action);
+  }
+  return {reward, false, false};
+}
+
+std::array<double, 3> SawyerTask::TcpCenter(const mjData* d) const noexcept {
+  std::array<double, 3> tcp;
+  for (int k = 0; k < 3; ++k) {
+    tcp[k] = (d->site_xpos[3 * right_tip_ + k] + d->site_xpos[3 * left_tip_ + k]) / 2.0;
+  }
+  return tcp;
+}
+
+std::array<double, 3> SawyerTask::ResetObject(const mjData* d) noexcept {
+  return {d->userdata[kUserResetObject], d->userdata[kUserResetObject + 1],
+          d->userdata[kUserResetObject + 2]};
+}
+
+void SawyerTask::Observe(const double* frame, const double* previous, const mjData* d,
+                         float* obs) const noexcept {
+  for (int i = 0; i < kFrameDim; ++i) {
+    obs[i] = static_cast<float>(ClipFrameValue(i, frame[i]));
+    obs[kFrameDim + i] = static_cast<float>(ClipFrameValue(i, previous[i]));
+  }
+  for (int k = 0; k < 3; ++k) {
+    obs[2 * kFrameDim + k] =
+        setting_.goal_observable
+            ? static_cast<float>(std::clamp(d->userdata[kUserGoal + k], goal_low_[k], goal_high_[k]))
+            : 0.0f;
+  }
 }
 
 void SawyerTask::ApplyTaskAction(mjData* d, const float* action) const noexcept {
@@ -151,7 +224,8 @@ void SawyerTask::Restore(const StepInputs& s, mjData* d) noexcept {
 void SawyerTask::ObserveReset(mjData* d, float* obs) const noexcept {
   double* frame = d->userdata + kUserPrevFrame;
   Frame(d, frame);
-  Observe(frame, frame, obs);
+  std::copy(frame + kFrameObject, frame + kFrameObject + 3, d->userdata + kUserResetObject);
+  Observe(frame, frame, d, obs);
 }
 
 // The 250 settling substeps of every reset, from mj_resetData, with the scene where the model
@@ -176,6 +250,7 @@ void SawyerTask::Settle(const std::string& model_name, const std::array<double, 
     }
   }
   settled_ = Take(m, *d);
+  if (right_tip_ >= 0 && left_tip_ >= 0) init_tcp_ = TcpCenter(d.get());
 }
 
 void SawyerTask::Frame(const mjData* d, double* f) const noexcept {

@@ -22,6 +22,13 @@
 // reset's observation is not clipped in Meta-World, but its values lie inside those bounds (the
 // hand starts at about (0, 0.6, 0.19)), so the clip changes nothing.
 // Reward (§5): success - 1 (the task's Success); never terminated; 500 steps (VecEnv truncates).
+// Meta-World's other settings (SawyerSetting, from TaskOptions):
+// - goal_observable (env.goal_observable; FuRL's and Meta-World's *-goal-observable): the
+//   observation's last 3 values are the goal, clipped to the task's goal space. The layout is
+//   still drawn once per seed: Meta-World's goal-observable constructor freezes it the same way
+//   (env_dict._create_observable_goal_envs sets _freeze_rand_vec after the first reset).
+// - dense_reward (env.dense_reward): Meta-World's v2 compute_reward (in [0, 10]) in place of
+//   success - 1, the task's DenseReward; success (StepOutcome) is unchanged.
 // Settling (§4.2): every reset runs mj_resetData, then 50 times (mocap to the task's hand start,
 // orientation (1, 0, 1, 0), ctrl (-1, 1): open, 5 substeps, mj_rnePostConstraint): the same 250
 // substeps from the same state at every reset. They are run once when the task is built; a reset
@@ -30,7 +37,9 @@
 // Per-env state, all in mjData fields a checkpoint keeps: mocap_pos (the hand target, moved every
 // step), userdata[0..2] the goal, userdata[3..5] the task's own, userdata[6..23] the frame of
 // the state the current step started from (written by ApplyTaskAction before the physics, shown
-// as the observation's previous frame).
+// as the observation's previous frame), userdata[24..26] the object position the episode's
+// first observation showed (Meta-World's obj_init_pos / handle_pos_init, which its dense
+// rewards read).
 #pragma once
 
 #include <array>
@@ -48,10 +57,30 @@ constexpr int kObsDim = 39, kActDim = 4, kFrameDim = 18;
 constexpr int kFrameSkip = 5;
 constexpr int kMaxEpisodeSteps = 500;
 constexpr int kFrameObject = 4;  // a frame's object entries: [4, 11)
+// Meta-World's hand_low / hand_high: the mocap's clipping box, and the goal space of the drawer
+// and window tasks.
+constexpr std::array<double, 3> kHandSpaceLow = {-0.5, 0.40, 0.05}, kHandSpaceHigh = {0.5, 1.0, 0.5};
 
 // userdata layout (see the file comment).
 constexpr int kUserGoal = 0, kUserTask = 3, kUserPrevFrame = 6;
-constexpr int kUserSize = kUserPrevFrame + kFrameDim;  // 24
+constexpr int kUserResetObject = kUserPrevFrame + kFrameDim;  // 24
+constexpr int kUserSize = kUserResetObject + 3;               // 27
+
+struct SawyerSetting {
+  bool goal_observable = false;
+  bool dense_reward = false;
+};
+
+// The request's setting; throws core::Error(kUsage) for an option no Sawyer task has.
+SawyerSetting ResolveSawyerSetting(const TaskRequest& request);
+
+// Meta-World's reward utilities (metaworld/envs/mujoco/utils/reward_utils.py, after dm_control):
+// 1 for x in [lower, upper], else the sigmoid of the distance to the nearer bound over margin,
+// 0.1 at one margin; margin 0: 0 outside the bounds.
+enum class Sigmoid { kGaussian, kLongTail };
+double Tolerance(double x, double lower, double upper, double margin, Sigmoid sigmoid);
+// a b / (a + b - a b), 0 where the denominator is 0 (a, b in [0, 1]).
+double HamacherProduct(double a, double b);
 
 // The inputs of one mj_step (those a reset restores).
 struct StepInputs {
@@ -75,8 +104,10 @@ bool MocapWeldedToHand(const mjModel& m);
 void ResetMocapWelds(const ModelPtr& model);
 
 // The spec every Sawyer task has (39 observations, 4 actions, 5 substeps, 500 steps, PostStep
-// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, success - 1 reward).
-TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjModel& m);
+// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, success); the
+// reward variant names `sparse_reward` (the success condition) or the dense reward.
+TaskSpec SawyerTaskSpec(std::string id, const std::string& sparse_reward,
+                        const SawyerSetting& setting, const mjModel& m);
 
 class SawyerTask : public MujocoTask {
  public:
@@ -87,8 +118,10 @@ class SawyerTask : public MujocoTask {
  protected:
   // Runs the settling substeps with the mocap at hand_init; throws core::Error(kInputData) if
   // they fault (only a user's model can). `model_name` names the model in that message.
+  // [goal_low, goal_high] is the task's goal space (the observation's bounds on the goal).
   SawyerTask(TaskSpec spec, ModelPtr model, const std::string& model_name,
-             const std::array<double, 3>& hand_init);
+             const std::array<double, 3>& hand_init, const SawyerSetting& setting,
+             const std::array<double, 3>& goal_low, const std::array<double, 3>& goal_high);
 
   void ApplyTaskAction(mjData* d, const float* action) const noexcept final;
 
@@ -96,6 +129,18 @@ class SawyerTask : public MujocoTask {
   virtual void ObjectFrame(const mjData* d, double* object) const noexcept = 0;
   // Success in the state d, whose unclipped frame is `frame`.
   virtual bool Success(const double* frame, const mjData* d) const noexcept = 0;
+  // Meta-World's v2 compute_reward in the state d after `action`: `obs_frame` is the clipped
+  // frame (Meta-World's float64 observation, which some rewards read), the tcp and the reset's
+  // values as below.
+  virtual double DenseReward(const double* obs_frame, const mjData* d,
+                             const float* action) const noexcept = 0;
+
+  // The fingertip midpoint in d's kinematics (Meta-World's tcp_center).
+  std::array<double, 3> TcpCenter(const mjData* d) const noexcept;
+  // tcp_center at the end of the settling substeps (Meta-World's init_tcp; the same every reset).
+  const std::array<double, 3>& init_tcp() const { return init_tcp_; }
+  // The object position of the episode's first observation (userdata[24..26]).
+  static std::array<double, 3> ResetObject(const mjData* d) noexcept;
 
   // The inputs of the mj_step after the settling substeps, and of their last substep.
   const StepInputs& settled() const { return settled_; }
@@ -103,15 +148,20 @@ class SawyerTask : public MujocoTask {
   // Writes `s` into d (after mj_resetData).
   static void Restore(const StepInputs& s, mjData* d) noexcept;
   // The end of a reset: d's frame becomes the previous frame, and the observation shows it as
-  // both frames.
+  // both frames; its object position is kept as ResetObject.
   void ObserveReset(mjData* d, float* obs) const noexcept;
 
  private:
   void Settle(const std::string& model_name, const std::array<double, 3>& hand_init);
   // One frame of the observation, unclipped, from d's current kinematics.
   void Frame(const mjData* d, double* f) const noexcept;
+  // The observation from a frame, the previous frame and the goal in d.
+  void Observe(const double* frame, const double* previous, const mjData* d,
+               float* obs) const noexcept;
 
-  int hand_ = -1, right_claw_ = -1, left_claw_ = -1, mocap_ = -1;
+  SawyerSetting setting_;
+  std::array<double, 3> goal_low_, goal_high_, init_tcp_{};
+  int hand_ = -1, right_claw_ = -1, left_claw_ = -1, mocap_ = -1, right_tip_ = -1, left_tip_ = -1;
   StepInputs settled_, before_last_substep_;
 };
 

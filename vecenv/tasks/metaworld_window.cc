@@ -90,8 +90,11 @@ std::array<double, 3> DrawLayout(uint64_t seed, const VariantConstants& c) {
 
 class MetaWorldWindow final : public metaworld::SawyerTask {
  public:
-  MetaWorldWindow(TaskSpec spec, ModelPtr model, const std::string& model_name, Variant variant)
-      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit),
+  MetaWorldWindow(TaskSpec spec, ModelPtr model, const std::string& model_name, Variant variant,
+                  const metaworld::SawyerSetting& setting)
+      : SawyerTask(std::move(spec), std::move(model), model_name, kHandInit, setting,
+                   metaworld::kHandSpaceLow, metaworld::kHandSpaceHigh),
+        variant_(variant),
         constants_(ConstantsOf(variant)) {
     const mjModel& m = this->model();
     handle_site_ = mj_name2id(&m, mjOBJ_SITE, constants_.handle_site);
@@ -126,7 +129,39 @@ class MetaWorldWindow final : public metaworld::SawyerTask {
     return std::abs(frame[metaworld::kFrameObject] - d->userdata[kUserGoal]) <= kSuccessDistance;
   }
 
+  // window-open's and window-close's compute_reward: obj = the handle (site), handle_init = the
+  // first observation's handle, + (0.2, 0, 0) for close (where the open sash really put it);
+  // in place = tolerance(|obj_x - goal_x|, [0, 0.05], margin | |init_x - goal_x| - 0.05 |, long
+  // tail), where init is the window's base (open) or handle_init (close); reach =
+  // tolerance(|obj - tcp|, [0, 0.02], margin | |handle_init - init_tcp| - 0.02 |, long tail for
+  // open, gaussian for close); 10 Hamacher(reach, in place).
+  double DenseReward(const double* obs_frame, const mjData* d,
+                     const float* /*action*/) const noexcept override {
+    constexpr double kHandleRadius = 0.02;
+    const bool open = variant_ == Variant::kOpen;
+    const std::array<double, 3> tcp = TcpCenter(d);
+    std::array<double, 3> handle_init = ResetObject(d);
+    if (!open) handle_init[0] += constants_.slide_at_reset;
+    const double goal_x = d->userdata[kUserGoal];
+    const double init_x = open ? d->userdata[kUserWindow] : handle_init[0];
+    const double in_place = metaworld::Tolerance(
+        std::abs(obs_frame[metaworld::kFrameObject] - goal_x), 0.0, kSuccessDistance,
+        std::abs(std::abs(init_x - goal_x) - kSuccessDistance), metaworld::Sigmoid::kLongTail);
+    double obj_to_tcp = 0.0, init_to_tcp = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double e = d->site_xpos[3 * handle_site_ + k] - tcp[k];
+      const double e0 = handle_init[k] - init_tcp()[k];
+      obj_to_tcp += e * e;
+      init_to_tcp += e0 * e0;
+    }
+    const double reach = metaworld::Tolerance(
+        std::sqrt(obj_to_tcp), 0.0, kHandleRadius, std::abs(std::sqrt(init_to_tcp) - kHandleRadius),
+        open ? metaworld::Sigmoid::kLongTail : metaworld::Sigmoid::kGaussian);
+    return 10.0 * metaworld::HamacherProduct(reach, in_place);
+  }
+
  private:
+  Variant variant_;
   const VariantConstants& constants_;
   int handle_site_ = -1, window_mocap_ = -1;
 };
@@ -134,7 +169,7 @@ class MetaWorldWindow final : public metaworld::SawyerTask {
 }  // namespace
 
 std::shared_ptr<const Task> MakeMetaWorldWindow(const TaskRequest& request) {
-  RequireNoTaskOptions(request);
+  const metaworld::SawyerSetting setting = metaworld::ResolveSawyerSetting(request);
   PBAC_CHECK(request.variant == "open" || request.variant == "close",
              "metaworld window: unknown variant {}", request.variant);
   const Variant variant = request.variant == "open" ? Variant::kOpen : Variant::kClose;
@@ -159,10 +194,10 @@ std::shared_ptr<const Task> MakeMetaWorldWindow(const TaskRequest& request) {
                name, kSlideQpos, kUserSize);
   }
   metaworld::ResetMocapWelds(model);
-  TaskSpec spec = metaworld::SawyerTaskSpec(
-      std::string(request.id),
-      "goal-hidden sparse (success - 1, |handle_x - goal_x| <= 0.05)", *model);
-  return std::make_shared<MetaWorldWindow>(std::move(spec), std::move(model), name, variant);
+  TaskSpec spec = metaworld::SawyerTaskSpec(std::string(request.id), "|handle_x - goal_x| <= 0.05",
+                                            setting, *model);
+  return std::make_shared<MetaWorldWindow>(std::move(spec), std::move(model), name, variant,
+                                           setting);
 }
 
 }  // namespace pbac::vecenv
