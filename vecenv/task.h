@@ -80,6 +80,11 @@ struct TaskSpec {
   // 0 for the 0/1 and gated sparse rewards, -1 for Meta-World's success - 1, where a success
   // step has reward 0.
   double rewarded_above = 0.0;
+  // The task has a notion of success (Meta-World's info["success"]): its instances set
+  // StepOutcome::success at every step, and the evaluator reports the success of each episode's
+  // last step (eval/success_rate; training.stop_when_solved needs it). Tasks without one leave
+  // it false and never set StepOutcome::success.
+  bool has_success = false;
 
   double dt() const { return timestep * frame_skip; }  // seconds per env step
 };
@@ -89,6 +94,9 @@ struct StepOutcome {
   double reward = 0.0;
   bool terminated = false;     // the MDP ended (bootstrapping stops)
   bool physics_fault = false;  // MuJoCo reset the state itself (bad qpos/qvel/qacc)
+  // With TaskSpec::has_success: the task's success in the state this step reached (false after
+  // a physics fault). Always false for tasks without a success notion.
+  bool success = false;
 
   static StepOutcome PhysicsFault() { return {0.0, false, true}; }
 };

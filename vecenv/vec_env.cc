@@ -206,6 +206,8 @@ void VecEnv::StepOne(int i, const float* action, const StepOutput& out) {
       xy[0] = xy[1] = std::numeric_limits<float>::quiet_NaN();
     }
   }
+  // Before the autoreset below: the success of the state this step reached.
+  if (out.success != nullptr) out.success[i] = outcome.success && !outcome.physics_fault;
 
   float* obs = out.obs.row(i);
   if (outcome.terminated || truncated) [[unlikely]] {

@@ -18,6 +18,7 @@
 // - terminated: the task's MDP ended (unhealthy); only this stops bootstrapping.
 //   truncated: the time limit (max_episode_steps) was reached, or a physics fault happened. Both
 //   can be set together on the last step, as with Gymnasium's TimeLimit.
+// - success (optional, StepOutput::success): like final_obs, of the state the step reached.
 // - physics_reset: MuJoCo silently reset the state (bad qpos/qvel/qacc), the model's contact or
 //   constraint capacity overflowed, or the observation or reward came out non-finite. That step has reward 0, truncated = 1, final_obs = the last valid
 //   observation (the one the action was chosen from); the transition should not be stored as a
@@ -68,6 +69,11 @@ struct StepOutput {
   // the state the step reached, before any autoreset; NaN after a physics fault or when the task
   // defines no projection.
   float* projection = nullptr;
+  // Optional (null: not computed): num_envs, 0 or 1: the task's success (StepOutcome::success,
+  // TaskSpec::has_success) in the state the step reached, before any autoreset, so that on the
+  // step that ends an episode it is the success of that episode's last step (Meta-World's
+  // info["success"] at step 500); 0 after a physics fault and for tasks without has_success.
+  uint8_t* success = nullptr;
 };
 
 // Per-env counters, cumulative since construction.

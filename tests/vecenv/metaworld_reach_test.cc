@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -567,6 +568,74 @@ TEST(MetaWorldReach, ScriptedReachSucceedsAndHoldsToTheLastStep) {
               succeeded_at_500, held, worst_final);
   EXPECT_GE(succeeded_at_500, 18);
   EXPECT_EQ(held, succeeded_at_500);
+}
+
+// VecEnv's success output (StepOutput::success) against the success recomputed from the state
+// (|tcp - goal| <= 0.05) of a twin instance stepped alongside with the same reset stream and
+// actions, over 520 steps: a scripted reach in envs 0 and 1 (success held to step 500), random
+// actions in env 2. On step 500 the episode ends and the env is reset in the same call: the
+// success reported must still be that of the episode's last state (the twin's before its reset),
+// not of the new episode's first.
+TEST(MetaWorldReach, VecEnvSuccessIsTheStatesSuccessIncludingTheEpisodesLastStep) {
+  auto task = MakeMujocoTask(kId);
+  const Ids ids = IdsOf(task->model());
+  constexpr int kEnvs = 3;
+  constexpr uint64_t kSeed = 9;
+  VecEnv envs(task, {.num_envs = kEnvs, .seed = kSeed});
+  core::ThreadPool pool(2);
+  StepBuffers buf(envs);
+  std::vector<uint8_t> success(kEnvs);
+  StepOutput out = buf.view();
+  out.success = success.data();
+  std::vector<std::unique_ptr<EnvInstance>> twins;
+  std::vector<core::RngStream> twin_rng;
+  std::vector<std::vector<float>> twin_obs(kEnvs, std::vector<float>(39));
+  for (int i = 0; i < kEnvs; ++i) {
+    twins.push_back(task->MakeInstance());
+    twin_rng.push_back(ResetStream(kSeed, static_cast<uint64_t>(i)));
+    twins[i]->Reset(twin_rng[i], twin_obs[i].data());
+  }
+  envs.Reset(pool, buf.obs_view());
+  ASSERT_EQ(std::memcmp(buf.obs.data(), twin_obs[0].data(), sizeof(float) * 39), 0);
+  core::RngStream action_rng(kSeed, core::StreamPurpose::kTest, 3);
+  std::vector<float> actions(kEnvs * 4);
+  int successes = 0, successes_at_the_end = 0;
+  for (int t = 1; t <= 520; ++t) {
+    for (int i = 0; i < kEnvs; ++i) {
+      float* a = &actions[4 * i];
+      const mjData* d = DataOf(*twins[i]);
+      if (i < 2) {  // the scripted reach of ScriptedReachSucceedsAndHoldsToTheLastStep
+        const std::array<double, 3> tcp = Tcp(ids, d), goal = Goal(d);
+        std::array<double, 3> target = goal;
+        if (std::hypot(goal[0] - tcp[0], goal[1] - tcp[1]) > 0.02) target[2] = std::max(goal[2], 0.15);
+        for (int k = 0; k < 3; ++k) a[k] = static_cast<float>(std::clamp(30.0 * (target[k] - tcp[k]), -1.0, 1.0));
+        a[3] = -1.0f;
+      } else {
+        for (int k = 0; k < 4; ++k) a[k] = static_cast<float>(action_rng.Uniform(-1, 1));
+      }
+    }
+    envs.Step(pool, {actions.data(), kEnvs, 4}, out);
+    for (int i = 0; i < kEnvs; ++i) {
+      twins[i]->Step(&actions[4 * i], twin_obs[i].data());
+      const mjData* d = DataOf(*twins[i]);
+      ASSERT_EQ(std::memcmp(&buf.final_obs[39 * i], twin_obs[i].data(), sizeof(float) * 39), 0)
+          << t << " " << i;
+      const bool from_state = Distance(Tcp(ids, d), Goal(d)) <= 0.05;
+      EXPECT_EQ(success[i] == 1, from_state) << t << " " << i;
+      successes += success[i];
+      if (t == 500) {
+        ASSERT_EQ(buf.truncated[i], 1) << i;
+        successes_at_the_end += success[i];
+        twins[i]->Reset(twin_rng[i], twin_obs[i].data());  // VecEnv's autoreset
+        ASSERT_EQ(std::memcmp(&buf.obs[39 * i], twin_obs[i].data(), sizeof(float) * 39), 0) << i;
+        // The new episode's first state is far from success: a success carried over from it
+        // would differ from the last state's.
+        EXPECT_FALSE(Distance(Tcp(ids, DataOf(*twins[i])), Goal(DataOf(*twins[i]))) <= 0.05) << i;
+      }
+    }
+  }
+  EXPECT_EQ(successes_at_the_end, 2);  // the two scripted reaches held success to step 500
+  EXPECT_GT(successes, 2 * 300);
 }
 
 // Two VecEnvs on 1 and 2 threads: byte-identical observations, rewards and flags over 200 steps.

@@ -595,6 +595,45 @@ TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
   }
 }
 
+// StepOutput::success is optional: every task's other outputs are byte-identical with and
+// without it; only tasks with has_success (the Meta-World ones) write anything but 0, and those
+// report success exactly where the reward is success - 1 = 0.
+TEST(VecEnv, SuccessBufferIsOptionalAndOnlyTasksWithASuccessNotionSetIt) {
+  for (const std::string& id : TaskIds()) {
+    SCOPED_TRACE(id);
+    auto task = MakeTask(id);
+    EXPECT_EQ(task->spec().has_success, id.starts_with("metaworld-"));
+    constexpr int kEnvs = 3, kSteps = 40;
+    core::ThreadPool pool(2);
+    VecEnv with(task, {.num_envs = kEnvs, .seed = 4}), without(task, {.num_envs = kEnvs, .seed = 4});
+    StepBuffers with_buf(with), without_buf(without);
+    with.Reset(pool, with_buf.obs_view());
+    without.Reset(pool, without_buf.obs_view());
+    std::vector<float> actions(static_cast<size_t>(kEnvs) * task->spec().act_dim);
+    core::RngStream action_rng(4, core::StreamPurpose::kTest, 7);
+    Trace a, b;
+    std::vector<uint8_t> success(kEnvs, 7);
+    for (int t = 0; t < kSteps; ++t) {
+      FillActions(action_rng, actions);
+      StepOutput out = with_buf.view();
+      out.success = success.data();
+      with.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, out);
+      without.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, without_buf.view());
+      Append(a, with_buf);
+      Append(b, without_buf);
+      for (int i = 0; i < kEnvs; ++i) {
+        ASSERT_LE(success[i], 1) << t << " " << i;  // written every step
+        if (task->spec().has_success) {
+          EXPECT_EQ(success[i] == 1, with_buf.reward[i] == 0.0f) << t << " " << i;
+        } else {
+          EXPECT_EQ(success[i], 0) << t << " " << i;
+        }
+      }
+    }
+    EXPECT_TRUE(BytesEqual(a, b));
+  }
+}
+
 TEST(Registry, UnknownIdNamesTheClosestAndTheKnownOnes) {
   ExpectError([] { MakeTask("hoper"); }, core::ErrorKind::kUsage,
               "unknown env 'hoper'; did you mean 'hopper'?; known envs: hopper, hopper-sparse");

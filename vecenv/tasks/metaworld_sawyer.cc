@@ -103,7 +103,8 @@ TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjMode
                                      .component = 1,
                                      .min = kMocapLow[1],
                                      .max = kMocapHigh[1]}},
-                  .rewarded_above = -1.0};  // a success step has reward 0
+                  .rewarded_above = -1.0,  // a success step has reward 0
+                  .has_success = true};
 }
 
 SawyerTask::SawyerTask(TaskSpec spec, ModelPtr model, const std::string& model_name,
@@ -122,7 +123,9 @@ StepOutcome SawyerTask::AfterStep(const mjData* d, const PreStep& /*pre*/,
   double frame[kFrameDim];
   Frame(d, frame);
   Observe(frame, d->userdata + kUserPrevFrame, obs);
-  return {Success(frame, d) ? 0.0 : -1.0, false, false};
+  const bool success = Success(frame, d);
+  return {.reward = success ? 0.0 : -1.0, .terminated = false, .physics_fault = false,
+          .success = success};
 }
 
 void SawyerTask::ApplyTaskAction(mjData* d, const float* action) const noexcept {

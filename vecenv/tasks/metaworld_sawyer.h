@@ -21,7 +21,8 @@
 // [(-0.525, 0.348, -0.0525), (0.525, 1.025, 0.7)], gripper to [-1, 1], the object unbounded); a
 // reset's observation is not clipped in Meta-World, but its values lie inside those bounds (the
 // hand starts at about (0, 0.6, 0.19)), so the clip changes nothing.
-// Reward (§5): success - 1 (the task's Success); never terminated; 500 steps (VecEnv truncates).
+// Reward (§5): success - 1 (the task's Success), also reported as StepOutcome::success
+// (has_success); never terminated; 500 steps (VecEnv truncates).
 // Settling (§4.2): every reset runs mj_resetData, then 50 times (mocap to the task's hand start,
 // orientation (1, 0, 1, 0), ctrl (-1, 1): open, 5 substeps, mj_rnePostConstraint): the same 250
 // substeps from the same state at every reset. They are run once when the task is built; a reset
@@ -75,12 +76,13 @@ bool MocapWeldedToHand(const mjModel& m);
 void ResetMocapWelds(const ModelPtr& model);
 
 // The spec every Sawyer task has (39 observations, 4 actions, 5 substeps, 500 steps, PostStep
-// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, success - 1 reward).
+// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, success - 1 reward,
+// has_success).
 TaskSpec SawyerTaskSpec(std::string id, std::string reward_variant, const mjModel& m);
 
 class SawyerTask : public MujocoTask {
  public:
-  // The step's observation (frame of d, previous frame from userdata) and success - 1.
+  // The step's observation (frame of d, previous frame from userdata), success - 1 and success.
   StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
                         float* obs) const noexcept final;
 
