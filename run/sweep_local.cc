@@ -176,7 +176,8 @@ class LocalSweep {
       if (WIFSIGNALED(wstatus)) {
         s.error = fmt::format("killed by signal {} ({})", WTERMSIG(wstatus), strsignal(WTERMSIG(wstatus)));
       } else if (code == 0) {
-        s.error = "exited 0 but its run folder has no summary.json that reached training.max_steps";
+        s.error = "exited 0 but its run folder has no summary.json that reached training.max_steps "
+                  "or was solved";
       } else {
         s.error = tail.error;
       }

@@ -23,15 +23,21 @@ namespace fs = std::filesystem;
 constexpr const char* kSchema = "pbac-sweep-manifest";
 constexpr int kVersion = 1;
 
-// summary.json's env_steps, or nullopt when the file is missing or is not a run summary.
-std::optional<int64_t> SummarySteps(const fs::path& dir) {
+// What summary.json says: its env_steps, and whether training.stop_when_solved ended the run.
+struct Summary {
+  int64_t steps = 0;
+  bool solved = false;
+};
+
+// nullopt when the file is missing or is not a run summary.
+std::optional<Summary> ReadSummary(const fs::path& dir) {
   std::ifstream in(dir / "summary.json");
   if (!in) return std::nullopt;
   const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
   if (!j.is_object() || !j.contains("env_steps") || !j["env_steps"].is_number_integer()) {
     return std::nullopt;
   }
-  return j["env_steps"].get<int64_t>();
+  return Summary{j["env_steps"].get<int64_t>(), train::SummarySaysSolved(j)};
 }
 
 const std::map<std::string, RunState>& StatesByName() {
@@ -107,11 +113,13 @@ RunStatus FindRunOnDisk(const SweepRun& run) {
     if (const std::optional<pid_t> pid = core::DirLock::Holder(dir)) {
       return {.state = RunState::kRunning, .run_dir = dir, .pid = *pid};
     }
-    const std::optional<int64_t> steps = SummarySteps(dir);
-    if (!done && steps && *steps >= run.max_steps) {
-      done = RunStatus{.state = RunState::kDone, .run_dir = dir, .steps = *steps};
+    const std::optional<Summary> summary = ReadSummary(dir);
+    // A run solved early (training.stop_when_solved) is done although short of max_steps.
+    if (!done && summary && (summary->steps >= run.max_steps || summary->solved)) {
+      done = RunStatus{.state = RunState::kDone, .run_dir = dir, .steps = summary->steps};
     } else if (!resumable && !core::CheckpointStore(dir / "checkpoints", 1).List().empty()) {
-      resumable = RunStatus{.state = RunState::kResumable, .run_dir = dir, .steps = steps.value_or(0)};
+      resumable = RunStatus{.state = RunState::kResumable, .run_dir = dir,
+                            .steps = summary ? summary->steps : 0};
     }
   }
   if (done) return *done;

@@ -1,7 +1,8 @@
 // The state of each run of a sweep, and the sweep's manifest (SWEEP_DIR/sweep.json).
 //
 // The run folders are the truth: a run is done when a folder with its configuration has a
-// summary.json that reached its max_steps, running when such a folder's lock is held
+// summary.json that reached its max_steps (or says training.stop_when_solved ended it: "stopped":
+// "solved"), running when such a folder's lock is held
 // (core::DirLock), resumable when one has a checkpoint. The manifest adds what folders cannot
 // tell: that a run failed (exit code, last error line), how often it was started, and its log.
 // It is rewritten atomically (temp file, fsync, rename) on every change of state, so a reader

@@ -82,6 +82,11 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddInt("training.eval_frequency", &t.eval_frequency, "env steps between evaluations").Min(1);
   s.AddInt("training.eval_episodes", &t.eval_episodes, "episodes per evaluation").Range(1, 1000);
   s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
+  s.AddInt("training.stop_when_solved", &t.stop_when_solved,
+           "end the run after this many consecutive evaluations with success rate 1.0 (every "
+           "episode successful at its last step; tasks with a success notion, e.g. metaworld-*); "
+           "0: off")
+      .Min(0);
   s.AddBool("training.diagnostics", &t.diagnostics,
             "exploration diagnostics at every evaluation: ensemble disagreement, rewarded "
             "episodes, state coverage (metrics.jsonl diagnostics/*, diagnostics.jsonl)");

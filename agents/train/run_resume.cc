@@ -29,6 +29,10 @@ std::vector<std::pair<std::string, nlohmann::json>> Flatten(const nlohmann::json
 
 }  // namespace
 
+bool SummarySaysSolved(const nlohmann::json& summary) {
+  return summary.is_object() && summary.contains("stopped") && summary["stopped"] == "solved";
+}
+
 bool ResumeMayChange(std::string_view key) {
   return key == "training.max_steps" || key == "system.threads" || key.starts_with("logging.");
 }
@@ -127,7 +131,7 @@ std::optional<FinishedRun> FindFinishedRun(const fs::path& seed_dir, const nlohm
     if (!in) continue;
     const nlohmann::json summary = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
     if (summary.is_object() && summary.contains("env_steps") && summary["env_steps"].is_number_integer()) {
-      return FinishedRun{dir, summary["env_steps"].get<int64_t>()};
+      return FinishedRun{dir, summary["env_steps"].get<int64_t>(), SummarySaysSolved(summary)};
     }
   }
   return std::nullopt;

@@ -40,11 +40,16 @@ std::optional<std::filesystem::path> FindResumableRun(const std::filesystem::pat
                                                       const nlohmann::json& config);
 
 // The newest finished run folder under `seed_dir` with the same config (a complete
-// summary.json), and the env steps its summary records.
+// summary.json), the env steps its summary records, and whether training.stop_when_solved ended
+// it ("stopped": "solved"): such a run is done for good, whatever training.max_steps asks.
 struct FinishedRun {
   std::filesystem::path dir;
   int64_t env_steps = 0;
+  bool solved = false;
 };
+
+// True when a summary.json object records a run that training.stop_when_solved ended.
+bool SummarySaysSolved(const nlohmann::json& summary);
 std::optional<FinishedRun> FindFinishedRun(const std::filesystem::path& seed_dir,
                                            const nlohmann::json& config);
 

@@ -97,6 +97,7 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                                     "charts/physics_reset"};
   for (const std::string& name : info.update_metrics) tags.push_back("losses/" + name);
   tags.insert(tags.end(), {"eval/mean_return", "eval/iqm_return"});
+  if (info.success) tags.push_back("eval/success_rate");
   if (info.diagnostics) {
     tags.insert(tags.end(), {"diagnostics/critic_std_probe", "diagnostics/critic_std_batch",
                              "diagnostics/head_std_probe", "diagnostics/episodes",
@@ -108,7 +109,8 @@ RunWriter::RunWriter(const std::filesystem::path& result_root, const RunInfo& in
                 .dump());
   Create(timing_, "timing.jsonl");
   Create(eval_, "eval.csv");
-  WriteLine(eval_, "step,episode,return,length");
+  success_ = info.success;
+  WriteLine(eval_, success_ ? "step,episode,return,length,success" : "step,episode,return,length");
   Create(episodes_, "episodes.csv");
   WriteLine(episodes_,
             fmt::format("#{}", nlohmann::json{{"t_start", static_cast<double>(std::time(nullptr))},
@@ -157,6 +159,7 @@ std::string KeepLines(const std::filesystem::path& path, int64_t lines) {
 RunWriter RunWriter::Resume(const std::filesystem::path& dir, core::DirLock lock,
                             const RunInfo& info, int64_t log_every_updates, const State& state) {
   RunWriter w(dir, log_every_updates);
+  w.success_ = info.success;
   w.lock_.emplace(std::move(lock));
   w.WriteConfig(info);
   // A finished run continued to more steps is unfinished again until its new end.
@@ -291,14 +294,22 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
 }
 
 void RunWriter::OnEval(const EvalRecord& e) {
+  PBAC_CHECK(e.has_success() == success_ && (!success_ || e.successes.size() == e.returns.size()),
+             "evaluation at step {}: {} successes for {} episodes, the run folder expects {}",
+             e.global_step, e.successes.size(), e.returns.size(), success_ ? "one each" : "none");
   for (size_t i = 0; i < e.returns.size(); ++i) {
-    WriteLine(eval_, fmt::format("{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i]));
+    if (success_) {
+      WriteLine(eval_, fmt::format("{},{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i],
+                                   static_cast<int>(e.successes[i])));
+    } else {
+      WriteLine(eval_, fmt::format("{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i]));
+    }
   }
-  WriteLine(metrics_,
-            nlohmann::json{{"step", e.global_step},
-                           {"eval/mean_return", JsonNumber(e.mean_return())},
-                           {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}}
-                .dump());
+  nlohmann::json line{{"step", e.global_step},
+                      {"eval/mean_return", JsonNumber(e.mean_return())},
+                      {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}};
+  if (success_) line["eval/success_rate"] = JsonNumber(e.success_rate());
+  WriteLine(metrics_, line.dump());
   FlushAll();
 }
 
@@ -345,6 +356,13 @@ nlohmann::json RunWriter::Finish(const TrainResult& result) {
       {"timing",
        {{"wall_time_s", wall},
         {"env_steps_per_s", wall > 0 ? static_cast<double>(result.env_steps) / wall : 0.0}}}};
+  if (success_) {
+    summary["final_success_rate"] = JsonNumber(last ? last->success_rate() : 0.0);
+  }
+  if (result.solved) {
+    summary["stopped"] = "solved";
+    summary["solved_step"] = result.solved_step;
+  }
   File out;
   Create(out, "summary.json");
   WriteLine(out, summary.dump(2));

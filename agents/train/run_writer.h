@@ -4,7 +4,9 @@
 //                  charts/episodic_return, charts/episodic_length, losses/*, eval/*.
 //                  Deterministic: byte-identical for two runs with the same seed.
 //   timing.jsonl   wall-clock figures only (charts/SPS, time/elapsed_s).
-//   eval.csv       step,episode,return,length — one row per evaluation episode. Deterministic.
+//   eval.csv       step,episode,return,length — one row per evaluation episode; with
+//                  RunInfo::success a fifth column, success (0 or 1: the episode's success at its
+//                  last step), and eval/success_rate in metrics.jsonl. Deterministic.
 //   episodes.csv   SB3 monitor.csv layout: "#{json header}", then r,l,t (t is wall-clock).
 //   diagnostics.jsonl  with RunInfo::diagnostics: a schema line (the coverage projection: axis
 //                  labels, ranges, cells per axis), then one line per evaluation with every field
@@ -12,7 +14,9 @@
 //                  Deterministic. Its scalars also go to metrics.jsonl as diagnostics/*.
 //   summary.json   final mean return, IQM of the final evaluation, normalised area under the
 //                  evaluation curve, episodes, physics resets; wall time and steps/s under
-//                  "timing".
+//                  "timing". With RunInfo::success also final_success_rate; a run that
+//                  training.stop_when_solved ended has "stopped": "solved" and "solved_step"
+//                  (TrainResult::solved_step), and is as finished as one that reached max_steps.
 // Non-finite numbers are written as the strings "nan", "inf", "-inf" (JSON has none), so a
 // diverging loss stays visible. Every write is checked: a failure throws core::Error(kIo)
 // naming the file. Files are flushed at every evaluation.
@@ -52,6 +56,7 @@ struct RunInfo {
   std::vector<std::string> update_metrics;  // the agent's metric names (losses/<name> tags)
   bool diagnostics = false;                  // TrainerConfig::diagnostics: diagnostics.jsonl
   vecenv::CoverageProjection coverage;       // the task's, for diagnostics.jsonl's schema
+  bool success = false;  // the task's TaskSpec::has_success: eval.csv's success column
 };
 
 class RunWriter : public TrainSink {
@@ -112,6 +117,7 @@ class RunWriter : public TrainSink {
   double last_timing_seconds_ = 0;
   File metrics_, timing_, eval_, episodes_;
   std::optional<File> diagnostics_;  // with RunInfo::diagnostics
+  bool success_ = false;             // RunInfo::success
 };
 
 // Fans one stream of events out to several sinks, in order.

@@ -1,6 +1,8 @@
 #include "agents/train/trainer.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <optional>
 
@@ -24,12 +26,43 @@ void TrainerConfig::Validate() const {
                 "an integer >= 1");
   RequireConfig(eval_episodes >= 1, "training.eval_episodes", eval_episodes, "an integer >= 1");
   RequireConfig(buffer_size >= 1, "training.buffer_size", buffer_size, "an integer >= 1");
+  RequireConfig(stop_when_solved >= 0, "training.stop_when_solved", stop_when_solved,
+                "an integer >= 0 (0 = off)");
 }
+
+namespace {
+
+// stop_when_solved needs evaluation successes, which only tasks with has_success report.
+void RequireSolvable(const vecenv::TaskSpec& spec, const TrainerConfig& c) {
+  if (c.stop_when_solved > 0 && !spec.has_success) {
+    core::Fail(core::ErrorKind::kUsage,
+               "training.stop_when_solved = {}: task {} reports no success (only tasks with a "
+               "success notion, e.g. the metaworld-* tasks, can stop when solved); expected 0",
+               c.stop_when_solved, spec.id);
+  }
+}
+
+}  // namespace
 
 double EvalRecord::mean_return() const {
   return returns.empty() ? 0.0
                          : std::accumulate(returns.begin(), returns.end(), 0.0) /
                                static_cast<double>(returns.size());
+}
+
+double EvalRecord::success_rate() const {
+  if (successes.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const auto successful = std::count(successes.begin(), successes.end(), uint8_t{1});
+  return static_cast<double>(successful) / static_cast<double>(successes.size());
+}
+
+int SolvedStreak(std::span<const EvalRecord> evals) {
+  int streak = 0;
+  for (auto it = evals.rbegin(); it != evals.rend() && it->has_success() && it->success_rate() == 1.0;
+       ++it) {
+    ++streak;
+  }
+  return streak;
 }
 
 // Where the loop stands between iterations: everything Run keeps besides the components.
@@ -94,7 +127,7 @@ void RequireTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
 struct Trainer::State {
   State(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& c,
         const agents::AgentConfig& a)
-      : config((c.Validate(), RequireTrainerMemory(*task, c, a), c)),
+      : config((c.Validate(), RequireSolvable(task->spec(), c), RequireTrainerMemory(*task, c, a), c)),
         spec(task->spec()),
         envs(task, {.num_envs = c.num_envs, .seed = c.seed}),
         eval_envs(task, {.num_envs = c.eval_episodes,
@@ -155,8 +188,12 @@ std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& 
                                         int64_t global_step, uint64_t evaluation,
                                         TrainControl* control, const EvalObserver& observer = {}) {
   const int n = envs.num_envs(), act_dim = envs.spec().act_dim;
-  EvalRecord record{global_step, std::vector<double>(n, 0.0), std::vector<int64_t>(n, 0)};
-  std::vector<uint8_t> done(n, 0);
+  const bool has_success = envs.spec().has_success;
+  EvalRecord record{global_step, std::vector<double>(n, 0.0), std::vector<int64_t>(n, 0), {}};
+  if (has_success) record.successes.assign(n, 0);
+  std::vector<uint8_t> done(n, 0), success(has_success ? n : 0, 0);
+  vecenv::StepOutput out = buffers.view();
+  if (has_success) out.success = success.data();
   std::vector<float> actions(static_cast<size_t>(n) * act_dim);
   envs.ReseedResetStreams(evaluation);
   agent.BeginEvaluation(evaluation);
@@ -166,12 +203,14 @@ std::optional<EvalRecord> RunEvaluation(core::ThreadPool& pool, vecenv::VecEnv& 
   while (remaining > 0) {
     if (control != nullptr && control->StopRequested()) return std::nullopt;
     agent.ActEval(pool, buffers.obs_view(), {actions.data(), n, act_dim});
-    envs.Step(pool, {actions.data(), n, act_dim}, buffers.view());
+    envs.Step(pool, {actions.data(), n, act_dim}, out);
     for (int i = 0; i < n; ++i) {
       if (done[i]) continue;
       record.returns[i] += buffers.reward[i];
       ++record.lengths[i];
       if (buffers.terminated[i] || buffers.truncated[i]) {
+        // The step that ended the episode: its success is the episode's (at its last step).
+        if (has_success) record.successes[i] = success[i];
         done[i] = 1;
         --remaining;
       }
@@ -208,6 +247,10 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     PhaseTimer::Stop(timer);
     TrainResult result;
     result.stopped = stopped;
+    if (!stopped && c.stop_when_solved > 0 && SolvedStreak(L.evals) >= c.stop_when_solved) {
+      result.solved = true;
+      result.solved_step = L.evals[L.evals.size() - static_cast<size_t>(c.stop_when_solved)].global_step;
+    }
     result.evals = L.evals;
     result.env_steps = L.step;
     result.updates = s.agent->num_updates();
@@ -216,6 +259,12 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     return result;
   };
 
+  // Solved: the last stop_when_solved evaluations had success rate 1 (a run resumed from the
+  // checkpoint written when it was solved does nothing more).
+  const auto solved = [&] {
+    return c.stop_when_solved > 0 && SolvedStreak(L.evals) >= c.stop_when_solved;
+  };
+  if (solved()) return finish(false);
   if (!L.started) {
     PhaseTimer::Switch(timer, kTrainPhaseEnv);
     s.envs.Reset(pool, s.buffers.obs_view());
@@ -253,6 +302,7 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
       }
       PhaseTimer::Switch(timer, kTrainPhaseLogging);
       sink->OnEval(L.evals.back());
+      if (solved()) break;
     }
     if (finished) break;
     if (control->StopRequested()) return finish(true);
@@ -335,16 +385,22 @@ void Trainer::SaveState(core::CheckpointWriter& w) const {
   core::AddArray(w, "trainer.obs", std::span<const float>(s.buffers.obs));
   std::vector<int64_t> eval_steps, eval_lengths;
   std::vector<double> eval_returns;
+  std::vector<uint8_t> eval_success;
   for (const EvalRecord& e : L.evals) {
     eval_steps.push_back(e.global_step);
     eval_returns.insert(eval_returns.end(), e.returns.begin(), e.returns.end());
     eval_lengths.insert(eval_lengths.end(), e.lengths.begin(), e.lengths.end());
+    eval_success.insert(eval_success.end(), e.successes.begin(), e.successes.end());
   }
   core::AddValue(w, "trainer.sample_rng", s.sample_rng.state());
   agents::SaveStreams(w, "trainer.warmup_rng", s.warmup_rng);
   w.AddCopy("trainer.eval_steps", std::as_bytes(std::span<const int64_t>(eval_steps)));
   w.AddCopy("trainer.eval_returns", std::as_bytes(std::span<const double>(eval_returns)));
   w.AddCopy("trainer.eval_lengths", std::as_bytes(std::span<const int64_t>(eval_lengths)));
+  // Only with has_success: the checkpoints of every other task keep their bytes.
+  if (s.spec.has_success) {
+    w.AddCopy("trainer.eval_success", std::as_bytes(std::span<const uint8_t>(eval_success)));
+  }
   s.envs.SaveState(w, "envs");
   s.replay.SaveState(w, "replay");
   if (s.diagnostics) {
@@ -387,11 +443,36 @@ int Trainer::LoadState(const core::CheckpointReader& r) {
   core::ReadArray(r, "trainer.eval_steps", std::span<int64_t>(eval_steps));
   core::ReadArray(r, "trainer.eval_returns", std::span<double>(eval_returns));
   core::ReadArray(r, "trainer.eval_lengths", std::span<int64_t>(eval_lengths));
+  std::vector<uint8_t> eval_success;
+  if (s.spec.has_success) {
+    // Without them the resumed run could neither report nor stop on success (and its eval.csv
+    // would change columns midway): refused rather than continued differently.
+    if (!r.Has("trainer.eval_success")) {
+      core::Fail(core::ErrorKind::kInputData,
+                 "checkpoint {}: it has no evaluation successes (written before {} recorded "
+                 "them); start a new run",
+                 r.path().string(), s.spec.id);
+    }
+    eval_success.resize(e * per);
+    core::ReadArray(r, "trainer.eval_success", std::span<uint8_t>(eval_success));
+    for (size_t i = 0; i < eval_success.size(); ++i) {
+      if (eval_success[i] > 1) {
+        core::Fail(core::ErrorKind::kInputData,
+                   "checkpoint {}: evaluation success {} is {}, expected 0 or 1", r.path().string(),
+                   i, eval_success[i]);
+      }
+    }
+  }
   L.evals.clear();
   for (size_t i = 0; i < e; ++i) {
-    L.evals.push_back({eval_steps[i],
-                       {eval_returns.begin() + i * per, eval_returns.begin() + (i + 1) * per},
-                       {eval_lengths.begin() + i * per, eval_lengths.begin() + (i + 1) * per}});
+    EvalRecord& record = L.evals.emplace_back(EvalRecord{
+        eval_steps[i],
+        {eval_returns.begin() + i * per, eval_returns.begin() + (i + 1) * per},
+        {eval_lengths.begin() + i * per, eval_lengths.begin() + (i + 1) * per},
+        {}});
+    if (s.spec.has_success) {
+      record.successes.assign(eval_success.begin() + i * per, eval_success.begin() + (i + 1) * per);
+    }
   }
   const int approximate = s.envs.LoadState(r, "envs");
   s.replay.LoadState(r, "replay");

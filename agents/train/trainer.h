@@ -13,8 +13,12 @@
 //      credit carries over, so 0.25 means one update every 4 transitions);
 //   4. evaluation at step 0 and whenever the step count crosses a multiple of eval_frequency,
 //      and once more at the end, followed by the exploration diagnostics (config.diagnostics).
+//      With stop_when_solved = N > 0, the run ends (a normal end, not a stop) right after the
+//      N-th evaluation in a row whose success rate is 1 (TrainResult::solved).
 // Evaluation e (0, 1, ...) runs eval_episodes envs side by side, one episode each, with the
-// agent's evaluation action (the Bayesian model average of the heads); its env resets and noise
+// agent's evaluation action (the Bayesian model average of the heads); on a task with
+// has_success it records each episode's success at its last step (Meta-World's protocol:
+// info["success"] at step 500, not whether it succeeded at some step). Its env resets and noise
 // come from streams keyed by e alone (VecEnv::ReseedResetStreams, Agent::BeginEvaluation), so an
 // evaluation never depends on an earlier or abandoned one. Everything is deterministic for a
 // seed, whatever the thread count.
@@ -57,6 +61,10 @@ struct TrainerConfig {
   uint64_t seed = 1;
   // The exploration diagnostics (agents/train/exploration_diagnostics.h) at every evaluation.
   bool diagnostics = true;
+  // training.stop_when_solved: 0 = off; N > 0 ends the run after the N-th consecutive
+  // evaluation with success rate 1.0 (every episode successful at its last step). Only for
+  // tasks with TaskSpec::has_success (the Trainer refuses others, kUsage).
+  int stop_when_solved = 0;
 
   void Validate() const;  // throws core::Error(kUsage) naming the training.* key
 };
@@ -85,13 +93,21 @@ struct EpisodeRecord {
   bool physics_reset;
 };
 
-// One evaluation: the return and length of every eval episode.
+// One evaluation: the return and length of every eval episode, and on a task with has_success
+// whether it succeeded at its last step.
 struct EvalRecord {
   int64_t global_step;
   std::vector<double> returns;
   std::vector<int64_t> lengths;
+  std::vector<uint8_t> successes;  // one per episode (0 or 1) with has_success, else empty
   double mean_return() const;
+  bool has_success() const { return !successes.empty(); }
+  double success_rate() const;  // the share of successful episodes; NaN without has_success
 };
+
+// How many evaluations at the end of `evals` in a row have success rate 1.0 (0 when the last
+// has not, or has no success record).
+int SolvedStreak(std::span<const EvalRecord> evals);
 
 // Called by an evaluation after the envs' reset and after every step, with the returns and
 // lengths so far and which episodes have ended (an ended env has already been reset into an
@@ -118,6 +134,10 @@ class TrainSink {
 
 struct TrainResult {
   bool stopped = false;  // TrainControl::StopRequested ended the run early
+  // stop_when_solved ended the run (a normal end: not `stopped`): the last stop_when_solved
+  // evaluations all had success rate 1.0; solved_step is the global step of the first of them.
+  bool solved = false;
+  int64_t solved_step = -1;
   std::vector<EvalRecord> evals;  // every evaluation of the run, including those before a resume
   int64_t env_steps = 0;
   int64_t updates = 0;
@@ -166,7 +186,9 @@ class Trainer {
 
   // With a timer (of kTrainPhaseNames), the wall time of each phase is added to it; the timer
   // only reads the clock, so every result and sink call is the same with or without one.
-  // Runs (or, after LoadState or a stop, continues) the loop to total_timesteps.
+  // Runs (or, after LoadState or a stop, continues) the loop to total_timesteps, or until
+  // solved (stop_when_solved): a run already solved when Run is called (its checkpoint was
+  // written after the solving evaluation) returns at once, doing nothing.
   TrainResult Run(core::ThreadPool& pool, TrainSink* sink = nullptr,
                   core::PhaseTimer* timer = nullptr, TrainControl* control = nullptr);
   agents::Agent& agent();
@@ -178,7 +200,9 @@ class Trainer {
 
   // Checkpoint sections: the loop position, current observations, episode bookkeeping and the
   // evaluations so far ("trainer.*"), the training envs ("envs.*"), the replay buffer
-  // ("replay.*"), the replay and warm-up streams, the diagnostics ("diagnostics.*", with the last
+  // ("replay.*"), the replay and warm-up streams, the evaluation successes on a task with
+  // has_success ("trainer.eval_success"; a checkpoint of such a task without them, written
+  // before they were recorded, is refused: kInputData), the diagnostics ("diagnostics.*", with the last
   // sampled batch's states and actions) and the agent ("agent.*"). Between Run calls
   // or inside TrainControl::Checkpoint only.
   // LoadState returns how many training envs could only be rebuilt approximately (a MuJoCo

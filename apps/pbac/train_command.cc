@@ -182,6 +182,12 @@ int RunTrainCommand(const std::vector<std::string>& args) {
     resume_dir = train::FindResumableRun(seed_dir, config);
     const std::optional<train::FinishedRun> finished = train::FindFinishedRun(seed_dir, config);
     if (finished && (!resume_dir || finished->dir.filename() > resume_dir->filename())) {
+      if (finished->solved) {  // training.stop_when_solved ended it: more steps change nothing
+        std::fprintf(stderr, "pbac train: the run with this config is finished: it was solved "
+                     "(training.stop_when_solved) at %lld env steps: %s; nothing to do\n",
+                     static_cast<long long>(finished->env_steps), finished->dir.string().c_str());
+        return 0;
+      }
       if (finished->env_steps >= run.trainer.total_timesteps) {
         std::fprintf(stderr, "pbac train: the run with this config is finished (%lld env steps): "
                      "%s; nothing to do (a larger --total-timesteps continues it)\n",
@@ -230,7 +236,8 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   const train::RunInfo info{run.env_name,           run.model_name,
                             static_cast<uint64_t>(run.seed), config,
                             provenance,                      trainer.agent().MetricNames(),
-                            run.trainer.diagnostics,         task->spec().coverage};
+                            run.trainer.diagnostics,         task->spec().coverage,
+                            task->spec().has_success};
   std::optional<train::RunWriter> writer;
   if (resume_dir) {
     const core::CheckpointStore store(*resume_dir / "checkpoints", run.keep_checkpoints);
@@ -309,6 +316,13 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                  "the same command and --resume auto\n",
                  sig, static_cast<long long>(result.env_steps), checkpoint.string().c_str());
     return core::SignalWatch::ExitCodeFor(sig);
+  }
+  if (result.solved) {
+    std::fprintf(stderr,
+                 "pbac train: solved: %d consecutive evaluations at success rate 1, the first at "
+                 "step %lld; stopping at step %lld (training.stop_when_solved)\n",
+                 run.trainer.stop_when_solved, static_cast<long long>(result.solved_step),
+                 static_cast<long long>(result.env_steps));
   }
   train::ExportAgent(trainer.agent(), writer->dir() / "final_model.safetensors",
                     {{"env", run.env_name}, {"algo", run.model_name}});

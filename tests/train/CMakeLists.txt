@@ -21,3 +21,8 @@ add_test(NAME train_resume_long_test
 set_tests_properties(train_resume_long_test PROPERTIES LABELS faults-long TIMEOUT 1800)
 # The exploration diagnostics: task projections, ensemble spread, counters and cells.
 pbac_add_test(train_diagnostics_test SRCS diagnostics_test.cc DEPS pbac::train LABELS train)
+# training.stop_when_solved through pbac train and pbac sweep: bad values, the success records of
+# a metaworld-reach run, a solved run left alone by --resume auto and counted done by a sweep.
+add_test(NAME train_stop_when_solved_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stop_when_solved_test.sh $<TARGET_FILE:pbac>)
+set_tests_properties(train_stop_when_solved_test PROPERTIES LABELS train TIMEOUT 120)

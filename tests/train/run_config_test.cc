@@ -143,6 +143,30 @@ TEST(RunConfig, C3OutOfRange) {
   ExpectUsageError({"--system.seed", "-1"}, "--system.seed: expected an integer >= 0");
 }
 
+// training.stop_when_solved: an integer >= 0, default 0 (off); the task check (has_success)
+// is the Trainer's (train_test's StopWhenSolved.RefusesNegativeValuesAndTasksWithoutSuccess).
+TEST(RunConfig, StopWhenSolvedIsANonNegativeInteger) {
+  {
+    Parsed p;
+    p.run.Validate();
+    EXPECT_EQ(p.run.trainer.stop_when_solved, 0);
+    EXPECT_EQ(p.settings.ToJson()["training"]["stop_when_solved"], 0);
+  }
+  {
+    Parsed p({"--training.stop_when_solved=2", "--env.name=metaworld-reach"});
+    p.run.Validate();
+    EXPECT_EQ(p.run.trainer.stop_when_solved, 2);
+  }
+  ExpectUsageError({"--training.stop_when_solved", "-1"},
+                   "--training.stop_when_solved: expected an integer >= 0");
+  ExpectUsageError({"--training.stop_when_solved", "1.5"},
+                   "--training.stop_when_solved: expected an integer");
+  ExpectUsageError({"--training.stop_when_solved", "yes"},
+                   "--training.stop_when_solved: expected an integer");
+  ExpectUsageError({}, "run.toml:2:20: expected an integer, got a string",
+                   "[training]\nstop_when_solved = \"2\"\n");
+}
+
 TEST(RunConfig, C4MalformedOrDuplicateToml) {
   ExpectUsageError({}, "run.toml:3", "[system]\nseed = 1\nseed = 2\n");
   ExpectUsageError({}, "run.toml:1:10: error while parsing table header",

@@ -1,10 +1,18 @@
 // The training loop and the run folder: statistics, determinism across thread counts and
-// seeds, file layout, phase timing, and checkpoints (stop anywhere, load, continue exactly).
+// seeds, file layout, phase timing, checkpoints (stop anywhere, load, continue exactly), and
+// evaluation success with training.stop_when_solved (on a scripted task whose success the test
+// decides).
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -18,8 +26,10 @@
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
 #include "core/checkpoint_file.h"
+#include "core/error.h"
 #include "core/settings.h"
 #include "vecenv/registry.h"
+#include "vecenv/task.h"
 
 namespace pbac::train {
 namespace {
@@ -209,6 +219,7 @@ class RecordingSink : public TrainSink {
     std::string line = fmt::format("eval {}", e.global_step);
     for (size_t i = 0; i < e.returns.size(); ++i) {
       line += fmt::format(" {:a}/{}", e.returns[i], e.lengths[i]);
+      if (e.has_success()) line += fmt::format("/s{}", static_cast<int>(e.successes[i]));
     }
     Add(line);
   }
@@ -361,6 +372,317 @@ TEST_P(EveryAlgorithm, DeterministicAcrossThreadsAndResumesExactly) {
 INSTANTIATE_TEST_SUITE_P(Registry, EveryAlgorithm,
                          ::testing::ValuesIn(agents::AlgorithmNames()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+// ---- evaluation success and training.stop_when_solved ---------------------------------------
+
+// A task whose success the test decides: one observation (the reset's draw u in [0, 1)),
+// episodes of kEpisode steps, success at every step but the last, and at the last only when
+// u < share. An evaluation's success rate (at the episodes' last steps) is then the share of
+// its envs whose reset draw is below `share`, recomputable from the evaluation reset streams;
+// "succeeded at some step" would be 1 every time. Reward success - 1, as Meta-World's.
+class ScriptedSuccessTask : public vecenv::Task {
+ public:
+  static constexpr int kEpisode = 5;
+  explicit ScriptedSuccessTask(double share)
+      : Task({.id = "scripted-success", .reward_variant = "success - 1", .obs_dim = 1,
+              .act_dim = 1, .timestep = 0.01, .max_episode_steps = kEpisode,
+              .rewarded_above = -1.0, .has_success = true}),
+        share_(share) {}
+  std::unique_ptr<vecenv::EnvInstance> MakeInstance() const override {
+    return std::make_unique<Instance>(share_);
+  }
+  int64_t InstanceBytes() const override { return sizeof(Instance); }
+
+ private:
+  class Instance : public vecenv::EnvInstance {
+   public:
+    explicit Instance(double share) : share_(share) {}
+    void Reset(core::RngStream& rng, float* obs) noexcept override {
+      state_ = {rng.Uniform(), 0};
+      *obs = static_cast<float>(state_[0]);
+    }
+    vecenv::StepOutcome Step(const float* /*action*/, float* obs) noexcept override {
+      ++state_[1];
+      *obs = static_cast<float>(state_[0]);
+      const bool success = state_[1] < kEpisode || state_[0] < share_;
+      return {.reward = success ? 0.0 : -1.0, .success = success};
+    }
+    size_t state_bytes() const override { return sizeof(state_); }
+    void SaveState(std::span<std::byte> out) const override {
+      std::memcpy(out.data(), state_.data(), sizeof(state_));
+    }
+    bool LoadState(std::span<const std::byte> in, const core::StreamKey& /*reset_key*/) override {
+      std::memcpy(state_.data(), in.data(), sizeof(state_));
+      return true;
+    }
+
+   private:
+    double share_;
+    std::array<double, 2> state_ = {0, 0};  // u, episode step
+  };
+  double share_;
+};
+
+constexpr double kShare = 0.8;
+
+TrainerConfig SolvedTestConfig(uint64_t seed, int stop_when_solved) {
+  return {.total_timesteps = 2000, .warmup_steps = 50, .num_envs = 1, .updates_per_step = 0.05,
+          .eval_frequency = 100, .eval_episodes = 3, .buffer_size = 2000, .seed = seed,
+          .stop_when_solved = stop_when_solved};
+}
+
+// Evaluation e's successes recomputed from its reset streams (VecEnv::ReseedResetStreams).
+std::vector<uint8_t> ExpectedSuccesses(const TrainerConfig& c, uint64_t evaluation) {
+  std::vector<uint8_t> out;
+  for (int i = 0; i < c.eval_episodes; ++i) {
+    core::RngStream rng(c.seed, core::StreamPurpose::kEvalEnvReset,
+                        (evaluation << 32) | static_cast<uint64_t>(i));
+    out.push_back(rng.Uniform() < kShare);
+  }
+  return out;
+}
+
+// The index of the evaluation after which stop_when_solved = n ends the run (the first with n
+// evaluations in a row, itself the last, at success rate 1); -1 when none of `evals` is.
+int ExpectedStop(const TrainerConfig& c, int evals, int n) {
+  int streak = 0;
+  for (int e = 0; e < evals; ++e) {
+    const std::vector<uint8_t> s = ExpectedSuccesses(c, static_cast<uint64_t>(e));
+    streak = std::all_of(s.begin(), s.end(), [](uint8_t x) { return x == 1; }) ? streak + 1 : 0;
+    if (streak >= n) return e;
+  }
+  return -1;
+}
+
+// A seed whose evaluations make every case of the stop rule happen before stop_when_solved = 2
+// stops: an evaluation at success rate 1 followed by one below it (no stop), and the stop not
+// at the first evaluations. Found by recomputation, so the test's expectations are its own.
+uint64_t InterestingSeed(int evals) {
+  for (uint64_t seed = 1; seed < 200; ++seed) {
+    const TrainerConfig c = SolvedTestConfig(seed, 2);
+    const int stop = ExpectedStop(c, evals, 2);
+    if (stop < 4 || ExpectedStop(c, evals, 1) >= stop - 1 || ExpectedStop(c, evals, 3) < 0) continue;
+    return seed;
+  }
+  ADD_FAILURE() << "no seed below 200 fits";
+  return 1;
+}
+
+TEST(EvaluationSuccess, IsEachEpisodesSuccessAtItsLastStep) {
+  const auto task = std::make_shared<ScriptedSuccessTask>(kShare);
+  const TrainerConfig c = SolvedTestConfig(3, 0);
+  Trainer trainer(task, c, *SmallPbac());
+  core::ThreadPool pool(2);
+  const TrainResult result = trainer.Run(pool);
+  ASSERT_EQ(result.evals.size(), 21u);  // 0, 100, ..., 2000
+  EXPECT_FALSE(result.solved);
+  int rates_of_one = 0, below_one = 0;
+  for (size_t e = 0; e < result.evals.size(); ++e) {
+    const EvalRecord& r = result.evals[e];
+    const std::vector<uint8_t> expected = ExpectedSuccesses(c, e);
+    ASSERT_TRUE(r.has_success());
+    EXPECT_EQ(r.successes, expected) << e;
+    const double share = static_cast<double>(std::count(expected.begin(), expected.end(), 1)) / 3.0;
+    EXPECT_EQ(r.success_rate(), share) << e;
+    for (size_t i = 0; i < r.returns.size(); ++i) {
+      EXPECT_EQ(r.returns[i], expected[i] ? 0.0 : -1.0) << e << " " << i;  // success - 1, summed
+      EXPECT_EQ(r.lengths[i], ScriptedSuccessTask::kEpisode);
+    }
+    rates_of_one += share == 1.0;
+    below_one += share < 1.0;
+  }
+  EXPECT_GT(rates_of_one, 0);
+  EXPECT_GT(below_one, 0);
+  // The counting of the stop rule.
+  std::vector<EvalRecord> evals(4, EvalRecord{0, {0, 0}, {1, 1}, {1, 1}});
+  EXPECT_EQ(SolvedStreak(evals), 4);
+  evals[1].successes = {1, 0};
+  EXPECT_DOUBLE_EQ(evals[1].success_rate(), 0.5);
+  EXPECT_EQ(SolvedStreak(evals), 2);
+  evals[3].successes = {0, 1};
+  EXPECT_EQ(SolvedStreak(evals), 0);
+  evals[3].successes = {};  // no success record: never solved
+  EXPECT_TRUE(std::isnan(evals[3].success_rate()));
+  EXPECT_EQ(SolvedStreak(evals), 0);
+  EXPECT_EQ(SolvedStreak({}), 0);
+}
+
+TEST(StopWhenSolved, EndsAfterTheNthConsecutiveSolvedEvaluationOnAnyThreadCount) {
+  const auto task = std::make_shared<ScriptedSuccessTask>(kShare);
+  const uint64_t seed = InterestingSeed(21);
+  std::printf("seed %llu: stop_when_solved 1, 2, 3 stop after evaluations %d, %d, %d of 21\n",
+              static_cast<unsigned long long>(seed), ExpectedStop(SolvedTestConfig(seed, 1), 21, 1),
+              ExpectedStop(SolvedTestConfig(seed, 2), 21, 2), ExpectedStop(SolvedTestConfig(seed, 3), 21, 3));
+  // Without the key: every evaluation, and the reference events.
+  RecordingSink full;
+  {
+    Trainer trainer(task, SolvedTestConfig(seed, 0), *SmallPbac());
+    core::ThreadPool pool(1);
+    ASSERT_EQ(trainer.Run(pool, &full).evals.size(), 21u);
+  }
+  for (int n : {1, 2, 3}) {
+    SCOPED_TRACE(n);
+    const TrainerConfig c = SolvedTestConfig(seed, n);
+    const int stop = ExpectedStop(c, 21, n);
+    ASSERT_GE(stop, 0);
+    std::string first;
+    for (int threads : {1, 2}) {
+      RecordingSink sink;
+      Trainer trainer(task, c, *SmallPbac());
+      core::ThreadPool pool(threads);
+      const TrainResult r = trainer.Run(pool, &sink);
+      EXPECT_FALSE(r.stopped);
+      EXPECT_TRUE(r.solved);
+      ASSERT_EQ(r.evals.size(), static_cast<size_t>(stop + 1));
+      EXPECT_EQ(r.evals.back().global_step, stop * 100);
+      EXPECT_EQ(r.env_steps, stop * 100);  // nothing after the solving evaluation
+      EXPECT_EQ(trainer.global_step(), stop * 100);
+      EXPECT_EQ(r.solved_step, (stop - n + 1) * 100);
+      // The same events as the run without the key, up to the solving evaluation.
+      const std::string eval_line = fmt::format("\neval {} ", stop * 100);
+      const size_t at = full.text.find(eval_line);
+      ASSERT_NE(at, std::string::npos);
+      EXPECT_EQ(sink.text, full.text.substr(0, full.text.find('\n', at + 1) + 1));
+      if (threads == 1) first = sink.text;
+      EXPECT_EQ(sink.text, first) << "1 vs 2 threads";
+    }
+  }
+}
+
+TEST(StopWhenSolved, ASolvedRunResumedDoesNothingAndCheckpointsKeepTheSuccesses) {
+  const fs::path dir = fs::temp_directory_path() / ("pbac_solved_ckpt_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const auto task = std::make_shared<ScriptedSuccessTask>(kShare);
+  const TrainerConfig c = SolvedTestConfig(InterestingSeed(21), 2);
+  core::ThreadPool pool(2);
+  RecordingSink full_sink;
+  StopAtPoll counter(0);
+  Trainer full(task, c, *SmallPbac());
+  const TrainResult full_result = full.Run(pool, &full_sink, nullptr, &counter);
+  ASSERT_TRUE(full_result.solved);
+  const std::string full_state = SavedBytes(full, dir / "full.pbac");
+
+  // Resumed from the checkpoint written when it was solved: no event, no step, the same state.
+  {
+    Trainer resumed(task, c, *SmallPbac());
+    resumed.LoadState(core::CheckpointReader::Open(dir / "full.pbac"));
+    RecordingSink sink;
+    const TrainResult r = resumed.Run(pool, &sink);
+    EXPECT_TRUE(r.solved);
+    EXPECT_EQ(r.solved_step, full_result.solved_step);
+    EXPECT_EQ(r.env_steps, full_result.env_steps);
+    EXPECT_EQ(sink.text, "");
+    EXPECT_EQ(SavedBytes(resumed, dir / "again.pbac"), full_state);
+  }
+  // Stopped midway, saved, loaded: the same events and the same stop.
+  for (int64_t stop : {counter.polls() / 3, counter.polls() - 2}) {
+    SCOPED_TRACE(stop);
+    RecordingSink sink;
+    StopAtPoll control(stop);
+    Trainer first(task, c, *SmallPbac());
+    ASSERT_TRUE(first.Run(pool, &sink, nullptr, &control).stopped);
+    SavedBytes(first, dir / "stopped.pbac");
+    Trainer resumed(task, c, *SmallPbac());
+    resumed.LoadState(core::CheckpointReader::Open(dir / "stopped.pbac"));
+    const TrainResult r = resumed.Run(pool, &sink);
+    EXPECT_TRUE(r.solved);
+    EXPECT_EQ(sink.text, full_sink.text);
+    EXPECT_EQ(SavedBytes(resumed, dir / "resumed.pbac"), full_state);
+  }
+  // A checkpoint of a task with has_success written before the successes were recorded (the
+  // same sections without trainer.eval_success) is refused.
+  {
+    const core::CheckpointReader r = core::CheckpointReader::Open(dir / "full.pbac");
+    ASSERT_TRUE(r.Has("trainer.eval_success"));
+    core::CheckpointWriter w;
+    std::vector<std::vector<std::byte>> kept;
+    for (const auto& section : r.sections()) {
+      if (section.name == "trainer.eval_success") continue;
+      kept.push_back(r.ReadAll(section.name));
+      w.AddCopy(section.name, kept.back());
+    }
+    w.Commit(dir / "old.pbac");
+    Trainer old(task, c, *SmallPbac());
+    try {
+      old.LoadState(core::CheckpointReader::Open(dir / "old.pbac"));
+      ADD_FAILURE() << "an old checkpoint without evaluation successes was loaded";
+    } catch (const core::Error& e) {
+      EXPECT_EQ(e.kind(), core::ErrorKind::kInputData);
+      EXPECT_NE(std::string(e.what()).find("no evaluation successes"), std::string::npos) << e.what();
+    }
+  }
+  fs::remove_all(dir);
+}
+
+TEST(StopWhenSolved, RefusesNegativeValuesAndTasksWithoutSuccess) {
+  TrainerConfig c = SolvedTestConfig(1, -1);
+  try {
+    c.Validate();
+    ADD_FAILURE() << "stop_when_solved = -1 accepted";
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
+    EXPECT_STREQ(e.what(), "training.stop_when_solved = -1: expected an integer >= 0 (0 = off)");
+  }
+  c.stop_when_solved = 2;
+  try {
+    Trainer trainer(vecenv::MakeTask("pendulum"), c, *SmallPbac());
+    ADD_FAILURE() << "stop_when_solved on a task without success accepted";
+  } catch (const core::Error& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
+    EXPECT_NE(std::string(e.what()).find("training.stop_when_solved = 2: task pendulum reports no "
+                                         "success"), std::string::npos) << e.what();
+  }
+  c.stop_when_solved = 0;
+  Trainer plain(vecenv::MakeTask("pendulum"), c, *SmallPbac());  // off: any task
+  EXPECT_EQ(plain.global_step(), 0);
+}
+
+// The run folder of a task with has_success: eval.csv's success column, eval/success_rate in
+// metrics.jsonl, and a solved run's summary.
+TEST_F(TrainRunTest, RunFolderRecordsSuccessesAndTheSolvedStop) {
+  const auto task = std::make_shared<ScriptedSuccessTask>(kShare);
+  const TrainerConfig c = SolvedTestConfig(InterestingSeed(21), 2);
+  Trainer trainer(task, c, *SmallPbac());
+  RunInfo info{"scripted-success", "pbac", c.seed, {{"seed", c.seed}}, {{"threads", 1}}};
+  info.success = true;
+  RunWriter writer(root_, info, /*log_every_updates=*/0);
+  core::ThreadPool pool(1);
+  const TrainResult result = trainer.Run(pool, &writer);
+  ASSERT_TRUE(result.solved);
+  writer.Finish(result);
+  std::ifstream eval(writer.dir() / "eval.csv");
+  std::string line;
+  std::getline(eval, line);
+  EXPECT_EQ(line, "step,episode,return,length,success");
+  size_t row = 0;
+  while (std::getline(eval, line)) {
+    const EvalRecord& e = result.evals[row / 3];
+    const size_t i = row % 3;
+    EXPECT_EQ(line, fmt::format("{},{},{},{},{}", e.global_step, i, e.returns[i], e.lengths[i],
+                                static_cast<int>(e.successes[i])));
+    ++row;
+  }
+  EXPECT_EQ(row, 3 * result.evals.size());
+  std::ifstream metrics(writer.dir() / "metrics.jsonl");
+  std::getline(metrics, line);
+  const auto tags = nlohmann::json::parse(line)["schema"]["tags"];
+  EXPECT_NE(std::find(tags.begin(), tags.end(), "eval/success_rate"), tags.end());
+  size_t evals = 0;
+  while (std::getline(metrics, line)) {
+    const auto j = nlohmann::json::parse(line);
+    if (!j.contains("eval/mean_return")) continue;
+    ASSERT_LT(evals, result.evals.size());
+    EXPECT_EQ(j["eval/success_rate"].get<double>(), result.evals[evals].success_rate());
+    ++evals;
+  }
+  EXPECT_EQ(evals, result.evals.size());
+  const auto summary = nlohmann::json::parse(ReadFile(writer.dir() / "summary.json"));
+  EXPECT_EQ(summary["stopped"], "solved");
+  EXPECT_EQ(summary["solved_step"], result.solved_step);
+  EXPECT_EQ(summary["env_steps"], result.env_steps);
+  EXPECT_EQ(summary["final_success_rate"], 1.0);
+}
 
 TEST(JsonNumber, NonFiniteValuesStayVisible) {
   EXPECT_EQ(JsonNumber(std::nan("")), "nan");
