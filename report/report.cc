@@ -5,6 +5,7 @@
 #include <fstream>
 #include <limits>
 #include <set>
+#include <span>
 
 #include <fmt/format.h>
 
@@ -86,6 +87,51 @@ void LabelGroups(std::vector<Group>& groups) {
   }
 }
 
+// The steps of a group's curves: those every run evaluated at, where a run that
+// training.stop_when_solved ended (RunData::stopped_solved) counts as evaluated at every step
+// after its last one, holding its last evaluation forward (HeldValueAt): it stopped because it
+// was solved, so dropping the steps after it would cut the group's curve at its fastest seed,
+// and leaving it out of them would drop exactly the seeds that did best. Without such runs these
+// are the steps all runs share.
+std::vector<double> CurveSteps(const Group& g) {
+  std::set<double> all;
+  for (const RunData* r : g.runs) all.insert(r->eval_steps.begin(), r->eval_steps.end());
+  std::vector<double> steps;
+  for (double step : all) {
+    const bool everywhere = std::all_of(g.runs.begin(), g.runs.end(), [&](const RunData* r) {
+      return std::binary_search(r->eval_steps.begin(), r->eval_steps.end(), step) ||
+             (r->stopped_solved && step > r->eval_steps.back());
+    });
+    if (everywhere) steps.push_back(step);
+  }
+  return steps;
+}
+
+// A run's series value at `step` (one of CurveSteps): its evaluation there, or its last one
+// after its last evaluation (a run stopped when solved, held forward).
+double HeldValueAt(const RunData& r, const std::vector<double>& values, double step) {
+  const auto it = std::lower_bound(r.eval_steps.begin(), r.eval_steps.end(), step);
+  if (it == r.eval_steps.end()) return values.back();
+  return values[static_cast<size_t>(it - r.eval_steps.begin())];
+}
+
+// The AULC of a run: its evaluation curve's normalised area (summary.json's normalized_auc),
+// except that a run stopped when solved holds its last evaluation forward to max_steps, as in
+// the curves (otherwise an early solve would be scored by its early, unsolved part alone).
+double RunAulc(const RunData& r) {
+  if (!r.stopped_solved || r.eval_steps.back() >= static_cast<double>(r.max_steps)) {
+    return train::NormalizedAreaUnderCurve(r.eval_steps, r.eval_means);
+  }
+  std::vector<double> x = r.eval_steps, y = r.eval_means;
+  x.push_back(static_cast<double>(r.max_steps));
+  y.push_back(y.back());
+  return train::NormalizedAreaUnderCurve(x, y);
+}
+
+// Meta-World's steps to solve: per seed the first evaluation of two in a row in which every
+// episode succeeded at its last step (StepsToSolve at threshold 1 on the success rates).
+constexpr double kSuccessSolved = 1.0;
+
 class Builder {
  public:
   explicit Builder(const ReportOptions& o) : options_(o) {}
@@ -116,28 +162,21 @@ class Builder {
     return {{"value", Number(ProbabilityOfImprovement(x, y))}, {"ci", {Number(ci.lo), Number(ci.hi)}}};
   }
 
-  // IQM across seeds at every evaluation step all seeds share, with its interval.
-  Json Curve(const Group& g) {
-    std::vector<double> steps = g.runs.front()->eval_steps;
-    for (const RunData* r : g.runs) {
-      std::vector<double> common;
-      std::set_intersection(steps.begin(), steps.end(), r->eval_steps.begin(), r->eval_steps.end(),
-                            std::back_inserter(common));
-      steps = std::move(common);
-    }
-    Json iqm = Json::array(), lo = Json::array(), hi = Json::array();
+  // The IQM (or, with `mean`, the mean) across seeds of a per-evaluation series (`values` of
+  // each run) at every CurveSteps step, with its interval; key "iqm" or "mean".
+  Json Curve(const Group& g, std::vector<double> RunData::*values, bool mean = false) {
+    const std::vector<double> steps = CurveSteps(g);
+    const auto statistic = [mean](std::span<const double> x) { return mean ? Mean(x) : Iqm(x); };
+    Json center = Json::array(), lo = Json::array(), hi = Json::array();
     for (double step : steps) {
       std::vector<double> at;
-      for (const RunData* r : g.runs) {
-        const auto it = std::lower_bound(r->eval_steps.begin(), r->eval_steps.end(), step);
-        at.push_back(r->eval_means[static_cast<size_t>(it - r->eval_steps.begin())]);
-      }
-      const Interval ci = Bootstrap({at}, [](const auto& s) { return Iqm(s[0]); });
-      iqm.push_back(Number(Iqm(at)));
+      for (const RunData* r : g.runs) at.push_back(HeldValueAt(*r, r->*values, step));
+      const Interval ci = Bootstrap({at}, [&](const auto& s) { return statistic(s[0]); });
+      center.push_back(Number(statistic(at)));
       lo.push_back(Number(ci.lo));
       hi.push_back(Number(ci.hi));
     }
-    return {{"steps", steps}, {"iqm", iqm}, {"lo", lo}, {"hi", hi}};
+    return {{"steps", steps}, {mean ? "mean" : "iqm", center}, {"lo", lo}, {"hi", hi}};
   }
 
  private:
@@ -230,7 +269,7 @@ Json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options)
     for (const RunData* r : g.runs) {
       g.seeds.push_back(r->seed);
       g.finals.push_back(r->eval_means.back());
-      g.aulcs.push_back(train::NormalizedAreaUnderCurve(r->eval_steps, r->eval_means));
+      g.aulcs.push_back(RunAulc(*r));
       const double s = threshold ? StepsToSolve(r->eval_steps, r->eval_means, *threshold) : -1;
       solve_steps.push_back(s >= 0 ? Json(s) : Json(nullptr));
       if (s >= 0) solved_steps.push_back(s);
@@ -239,11 +278,35 @@ Json BuildReport(const std::vector<RunData>& runs, const ReportOptions& options)
     for (const RunData* r : g.runs) dirs.push_back(r->dir.string());
     group_json.push_back(
         {{"env", g.env}, {"algo", g.algo}, {"label", g.label}, {"seeds", g.seeds}, {"run_dirs", dirs},
-         {"final", b.Summary(g.finals)}, {"aulc", b.Summary(g.aulcs)}, {"curve", b.Curve(g)},
+         {"final", b.Summary(g.finals)}, {"aulc", b.Summary(g.aulcs)},
+         {"curve", b.Curve(g, &RunData::eval_means)},
          {"solve", {{"threshold", threshold ? Json(*threshold) : Json(nullptr)},
                     {"solved", solved_steps.size()}, {"of", g.runs.size()}, {"steps", solve_steps},
                     {"median_steps", solved_steps.empty() ? Json(nullptr) : Json(Percentile(solved_steps, 50))}}},
          {"diagnostics", GroupDiagnostics(g.runs, options.heatmap_steps)}});
+    // Success: only when every seed's eval.csv has the success column (a task with a success
+    // notion), so that reports of other tasks keep their bytes.
+    const bool has_success = std::all_of(g.runs.begin(), g.runs.end(),
+                                         [](const RunData* r) { return !r->eval_success.empty(); });
+    if (has_success) {
+      Json success_steps = Json::array(), stopped = Json::array();
+      std::vector<double> success_solved, final_rates;
+      for (const RunData* r : g.runs) {
+        const double s = StepsToSolve(r->eval_steps, r->eval_success, kSuccessSolved);
+        success_steps.push_back(s >= 0 ? Json(s) : Json(nullptr));
+        if (s >= 0) success_solved.push_back(s);
+        final_rates.push_back(r->eval_success.back());
+        stopped.push_back(r->stopped_solved ? Json(r->eval_steps.back()) : Json(nullptr));
+      }
+      group_json.back()["success"] = {
+          {"solve", {{"threshold", kSuccessSolved}, {"solved", success_solved.size()},
+                     {"of", g.runs.size()}, {"steps", success_steps},
+                     {"median_steps", success_solved.empty() ? Json(nullptr)
+                                                             : Json(Percentile(success_solved, 50))}}},
+          {"final", {{"mean", Number(Mean(final_rates))}, {"values", final_rates}}},
+          {"stopped_solved_at", stopped},
+          {"curve", b.Curve(g, &RunData::eval_success, /*mean=*/true)}};
+    }
   }
 
   // The baseline against every other group of its task.
@@ -409,6 +472,43 @@ std::string FileSafe(std::string s) {
   return s;
 }
 
+// True when a group of `task` (every group when `task` is empty) has success records.
+bool AnySuccess(const Json& r, const std::string& task = "") {
+  return std::any_of(r["groups"].begin(), r["groups"].end(), [&](const Json& g) {
+    return (task.empty() || g["env"] == task) && g.contains("success");
+  });
+}
+
+// The success table of one task, "" when no group of it has success records.
+std::string SuccessMarkdown(const Json& r, const std::string& task) {
+  if (!AnySuccess(r, task)) return "";
+  std::string md =
+      "\nSuccess (Meta-World's protocol): an evaluation episode succeeded when the task's success "
+      "held at its last step; steps to solve = the first evaluation from which two consecutive "
+      "evaluations had every episode successful (success rate 1.0). Runs stopped when solved "
+      "(training.stop_when_solved) hold their last evaluation forward in the curves and AULC.\n\n"
+      "| algorithm | seeds | solved | median steps to solve | steps to solve per seed | final success rate (mean) | stopped when solved |\n"
+      "|---|---|---|---|---|---|---|\n";
+  for (const Json& g : r["groups"]) {
+    if (g["env"] != task || !g.contains("success")) continue;
+    const Json& s = g["success"];
+    std::string per_seed, stopped;
+    for (size_t i = 0; i < g["seeds"].size(); ++i) {
+      const std::string seed = fmt::format("{}", g["seeds"][i].get<int64_t>());
+      per_seed += fmt::format("{}{}: {}", i ? ", " : "", seed, Num(s["solve"]["steps"][i], 0));
+      if (!s["stopped_solved_at"][i].is_null()) {
+        stopped += fmt::format("{}{} at {}", stopped.empty() ? "" : ", ", seed,
+                               Num(s["stopped_solved_at"][i], 0));
+      }
+    }
+    md += fmt::format("| {} | {} | {}/{} | {} | {} | {} | {} |\n", g["label"].get<std::string>(),
+                      g["seeds"].size(), s["solve"]["solved"].get<int>(), s["solve"]["of"].get<int>(),
+                      Num(s["solve"]["median_steps"], 0), per_seed, Num(s["final"]["mean"], 2),
+                      stopped.empty() ? "none" : stopped);
+  }
+  return md;
+}
+
 std::string Markdown(const Json& r, const std::vector<std::string>& figure_files) {
   std::string md = "# pbac report\n\n";
   size_t runs = 0;
@@ -439,6 +539,7 @@ std::string Markdown(const Json& r, const std::vector<std::string>& figure_files
                         s["threshold"].is_null() ? "n/a" : fmt::format("{}/{}", s["solved"].get<int>(), s["of"].get<int>()),
                         Num(s["median_steps"], 0));
     }
+    md += SuccessMarkdown(r, task);
     bool header = false;
     for (const Json& c : r["comparisons"]) {
       if (c["env"] != task) continue;
@@ -530,11 +631,33 @@ std::vector<plot::Figure> Figures(const Json& r, const fs::path& out) {
       }
       panel.series.push_back(std::move(s));
     }
+    std::vector<plot::Panel> panels = {std::move(panel)};
+    if (AnySuccess(r, task)) {  // the success rate beside the returns
+      plot::Panel success{.title = "", .x_label = "env steps",
+                          .y_label = "evaluation success rate (mean over seeds)"};
+      for (const Json& g : r["groups"]) {
+        if (g["env"] != task || !g.contains("success")) continue;
+        const Json& c = g["success"]["curve"];
+        plot::Series s{.label = fmt::format("{} ({} seeds)", g["label"].get<std::string>(), g["seeds"].size())};
+        const auto value = [](const Json& v) { return v.is_null() ? kNaN : v.get<double>(); };
+        for (size_t i = 0; i < c["steps"].size(); ++i) {
+          s.x.push_back(c["steps"][i].get<double>());
+          s.y.push_back(value(c["mean"][i]));
+          s.lo.push_back(value(c["lo"][i]));
+          s.hi.push_back(value(c["hi"][i]));
+        }
+        success.series.push_back(std::move(s));
+      }
+      panels.push_back(std::move(success));
+    }
+    const bool two = panels.size() == 2;
     figures.push_back({.path = (out / fmt::format("curves_{}.png", FileSafe(task))).string(),
-                       .title = fmt::format("{}\nIQM over seeds, shaded: 95 % bootstrap interval", task),
+                       .title = fmt::format("{}\n{}, shaded: 95 % bootstrap interval", task,
+                                            two ? "IQM (returns) and mean (success) over seeds"
+                                                : "IQM over seeds"),
                        .footer = fmt::format("{} resamples, seed {}", r["bootstrap"]["reps"].get<int>(),
                                              r["bootstrap"]["seed"].get<uint64_t>()),
-                       .width_px = 1200, .height_px = 800, .panels = {std::move(panel)}});
+                       .width_px = two ? 2000 : 1200, .height_px = 800, .panels = std::move(panels)});
   }
   const Json& agg = r["aggregate"];
   plot::Panel bars{.kind = plot::Panel::Kind::kBars, .title = "IQM of normalised final return",
@@ -568,11 +691,19 @@ void WriteRunCurves(const RunData& run, const fs::path& path) {
                  .lo = run.eval_mins, .hi = run.eval_maxs};
   plot::Panel panel{.title = "", .x_label = "env steps", .y_label = "evaluation return",
                     .series = {std::move(s)}};
+  std::vector<plot::Panel> panels = {std::move(panel)};
+  if (!run.eval_success.empty()) {
+    panels.push_back({.title = "", .x_label = "env steps",
+                      .y_label = "evaluation success rate (at the episodes' last step)",
+                      .series = {{.label = "success rate", .x = run.eval_steps, .y = run.eval_success}},
+                      .bounds = plot::Bounds::kNone});
+  }
+  const bool two = panels.size() == 2;
   plot::WriteFigures({{.path = path.string(),
                        .title = fmt::format("{} / {} / seed {}\nshaded: lowest to highest episode return",
                                             run.env, run.algo, run.seed),
-                       .footer = run.dir.filename().string(), .width_px = 1000, .height_px = 650,
-                       .panels = {std::move(panel)}}});
+                       .footer = run.dir.filename().string(), .width_px = two ? 1800 : 1000,
+                       .height_px = 650, .panels = std::move(panels)}});
 }
 
 void WriteReport(const Json& r, const fs::path& out, bool figures) {
@@ -590,12 +721,27 @@ void WriteReport(const Json& r, const fs::path& out, bool figures) {
   std::string csv = CsvLine({"env", "algo", "label", "seeds", "final_mean", "final_std", "final_iqm",
                               "final_ci_lo", "final_ci_hi", "aulc_mean", "aulc_std", "aulc_iqm",
                               "aulc_ci_lo", "aulc_ci_hi", "threshold", "solved", "median_steps_to_solve"});
+  // The success columns only when a group has success records (other reports keep their bytes);
+  // empty fields for the groups without.
+  const bool success_columns = AnySuccess(r);
+  if (success_columns) {
+    csv.pop_back();
+    csv += ",success_solved,success_of,success_median_steps_to_solve,final_success_rate\n";
+  }
   for (const Json& g : r["groups"]) {
-    csv += CsvLine({g["env"], g["algo"], g["label"], g["seeds"].size(), g["final"]["mean"],
+    std::vector<Json> fields = {g["env"], g["algo"], g["label"], g["seeds"].size(), g["final"]["mean"],
                     g["final"]["std"], g["final"]["iqm"], g["final"]["ci"][0], g["final"]["ci"][1],
                     g["aulc"]["mean"], g["aulc"]["std"], g["aulc"]["iqm"], g["aulc"]["ci"][0],
                     g["aulc"]["ci"][1], g["solve"]["threshold"], g["solve"]["solved"],
-                    g["solve"]["median_steps"]});
+                    g["solve"]["median_steps"]};
+    if (success_columns) {
+      const bool has = g.contains("success");
+      fields.push_back(has ? g["success"]["solve"]["solved"] : Json(nullptr));
+      fields.push_back(has ? g["success"]["solve"]["of"] : Json(nullptr));
+      fields.push_back(has ? g["success"]["solve"]["median_steps"] : Json(nullptr));
+      fields.push_back(has ? g["success"]["final"]["mean"] : Json(nullptr));
+    }
+    csv += CsvLine(fields);
   }
   WriteText(out / "report.csv", csv);
   std::string comparisons = CsvLine({"env", "baseline", "other", "test", "n", "final_t", "final_p",

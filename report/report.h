@@ -15,7 +15,19 @@
 // with its interval and the performance profile; a score is normalised by the task's range of
 // final returns over every run in the report ((x - min) / (max - min)), or by --score-range.
 // With diagnostics.jsonl in the runs, each group also gets its exploration diagnostics
-// (report/diagnostics.h): curves, first rewarded step, coverage heat maps.
+// (report/diagnostics.h): curves, first rewarded step, coverage heat maps (over the steps every
+// seed has: a run stopped when solved ends them).
+// With eval.csv success columns in every seed of a group (tasks with a success notion), the
+// group gets "success": steps to solve by success (per seed, StepsToSolve with threshold 1.0 on
+// the evaluation success rates: the first evaluation of two in a row at which every episode
+// succeeded at its last step), how many solved of how many and the median over those solved,
+// the mean final success rate, where each run stopped when solved, and the mean success-rate
+// curve with its interval; report.md gets a success table per task, report.csv four success
+// columns, the task's curves figure a success panel (all only when some group has success).
+// Runs that training.stop_when_solved ended (summary.json "stopped": "solved") are finished runs;
+// in their group's curves they count at every step after their last evaluation with that
+// evaluation's values held forward, and their AULC holds the last evaluation forward to
+// max_steps (their final return is their last evaluation's).
 // Unfinished runs (no summary.json) are listed as unfinished and left out of every statistic.
 #pragma once
 

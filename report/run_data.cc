@@ -222,20 +222,24 @@ RunData ReadRun(const fs::path& dir) {
   if (!in) core::Fail(core::ErrorKind::kInputData, "{}: cannot read it", eval_path.string());
   std::string line;
   int64_t number = 0;
-  std::vector<double> returns;  // of the evaluation being read
+  std::vector<double> returns, successes;  // of the evaluation being read
+  bool success_column = false;
   const auto close_evaluation = [&] {
     if (returns.empty()) return;
     r.eval_means.push_back(Mean(returns));
     r.eval_mins.push_back(*std::min_element(returns.begin(), returns.end()));
     r.eval_maxs.push_back(*std::max_element(returns.begin(), returns.end()));
+    if (success_column) r.eval_success.push_back(Mean(successes));
     returns.clear();
+    successes.clear();
   };
   while (std::getline(in, line)) {
     ++number;
     if (number == 1) {
-      if (line != "step,episode,return,length") {
-        core::Fail(core::ErrorKind::kInputData, "{}:1: expected the header step,episode,return,length",
-                   eval_path.string());
+      success_column = line == "step,episode,return,length,success";
+      if (line != "step,episode,return,length" && !success_column) {
+        core::Fail(core::ErrorKind::kInputData, "{}:1: expected the header step,episode,return,length "
+                   "(or step,episode,return,length,success)", eval_path.string());
       }
       continue;
     }
@@ -245,12 +249,19 @@ RunData ReadRun(const fs::path& dir) {
       fields.push_back(rest.substr(0, comma));
     }
     fields.push_back(rest);
-    if (fields.size() != 4) {
-      core::Fail(core::ErrorKind::kInputData, "{}:{}: expected 4 fields (step,episode,return,length), "
-                 "found {}", eval_path.string(), number, fields.size());
+    const size_t expected_fields = success_column ? 5 : 4;
+    if (fields.size() != expected_fields) {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: expected {} fields ({}), found {}",
+                 eval_path.string(), number, expected_fields,
+                 success_column ? "step,episode,return,length,success" : "step,episode,return,length",
+                 fields.size());
     }
     const double step = ParseNumber(fields[0], eval_path, number, "step");
     const double ret = ParseNumber(fields[2], eval_path, number, "return");
+    if (success_column && fields[4] != "0" && fields[4] != "1") {
+      core::Fail(core::ErrorKind::kInputData, "{}:{}: the success \"{}\" is not 0 or 1",
+                 eval_path.string(), number, fields[4]);
+    }
     if (r.eval_steps.empty() || step != r.eval_steps.back()) {
       if (!r.eval_steps.empty() && step < r.eval_steps.back()) {
         core::Fail(core::ErrorKind::kInputData, "{}:{}: step {} comes after step {}",
@@ -260,6 +271,7 @@ RunData ReadRun(const fs::path& dir) {
       r.eval_steps.push_back(step);
     }
     returns.push_back(ret);
+    if (success_column) successes.push_back(fields[4] == "1" ? 1.0 : 0.0);
   }
   close_evaluation();
   if (r.eval_steps.empty()) {
@@ -274,6 +286,7 @@ RunData ReadRun(const fs::path& dir) {
                  (dir / "summary.json").string());
     }
     r.finished = true;
+    r.stopped_solved = summary.contains("stopped") && summary["stopped"] == "solved";
   }
   return r;
 }

@@ -1,7 +1,9 @@
 // What `pbac report` reads from a run folder (runs/{env}/{algo}/seed_NNN/{run_id}/): config.json,
 // eval.csv, diagnostics.jsonl when the run wrote one, and, when the run finished, summary.json. Every file is checked as it is read: a
-// missing or malformed file, a row that is not four numbers, a non-finite return or steps that go
-// back are refused naming the file (and line), so nothing wrong reaches a table.
+// missing or malformed file, a row that is not four numbers (five with the success column of a
+// task with a success notion: step,episode,return,length,success, success 0 or 1), a non-finite
+// return or steps that go back are refused naming the file (and line), so nothing wrong reaches
+// a table.
 #pragma once
 
 #include <cstdint>
@@ -40,9 +42,15 @@ struct RunData {
   nlohmann::json group_config;
   int64_t max_steps = 0;
   bool finished = false;            // summary.json present (and complete)
+  // summary.json says training.stop_when_solved ended the run ("stopped": "solved"): a finished
+  // run whose evaluations stop before max_steps.
+  bool stopped_solved = false;
   std::vector<double> eval_steps;   // one per evaluation, ascending
   std::vector<double> eval_means;   // the mean return of that evaluation's episodes
   std::vector<double> eval_mins, eval_maxs;  // and the lowest and highest episode return
+  // The share of that evaluation's episodes successful at their last step (eval.csv's success
+  // column); empty when the run's eval.csv has none (a task without a success notion).
+  std::vector<double> eval_success;
   RunDiagnostics diagnostics;
 };
 

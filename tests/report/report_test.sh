@@ -2,7 +2,9 @@
 # `pbac report` over a tiny real sweep (pendulum, sac and td3 x 3 seeds): every file is written,
 # each PNG is a PNG of the expected size, and the numbers in report.json are recomputed
 # independently from the runs' eval.csv with numpy and scipy (final return, AULC, IQM, the
-# paired one-sided t-test). Then bad inputs, each with its message and exit code.
+# paired one-sided t-test), and for runs with evaluation successes (refiled as metaworld-reach,
+# some stopped when solved) the success steps to solve and the held-forward curves. Then bad
+# inputs, each with its message and exit code.
 # Usage: report_test.sh PATH_TO_PBAC PYTHON
 set -u
 pbac=$(readlink -f "$1")
@@ -127,6 +129,109 @@ grep -q "2000 resamples" "$tmp/r/report.md" || fail "report.md does not print th
 "$pbac" report "$tmp/runs" --out "$tmp/r2" --baseline sac --reps 2000 >/dev/null 2>&1 || fail "second report"
 cmp -s "$tmp/r/report.json" "$tmp/r2/report.json" || fail "two reports of the same runs differ"
 
+# Success (tasks with a success notion): the sweep's runs refiled as metaworld-reach runs whose
+# eval.csv has a success column with scripted per-evaluation success counts, some of them cut
+# short as training.stop_when_solved leaves them ("stopped": "solved" in summary.json). The
+# success steps to solve, solved/of, median, final success rate, the held-forward curves and
+# AULC are recomputed here from the files alone.
+"$python" - "$tmp/runs" "$tmp/succ" <<'PY' || fail "cannot build the success runs"
+import glob, json, os, shutil, sys
+runs, out = sys.argv[1:]
+# Successful episodes (of 3) per evaluation (steps 0, 200, ..., 800); None: the run stopped there.
+plans = {("sac", 1): [0, 1, 3, 3, None], ("sac", 2): [0, 3, 2, 3, 3], ("sac", 3): [0, 0, 3, 0, 1],
+         ("td3", 1): [3, 3, None, None, None], ("td3", 2): [0, 0, 0, 0, 0], ("td3", 3): [0, 0, 0, 3, 3]}
+for (algo, seed), plan in plans.items():
+    (src,) = glob.glob(os.path.join(runs, "pendulum", algo, f"seed_{seed:03d}", "*"))
+    dst = os.path.join(out, "metaworld-reach", algo, f"seed_{seed:03d}", os.path.basename(src))
+    os.makedirs(dst)
+    for f in ("config.json", "summary.json"):
+        shutil.copy(os.path.join(src, f), dst)
+    j = json.load(open(os.path.join(dst, "config.json")))
+    j["config"]["env"]["name"] = "metaworld-reach"
+    json.dump(j, open(os.path.join(dst, "config.json"), "w"))
+    lines = open(os.path.join(src, "eval.csv")).read().splitlines()
+    assert lines[0] == "step,episode,return,length" and len(lines) == 16, lines
+    rows = ["step,episode,return,length,success"]
+    for k, line in enumerate(lines[1:]):
+        count = plan[k // 3]
+        if count is None:
+            break
+        rows.append(f"{line},{1 if k % 3 < count else 0}")
+    open(os.path.join(dst, "eval.csv"), "w").write("\n".join(rows) + "\n")
+    if None in plan:
+        s = json.load(open(os.path.join(dst, "summary.json")))
+        s["stopped"], s["solved_step"] = "solved", 200 * (plan.index(None) - 2)
+        s["env_steps"] = 200 * (plan.index(None) - 1)
+        json.dump(s, open(os.path.join(dst, "summary.json"), "w"))
+PY
+"$pbac" report "$tmp/succ" --out "$tmp/s" --baseline sac --reps 500 >"$tmp/s.out" 2>&1 || fail "success report: exit $? ($(cat "$tmp/s.out"))"
+"$python" - "$tmp/s" "$tmp/succ" <<'PY' || fail "the success statistics do not match the independent computation"
+import csv, glob, json, os, struct, sys
+import numpy as np
+out, runs = sys.argv[1:]
+report = json.load(open(os.path.join(out, "report.json")))
+assert report["unfinished"] == [], report["unfinished"]  # stopped when solved = finished
+groups = {g["label"]: g for g in report["groups"]}
+for algo in ("sac", "td3"):
+    g, data = groups[algo], []
+    for seed in (1, 2, 3):
+        (d,) = glob.glob(os.path.join(runs, "metaworld-reach", algo, f"seed_{seed:03d}", "*"))
+        by_step = {}
+        for row in csv.DictReader(open(os.path.join(d, "eval.csv"))):
+            by_step.setdefault(float(row["step"]), []).append((float(row["return"]), int(row["success"])))
+        steps = sorted(by_step)
+        means = [np.mean([r for r, _ in by_step[s]]) for s in steps]
+        rates = [np.mean([x for _, x in by_step[s]]) for s in steps]
+        stopped = json.load(open(os.path.join(d, "summary.json"))).get("stopped") == "solved"
+        data.append((steps, means, rates, stopped))
+    solve = [next((s[i] for i in range(len(s) - 1) if r[i] == 1 and r[i + 1] == 1), None)
+             for s, _, r, _ in data]
+    got = g["success"]["solve"]
+    assert got["steps"] == solve, (algo, got["steps"], solve)
+    solved = [x for x in solve if x is not None]
+    assert (got["solved"], got["of"], got["threshold"]) == (len(solved), 3, 1.0), got
+    assert got["median_steps"] == (float(np.median(solved)) if solved else None), got
+    np.testing.assert_allclose(g["success"]["final"]["values"], [r[-1] for _, _, r, _ in data])
+    np.testing.assert_allclose(g["success"]["final"]["mean"], np.mean([r[-1] for _, _, r, _ in data]))
+    assert g["success"]["stopped_solved_at"] == [s[-1] if st else None for s, _, _, st in data]
+    # Curves: every step some run has, where each run has it or stopped when solved before it,
+    # a stopped run holding its last evaluation forward.
+    every = sorted(set().union(*[s for s, _, _, _ in data]))
+    keep = [x for x in every if all(x in s or (st and x > s[-1]) for s, _, _, st in data)]
+    held = lambda s, v, x: v[s.index(x)] if x in s else v[-1]
+    assert g["curve"]["steps"] == keep and g["success"]["curve"]["steps"] == keep, (g["curve"]["steps"], keep)
+    want = [np.mean([held(s, r, x) for s, _, r, _ in data]) for x in keep]
+    np.testing.assert_allclose(g["success"]["curve"]["mean"], want, rtol=1e-12)
+    from scipy import stats
+    want = [stats.trim_mean([held(s, m, x) for s, m, _, _ in data], 0.25) for x in keep]
+    np.testing.assert_allclose(g["curve"]["iqm"], want, rtol=1e-12)
+    # AULC: a stopped run's curve held forward to max_steps (800).
+    aulc = []
+    for s, m, _, st in data:
+        x, y = list(s), list(m)
+        if st and x[-1] < 800:
+            x.append(800.0)
+            y.append(y[-1])
+        aulc.append(np.trapz(y, x) / (x[-1] - x[0]))
+    np.testing.assert_allclose(g["aulc"]["values"], aulc, rtol=1e-9)
+    np.testing.assert_allclose(g["final"]["values"], [m[-1] for _, m, _, _ in data], rtol=1e-12)
+assert groups["sac"]["success"]["solve"]["steps"] == [400.0, 600.0, None]  # the plans, by hand
+assert groups["td3"]["success"]["solve"]["steps"] == [0.0, None, 600.0]
+assert groups["td3"]["curve"]["steps"] == [0.0, 200.0, 400.0, 600.0, 800.0]
+rows = {r["label"]: r for r in csv.DictReader(open(os.path.join(out, "report.csv")))}
+assert (rows["sac"]["success_solved"], rows["sac"]["success_of"], rows["sac"]["success_median_steps_to_solve"]) == ("2", "3", "500.0"), rows["sac"]
+with open(os.path.join(out, "curves_metaworld-reach.png"), "rb") as f:
+    head = f.read(24)
+assert struct.unpack(">II", head[16:24]) == (2000, 800)  # returns and success side by side
+PY
+grep -q "| sac | 3 | 2/3 | 500 | 1: 400, 2: 600, 3: n/a | 0.78 | 1 at 600 |" "$tmp/s/report.md" \
+  || fail "report.md has no success row for sac: $(grep -A4 '^Success' "$tmp/s/report.md")"
+grep -q "success_solved" "$tmp/r/report.csv" && fail "report.csv of runs without success has success columns"
+grep -q "^Success" "$tmp/r/report.md" && fail "report.md of runs without success has a success table"
+f=$(ls "$tmp"/succ/metaworld-reach/sac/seed_002/*/eval.csv)
+cp "$f" "$tmp/eval.bak"
+sed -i '3s/,[01]$/,2/' "$f"
+
 expect() {  # expect <exit code> <text> <pbac report args...>
   local code=$1 want=$2; shift 2
   err=$("$pbac" report "$@" 2>&1 >/dev/null); rc=$?
@@ -138,6 +243,9 @@ expect 2 "is not a folder" "$tmp/nowhere" --out "$tmp/x"
 expect 2 "expected TASK=VALUE" "$tmp/runs" --threshold pendulum --out "$tmp/x"
 expect 2 "is not a finite number" "$tmp/runs" --threshold pendulum=abc --out "$tmp/x"
 expect 2 "expected LO < HI" "$tmp/runs" --score-range pendulum=1:0 --out "$tmp/x"
+
+expect 3 'eval.csv:3: the success "2" is not 0 or 1' "$tmp/succ" --out "$tmp/x"
+cp "$tmp/eval.bak" "$f"
 
 # A run filed under another task's name.
 mkdir -p "$tmp/moved/cartpole-swingup/sac/seed_001"
