@@ -58,8 +58,8 @@ double EvalRecord::success_rate() const {
 
 int SolvedStreak(std::span<const EvalRecord> evals) {
   int streak = 0;
-  for (auto it = evals.rbegin(); it != evals.rend() && it->has_success() && it->success_rate() == 1.0;
-       ++it) {
+  for (auto it = evals.rbegin(); it != evals.rend(); ++it) {
+    if (!it->has_success() || it->success_rate() != 1.0) break;
     ++streak;
   }
   return streak;
@@ -127,7 +127,8 @@ void RequireTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
 struct Trainer::State {
   State(std::shared_ptr<const vecenv::Task> task, const TrainerConfig& c,
         const agents::AgentConfig& a)
-      : config((c.Validate(), RequireSolvable(task->spec(), c), RequireTrainerMemory(*task, c, a), c)),
+      : config((c.Validate(), RequireSolvable(task->spec(), c),
+                RequireTrainerMemory(*task, c, a), c)),
         spec(task->spec()),
         envs(task, {.num_envs = c.num_envs, .seed = c.seed}),
         eval_envs(task, {.num_envs = c.eval_episodes,
@@ -249,7 +250,8 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
     result.stopped = stopped;
     if (!stopped && c.stop_when_solved > 0 && SolvedStreak(L.evals) >= c.stop_when_solved) {
       result.solved = true;
-      result.solved_step = L.evals[L.evals.size() - static_cast<size_t>(c.stop_when_solved)].global_step;
+      const size_t first = L.evals.size() - static_cast<size_t>(c.stop_when_solved);
+      result.solved_step = L.evals[first].global_step;
     }
     result.evals = L.evals;
     result.env_steps = L.step;
