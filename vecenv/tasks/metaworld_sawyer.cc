@@ -130,7 +130,8 @@ TaskSpec SawyerTaskSpec(std::string id, const std::string& sparse_reward,
                                      .min = kMocapLow[1],
                                      .max = kMocapHigh[1]}},
                   // sparse: a success step has reward 0; dense: any step paid
-                  .rewarded_above = setting.dense_reward ? 0.0 : -1.0};
+                  .rewarded_above = setting.dense_reward ? 0.0 : -1.0,
+                  .has_success = true};
 }
 
 SawyerTask::SawyerTask(TaskSpec spec, ModelPtr model, const std::string& model_name,
@@ -162,13 +163,14 @@ StepOutcome SawyerTask::AfterStep(const mjData* d, const PreStep& /*pre*/, const
   double frame[kFrameDim];
   Frame(d, frame);
   Observe(frame, d->userdata + kUserPrevFrame, d, obs);
-  double reward = Success(frame, d) ? 0.0 : -1.0;
+  const bool success = Success(frame, d);
+  double reward = success ? 0.0 : -1.0;
   if (setting_.dense_reward) {
     double clipped[kFrameDim];
     for (int i = 0; i < kFrameDim; ++i) clipped[i] = ClipFrameValue(i, frame[i]);
     reward = DenseReward(clipped, d, action);
   }
-  return {reward, false, false};
+  return {.reward = reward, .terminated = false, .physics_fault = false, .success = success};
 }
 
 std::array<double, 3> SawyerTask::TcpCenter(const mjData* d) const noexcept {

@@ -21,7 +21,8 @@
 // [(-0.525, 0.348, -0.0525), (0.525, 1.025, 0.7)], gripper to [-1, 1], the object unbounded); a
 // reset's observation is not clipped in Meta-World, but its values lie inside those bounds (the
 // hand starts at about (0, 0.6, 0.19)), so the clip changes nothing.
-// Reward (§5): success - 1 (the task's Success); never terminated; 500 steps (VecEnv truncates).
+// Reward (§5): success - 1 (the task's Success), also reported as StepOutcome::success
+// (has_success); never terminated; 500 steps (VecEnv truncates).
 // Meta-World's other settings (SawyerSetting, from TaskOptions):
 // - goal_observable (env.goal_observable; FuRL's and Meta-World's *-goal-observable): the
 //   observation's last 3 values are the goal, clipped to the task's goal space. The layout is
@@ -104,14 +105,14 @@ bool MocapWeldedToHand(const mjModel& m);
 void ResetMocapWelds(const ModelPtr& model);
 
 // The spec every Sawyer task has (39 observations, 4 actions, 5 substeps, 500 steps, PostStep
-// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, success); the
+// kRnePostConstraintForward, coverage of the hand's xy over the mocap box, has_success); the
 // reward variant names `sparse_reward` (the success condition) or the dense reward.
 TaskSpec SawyerTaskSpec(std::string id, const std::string& sparse_reward,
                         const SawyerSetting& setting, const mjModel& m);
 
 class SawyerTask : public MujocoTask {
  public:
-  // The step's observation (frame of d, previous frame from userdata) and success - 1.
+  // The step's observation (frame of d, previous frame from userdata), success - 1 and success.
   StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
                         float* obs) const noexcept final;
 
