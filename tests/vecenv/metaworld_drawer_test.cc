@@ -470,20 +470,6 @@ TEST(MetaWorldDrawer, ScriptedPolicySucceedsAndHoldsToTheLastStep) {
   }
 }
 
-TEST(MetaWorldDrawer, ByteIdenticalAcrossThreadCounts) {
-  for (const char* id : kIds) {
-    SCOPED_TRACE(id);
-    mw::ExpectByteIdenticalAcrossThreadCounts(id, 1, 1.0f);  // toward the drawer
-  }
-}
-
-TEST(MetaWorldDrawer, CheckpointContinuesByteIdentically) {
-  for (const char* id : kIds) {
-    SCOPED_TRACE(id);
-    mw::ExpectCheckpointContinuesByteIdentically(id);
-  }
-}
-
 TEST(MetaWorldDrawer, HasNoTaskOptions) {
   for (const char* id : kIds) mw::ExpectNoTaskOptions(id);
 }

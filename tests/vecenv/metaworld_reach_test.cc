@@ -614,15 +614,6 @@ TEST(MetaWorldReach, VecEnvSuccessIsTheStatesSuccessIncludingTheEpisodesLastStep
   EXPECT_GT(successes, 2 * 300);
 }
 
-// Two VecEnvs on 1 and 2 threads: byte-identical observations, rewards and flags over 200 steps.
-TEST(MetaWorldReach, ByteIdenticalAcrossThreadCounts) {
-  mw::ExpectByteIdenticalAcrossThreadCounts(kId);
-}
-
-TEST(MetaWorldReach, CheckpointContinuesByteIdentically) {
-  mw::ExpectCheckpointContinuesByteIdentically(kId);
-}
-
 TEST(MetaWorldReach, HasNoTaskOptions) { mw::ExpectNoTaskOptions(kId); }
 
 }  // namespace

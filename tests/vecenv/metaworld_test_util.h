@@ -1,23 +1,19 @@
 // What every Meta-World task's test checks the same way (metaworld_{reach,drawer,window}_test.cc):
 // the arm's ids and tcp, the reset streams, Meta-World's settling procedure run by hand, the
-// arm's part of the observation and control, determinism across thread counts, checkpoints and
-// the absence of task options. The task's own parts stay in its test.
+// arm's part of the observation and control and the absence of task options. Determinism across
+// thread counts and checkpoints are every task's (tests/vecenv/vec_env_test.cc); the task's own
+// parts stay in its test.
 #pragma once
-
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <string>
 #include <vector>
 
-#include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include "core/checkpoint_file.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/rng.h"
@@ -97,96 +93,6 @@ inline void ExpectArmControl(const ArmIds& ids, const mjData* d,
   }
   EXPECT_EQ(d->ctrl[0], static_cast<double>(a[3])) << t;
   EXPECT_EQ(d->ctrl[1], -static_cast<double>(a[3])) << t;
-}
-
-// Six envs, 200 random steps (the first 50 with a[toward_axis] = toward_value, to reach the
-// task's object), on 1 and 2 threads: the observations, rewards and ends are byte-identical.
-inline void ExpectByteIdenticalAcrossThreadCounts(const char* id, int toward_axis = -1,
-                                                  float toward_value = 0.0f) {
-  auto task = MakeTask(id);
-  auto run = [&](int threads) {
-    VecEnv envs(task, {.num_envs = 6, .seed = 11});
-    core::ThreadPool pool(threads);
-    StepBuffers buf(envs);
-    std::vector<float> actions(6 * 4), trace;
-    core::RngStream action_rng(11, core::StreamPurpose::kTest, 2);
-    envs.Reset(pool, buf.obs_view());
-    trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-    for (int t = 0; t < 200; ++t) {
-      for (int i = 0; i < 6 * 4; ++i) {
-        actions[i] = static_cast<float>(action_rng.Uniform(-1.2, 1.2));
-        if (i % 4 == toward_axis && t < 50) actions[i] = toward_value;
-      }
-      envs.Step(pool, {actions.data(), 6, 4}, buf.view());
-      trace.insert(trace.end(), buf.obs.begin(), buf.obs.end());
-      trace.insert(trace.end(), buf.reward.begin(), buf.reward.end());
-      for (int i = 0; i < 6; ++i) {
-        trace.push_back(static_cast<float>(buf.truncated[i] + 2 * buf.terminated[i]));
-      }
-    }
-    return trace;
-  };
-  const std::vector<float> one = run(1), two = run(2);
-  ASSERT_EQ(one.size(), two.size());
-  EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0);
-}
-
-// SaveState / LoadState right after a reset, mid-episode and right after the time-limit
-// autoreset: the loaded VecEnv holds the same mocap targets (the arm's and any mocap object's),
-// state, kinematics (a reset's stale ones included) and warm start, and continues
-// byte-identically.
-inline void ExpectCheckpointContinuesByteIdentically(const char* id) {
-  const auto path = std::filesystem::temp_directory_path() /
-                    fmt::format("pbac_metaworld_ckpt_{}_{}.pbac", id, ::getpid());
-  auto task = MakeTask(id);
-  const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get());
-  ASSERT_NE(mujoco, nullptr);
-  const mjModel& m = mujoco->model();
-  for (const int save_at : {0, 120, 500}) {
-    SCOPED_TRACE(save_at);
-    constexpr int kEnvs = 3;
-    VecEnv a(task, {.num_envs = kEnvs, .seed = 5});
-    core::ThreadPool one(1), two(2);
-    StepBuffers buf_a(a);
-    std::vector<float> actions(kEnvs * 4);
-    core::RngStream action_rng(5, core::StreamPurpose::kTest, 3);
-    a.Reset(one, buf_a.obs_view());
-    for (int t = 0; t < save_at; ++t) {
-      for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-      a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-    }
-    if (save_at == 500) {
-      EXPECT_TRUE(buf_a.truncated[0]);
-    }
-    core::CheckpointWriter w;
-    a.SaveState(w, "envs");
-    w.Commit(path);
-    VecEnv b(task, {.num_envs = kEnvs, .seed = 5});
-    StepBuffers buf_b(b);
-    b.Reset(two, buf_b.obs_view());
-    EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
-    for (int i = 0; i < kEnvs; ++i) {
-      const mjData* da = DataOf(a.env(i));
-      const mjData* db = DataOf(b.env(i));
-      EXPECT_EQ(std::memcmp(da->mocap_pos, db->mocap_pos, sizeof(mjtNum) * 3 * m.nmocap), 0);
-      EXPECT_EQ(std::memcmp(da->qpos, db->qpos, sizeof(mjtNum) * m.nq), 0);
-      EXPECT_EQ(std::memcmp(da->xpos, db->xpos, sizeof(mjtNum) * 3 * m.nbody), 0);
-      EXPECT_EQ(std::memcmp(da->qacc_warmstart, db->qacc_warmstart, sizeof(mjtNum) * m.nv), 0);
-    }
-    std::vector<float> trace_a, trace_b;
-    for (int t = 0; t < 60; ++t) {
-      for (float& x : actions) x = static_cast<float>(action_rng.Uniform(-1, 1));
-      a.Step(one, {actions.data(), kEnvs, 4}, buf_a.view());
-      b.Step(two, {actions.data(), kEnvs, 4}, buf_b.view());
-      trace_a.insert(trace_a.end(), buf_a.obs.begin(), buf_a.obs.end());
-      trace_b.insert(trace_b.end(), buf_b.obs.begin(), buf_b.obs.end());
-      trace_a.insert(trace_a.end(), buf_a.reward.begin(), buf_a.reward.end());
-      trace_b.insert(trace_b.end(), buf_b.reward.begin(), buf_b.reward.end());
-    }
-    ASSERT_EQ(trace_a.size(), trace_b.size());
-    EXPECT_EQ(std::memcmp(trace_a.data(), trace_b.data(), sizeof(float) * trace_a.size()), 0);
-  }
-  std::filesystem::remove(path);
 }
 
 inline void ExpectNoTaskOptions(const char* id) {

@@ -437,20 +437,6 @@ TEST(MetaWorldWindow, ScriptedPolicySucceedsAndHoldsToTheLastStep) {
   }
 }
 
-TEST(MetaWorldWindow, ByteIdenticalAcrossThreadCounts) {
-  for (const char* id : kIds) {
-    SCOPED_TRACE(id);
-    mw::ExpectByteIdenticalAcrossThreadCounts(id, 1, 1.0f);  // toward the window
-  }
-}
-
-TEST(MetaWorldWindow, CheckpointContinuesByteIdentically) {
-  for (const char* id : kIds) {
-    SCOPED_TRACE(id);
-    mw::ExpectCheckpointContinuesByteIdentically(id);
-  }
-}
-
 TEST(MetaWorldWindow, HasNoTaskOptions) {
   for (const char* id : kIds) mw::ExpectNoTaskOptions(id);
 }

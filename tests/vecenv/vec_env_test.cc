@@ -118,24 +118,22 @@ bool DerivedFieldsEqual(const mjModel& m, const mjData& a, const mjData& b) {
          same(a.cfrc_ext, b.cfrc_ext, 6 * m.nbody);
 }
 
-// Checkpoints: every task saved mid-run (right after a step in which an episode ended, where the
-// task has short episodes, so that both rebuild paths run) and loaded into a fresh VecEnv on
-// another thread count continues byte-identically.
-TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
-  const auto path = std::filesystem::temp_directory_path() /
-                    ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
-  int saved_right_after_an_episode_end = 0;
-  for (const std::string& id : TaskIds()) {
-    SCOPED_TRACE(id);
-    constexpr int kEnvs = 4;
-    auto task = MakeTask(id);
-    const int act_dim = task->spec().act_dim;
-    VecEnv a(task, {.num_envs = kEnvs, .seed = 42});
-    core::ThreadPool one(1), two(2);
-    StepBuffers buf_a(a);
-    std::vector<float> actions(static_cast<size_t>(kEnvs) * act_dim);
-    core::RngStream action_rng(42, core::StreamPurpose::kTest, 99);
-    a.Reset(one, buf_a.obs_view());
+enum class SavePoint { kAfterReset, kMidRun, kAfterTimeLimit };
+
+// One checkpoint round trip of task `id` saved at `save_point` (see the test below).
+void ExpectCheckpointRoundTrip(const std::string& id, SavePoint save_point,
+                               const std::filesystem::path& path,
+                               int* saved_right_after_an_episode_end) {
+  constexpr int kEnvs = 4;
+  auto task = MakeTask(id);
+  const int act_dim = task->spec().act_dim;
+  VecEnv a(task, {.num_envs = kEnvs, .seed = 42});
+  core::ThreadPool one(1), two(2);
+  StepBuffers buf_a(a);
+  std::vector<float> actions(static_cast<size_t>(kEnvs) * act_dim);
+  core::RngStream action_rng(42, core::StreamPurpose::kTest, 99);
+  a.Reset(one, buf_a.obs_view());
+  if (save_point == SavePoint::kMidRun) {
     bool episode_ended = false;
     for (int t = 0; t < 300 && !(t >= 25 && episode_ended); ++t) {
       FillActions(action_rng, actions);
@@ -143,35 +141,58 @@ TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
       episode_ended = false;
       for (int i = 0; i < kEnvs; ++i) episode_ended |= buf_a.terminated[i] || buf_a.truncated[i];
     }
-    saved_right_after_an_episode_end += episode_ended;
-    core::CheckpointWriter w;
-    a.SaveState(w, "envs");
-    w.Commit(path);
-
-    VecEnv b(task, {.num_envs = kEnvs, .seed = 42});
-    StepBuffers buf_b(b);
-    b.Reset(two, buf_b.obs_view());
-    EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
-    if (const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get())) {
-      for (int i = 0; i < kEnvs; ++i) {
-        EXPECT_TRUE(DerivedFieldsEqual(mujoco->model(), *DataOf(a.env(i)), *DataOf(b.env(i))))
-            << "env " << i;
-      }
-    }
-    Trace trace_a, trace_b;
-    for (int t = 0; t < 60; ++t) {
+    *saved_right_after_an_episode_end += episode_ended;
+  } else if (save_point == SavePoint::kAfterTimeLimit) {
+    for (int t = 0; t < task->spec().max_episode_steps; ++t) {
       FillActions(action_rng, actions);
       a.Step(one, {actions.data(), kEnvs, act_dim}, buf_a.view());
-      b.Step(two, {actions.data(), kEnvs, act_dim}, buf_b.view());
-      Append(trace_a, buf_a);
-      Append(trace_b, buf_b);
     }
-    EXPECT_TRUE(BytesEqual(trace_a, trace_b));
+  }
+  core::CheckpointWriter w;
+  a.SaveState(w, "envs");
+  w.Commit(path);
+  VecEnv b(task, {.num_envs = kEnvs, .seed = 42});
+  StepBuffers buf_b(b);
+  b.Reset(two, buf_b.obs_view());
+  EXPECT_EQ(b.LoadState(core::CheckpointReader::Open(path), "envs"), 0);
+  if (const auto* mujoco = dynamic_cast<const MujocoTask*>(task.get())) {
     for (int i = 0; i < kEnvs; ++i) {
-      EXPECT_EQ(a.episode_step(i), b.episode_step(i));
-      EXPECT_EQ(a.counters(i).steps, b.counters(i).steps);
-      EXPECT_EQ(a.counters(i).episodes, b.counters(i).episodes);
-      EXPECT_EQ(a.counters(i).clipped_action_values, b.counters(i).clipped_action_values);
+      EXPECT_TRUE(DerivedFieldsEqual(mujoco->model(), *DataOf(a.env(i)), *DataOf(b.env(i))))
+          << "env " << i;
+    }
+  }
+  Trace trace_a, trace_b;
+  for (int t = 0; t < 60; ++t) {
+    FillActions(action_rng, actions);
+    a.Step(one, {actions.data(), kEnvs, act_dim}, buf_a.view());
+    b.Step(two, {actions.data(), kEnvs, act_dim}, buf_b.view());
+    Append(trace_a, buf_a);
+    Append(trace_b, buf_b);
+  }
+  EXPECT_TRUE(BytesEqual(trace_a, trace_b));
+  for (int i = 0; i < kEnvs; ++i) {
+    EXPECT_EQ(a.episode_step(i), b.episode_step(i));
+    EXPECT_EQ(a.counters(i).steps, b.counters(i).steps);
+    EXPECT_EQ(a.counters(i).episodes, b.counters(i).episodes);
+    EXPECT_EQ(a.counters(i).clipped_action_values, b.counters(i).clipped_action_values);
+  }
+}
+
+// Checkpoints: every task saved right after its reset (where a task's reset leaves stale
+// kinematics, as Meta-World's do, they must come back too), mid-run (right after a step in which
+// an episode ended, where the task has short episodes, so that both rebuild paths run) and right
+// after the time-limit autoreset, each loaded into a fresh VecEnv on another thread count, holds
+// the same state and derived fields and continues byte-identically.
+TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
+  int saved_right_after_an_episode_end = 0;
+  for (const std::string& id : TaskIds()) {
+    for (const SavePoint save_point :
+         {SavePoint::kAfterReset, SavePoint::kMidRun, SavePoint::kAfterTimeLimit}) {
+      SCOPED_TRACE(id);
+      SCOPED_TRACE(static_cast<int>(save_point));
+      ExpectCheckpointRoundTrip(id, save_point, path, &saved_right_after_an_episode_end);
     }
   }
   EXPECT_GE(saved_right_after_an_episode_end, 3);  // hopper, walker2d, ant, humanoid variants
