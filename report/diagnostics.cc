@@ -15,25 +15,26 @@ using Json = nlohmann::json;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// The series in the order the tables and figures show them, with their titles.
+// The series in the order the tables and figures show them, with their titles; `plotted`: a
+// panel of diagnostics_<task>.png.
 struct SeriesInfo {
   const char* name;
   const char* title;
   std::vector<double> RunDiagnostics::*values;
+  bool plotted;
 };
 constexpr SeriesInfo kSeries[] = {
     {"rewarded_episode_share", "training episodes with a reward > 0 (share)",
-     &RunDiagnostics::rewarded_episode_share},
-    {"coverage_cells", "visited cells of the coverage grid", &RunDiagnostics::coverage_cells},
+     &RunDiagnostics::rewarded_episode_share, true},
+    {"coverage_cells", "visited cells of the coverage grid", &RunDiagnostics::coverage_cells,
+     true},
     {"critic_std_probe", "critic disagreement on the probe batch (std of Q)",
-     &RunDiagnostics::critic_std_probe},
+     &RunDiagnostics::critic_std_probe, true},
     {"critic_std_batch", "critic disagreement on the training batch (std of Q)",
-     &RunDiagnostics::critic_std_batch},
+     &RunDiagnostics::critic_std_batch, false},
     {"head_std_probe", "actor-head disagreement on the probe states (std of a)",
-     &RunDiagnostics::head_std_probe},
+     &RunDiagnostics::head_std_probe, true},
 };
-constexpr const char* kPlotted[] = {"rewarded_episode_share", "coverage_cells", "critic_std_probe",
-                                    "head_std_probe"};
 
 Json Number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 double Value(const Json& v) { return v.is_number() ? v.get<double>() : kNaN; }
@@ -173,18 +174,19 @@ std::vector<plot::Figure> DiagnosticsFigures(const Json& report, const std::file
   std::vector<plot::Figure> figures;
   for (const Json& task_json : report["tasks"]) {
     const std::string task = task_json.get<std::string>();
+    std::vector<const SeriesInfo*> plotted;
     std::vector<plot::Panel> panels;
-    for (const char* name : kPlotted) {
-      const SeriesInfo& info = *std::find_if(std::begin(kSeries), std::end(kSeries),
-                                             [&](const SeriesInfo& s) { return std::string(s.name) == name; });
+    for (const SeriesInfo& info : kSeries) {
+      if (!info.plotted) continue;
+      plotted.push_back(&info);
       panels.push_back({.title = info.title, .x_label = "env steps", .y_label = ""});
     }
     std::map<double, std::vector<plot::Panel>> heatmaps;  // step -> one panel per group
     for (const Json& g : report["groups"]) {
       if (g["env"] != task || g["diagnostics"].is_null()) continue;
       const Json& d = g["diagnostics"];
-      for (size_t p = 0; p < std::size(kPlotted); ++p) {
-        const Json& s = d["series"][kPlotted[p]];
+      for (size_t p = 0; p < plotted.size(); ++p) {
+        const Json& s = d["series"][plotted[p]->name];
         plot::Series line{.label = g["label"].get<std::string>()};
         for (size_t i = 0; i < d["steps"].size(); ++i) {
           line.x.push_back(d["steps"][i].get<double>());

@@ -296,13 +296,13 @@ TrainResult Trainer::Run(core::ThreadPool& pool, TrainSink* sink, core::PhaseTim
       if (!eval) return finish(true);
       L.evals.push_back(std::move(*eval));
       L.eval_pending = false;
+      std::optional<DiagnosticsRecord> diagnostics;
       if (s.diagnostics) {  // still timed as eval: they read the networks
-        const DiagnosticsRecord d = s.diagnostics->Measure(
+        diagnostics = s.diagnostics->Measure(
             pool, L.step, *s.agent, s.replay, s.agent->num_updates() > 0 ? &s.batch : nullptr);
-        PhaseTimer::Switch(timer, kTrainPhaseLogging);
-        sink->OnDiagnostics(d);
       }
       PhaseTimer::Switch(timer, kTrainPhaseLogging);
+      if (diagnostics) sink->OnDiagnostics(*diagnostics);
       sink->OnEval(L.evals.back());
       if (solved()) break;
     }

@@ -1,8 +1,8 @@
 // Meta-World's other settings on every Meta-World task (env.goal_observable, env.dense_reward;
 // vecenv/tasks/metaworld_sawyer.h): the goal in the observation, Meta-World's v2 shaped rewards
 // recomputed from the state after its compute_reward (metaworld/envs/mujoco/sawyer_xyz/v2/
-// sawyer_*_v2.py and utils/reward_utils.py at fb7ee00e), the reward utilities against their
-// closed forms, and the options refused where they do not apply.
+// sawyer_*_v2.py and utils/reward_utils.py at fb7ee00e), the Hamacher product against its closed
+// form, and the options refused where they do not apply.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -28,20 +28,10 @@ constexpr std::array<const char*, 5> kIds = {"metaworld-reach", "metaworld-drawe
                                              "metaworld-drawer-open", "metaworld-window-open",
                                              "metaworld-window-close"};
 
-TEST(MetaWorldRewardUtilities, ToleranceAndHamacherProduct) {
-  using sawyer::Sigmoid;
-  for (Sigmoid s : {Sigmoid::kGaussian, Sigmoid::kLongTail}) {
-    EXPECT_EQ(sawyer::Tolerance(0.3, 0.0, 0.5, 2.0, s), 1.0);  // in bounds, inclusive
-    EXPECT_EQ(sawyer::Tolerance(0.5, 0.0, 0.5, 2.0, s), 1.0);
-    EXPECT_NEAR(sawyer::Tolerance(2.5, 0.0, 0.5, 2.0, s), 0.1, 1e-15);  // 0.1 at one margin
-    EXPECT_NEAR(sawyer::Tolerance(-2.0, 0.0, 0.5, 2.0, s), 0.1, 1e-15);
-    EXPECT_EQ(sawyer::Tolerance(0.6, 0.0, 0.5, 0.0, s), 0.0);  // margin 0: a step
-  }
-  // Closed forms at d = 0.5 margins: gaussian 0.1^(d^2), long tail 1 / (9 d^2 + 1).
-  EXPECT_NEAR(sawyer::Tolerance(1.5, 0.0, 0.5, 2.0, Sigmoid::kGaussian), std::pow(0.1, 0.25), 1e-15);
-  EXPECT_NEAR(sawyer::Tolerance(1.5, 0.0, 0.5, 2.0, Sigmoid::kLongTail), 1.0 / 3.25, 1e-15);
+TEST(MetaWorldRewardUtilities, HamacherProduct) {
   EXPECT_NEAR(sawyer::HamacherProduct(0.5, 0.5), 0.25 / 0.75, 1e-15);
   EXPECT_EQ(sawyer::HamacherProduct(1.0, 0.3), 0.3);
+  EXPECT_EQ(sawyer::HamacherProduct(0.0, 0.7), 0.0);
   EXPECT_EQ(sawyer::HamacherProduct(0.0, 0.0), 0.0);
 }
 

@@ -45,6 +45,7 @@
 #include "core/rng.h"
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
+#include "vecenv/reward_terms.h"
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
@@ -171,12 +172,12 @@ class MetaWorldDrawer final : public metaworld::SawyerTask {
     }
     const double target_to_obj = Norm(obj_to_goal);
     const double in_place =
-        metaworld::Tolerance(target_to_obj, 0.0, kTargetRadius,
+        Tolerance(target_to_obj, 0.0, kTargetRadius,
                              std::abs(Norm(obj_init_to_goal) - kTargetRadius),
-                             metaworld::Sigmoid::kLongTail);
-    double reach = metaworld::Tolerance(Norm(obj_to_tcp), 0.0, kHandleReachRadius,
+                             Sigmoid::kLongTail);
+    double reach = Tolerance(Norm(obj_to_tcp), 0.0, kHandleReachRadius,
                                         std::abs(Norm(obj_init_to_tcp) - kHandleReachRadius),
-                                        metaworld::Sigmoid::kGaussian);
+                                        Sigmoid::kGaussian);
     reach = metaworld::HamacherProduct(reach, std::clamp(static_cast<double>(action[3]), 0.0, 1.0));
     const double reward = target_to_obj <= kTargetRadius + 0.015
                               ? 1.0
@@ -200,11 +201,11 @@ class MetaWorldDrawer final : public metaworld::SawyerTask {
       gripper_error[k] = (handle - obs_frame[k]) * kScale[k];
       gripper_error_init[k] = (handle_init - init_tcp()[k]) * kScale[k];
     }
-    const double opening = metaworld::Tolerance(Norm(handle_error), 0.0, 0.02, kMaxDist,
-                                                metaworld::Sigmoid::kLongTail);
-    const double caging = metaworld::Tolerance(Norm(gripper_error), 0.0, 0.01,
+    const double opening = Tolerance(Norm(handle_error), 0.0, 0.02, kMaxDist,
+                                                Sigmoid::kLongTail);
+    const double caging = Tolerance(Norm(gripper_error), 0.0, 0.01,
                                                Norm(gripper_error_init),
-                                               metaworld::Sigmoid::kLongTail);
+                                               Sigmoid::kLongTail);
     return 5.0 * (caging + opening);
   }
 

@@ -30,6 +30,7 @@
 #include "core/rng.h"
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
+#include "vecenv/reward_terms.h"
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
@@ -148,8 +149,8 @@ class MetaWorldReach final : public metaworld::SawyerTask {
       const double e = kHandInit[k] - d->userdata[kUserGoal + k];
       margin_sq += e * e;
     }
-    return 10.0 * metaworld::Tolerance(TcpToGoal(d), 0.0, kSuccessDistance,
-                                       std::sqrt(margin_sq), metaworld::Sigmoid::kLongTail);
+    return 10.0 * Tolerance(TcpToGoal(d), 0.0, kSuccessDistance,
+                                       std::sqrt(margin_sq), Sigmoid::kLongTail);
   }
 
  private:

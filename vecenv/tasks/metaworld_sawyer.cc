@@ -54,19 +54,6 @@ SawyerSetting ResolveSawyerSetting(const TaskRequest& request) {
           .dense_reward = request.options.dense_reward};
 }
 
-double Tolerance(double x, double lower, double upper, double margin, Sigmoid sigmoid) {
-  constexpr double kValueAtMargin = 0.1;
-  if (lower <= x && x <= upper) return 1.0;
-  if (margin == 0.0) return 0.0;
-  const double d = (x < lower ? lower - x : x - upper) / margin;
-  if (sigmoid == Sigmoid::kGaussian) {
-    const double scale = std::sqrt(-2.0 * std::log(kValueAtMargin));
-    return std::exp(-0.5 * (d * scale) * (d * scale));
-  }
-  const double scale = std::sqrt(1.0 / kValueAtMargin - 1.0);
-  return 1.0 / ((d * scale) * (d * scale) + 1.0);
-}
-
 double HamacherProduct(double a, double b) {
   const double denominator = a + b - a * b;
   return denominator > 0.0 ? a * b / denominator : 0.0;

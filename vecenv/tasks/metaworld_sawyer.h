@@ -75,12 +75,9 @@ struct SawyerSetting {
 // The request's setting; throws core::Error(kUsage) for an option no Sawyer task has.
 SawyerSetting ResolveSawyerSetting(const TaskRequest& request);
 
-// Meta-World's reward utilities (metaworld/envs/mujoco/utils/reward_utils.py, after dm_control):
-// 1 for x in [lower, upper], else the sigmoid of the distance to the nearer bound over margin,
-// 0.1 at one margin; margin 0: 0 outside the bounds.
-enum class Sigmoid { kGaussian, kLongTail };
-double Tolerance(double x, double lower, double upper, double margin, Sigmoid sigmoid);
-// a b / (a + b - a b), 0 where the denominator is 0 (a, b in [0, 1]).
+// Meta-World's reward utilities (metaworld/envs/mujoco/utils/reward_utils.py): its tolerance()
+// is dm_control's, vecenv::Tolerance (vecenv/reward_terms.h) with value_at_margin 0.1; and
+// hamacher_product: a b / (a + b - a b), 0 where the denominator is 0 (a, b in [0, 1]).
 double HamacherProduct(double a, double b);
 
 // The inputs of one mj_step (those a reset restores).

@@ -37,6 +37,7 @@
 #include "core/rng.h"
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
+#include "vecenv/reward_terms.h"
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
@@ -144,9 +145,9 @@ class MetaWorldWindow final : public metaworld::SawyerTask {
     if (!open) handle_init[0] += constants_.slide_at_reset;
     const double goal_x = d->userdata[kUserGoal];
     const double init_x = open ? d->userdata[kUserWindow] : handle_init[0];
-    const double in_place = metaworld::Tolerance(
+    const double in_place = Tolerance(
         std::abs(obs_frame[metaworld::kFrameObject] - goal_x), 0.0, kSuccessDistance,
-        std::abs(std::abs(init_x - goal_x) - kSuccessDistance), metaworld::Sigmoid::kLongTail);
+        std::abs(std::abs(init_x - goal_x) - kSuccessDistance), Sigmoid::kLongTail);
     double obj_to_tcp = 0.0, init_to_tcp = 0.0;
     for (int k = 0; k < 3; ++k) {
       const double e = d->site_xpos[3 * handle_site_ + k] - tcp[k];
@@ -154,9 +155,9 @@ class MetaWorldWindow final : public metaworld::SawyerTask {
       obj_to_tcp += e * e;
       init_to_tcp += e0 * e0;
     }
-    const double reach = metaworld::Tolerance(
+    const double reach = Tolerance(
         std::sqrt(obj_to_tcp), 0.0, kHandleRadius, std::abs(std::sqrt(init_to_tcp) - kHandleRadius),
-        open ? metaworld::Sigmoid::kLongTail : metaworld::Sigmoid::kGaussian);
+        open ? Sigmoid::kLongTail : Sigmoid::kGaussian);
     return 10.0 * metaworld::HamacherProduct(reach, in_place);
   }
 
