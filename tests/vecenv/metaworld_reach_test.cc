@@ -60,35 +60,11 @@ double Distance(const std::array<double, 3>& a, const std::array<double, 3>& b) 
 
 TEST(MetaWorldReach, SpecAndModel) {
   auto task = MakeMujocoTask(kId);
-  const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 39);
-  EXPECT_EQ(s.act_dim, 4);
-  EXPECT_EQ(s.frame_skip, 5);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.0025);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.0125);  // 80 Hz
-  EXPECT_EQ(s.max_episode_steps, 500);
-  EXPECT_EQ(s.post_step, PostStep::kRnePostConstraintForward);
+  mw::ExpectSawyerSpecAndModel(*task);
   const mjModel& m = task->model();
   EXPECT_EQ(m.nq, 16);
   EXPECT_EQ(m.nv, 15);
-  EXPECT_EQ(m.nu, 2);
   EXPECT_EQ(m.nmocap, 1);
-  EXPECT_GE(m.nuserdata, 27);
-  EXPECT_EQ(m.opt.integrator, mjINT_EULER);
-  EXPECT_EQ(m.opt.solver, mjSOL_NEWTON);
-  EXPECT_EQ(m.opt.jacobian, mjJAC_DENSE);
-  EXPECT_EQ(m.opt.cone, mjCONE_ELLIPTIC);
-  EXPECT_EQ(m.opt.iterations, 50);
-  EXPECT_DOUBLE_EQ(m.opt.tolerance, 1e-10);
-  // The weld, rewritten after load: anchor 0, relative pose identity, torquescale 1.
-  ASSERT_EQ(m.neq, 1);
-  EXPECT_EQ(m.eq_type[0], mjEQ_WELD);
-  EXPECT_EQ(m.eq_obj1id[0], BodyId(m, "mocap"));
-  EXPECT_EQ(m.eq_obj2id[0], BodyId(m, "hand"));
-  const double weld[11] = {0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1};
-  for (int i = 0; i < 11; ++i) EXPECT_EQ(m.eq_data[i], weld[i]) << i;
-  EXPECT_DOUBLE_EQ(m.eq_solref[0], 0.02);
-  EXPECT_DOUBLE_EQ(m.eq_solref[1], 1.0);
   // Joints: 7 arm hinges, the two gripper slides, the object's free joint (qpos[9:16]).
   const std::array<std::pair<const char*, std::array<double, 2>>, 9> ranges = {{
       {"right_j0", {-3.0503, 3.0503}}, {"right_j1", {-3.8, -0.5}},
@@ -122,15 +98,6 @@ TEST(MetaWorldReach, SpecAndModel) {
     EXPECT_DOUBLE_EQ(m.actuator_ctrlrange[2 * i], -1.0);
     EXPECT_DOUBLE_EQ(m.actuator_ctrlrange[2 * i + 1], 1.0);
   }
-  // Coverage: the hand's x and y over the mocap box.
-  EXPECT_EQ(s.coverage.x.source, CoverageAxis::Source::kBodyPos);
-  EXPECT_EQ(s.coverage.x.index, BodyId(m, "hand"));
-  EXPECT_EQ(s.coverage.x.component, 0);
-  EXPECT_EQ(s.coverage.y.component, 1);
-  EXPECT_DOUBLE_EQ(s.coverage.x.min, -0.5);
-  EXPECT_DOUBLE_EQ(s.coverage.x.max, 0.5);
-  EXPECT_DOUBLE_EQ(s.coverage.y.min, 0.4);
-  EXPECT_DOUBLE_EQ(s.coverage.y.max, 1.0);
 }
 
 // The original's <inertial> values, and the masses its inertia rule gives (claws from their

@@ -82,42 +82,10 @@ TEST(MetaWorldWindow, SpecAndModel) {
   for (const char* id : kIds) {
     SCOPED_TRACE(id);
     auto task = MakeMujocoTask(id);
-    const TaskSpec& s = task->spec();
-    EXPECT_EQ(s.obs_dim, 39);
-    EXPECT_EQ(s.act_dim, 4);
-    EXPECT_EQ(s.frame_skip, 5);
-    EXPECT_DOUBLE_EQ(s.dt(), 0.0125);
-    EXPECT_EQ(s.max_episode_steps, 500);
-    EXPECT_EQ(s.post_step, PostStep::kRnePostConstraintForward);
-    EXPECT_EQ(s.rewarded_above, -1.0);
+    mw::ExpectSawyerSpecAndModel(*task);
     const mjModel& m = task->model();
-    EXPECT_EQ(m.nq, 10);
-    EXPECT_EQ(m.nv, 10);
-    EXPECT_EQ(m.nu, 2);
-    EXPECT_EQ(m.nmocap, 2);
-    EXPECT_GE(m.nuserdata, 27);
-    EXPECT_EQ(m.opt.solver, mjSOL_NEWTON);
-    EXPECT_EQ(m.opt.cone, mjCONE_ELLIPTIC);
-    EXPECT_DOUBLE_EQ(m.opt.timestep, 0.0025);
-    ASSERT_EQ(m.neq, 1);
-    const double weld[11] = {0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1};
-    for (int i = 0; i < 11; ++i) EXPECT_EQ(m.eq_data[i], weld[i]) << i;
-    // The window: a mocap body, weld id 0 as a static body (so contact filtering is the
-    // original's), the fixed sash welded to it, the sliding sash's slide at qpos[9] with the
-    // original's range, damping and armature.
-    const int window = BodyId(m, "window");
-    EXPECT_GE(m.body_mocapid[window], 0);
-    EXPECT_EQ(m.body_weldid[window], 0);
-    EXPECT_EQ(m.body_weldid[BodyId(m, "windowb_b")], 0);
-    const int slide = mj_name2id(&m, mjOBJ_JOINT, "window_slide");
-    EXPECT_EQ(m.jnt_type[slide], mjJNT_SLIDE);
-    EXPECT_EQ(m.jnt_qposadr[slide], 9);
-    EXPECT_EQ(m.jnt_limited[slide], 1);
-    EXPECT_DOUBLE_EQ(m.jnt_range[2 * slide], 0.0);
-    EXPECT_DOUBLE_EQ(m.jnt_range[2 * slide + 1], 0.2);
-    EXPECT_EQ(m.jnt_axis[3 * slide], 1.0);
-    EXPECT_DOUBLE_EQ(m.dof_damping[9], 2.0);
-    EXPECT_DOUBLE_EQ(m.dof_armature[9], 0.001);
+    mw::ExpectSlideScene(m, "window", "windowb_b", "window_slide", 0.0, 0.2);
+    EXPECT_EQ(m.jnt_axis[3 * mj_name2id(&m, mjOBJ_JOINT, "window_slide")], 1.0);
     // windowb_a's mass, inertia and inertial frame as Meta-World's model compiles them (MuJoCo
     // 2.2.2; all 12 printed digits agreed).
     const int sash = BodyId(m, "windowb_a");
@@ -130,9 +98,6 @@ TEST(MetaWorldWindow, SpecAndModel) {
     EXPECT_NEAR(m.body_ipos[3 * sash + 2], 0.0, 1e-12);
     EXPECT_NEAR(m.body_iquat[4 * sash], 0.731698584, 1e-8);
     EXPECT_NEAR(m.body_iquat[4 * sash + 3], 0.681628332, 1e-8);
-    EXPECT_EQ(s.coverage.x.index, BodyId(m, "hand"));
-    EXPECT_DOUBLE_EQ(s.coverage.y.min, 0.4);
-    EXPECT_DOUBLE_EQ(s.coverage.y.max, 1.0);
   }
 }
 
@@ -394,46 +359,10 @@ TEST(MetaWorldWindow, SuccessThresholdOnTheSlide) {
 TEST(MetaWorldWindow, ScriptedPolicySucceedsAndHoldsToTheLastStep) {
   for (const char* id : kIds) {
     SCOPED_TRACE(id);
-    auto task = MakeMujocoTask(id);
-    const mjModel& m = task->model();
-    const Ids ids = IdsOf(m, IsOpen(id));
-    auto env = task->MakeInstance();
-    const mjData* d = DataOf(*env);
-    std::vector<float> obs(39);
-    int succeeded_at_500 = 0, held = 0, max_ncon = 0, max_nefc = 0, max_stack = 0;
-    double first_sum = 0;
-    for (uint64_t seed = 1; seed <= 20; ++seed) {
-      core::RngStream rng = mw::ResetStream(seed);
-      env->Reset(rng, obs.data());
-      int first_success = -1;
-      bool lost = false;
-      double reward = -1;
-      for (int t = 1; t <= 500; ++t) {
-        const std::array<float, 4> a = ScriptedAction(IsOpen(id), ids, d);
-        const StepOutcome out = env->Step(a.data(), obs.data());
-        ASSERT_FALSE(out.physics_fault) << seed << " " << t;
-        reward = out.reward;
-        ASSERT_EQ(reward, HandleToGoalX(ids, d) <= 0.05 ? 0.0 : -1.0) << seed << " " << t;
-        if (reward == 0.0 && first_success < 0) first_success = t;
-        if (reward != 0.0 && first_success >= 0) lost = true;
-        max_ncon = std::max(max_ncon, d->ncon);
-        max_nefc = std::max(max_nefc, d->nefc);
-      }
-      max_stack = std::max(max_stack, d->maxuse_stack);
-      succeeded_at_500 += reward == 0.0;
-      held += first_success >= 0 && !lost;
-      first_sum += first_success;
-    }
-    std::printf("%s scripted: success at step 500 in %d of 20 layouts, held from the first "
-                "success in %d, mean first success step %.0f; most contacts %d (capacity %d), "
-                "rows %d (%d), stack %d (%d)\n",
-                id, succeeded_at_500, held, first_sum / 20, max_ncon, m.nconmax, max_nefc,
-                m.njmax, max_stack, m.nstack);
-    EXPECT_GE(succeeded_at_500, 18);
-    EXPECT_EQ(held, succeeded_at_500);
-    EXPECT_LT(max_ncon, m.nconmax / 4);
-    EXPECT_LT(max_nefc, m.njmax / 4);
-    EXPECT_LT(max_stack, m.nstack / 8);
+    const Ids ids = IdsOf(MakeMujocoTask(id)->model(), IsOpen(id));
+    mw::ExpectScriptedPolicySucceedsAndHolds(
+        id, [&](const mjData* d) { return ScriptedAction(IsOpen(id), ids, d); },
+        [&](const mjData* d) { return HandleToGoalX(ids, d) <= 0.05; });
   }
 }
 

@@ -57,11 +57,9 @@ extern const std::size_t metaworld_sawyer_drawer_xml_size;
 namespace {
 
 using metaworld::kUserGoal;
-using metaworld::kUserSize;
 
 constexpr char kModelFile[] = "metaworld_sawyer_drawer.xml";
-constexpr int kNq = 10, kNv = 10, kNu = 2;
-constexpr int kSlideQpos = 9;  // goal_slidey
+constexpr int kSlideQpos = metaworld::kObjectQpos;  // goal_slidey
 constexpr int kUserDrawer = metaworld::kUserTask;
 
 // float32 in Meta-World's drawer tasks: (0, 0.6f, 0.2f) widened to double.
@@ -225,21 +223,7 @@ std::shared_ptr<const Task> MakeMetaWorldDrawer(const TaskRequest& request) {
                                               models::metaworld_sawyer_drawer_xml,
                                               models::metaworld_sawyer_drawer_xml_size);
   const std::string name = TaskModelName(request, kModelFile);
-  RequireModelDims(*model, name, kNq, kNv, kNu);
-  for (const char* body : {"hand", "rightclaw", "leftclaw", "drawer_link", "mocap", "drawer"}) {
-    RequireModelObject(*model, name, mjOBJ_BODY, body);
-  }
-  const int slide = RequireModelObject(*model, name, mjOBJ_JOINT, "goal_slidey");
-  const int drawer = mj_name2id(model.get(), mjOBJ_BODY, "drawer");
-  if (!metaworld::MocapWeldedToHand(*model) || model->body_mocapid[drawer] < 0 ||
-      model->jnt_type[slide] != mjJNT_SLIDE || model->jnt_qposadr[slide] != kSlideQpos ||
-      model->nuserdata < kUserSize) {
-    core::Fail(core::ErrorKind::kInputData,
-               "{} does not fit the task: it needs bodies 'mocap' (welded to 'hand') and "
-               "'drawer' to be mocap bodies, the slide 'goal_slidey' at qpos[{}] and "
-               "nuserdata >= {}",
-               name, kSlideQpos, kUserSize);
-  }
+  metaworld::RequireSlideScene(*model, name, "drawer", "goal_slidey", {"drawer_link"}, {});
   metaworld::ResetMocapWelds(model);
   TaskSpec spec = metaworld::SawyerTaskSpec(
       std::string(request.id),

@@ -46,7 +46,7 @@ using metaworld::kUserSize;
 
 constexpr char kModelFile[] = "metaworld_sawyer_reach.xml";
 constexpr int kNq = 16, kNv = 15, kNu = 2;
-constexpr int kObjQpos = 9, kObjQvel = 9;  // the free joint's first qpos / qvel index
+constexpr int kObjQpos = metaworld::kObjectQpos, kObjQvel = 9;  // the free joint's first qpos / qvel
 constexpr int kUserObjStart = metaworld::kUserTask;
 
 constexpr std::array<double, 3> kHandInit = {0.0, 0.6, 0.2};

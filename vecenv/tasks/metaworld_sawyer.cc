@@ -78,6 +78,26 @@ bool MocapWeldedToHand(const mjModel& m) {
   return m.body_mocapid[mocap] >= 0 && welded;
 }
 
+void RequireSlideScene(const mjModel& m, const std::string& name, const char* object_body,
+                       const char* slide_joint, std::initializer_list<const char*> other_bodies,
+                       std::initializer_list<const char*> sites) {
+  RequireModelDims(m, name, kObjectQpos + 1, kObjectQpos + 1, 2);
+  for (const char* body : {"hand", "rightclaw", "leftclaw", "mocap", object_body}) {
+    RequireModelObject(m, name, mjOBJ_BODY, body);
+  }
+  for (const char* body : other_bodies) RequireModelObject(m, name, mjOBJ_BODY, body);
+  for (const char* site : sites) RequireModelObject(m, name, mjOBJ_SITE, site);
+  const int slide = RequireModelObject(m, name, mjOBJ_JOINT, slide_joint);
+  if (!MocapWeldedToHand(m) || m.body_mocapid[mj_name2id(&m, mjOBJ_BODY, object_body)] < 0 ||
+      m.jnt_type[slide] != mjJNT_SLIDE || m.jnt_qposadr[slide] != kObjectQpos ||
+      m.nuserdata < kUserSize) {
+    core::Fail(core::ErrorKind::kInputData,
+               "{} does not fit the task: it needs bodies 'mocap' (welded to 'hand') and '{}' to "
+               "be mocap bodies, the slide '{}' at qpos[{}] and nuserdata >= {}",
+               name, object_body, slide_joint, kObjectQpos, kUserSize);
+  }
+}
+
 void ResetMocapWelds(const ModelPtr& model) {
   static_assert(mjNEQDATA == 11, "the weld layout below is MuJoCo 2.2.2's");
   constexpr std::array<mjtNum, mjNEQDATA> kWeld = {0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1};

@@ -45,6 +45,7 @@
 
 #include <array>
 #include <cstddef>
+#include <initializer_list>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -58,6 +59,7 @@ constexpr int kObsDim = 39, kActDim = 4, kFrameDim = 18;
 constexpr int kFrameSkip = 5;
 constexpr int kMaxEpisodeSteps = 500;
 constexpr int kFrameObject = 4;  // a frame's object entries: [4, 11)
+constexpr int kObjectQpos = 9;   // the task object's first qpos, after the arm's 9
 // Meta-World's hand_low / hand_high: the mocap's clipping box, and the goal space of the drawer
 // and window tasks.
 constexpr std::array<double, 3> kHandSpaceLow = {-0.5, 0.40, 0.05}, kHandSpaceHigh = {0.5, 1.0, 0.5};
@@ -93,6 +95,14 @@ ModelPtr LoadSawyerModel(const TaskRequest& request, std::string_view builtin_fi
 
 // True when body "mocap" is a mocap body welded to body "hand" (both must exist).
 bool MocapWeldedToHand(const mjModel& m);
+
+// The model checks of a scene whose object is the mocap body `object_body` with the slide
+// `slide_joint` at qpos[kObjectQpos] (the drawer and window tasks): dims (10, 10, 2), the arm's bodies,
+// `other_bodies` and `sites`, the mocap welded to the hand, nuserdata >= kUserSize. Throws
+// core::Error(kInputData) naming `name` and what does not fit.
+void RequireSlideScene(const mjModel& m, const std::string& name, const char* object_body,
+                       const char* slide_joint, std::initializer_list<const char*> other_bodies,
+                       std::initializer_list<const char*> sites);
 
 // Meta-World's reset_mocap_welds: every weld's eq_data row becomes anchor 0, relative position
 // 0, relative orientation identity, torquescale 1 (MuJoCo 2.2.2's 11-value layout). Without it

@@ -49,11 +49,9 @@ extern const std::size_t metaworld_sawyer_window_xml_size;
 namespace {
 
 using metaworld::kUserGoal;
-using metaworld::kUserSize;
 
 constexpr char kModelFile[] = "metaworld_sawyer_window.xml";
-constexpr int kNq = 10, kNv = 10, kNu = 2;
-constexpr int kSlideQpos = 9;  // window_slide
+constexpr int kSlideQpos = metaworld::kObjectQpos;  // window_slide
 constexpr int kUserWindow = metaworld::kUserTask;
 constexpr double kSuccessDistance = 0.05;  // Meta-World's TARGET_RADIUS, on x alone
 
@@ -178,22 +176,8 @@ std::shared_ptr<const Task> MakeMetaWorldWindow(const TaskRequest& request) {
                                               models::metaworld_sawyer_window_xml,
                                               models::metaworld_sawyer_window_xml_size);
   const std::string name = TaskModelName(request, kModelFile);
-  RequireModelDims(*model, name, kNq, kNv, kNu);
-  for (const char* body : {"hand", "rightclaw", "leftclaw", "mocap", "window", "windowb_a"}) {
-    RequireModelObject(*model, name, mjOBJ_BODY, body);
-  }
-  RequireModelObject(*model, name, mjOBJ_SITE, ConstantsOf(variant).handle_site);
-  const int slide = RequireModelObject(*model, name, mjOBJ_JOINT, "window_slide");
-  const int window = mj_name2id(model.get(), mjOBJ_BODY, "window");
-  if (!metaworld::MocapWeldedToHand(*model) || model->body_mocapid[window] < 0 ||
-      model->jnt_type[slide] != mjJNT_SLIDE || model->jnt_qposadr[slide] != kSlideQpos ||
-      model->nuserdata < kUserSize) {
-    core::Fail(core::ErrorKind::kInputData,
-               "{} does not fit the task: it needs bodies 'mocap' (welded to 'hand') and "
-               "'window' to be mocap bodies, the slide 'window_slide' at qpos[{}] and "
-               "nuserdata >= {}",
-               name, kSlideQpos, kUserSize);
-  }
+  metaworld::RequireSlideScene(*model, name, "window", "window_slide", {"windowb_a"},
+                               {ConstantsOf(variant).handle_site});
   metaworld::ResetMocapWelds(model);
   TaskSpec spec = metaworld::SawyerTaskSpec(std::string(request.id), "|handle_x - goal_x| <= 0.05",
                                             setting, *model);
