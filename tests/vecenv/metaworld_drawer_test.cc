@@ -2,8 +2,8 @@
 // metaworld-drawer-open), against ../shared/spec/metaworld.md §2-§6: the model (the drawer as a
 // mocap body), the reset (settling once, the layout once per seed, close's pulled-out start,
 // open's stale first observation), the observation read back from the state, success and
-// reward, scripted policies, fingerprints against Meta-World's own model, determinism and
-// checkpoints.
+// reward, scripted policies and fingerprints against Meta-World's own model (determinism and
+// checkpoints: every task's, tests/vecenv/vec_env_test.cc).
 #include <algorithm>
 #include <array>
 #include <cmath>

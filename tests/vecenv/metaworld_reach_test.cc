@@ -1,7 +1,7 @@
 // Meta-World v2 reach, sparse goal-hidden (metaworld-reach), against ../shared/spec/metaworld.md
 // §2-§6: the model, the mocap control, the reset (settling steps, layout once per seed), the
-// observation read back from the state, success and reward, a scripted reach, determinism and
-// checkpoints.
+// observation read back from the state, success and reward, a scripted reach and VecEnv's
+// success output (determinism and checkpoints: every task's, tests/vecenv/vec_env_test.cc).
 #include <algorithm>
 #include <array>
 #include <cmath>

@@ -2,8 +2,8 @@
 // metaworld-window-close), against ../shared/spec/metaworld.md §2-§6: the model (the window as a
 // mocap body), the reset (settling once, the layout once per seed, the slide written without a
 // forward, so close's first observed handle is stale), the observation read back from the state,
-// success and reward, scripted policies, fingerprints against Meta-World's own model,
-// determinism and checkpoints.
+// success and reward, scripted policies and fingerprints against Meta-World's own model
+// (determinism and checkpoints: every task's, tests/vecenv/vec_env_test.cc).
 #include <algorithm>
 #include <array>
 #include <cmath>
