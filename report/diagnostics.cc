@@ -24,7 +24,7 @@ struct SeriesInfo {
   bool plotted;
 };
 constexpr SeriesInfo kSeries[] = {
-    {"rewarded_episode_share", "training episodes with a reward > 0 (share)",
+    {"rewarded_episode_share", "training episodes paid the sparse reward (share)",
      &RunDiagnostics::rewarded_episode_share, true},
     {"coverage_cells", "visited cells of the coverage grid", &RunDiagnostics::coverage_cells,
      true},
@@ -134,7 +134,8 @@ std::string DiagnosticsMarkdown(const Json& report, const std::string& task) {
     if (md.empty()) {
       md += "### Exploration diagnostics\n\n";
       md += "Means over seeds at the last evaluation. Rewarded = a training episode with a step "
-            "of reward > 0 (the sparse reward paid); first paid = the first evaluation step by "
+            "paid the sparse reward (a reward above the task's unpaid level: 0, or -1 for "
+            "Meta-World's success - 1); first paid = the first evaluation step by "
             "which a training episode had been paid (median over the seeds that got one); "
             "cells = visited cells of the task's coverage grid; disagreement = std across "
             "critics of Q (probe: the first batch of replay data; batch: the last training "

@@ -526,18 +526,27 @@ std::string Markdown(const Json& r, const std::vector<std::string>& figure_files
     const std::string task = task_json.get<std::string>();
     const Json& threshold = r["thresholds"][task];
     md += fmt::format("## {}\n\n", task);
-    md += fmt::format("Steps to solve: first evaluation from which the mean return stays >= {} for "
-                      "two consecutive evaluations.\n\n", threshold.is_null() ? "(no threshold: --threshold)" : Num(threshold));
-    md += "| algorithm | seeds | final mean ± std | final IQM [95 % CI] | AULC mean ± std | AULC IQM [95 % CI] | solved | median steps to solve |\n";
-    md += "|---|---|---|---|---|---|---|---|\n";
+    // Without a return threshold the return-based solve columns would be all "n/a": they are
+    // left out, and the success table (where the task has one) gives the steps to solve.
+    const bool by_return = !threshold.is_null();
+    md += by_return ? fmt::format("Steps to solve: first evaluation from which the mean return "
+                                  "stays >= {} for two consecutive evaluations.\n\n",
+                                  Num(threshold))
+                    : std::string("Steps to solve by return: not computed (no --threshold for "
+                                  "this task).\n\n");
+    md += "| algorithm | seeds | final mean ± std | final IQM [95 % CI] | AULC mean ± std | AULC "
+          "IQM [95 % CI] |";
+    md += by_return ? " solved | median steps to solve |\n|---|---|---|---|---|---|---|---|\n"
+                    : "\n|---|---|---|---|---|---|\n";
     for (const Json& g : r["groups"]) {
       if (g["env"] != task) continue;
+      md += fmt::format("| {} | {} | {} | {} | {} | {} |", g["label"].get<std::string>(),
+                        g["seeds"].size(), MeanStd(g["final"]), IqmCi(g["final"]),
+                        MeanStd(g["aulc"]), IqmCi(g["aulc"]));
       const Json& s = g["solve"];
-      md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", g["label"].get<std::string>(),
-                        g["seeds"].size(), MeanStd(g["final"]), IqmCi(g["final"]), MeanStd(g["aulc"]),
-                        IqmCi(g["aulc"]),
-                        s["threshold"].is_null() ? "n/a" : fmt::format("{}/{}", s["solved"].get<int>(), s["of"].get<int>()),
-                        Num(s["median_steps"], 0));
+      md += by_return ? fmt::format(" {}/{} | {} |\n", s["solved"].get<int>(),
+                                    s["of"].get<int>(), Num(s["median_steps"], 0))
+                      : std::string("\n");
     }
     md += SuccessMarkdown(r, task);
     bool header = false;

@@ -226,6 +226,12 @@ assert struct.unpack(">II", head[16:24]) == (2000, 800)  # returns and success s
 PY
 grep -q "| sac | 3 | 2/3 | 500 | 1: 400, 2: 600, 3: n/a | 0.78 | 1 at 600 |" "$tmp/s/report.md" \
   || fail "report.md has no success row for sac: $(grep -A4 '^Success' "$tmp/s/report.md")"
+# Without a return threshold (metaworld-reach has none) the return table has no solve columns.
+grep -q "^Steps to solve by return: not computed" "$tmp/s/report.md" \
+  && ! grep -q "AULC IQM \[95 % CI\] | solved |" "$tmp/s/report.md" \
+  || fail "report.md without a return threshold: $(grep -A3 '^Steps to solve' "$tmp/s/report.md")"
+grep -q "AULC IQM \[95 % CI\] | solved | median steps to solve |" "$tmp/r/report.md" \
+  || fail "report.md with a return threshold has no solve columns"
 grep -q "success_solved" "$tmp/r/report.csv" && fail "report.csv of runs without success has success columns"
 grep -q "^Success" "$tmp/r/report.md" && fail "report.md of runs without success has a success table"
 f=$(ls "$tmp"/succ/metaworld-reach/sac/seed_002/*/eval.csv)
