@@ -1,7 +1,14 @@
 #include "core/signals.h"
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <csignal>
+#include <cstddef>
+#include <memory>
 
 #include "core/error.h"
 
@@ -30,11 +37,54 @@ void Install(int sig, void (*handler)(int), struct sigaction* previous) {
   struct sigaction action {};
   action.sa_handler = handler;
   sigemptyset(&action.sa_mask);
-  action.sa_flags = SA_RESTART;
+  action.sa_flags = SA_RESTART | SA_ONSTACK;
   sigaction(sig, &action, previous);
 }
 
+// One thread's alternate signal stack. It is switched off before its memory is released, so a
+// signal arriving as the thread ends never lands in freed memory.
+class AlternateSignalStack {
+ public:
+  AlternateSignalStack() {
+    stack_t current{};
+    if (sigaltstack(nullptr, &current) == 0 && !(current.ss_flags & SS_DISABLE)) return;
+    size_t size = size_t{64} << 10;
+#ifdef _SC_SIGSTKSZ
+    // The kernel's minimum for this CPU's register state (AVX-512 frames are several KiB).
+    if (const long minimum = sysconf(_SC_SIGSTKSZ); minimum > 0) {
+      size = std::max(size, 4 * static_cast<size_t>(minimum));
+    }
+#endif
+    memory_ = std::make_unique<std::byte[]>(size);
+    stack_t stack{};
+    stack.ss_sp = memory_.get();
+    stack.ss_size = size;
+    if (sigaltstack(&stack, nullptr) != 0) {
+      const int error = errno;
+      memory_.reset();
+      Fail(ErrorKind::kInternal, "sigaltstack refused a {}-byte alternate signal stack (errno {})",
+           size, error);
+    }
+  }
+  ~AlternateSignalStack() {
+    if (!memory_) return;
+    stack_t off{};
+    off.ss_flags = SS_DISABLE;
+    sigaltstack(&off, nullptr);
+  }
+  AlternateSignalStack(const AlternateSignalStack&) = delete;
+  AlternateSignalStack& operator=(const AlternateSignalStack&) = delete;
+
+ private:
+  std::unique_ptr<std::byte[]> memory_;  // null when the thread had a stack of its own
+};
+
 }  // namespace
+
+void UseAlternateSignalStack() {
+  thread_local const AlternateSignalStack stack;
+  (void)stack;
+}
 
 SignalWatch::SignalWatch() {
   PBAC_CHECK(!g_installed.exchange(true), "only one SignalWatch at a time");

@@ -9,6 +9,7 @@
 
 #include "core/cpu_features.h"
 #include "core/error.h"
+#include "core/signals.h"
 #include "kernels/internal/gemm_small.h"
 
 namespace pbac::kernels {
@@ -36,15 +37,23 @@ void CapGemmIsaOnce() {
   (void)capped;
 }
 
-// oneDNN's CPU runtime is OpenMP: one OpenMP thread per calling thread keeps each GEMM inside
-// the pool task that calls it (no second thread pool, no oversubscription). The OpenMP thread
-// count is per calling thread, so every pool worker sets it on its first GEMM.
-void OneOpenMpThreadOnThisThread() {
-  thread_local const bool set = [] {
+// Once per calling thread, before its first oneDNN GEMM:
+// - One OpenMP thread. oneDNN's CPU runtime is OpenMP: one OpenMP thread per calling thread
+//   keeps each GEMM inside the pool task that calls it (no second thread pool, no
+//   oversubscription). The OpenMP thread count is per calling thread, so every pool worker sets
+//   it.
+// - An alternate signal stack. oneDNN 2.6's no-copy f32 kernels (AVX2 and AVX-512) point the
+//   stack pointer at their heap workspace while they run, so a handler entered there (SIGTERM,
+//   SIGUSR1: core::SignalWatch) would write its frame over the heap and a later malloc would
+//   abort (oneDNN issue #4845, fixed in 3.11.2). SignalWatch's handlers run on this stack
+//   instead (tests/kernels/gemm_signal_test.cc).
+void PrepareThisThreadForOneDnn() {
+  thread_local const bool prepared = [] {
     omp_set_num_threads(1);
+    core::UseAlternateSignalStack();
     return true;
   }();
-  (void)set;
+  (void)prepared;
 }
 
 // Our loops for shapes with a tiny dimension on the active ISA (kernels/internal/gemm_small.h).
@@ -77,7 +86,7 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const 
     return;
   }
   CapGemmIsaOnce();
-  OneOpenMpThreadOnThisThread();
+  PrepareThisThreadForOneDnn();
   const dnnl_status_t status =
       dnnl_sgemm(op_a == Op::kTranspose ? 'T' : 'N', op_b == Op::kTranspose ? 'T' : 'N', m, n, k,
                  1.0f, a, lda, b, ldb, 0.0f, c, ldc);

@@ -5,7 +5,7 @@ foreach(list ${PBAC_KERNEL_TEST_LISTS})
 endforeach()
 # Every kernel suite again on each ISA (the plain run above takes the best this CPU has):
 # <test>_scalar, <test>_avx2, <test>_avx512, skipped where the CPU lacks the ISA.
-foreach(test kernels_ensemble_mlp_test kernels_gemm_test kernels_pbac_loss_test
+foreach(test kernels_ensemble_mlp_test kernels_gemm_test kernels_gemm_signal_test kernels_pbac_loss_test
         kernels_squashed_gaussian_test
         kernels_optimizers_test)
   foreach(isa scalar avx2 avx512)
