@@ -112,6 +112,8 @@ done
 check "$pbac" report "$tmp/none" --out "$tmp/report"
 check "$pbac" report "$tmp" --out "$tmp/report" --score-range pendulum=1:0
 check "$pbac" report "$tmp" --out "$tmp/report" --reps 0
+check "$pbac" report "$tmp" --out "$tmp/report" --groups nosuchgroup
+check "$pbac" report "$tmp" --out "$tmp/report" --groups ,
 
 # A real run folder, then damaged copies of its files for eval/export/resume.
 check_train --model.name sac --training.max_steps 40 --training.eval_frequency 40 --seed 7

@@ -227,6 +227,10 @@ int Main(int argc, char** argv) {
                          "env step of a coverage heat map (repeatable; default: the last "
                          "evaluation)")
       ->check(CLI::NonNegativeNumber);
+  report_cmd->add_option("--groups", report.groups,
+                         "only the runs of these groups (comma-separated): a run's logging.label "
+                         "where it has one, else its algorithm")
+      ->delimiter(',');
   report_cmd->add_flag("--copy-runs", report.copy_runs,
                        "copy each run's small files (config.json, eval.csv, summary.json, "
                        "diagnostics.jsonl) into OUT/runs/, so OUT alone regenerates the report");

@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <set>
 
 #include <fmt/format.h>
 
@@ -33,6 +34,28 @@ std::pair<std::string, std::string> SplitTask(const std::string& text, std::stri
     core::Fail(core::ErrorKind::kUsage, "{} {}: expected {}", flag, text, form);
   }
   return {text.substr(0, eq), text.substr(eq + 1)};
+}
+
+// A run's group name for --groups: its logging.label, else its algorithm.
+const std::string& GroupName(const report::RunData& run) {
+  return run.label.empty() ? run.algo : run.label;
+}
+
+// Drops the runs of every group not named; a name that matches no run is a usage error (a typo
+// would otherwise pass as a smaller report).
+void KeepGroups(const std::vector<std::string>& names, std::vector<report::RunData>& runs) {
+  std::set<std::string> present;
+  for (const report::RunData& run : runs) present.insert(GroupName(run));
+  for (const std::string& name : names) {
+    if (!present.contains(name)) {
+      std::string known;
+      for (const std::string& p : present) known += (known.empty() ? "" : ", ") + p;
+      core::Fail(core::ErrorKind::kUsage, "--groups {}: no run of that group (the runs' groups: {})",
+                 name, known);
+    }
+  }
+  const std::set<std::string> wanted(names.begin(), names.end());
+  std::erase_if(runs, [&](const report::RunData& run) { return !wanted.contains(GroupName(run)); });
 }
 
 }  // namespace
@@ -68,6 +91,7 @@ int RunReportCommand(const ReportArgs& args) {
   }
   std::vector<report::RunData> runs;
   for (const fs::path& d : dirs) runs.push_back(report::ReadRun(d));
+  if (!args.groups.empty()) KeepGroups(args.groups, runs);
   const nlohmann::json r = report::BuildReport(runs, options);
   if (!r["unfinished"].empty()) {
     std::fprintf(stderr, "pbac report: %zu unfinished run(s) left out of the statistics and listed "

@@ -18,6 +18,7 @@ struct ReportArgs {
   bool figures = true;
   std::vector<double> heatmap_steps;
   bool copy_runs = false;
+  std::vector<std::string> groups;  // empty: every run; else runs of these groups only
 };
 
 int RunReportCommand(const ReportArgs& args);

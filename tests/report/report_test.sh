@@ -250,6 +250,16 @@ expect 2 "expected TASK=VALUE" "$tmp/runs" --threshold pendulum --out "$tmp/x"
 expect 2 "is not a finite number" "$tmp/runs" --threshold pendulum=abc --out "$tmp/x"
 expect 2 "expected LO < HI" "$tmp/runs" --score-range pendulum=1:0 --out "$tmp/x"
 
+# --groups keeps the named groups' runs only, and refuses a name no run has.
+"$pbac" report "$tmp/runs" --out "$tmp/g" --groups td3 --baseline td3 --reps 2000 --no-figures >/dev/null 2>&1 \
+  || fail "report --groups td3: exit $?"
+"$python" - "$tmp/g/report.json" <<'PY' || fail "report --groups td3 kept other groups"
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert [g["label"] for g in r["groups"]] == ["td3"], [g["label"] for g in r["groups"]]
+assert len(r["groups"][0]["seeds"]) == 3, r["groups"][0]["seeds"]
+PY
+expect 2 "--groups redq: no run of that group (the runs' groups: sac, td3)" "$tmp/runs" --groups sac,redq --out "$tmp/x"
 expect 3 'eval.csv:3: the success "2" is not 0 or 1' "$tmp/succ" --out "$tmp/x"
 cp "$tmp/eval.bak" "$f"
 

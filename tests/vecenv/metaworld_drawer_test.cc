@@ -31,26 +31,12 @@ constexpr std::array<const char*, 2> kIds = {kClose, kOpen};
 bool IsOpen(const std::string& id) { return id == kOpen; }
 
 struct Ids {
-  int hand, right_claw, left_claw, link, right_tip, left_tip, mocap, drawer_mocap;
+  mw::ArmIds arm;
+  int link, drawer_mocap;
 };
 
 Ids IdsOf(const mjModel& m) {
-  return {BodyId(m, "hand"),
-          BodyId(m, "rightclaw"),
-          BodyId(m, "leftclaw"),
-          BodyId(m, "drawer_link"),
-          mj_name2id(&m, mjOBJ_SITE, "rightEndEffector"),
-          mj_name2id(&m, mjOBJ_SITE, "leftEndEffector"),
-          m.body_mocapid[BodyId(m, "mocap")],
-          m.body_mocapid[BodyId(m, "drawer")]};
-}
-
-std::array<double, 3> Tcp(const Ids& ids, const mjData* d) {
-  std::array<double, 3> tcp;
-  for (int k = 0; k < 3; ++k) {
-    tcp[k] = (d->site_xpos[3 * ids.right_tip + k] + d->site_xpos[3 * ids.left_tip + k]) / 2.0;
-  }
-  return tcp;
+  return {mw::ArmIdsOf(m), BodyId(m, "drawer_link"), m.body_mocapid[BodyId(m, "drawer")]};
 }
 
 // The scripted policies, on the state: the handle bar's centre is xpos(drawer_link) + (0, -0.15,
@@ -60,7 +46,7 @@ std::array<double, 3> Tcp(const Ids& ids, const mjData* d) {
 // each side of it (tcp 1 cm in front of its centre, 4 cm below), pull the drawer to q = -0.18
 // (an absolute target, 2 cm past the stop; the mocap then holds the drawer there).
 std::array<float, 4> ScriptedAction(bool open, const Ids& ids, const mjData* d) {
-  const std::array<double, 3> tcp = Tcp(ids, d);
+  const std::array<double, 3> tcp = mw::Tcp(ids.arm, d);
   const double h[3] = {d->xpos[3 * ids.link], d->xpos[3 * ids.link + 1] - 0.15,
                        d->xpos[3 * ids.link + 2]};
   const double drawer_y = d->mocap_pos[3 * ids.drawer_mocap + 1];
@@ -133,13 +119,8 @@ TEST(MetaWorldDrawer, SpecAndModel) {
 // push or pull the drawer and hold it (close: up to 12 contacts, the fist on the handle and the
 // drawer; open: 2, a finger hooked behind the bar). Ours reproduced every value below to all 9
 // printed digits, at every 50th step; the tolerances leave room for another libm.
-struct FingerprintPoint {
-  int step;
-  double hand[3], slide, slide_vel, sum_abs_arm_qpos;
-};
-
 TEST(MetaWorldDrawer, RolloutFingerprintMatchesMetaWorldsModel) {
-  const std::array<std::pair<const char*, std::array<FingerprintPoint, 4>>, 2> references = {{
+  const std::array<std::pair<const char*, std::array<mw::SlideFingerprintPoint, 4>>, 2> references = {{
       {kClose,
        {{
            {100, {0.090570043, 0.636633199, 0.153872599}, -0.050580830, 0.030714691, 8.923383226},
@@ -166,20 +147,8 @@ TEST(MetaWorldDrawer, RolloutFingerprintMatchesMetaWorldsModel) {
     env->Reset(rng, obs.data());
     // The layouts of seed 9: x = 0.084902722726480861 (close), 0.083142290632242516 (open).
     ASSERT_NEAR(d->userdata[3], IsOpen(id) ? 0.083142290632242516 : 0.084902722726480861, 1e-17);
-    int t = 0;
-    for (const FingerprintPoint& p : points) {
-      for (; t < p.step; ++t) {
-        const std::array<float, 4> a = ScriptedAction(IsOpen(id), ids, d);
-        ASSERT_FALSE(env->Step(a.data(), obs.data()).physics_fault);
-      }
-      SCOPED_TRACE(t);
-      for (int k = 0; k < 3; ++k) EXPECT_NEAR(d->xpos[3 * ids.hand + k], p.hand[k], 1e-7) << k;
-      EXPECT_NEAR(d->qpos[9], p.slide, 1e-7);
-      EXPECT_NEAR(d->qvel[9], p.slide_vel, 1e-6);
-      double sum = 0;
-      for (int i = 0; i < 9; ++i) sum += std::abs(d->qpos[i]);
-      EXPECT_NEAR(sum, p.sum_abs_arm_qpos, 1e-6);
-    }
+    mw::ExpectSlideFingerprint(*env, d, ids.arm, points,
+                               [&](const mjData* x) { return ScriptedAction(IsOpen(id), ids, x); });
   }
 }
 
@@ -201,7 +170,7 @@ TEST(MetaWorldDrawer, ResetEqualsTheSettlingProcedure) {
     DataPtr b = MakeData(m);
     mj_resetData(&m, b.get());
     for (int k = 0; k < 3; ++k) b->mocap_pos[3 * ids.drawer_mocap + k] = a->userdata[3 + k];
-    mw::SettleByHand(m, b.get(), mw::ArmIdsOf(m),
+    mw::SettleByHand(m, b.get(), ids.arm,
                      {0.0, static_cast<double>(0.6f), static_cast<double>(0.2f)});
     if (!IsOpen(id)) {
       b->qpos[9] = -0.15;
@@ -225,8 +194,8 @@ TEST(MetaWorldDrawer, ResetEqualsTheSettlingProcedure) {
       DataPtr c = MakeData(m);
       mj_copyData(c.get(), &m, b.get());
       mj_kinematics(&m, c.get());
-      EXPECT_FALSE(same(a->xpos + 3 * ids.hand, c->xpos + 3 * ids.hand, 3));
-      EXPECT_NEAR(a->xpos[3 * ids.hand], c->xpos[3 * ids.hand], 2e-5);
+      EXPECT_FALSE(same(a->xpos + 3 * ids.arm.hand, c->xpos + 3 * ids.arm.hand, 3));
+      EXPECT_NEAR(a->xpos[3 * ids.arm.hand], c->xpos[3 * ids.arm.hand], 2e-5);
       EXPECT_TRUE(same(a->xpos + 3 * ids.link, c->xpos + 3 * ids.link, 3));
     }
   }
@@ -256,7 +225,7 @@ TEST(MetaWorldDrawer, ResetStartPoseAndLayoutOncePerSeed) {
       ASSERT_EQ(d->userdata[5], 0.0);
       for (int k = 0; k < 3; ++k) {
         ASSERT_EQ(d->mocap_pos[3 * ids.drawer_mocap + k], d->userdata[3 + k]);
-        ASSERT_NEAR(d->xpos[3 * ids.hand + k], k == 0 ? 0.0 : k == 1 ? 0.6 : 0.2, 0.01);
+        ASSERT_NEAR(d->xpos[3 * ids.arm.hand + k], k == 0 ? 0.0 : k == 1 ? 0.6 : 0.2, 0.01);
       }
       const double goal_y = IsOpen(id) ? 0.9 - 0.36 : 0.9 - 0.16;
       ASSERT_EQ(d->userdata[0], x);
@@ -290,14 +259,8 @@ TEST(MetaWorldDrawer, ResetStartPoseAndLayoutOncePerSeed) {
 // One frame of the observation recomputed from the state (§3), clipped, as floats.
 std::array<float, 18> FrameFromState(bool open, const Ids& ids, const mjData* d) {
   std::array<float, 18> f{};
-  const double lo[3] = {-0.525, 0.348, -0.0525}, hi[3] = {0.525, 1.025, 0.7};
-  for (int k = 0; k < 3; ++k) f[k] = static_cast<float>(std::clamp(d->xpos[3 * ids.hand + k], lo[k], hi[k]));
-  double sq = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double g = d->xpos[3 * ids.right_claw + k] - d->xpos[3 * ids.left_claw + k];
-    sq += g * g;
-  }
-  f[3] = static_cast<float>(std::clamp(std::sqrt(sq) / 0.1, 0.0, 1.0));
+  const std::array<float, 4> arm = mw::ArmFrameFromState(ids.arm, d);
+  std::copy(arm.begin(), arm.end(), f.begin());
   const double offset[3] = {0.0, -0.16, open ? 0.0 : 0.05};
   for (int k = 0; k < 3; ++k) f[4 + k] = static_cast<float>(d->xpos[3 * ids.link + k] + offset[k]);
   for (int k = 0; k < 4; ++k) f[7 + k] = open ? static_cast<float>(d->xquat[4 * ids.link + k]) : 0.0f;
@@ -328,7 +291,7 @@ TEST(MetaWorldDrawer, ObservationControlAndRewardFromState) {
     for (int t = 0; t < 300; ++t) {
       prev = obs;
       std::array<double, 3> mocap_before;
-      std::copy_n(d->mocap_pos + 3 * ids.mocap, 3, mocap_before.begin());
+      std::copy_n(d->mocap_pos + 3 * ids.arm.mocap, 3, mocap_before.begin());
       float a[4];
       for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
       if (t < 40) a[1] = 1.0f, a[2] = -0.6f;  // into the drawer
@@ -336,7 +299,7 @@ TEST(MetaWorldDrawer, ObservationControlAndRewardFromState) {
       ASSERT_FALSE(out.physics_fault) << t;
       EXPECT_FALSE(out.terminated);
       contact_steps += d->ncon > 0;
-      mw::ExpectArmControl(mw::ArmIdsOf(task->model()), d, mocap_before, a, t);
+      mw::ExpectArmControl(ids.arm, d, mocap_before, a, t);
       for (int k = 0; k < 3; ++k) {
         EXPECT_EQ(d->mocap_pos[3 * ids.drawer_mocap + k], d->userdata[3 + k]);
       }

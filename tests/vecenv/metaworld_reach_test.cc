@@ -29,27 +29,15 @@ using mw::kMocapHigh;
 using mw::kMocapLow;
 
 struct Ids {
-  int hand, right_claw, left_claw, obj, obj_geom, right_tip, left_tip, mocap;
+  mw::ArmIds arm;
+  int obj, obj_geom;
 };
 
 Ids IdsOf(const mjModel& m) {
-  return {BodyId(m, "hand"),
-          BodyId(m, "rightclaw"),
-          BodyId(m, "leftclaw"),
-          BodyId(m, "obj"),
-          mj_name2id(&m, mjOBJ_GEOM, "objGeom"),
-          mj_name2id(&m, mjOBJ_SITE, "rightEndEffector"),
-          mj_name2id(&m, mjOBJ_SITE, "leftEndEffector"),
-          m.body_mocapid[BodyId(m, "mocap")]};
+  return {mw::ArmIdsOf(m), BodyId(m, "obj"), mj_name2id(&m, mjOBJ_GEOM, "objGeom")};
 }
 
-std::array<double, 3> Tcp(const Ids& ids, const mjData* d) {
-  std::array<double, 3> tcp;
-  for (int k = 0; k < 3; ++k) {
-    tcp[k] = (d->site_xpos[3 * ids.right_tip + k] + d->site_xpos[3 * ids.left_tip + k]) / 2.0;
-  }
-  return tcp;
-}
+std::array<double, 3> Tcp(const Ids& ids, const mjData* d) { return mw::Tcp(ids.arm, d); }
 
 std::array<double, 3> Goal(const mjData* d) { return {d->userdata[0], d->userdata[1], d->userdata[2]}; }
 
@@ -140,9 +128,9 @@ TEST(MetaWorldReach, RolloutFingerprintMatchesMetaWorldsModel) {
   const double settled[9] = {1.882615787, -0.593460004, -0.959474307, 1.648328539, 0.923299052,
                              1.026889631, 2.323405706, -0.000171909, 0.000171745};
   for (int i = 0; i < 9; ++i) EXPECT_NEAR(d->qpos[i], settled[i], 1e-8) << i;
-  EXPECT_NEAR(d->xpos[3 * ids.hand], 0.006152352, 1e-8);
-  EXPECT_NEAR(d->xpos[3 * ids.hand + 1], 0.600189803, 1e-8);
-  EXPECT_NEAR(d->xpos[3 * ids.hand + 2], 0.194301175, 1e-8);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand], 0.006152352, 1e-8);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand + 1], 0.600189803, 1e-8);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand + 2], 0.194301175, 1e-8);
   for (int t = 0; t < 200; ++t) {
     const float a[4] = {static_cast<float>(0.8 * std::sin(0.05 * t)),
                         static_cast<float>(0.8 * std::sin(0.037 * t + 1)),
@@ -152,9 +140,9 @@ TEST(MetaWorldReach, RolloutFingerprintMatchesMetaWorldsModel) {
     ASSERT_EQ(d->ncon, 1) << t;
   }
   const std::array<double, 3> tcp = Tcp(ids, d);
-  EXPECT_NEAR(d->xpos[3 * ids.hand], 0.299005155, 1e-6);
-  EXPECT_NEAR(d->xpos[3 * ids.hand + 1], 0.787749620, 1e-6);
-  EXPECT_NEAR(d->xpos[3 * ids.hand + 2], 0.197322253, 1e-6);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand], 0.299005155, 1e-6);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand + 1], 0.787749620, 1e-6);
+  EXPECT_NEAR(d->xpos[3 * ids.arm.hand + 2], 0.197322253, 1e-6);
   EXPECT_NEAR(tcp[0], 0.299101359, 1e-6);
   EXPECT_NEAR(tcp[1], 0.789261622, 1e-6);
   EXPECT_NEAR(tcp[2], 0.152347761, 1e-6);
@@ -225,9 +213,9 @@ TEST(MetaWorldReach, ResetStartPoseAndLayoutOncePerSeed) {
       layout[k] = d->userdata[3 + k];
       layout[3 + k] = d->userdata[k];
       ASSERT_EQ(d->qpos[9 + k], layout[k]);
-      ASSERT_EQ(d->mocap_pos[3 * ids.mocap + k], kHandInit[k]);
+      ASSERT_EQ(d->mocap_pos[3 * ids.arm.mocap + k], kHandInit[k]);
       // The weld holds the hand within a centimetre of the mocap after the settling steps.
-      ASSERT_NEAR(d->xpos[3 * ids.hand + k], kHandInit[k], 0.01) << k;
+      ASSERT_NEAR(d->xpos[3 * ids.arm.hand + k], kHandInit[k], 0.01) << k;
     }
     for (int k = 0; k < 6; ++k) ASSERT_EQ(d->qvel[9 + k], 0.0);
     ASSERT_EQ(d->ctrl[0], -1.0);
@@ -308,14 +296,8 @@ TEST(MetaWorldReach, ObjectQuaternionIsScipysFromMatrix) {
 // One frame of the observation recomputed from the state (§3), in double, clipped, as floats.
 std::array<float, 18> FrameFromState(const Ids& ids, const mjData* d) {
   std::array<float, 18> f{};
-  const double lo[3] = {-0.525, 0.348, -0.0525}, hi[3] = {0.525, 1.025, 0.7};
-  for (int k = 0; k < 3; ++k) f[k] = static_cast<float>(std::clamp(d->xpos[3 * ids.hand + k], lo[k], hi[k]));
-  double sq = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double g = d->xpos[3 * ids.right_claw + k] - d->xpos[3 * ids.left_claw + k];
-    sq += g * g;
-  }
-  f[3] = static_cast<float>(std::clamp(std::sqrt(sq) / 0.1, 0.0, 1.0));
+  const std::array<float, 4> arm = mw::ArmFrameFromState(ids.arm, d);
+  std::copy(arm.begin(), arm.end(), f.begin());
   for (int k = 0; k < 3; ++k) f[4 + k] = static_cast<float>(d->xpos[3 * ids.obj + k]);
   // The object's geom sits at its body origin unrotated: its quaternion is the body's, up to sign.
   const double* q = d->xquat + 4 * ids.obj;
@@ -348,7 +330,7 @@ TEST(MetaWorldReach, ObservationControlAndRewardFromState) {
   for (int t = 0; t < 300; ++t) {
     prev = obs;
     std::array<double, 3> mocap_before;
-    std::copy_n(d->mocap_pos + 3 * ids.mocap, 3, mocap_before.begin());
+    std::copy_n(d->mocap_pos + 3 * ids.arm.mocap, 3, mocap_before.begin());
     float a[4];
     for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
     if (t < 60) a[1] = 1.0f, a[2] = -1.0f;  // toward the back wall and the table: contacts
@@ -356,9 +338,9 @@ TEST(MetaWorldReach, ObservationControlAndRewardFromState) {
     ASSERT_FALSE(out.physics_fault) << t;
     EXPECT_FALSE(out.terminated);
     // Mocap: + 0.01 a (float32), clipped to the box; orientation (1, 0, 1, 0) normalised.
-    mw::ExpectArmControl(mw::ArmIdsOf(m), d, mocap_before, a, t);
-    EXPECT_NEAR(d->mocap_quat[4 * ids.mocap], std::sqrt(0.5), 1e-15);
-    EXPECT_NEAR(d->mocap_quat[4 * ids.mocap + 2], std::sqrt(0.5), 1e-15);
+    mw::ExpectArmControl(ids.arm, d, mocap_before, a, t);
+    EXPECT_NEAR(d->mocap_quat[4 * ids.arm.mocap], std::sqrt(0.5), 1e-15);
+    EXPECT_NEAR(d->mocap_quat[4 * ids.arm.mocap + 2], std::sqrt(0.5), 1e-15);
     // Observation.
     const std::array<float, 18> f = FrameFromState(ids, d);
     for (int k = 0; k < 7; ++k) EXPECT_EQ(obs[k], f[k]) << t << " " << k;
@@ -374,7 +356,7 @@ TEST(MetaWorldReach, ObservationControlAndRewardFromState) {
     // Reward from the state.
     const double dist = Distance(Tcp(ids, d), Goal(d));
     EXPECT_EQ(out.reward, dist <= 0.05 ? 0.0 : -1.0) << t;
-    const double dz = d->xpos[3 * ids.hand + 2] - Tcp(ids, d)[2];
+    const double dz = d->xpos[3 * ids.arm.hand + 2] - Tcp(ids, d)[2];
     min_hand_tcp_dz = std::min(min_hand_tcp_dz, dz);
     max_hand_tcp_dz = std::max(max_hand_tcp_dz, dz);
   }
@@ -430,7 +412,7 @@ TEST(MetaWorldReach, MocapStopsAtTheClippingBox) {
       EXPECT_LE(obs[2], 0.7f);
     }
     for (int k = 0; k < 3; ++k) {
-      const double target = d->mocap_pos[3 * ids.mocap + k];
+      const double target = d->mocap_pos[3 * ids.arm.mocap + k];
       EXPECT_EQ(target, push[k] > 0 ? kMocapHigh[k] : push[k] < 0 ? kMocapLow[k] : kHandInit[k]) << k;
     }
   }

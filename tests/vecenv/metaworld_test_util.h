@@ -164,6 +164,35 @@ inline void ExpectSlideScene(const mjModel& m, const char* object_body, const ch
   EXPECT_DOUBLE_EQ(m.dof_armature[9], 0.001);
 }
 
+// A point of a slide scene's scripted rollout recorded on Meta-World's own model: after `step`
+// steps, the hand's position, the slide's qpos[9] and qvel[9], and sum |qpos[0..8]| of the arm.
+struct SlideFingerprintPoint {
+  int step;
+  double hand[3], slide, slide_vel, sum_abs_arm_qpos;
+};
+
+// Steps env (already reset; d its data) with policy(d) and compares each point: the hand and
+// the slide to 1e-7, its velocity and the arm's sum to 1e-6.
+template <typename Policy, size_t N>
+void ExpectSlideFingerprint(EnvInstance& env, const mjData* d, const ArmIds& ids,
+                            const std::array<SlideFingerprintPoint, N>& points, Policy policy) {
+  std::vector<float> obs(39);
+  int t = 0;
+  for (const SlideFingerprintPoint& p : points) {
+    for (; t < p.step; ++t) {
+      const std::array<float, 4> a = policy(d);
+      ASSERT_FALSE(env.Step(a.data(), obs.data()).physics_fault) << t;
+    }
+    SCOPED_TRACE(t);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(d->xpos[3 * ids.hand + k], p.hand[k], 1e-7) << k;
+    EXPECT_NEAR(d->qpos[9], p.slide, 1e-7);
+    EXPECT_NEAR(d->qvel[9], p.slide_vel, 1e-6);
+    double sum = 0;
+    for (int i = 0; i < 9; ++i) sum += std::abs(d->qpos[i]);
+    EXPECT_NEAR(sum, p.sum_abs_arm_qpos, 1e-6);
+  }
+}
+
 // A scripted policy run on the layouts of seeds 1..20, 500 steps each: it succeeds at step 500
 // in at least 18, holds success from its first success to the end wherever it succeeds, every
 // reward is success_from_state(d) ? 0 : -1, and the contacts, constraint rows and stack it needs

@@ -108,16 +108,11 @@ TEST(MetaWorldWindow, SpecAndModel) {
 // the handle, push the sash to its stop and hold it there (up to 12 contacts). Ours reproduced
 // every value below to all 9 printed digits, at every 50th step; the tolerances leave room for
 // another libm.
-struct FingerprintPoint {
-  int step;
-  double hand[3], slide, slide_vel, sum_abs_arm_qpos;
-};
-
 TEST(MetaWorldWindow, RolloutFingerprintMatchesMetaWorldsModel) {
   struct Reference {
     const char* id;
     double layout_x, layout_y;
-    std::array<FingerprintPoint, 4> points;
+    std::array<mw::SlideFingerprintPoint, 4> points;
   };
   const std::array<Reference, 2> references = {{
       {kOpen,
@@ -150,20 +145,8 @@ TEST(MetaWorldWindow, RolloutFingerprintMatchesMetaWorldsModel) {
     env->Reset(rng, obs.data());
     ASSERT_NEAR(d->userdata[3], r.layout_x, 1e-17);
     ASSERT_NEAR(d->userdata[4], r.layout_y, 1e-17);
-    int t = 0;
-    for (const FingerprintPoint& p : r.points) {
-      for (; t < p.step; ++t) {
-        const std::array<float, 4> a = ScriptedAction(IsOpen(r.id), ids, d);
-        ASSERT_FALSE(env->Step(a.data(), obs.data()).physics_fault);
-      }
-      SCOPED_TRACE(t);
-      for (int k = 0; k < 3; ++k) EXPECT_NEAR(d->xpos[3 * ids.arm.hand + k], p.hand[k], 1e-7) << k;
-      EXPECT_NEAR(d->qpos[9], p.slide, 1e-7);
-      EXPECT_NEAR(d->qvel[9], p.slide_vel, 1e-6);
-      double sum = 0;
-      for (int i = 0; i < 9; ++i) sum += std::abs(d->qpos[i]);
-      EXPECT_NEAR(sum, p.sum_abs_arm_qpos, 1e-6);
-    }
+    mw::ExpectSlideFingerprint(*env, d, ids.arm, r.points,
+                               [&](const mjData* x) { return ScriptedAction(IsOpen(r.id), ids, x); });
   }
 }
 
