@@ -140,6 +140,16 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddAlias("num-envs", "env.num_envs");
 }
 
+std::optional<nlohmann::json> DefaultRunConfig(const std::string& model_name) {
+  const std::vector<std::string> names = agents::AlgorithmNames();
+  if (std::find(names.begin(), names.end(), model_name) == names.end()) return std::nullopt;
+  core::Settings settings;
+  RunConfig run;
+  run.model_name = model_name;
+  RegisterRunSettings(settings, run);
+  return settings.ToJson();
+}
+
 std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config) {
   std::vector<std::string> flags;
   auto add = [&](const std::string& key, const nlohmann::json& value) {

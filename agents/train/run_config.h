@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -66,6 +67,12 @@ void RegisterRunSettings(core::Settings& settings, RunConfig& run);
 // is refused naming the algorithms that have it.
 void LoadRunSettings(core::Settings& settings, RunConfig& run, const std::string& toml_path,
                      std::span<const std::string> flags);
+
+// Every key's default for the algorithm `model_name`, as Settings::ToJson() writes a resolved
+// configuration (the algorithm's training defaults applied); nullopt for an unknown algorithm.
+// A key added to pbac keeps the old behaviour at its default, so this is also what a run written
+// before the key existed ran with (ConfigDifferences relies on it).
+std::optional<nlohmann::json> DefaultRunConfig(const std::string& model_name);
 
 // The flags that reproduce a resolved configuration (core::Settings::ToJson(), as saved in a
 // run's config.json): "--section.key=value" for every key, so a saved run is re-read through the

@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
+#include <optional>
 
 #include <fmt/format.h>
 
+#include "agents/train/run_config.h"
 #include "core/checkpoint_store.h"
 #include "core/error.h"
 
@@ -40,6 +43,24 @@ bool ResumeMayChange(std::string_view key) {
 std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,
                                            const nlohmann::json& config) {
   const auto a = Flatten(run_config), b = Flatten(config);
+  // A key the run lacks but this command has at its default: added to pbac after the run was
+  // written, and its default is what the run ran with (DefaultRunConfig). Defaults are looked up
+  // only when such a key occurs.
+  std::optional<std::map<std::string, nlohmann::json>> defaults;
+  const auto AtDefault = [&](const std::string& key, const nlohmann::json& value) {
+    if (!defaults) {
+      defaults.emplace();
+      const nlohmann::json* model = config.contains("model") ? &config["model"] : nullptr;
+      if (model != nullptr && model->is_object() && model->contains("name") &&
+          (*model)["name"].is_string()) {
+        if (const auto d = DefaultRunConfig((*model)["name"].get<std::string>())) {
+          for (auto& [k, v] : Flatten(*d)) defaults->emplace(k, v);
+        }
+      }
+    }
+    const auto it = defaults->find(key);
+    return it != defaults->end() && it->second == value;
+  };
   std::vector<std::string> out;
   size_t i = 0, j = 0;
   while (i < a.size() || j < b.size()) {
@@ -52,7 +73,7 @@ std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,
       }
       ++i;
     } else if (take_b) {
-      if (!ResumeMayChange(b[j].first)) {
+      if (!ResumeMayChange(b[j].first) && !AtDefault(b[j].first, b[j].second)) {
         out.push_back(fmt::format("{}: the run does not have the key, this command has {}",
                                   b[j].first, b[j].second.dump()));
       }

@@ -19,8 +19,10 @@ namespace pbac::train {
 bool ResumeMayChange(std::string_view key);
 
 // One line per differing key ("model.num_critics: the run has 10, this command 5"), keys in
-// order, ResumeMayChange keys left out. Configs are Settings::ToJson() objects (section -> key
-// -> value).
+// order, ResumeMayChange keys left out. A key the run does not have is no difference when this
+// command has it at its default (DefaultRunConfig of config's model.name): a run written before
+// pbac added the key continues, and any other value of it is refused. Configs are
+// Settings::ToJson() objects (section -> key -> value).
 std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,
                                            const nlohmann::json& config);
 

@@ -2,6 +2,7 @@
 // C1-C5 of ecosystem.md §3.2 with their messages (all exit code 2 = core::ErrorKind::kUsage).
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "agents/pbac.h"
 #include "agents/registry.h"
 #include "agents/train/run_config.h"
+#include "agents/train/run_resume.h"
 #include "core/error.h"
 #include "core/parallel.h"
 
@@ -103,6 +105,41 @@ TEST(RunConfig, SavedConfigRoundTrips) {
   EXPECT_EQ(b.pbac().variance_clamp, 1e-7);
   EXPECT_FALSE(b.pbac().critic_network.layer_norm);
   EXPECT_EQ(b.run.result_path, "/tmp/some where");
+}
+
+TEST(RunConfig, DefaultRunConfigIsTheAlgorithmsResolvedDefaults) {
+  for (const char* algo : {"pbac", "redq"}) {
+    SCOPED_TRACE(algo);
+    const std::optional<nlohmann::json> d = DefaultRunConfig(algo);
+    ASSERT_TRUE(d.has_value());
+    EXPECT_EQ(*d, Parsed({"--model.name", algo}).settings.ToJson());
+  }
+  EXPECT_EQ((*DefaultRunConfig("redq"))["training"]["updates_per_step"], 20.0);
+  EXPECT_FALSE(DefaultRunConfig("nosuchalgo").has_value());
+}
+
+// A run written before pbac had a key (its config.json lacks it) matches a command that has the
+// key at the default of the command's algorithm, and only then.
+TEST(RunConfig, ResumeAcceptsKeysAddedSinceTheRunAtTheirDefault) {
+  const nlohmann::json command = Parsed({"--model.name", "pbac"}).settings.ToJson();
+  nlohmann::json old_run = command;
+  old_run["training"].erase("stop_when_solved");  // algorithm-independent, default 0
+  old_run["model"].erase("num_critics");          // pbac's default 10
+  EXPECT_TRUE(ConfigDifferences(old_run, command).empty());
+
+  const nlohmann::json other =
+      Parsed({"--model.name", "pbac", "--training.stop_when_solved", "2", "--model.num_critics",
+              "5"}).settings.ToJson();
+  const std::vector<std::string> diff = ConfigDifferences(old_run, other);
+  ASSERT_EQ(diff.size(), 2u);
+  EXPECT_EQ(diff[0], "model.num_critics: the run does not have the key, this command has 5");
+  EXPECT_EQ(diff[1], "training.stop_when_solved: the run does not have the key, this command has 2");
+  // The other way round (the run has a key this pbac does not know) stays a difference.
+  nlohmann::json removed = command;
+  removed["training"].erase("stop_when_solved");
+  EXPECT_EQ(ConfigDifferences(command, removed),
+            std::vector<std::string>{
+                "training.stop_when_solved: the run has 0, this command does not have the key"});
 }
 
 TEST(RunConfig, C1UnknownKeyNamesTheClosest) {
