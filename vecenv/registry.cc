@@ -71,6 +71,11 @@ std::shared_ptr<const Task> MakeTask(std::string_view id, const TaskOptions& opt
 }
 
 void RequireNoTaskOptions(const TaskRequest& request) {
+  RequireNoLocomotionOptions(request);
+  RequireNoMetaWorldOptions(request);
+}
+
+void RequireNoLocomotionOptions(const TaskRequest& request) {
   if (request.options.delay) {
     core::Fail(core::ErrorKind::kUsage, "env.delay is set, but env {} has no position delay",
                request.id);
@@ -79,7 +84,6 @@ void RequireNoTaskOptions(const TaskRequest& request) {
     core::Fail(core::ErrorKind::kUsage,
                "env.ctrl_cost_weight is set, but env {} has no control-cost weight", request.id);
   }
-  RequireNoMetaWorldOptions(request);
 }
 
 void RequireNoMetaWorldOptions(const TaskRequest& request) {

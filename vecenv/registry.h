@@ -49,7 +49,9 @@ std::vector<std::string> TaskIds();
 
 // Throws core::Error(kUsage) naming the option if any option is set (for tasks without options).
 void RequireNoTaskOptions(const TaskRequest& request);
-// The same for env.goal_observable and env.dense_reward alone (tasks with options of their own).
+// The same for env.delay and env.ctrl_cost_weight alone (the Meta-World tasks).
+void RequireNoLocomotionOptions(const TaskRequest& request);
+// The same for env.goal_observable and env.dense_reward alone (the locomotion tasks).
 void RequireNoMetaWorldOptions(const TaskRequest& request);
 
 }  // namespace pbac::vecenv

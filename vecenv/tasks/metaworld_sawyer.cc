@@ -47,9 +47,7 @@ double ClipFrameValue(int i, double v) {
 }  // namespace
 
 SawyerSetting ResolveSawyerSetting(const TaskRequest& request) {
-  RequireNoTaskOptions(TaskRequest{request.id, request.variant,
-                                   {.delay = request.options.delay,
-                                    .ctrl_cost_weight = request.options.ctrl_cost_weight}});
+  RequireNoLocomotionOptions(request);
   return {.goal_observable = request.options.goal_observable,
           .dense_reward = request.options.dense_reward};
 }
