@@ -110,17 +110,23 @@ BENCHMARK_CAPTURE(BM_VecEnvThreadSpeedup, hopper, "hopper")
     ->MinTime(3.0)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_VecEnvStep, cartpole, "cartpole-swingup")->Apply(VecEnvArgs);
-// The other MuJoCo tasks at 16 envs (their ratio to the raw loop they need).
+// Every other registered MuJoCo task at 16 envs (its ratio to the raw loop it needs), from the
+// task registry: a new task is benchmarked without an edit here. Variants of one model (e.g.
+// hopper-sparse) are listed too, since a reward of their own may cost time of its own.
 void TaskArgs(benchmark::internal::Benchmark* b) {
   b->Args({16, 1})->Args({16, 2})->ArgNames({"num_envs", "threads"})->UseManualTime();
   b->MinTime(1.0)->Unit(benchmark::kMicrosecond);
 }
-BENCHMARK_CAPTURE(BM_VecEnvStep, walker2d, "walker2d")->Apply(TaskArgs);
-BENCHMARK_CAPTURE(BM_VecEnvStep, halfcheetah, "halfcheetah")->Apply(TaskArgs);
-BENCHMARK_CAPTURE(BM_VecEnvStep, ant, "ant")->Apply(TaskArgs);
-BENCHMARK_CAPTURE(BM_VecEnvStep, humanoid, "humanoid")->Apply(TaskArgs);
-BENCHMARK_CAPTURE(BM_VecEnvStep, reacher, "reacher-hard")->Apply(TaskArgs);
-BENCHMARK_CAPTURE(BM_VecEnvStep, ball_in_cup, "ball_in_cup-catch")->Apply(TaskArgs);
+const bool kEveryTaskRegistered = [] {
+  for (const std::string& id : vecenv::TaskIds()) {
+    if (id == "hopper" || id == "cartpole-swingup") continue;  // above, with more shapes
+    if (!bench::RawPhysicsLoop::Supported(*vecenv::MakeTask(id))) continue;  // no MuJoCo model
+    benchmark::RegisterBenchmark(("BM_VecEnvStep/" + id).c_str(),
+                                 [id](benchmark::State& state) { BM_VecEnvStep(state, id.c_str()); })
+        ->Apply(TaskArgs);
+  }
+  return true;
+}();
 
 }  // namespace
 }  // namespace pbac
