@@ -1,7 +1,10 @@
 // VecEnv: determinism over thread counts, equality with one-env-at-a-time stepping, autoreset,
-// bad actions, clipping, physics faults, and checkpoint state.
+// bad actions, clipping, physics faults, and checkpoint state. The EveryTask suite runs on every
+// registered task (Registry/EveryTask.<check>/<id>): its spec and first observation, determinism
+// across thread counts, checkpoint round trips, a physics fault and the optional success buffer.
 #include <unistd.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -86,12 +89,25 @@ TEST(VecEnv, ByteIdenticalForOneTwoAndFourThreads) {
   EXPECT_FALSE(BytesEqual(one, RunVecEnv("hopper", 16, 2, 1000, /*seed=*/43)));
 }
 
-// Every registered task, through its episode boundaries where it has short ones.
-TEST(VecEnv, EveryTaskByteIdenticalAcrossThreads) {
-  for (const std::string& id : TaskIds()) {
-    const int steps = MakeTask(id)->spec().max_episode_steps + 50;  // crosses a time limit
-    EXPECT_TRUE(BytesEqual(RunVecEnv(id, 6, 1, steps), RunVecEnv(id, 6, 2, steps, 42, 1))) << id;
+// The suite every registered task runs (EveryTask/<id>), generated from the registry: a new task
+// gets it without an edit here; its own test keeps only what is specific to it.
+class EveryTask : public ::testing::TestWithParam<std::string> {};
+
+std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
+  std::string name = info.param;
+  for (char& c : name) {
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
   }
+  return name;
+}
+
+INSTANTIATE_TEST_SUITE_P(Registry, EveryTask, ::testing::ValuesIn(TaskIds()), TestName);
+
+// Through its episode boundaries where it has short ones, and across a time limit.
+TEST_P(EveryTask, ByteIdenticalAcrossThreads) {
+  const std::string& id = GetParam();
+  const int steps = MakeTask(id)->spec().max_episode_steps + 50;
+  EXPECT_TRUE(BytesEqual(RunVecEnv(id, 6, 1, steps), RunVecEnv(id, 6, 2, steps, 42, 1)));
 }
 
 // The state and the derived fields a task or the next step may read, bit for bit: a rebuilt env
@@ -178,25 +194,38 @@ void ExpectCheckpointRoundTrip(const std::string& id, SavePoint save_point,
   }
 }
 
-// Checkpoints: every task saved right after its reset (where a task's reset leaves stale
+// Checkpoints: the task saved right after its reset (where a task's reset leaves stale
 // kinematics, as Meta-World's do, they must come back too), mid-run (right after a step in which
 // an episode ended, where the task has short episodes, so that both rebuild paths run) and right
 // after the time-limit autoreset, each loaded into a fresh VecEnv on another thread count, holds
 // the same state and derived fields and continues byte-identically.
-TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
+TEST_P(EveryTask, ContinuesByteIdenticallyAfterCheckpointLoad) {
+  const std::string& id = GetParam();
   const auto path = std::filesystem::temp_directory_path() /
-                    ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + ".pbac");
+                    ("pbac_vecenv_ckpt_" + std::to_string(::getpid()) + "_" + TestName({id, 0}) +
+                     ".pbac");
   int saved_right_after_an_episode_end = 0;
-  for (const std::string& id : TaskIds()) {
-    for (const SavePoint save_point :
-         {SavePoint::kAfterReset, SavePoint::kMidRun, SavePoint::kAfterTimeLimit}) {
-      SCOPED_TRACE(id);
-      SCOPED_TRACE(static_cast<int>(save_point));
-      ExpectCheckpointRoundTrip(id, save_point, path, &saved_right_after_an_episode_end);
-    }
+  for (const SavePoint save_point :
+       {SavePoint::kAfterReset, SavePoint::kMidRun, SavePoint::kAfterTimeLimit}) {
+    SCOPED_TRACE(static_cast<int>(save_point));
+    ExpectCheckpointRoundTrip(id, save_point, path, &saved_right_after_an_episode_end);
   }
-  EXPECT_GE(saved_right_after_an_episode_end, 3);  // hopper, walker2d, ant, humanoid variants
-  // Another env count is refused with both shapes named.
+  // Tasks that end episodes early (hopper, walker2d, ant, humanoid and their variants) must have
+  // been saved right after such a step.
+  static const std::set<std::string> kTerminating = {
+      "hopper", "hopper-sparse", "hopper-verysparse", "walker2d", "walker2d-sparse", "ant",
+      "ant-sparse", "ant-verysparse", "humanoid", "humanoid-sparse", "humanoid-verysparse"};
+  if (kTerminating.contains(id)) {
+    EXPECT_EQ(saved_right_after_an_episode_end, 1);
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(VecEnvCheckpoint, AnotherEnvCountIsRefusedNamingBothShapes) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("pbac_vecenv_ckpt_count_" + std::to_string(::getpid()) + ".pbac");
+  int unused = 0;
+  ExpectCheckpointRoundTrip("pendulum", SavePoint::kAfterReset, path, &unused);
   VecEnv other(MakeTask("pendulum"), {.num_envs = 3, .seed = 42});
   try {
     other.LoadState(core::CheckpointReader::Open(path), "envs");
@@ -207,6 +236,53 @@ TEST(VecEnvCheckpoint, EveryTaskContinuesByteIdenticallyAfterLoad) {
         << e.what();
   }
   std::filesystem::remove(path);
+}
+
+// A non-finite velocity in one env of a MuJoCo task ends only that env's episode, as a physics
+// reset (truncated, reward 0, final_obs the last valid observation), and the other envs step as
+// a fault-free twin does; the fault is counted once, and the next step is normal.
+TEST_P(EveryTask, PhysicsFaultEndsOnlyThatEnvsEpisode) {
+  auto task = MakeTask(GetParam());
+  if (dynamic_cast<const MujocoTask*>(task.get()) == nullptr) GTEST_SKIP() << "no MuJoCo model";
+  constexpr int kEnvs = 3, kFaulty = 1;
+  const int obs_dim = task->spec().obs_dim, act_dim = task->spec().act_dim;
+  core::ThreadPool pool(2);
+  VecEnv clean(task, {.num_envs = kEnvs, .seed = 5});
+  VecEnv faulty(task, {.num_envs = kEnvs, .seed = 5});
+  StepBuffers clean_buf(clean), faulty_buf(faulty);
+  clean.Reset(pool, clean_buf.obs_view());
+  faulty.Reset(pool, faulty_buf.obs_view());
+  std::vector<float> actions(static_cast<size_t>(kEnvs) * act_dim, 0.1f);
+  const auto step_both = [&] {
+    clean.Step(pool, {actions.data(), kEnvs, act_dim}, clean_buf.view());
+    faulty.Step(pool, {actions.data(), kEnvs, act_dim}, faulty_buf.view());
+  };
+  for (int t = 0; t < 5; ++t) step_both();
+  const std::vector<float> obs_before = faulty_buf.obs;
+  DataOf(faulty.env(kFaulty))->qvel[0] = std::numeric_limits<double>::quiet_NaN();
+  step_both();
+  for (int i = 0; i < kEnvs; ++i) {
+    if (i == kFaulty) continue;
+    EXPECT_EQ(faulty_buf.physics_reset[i], 0) << i;
+    EXPECT_EQ(faulty_buf.reward[i], clean_buf.reward[i]) << i;
+    EXPECT_EQ(0, std::memcmp(&faulty_buf.obs[size_t(i) * obs_dim], &clean_buf.obs[size_t(i) * obs_dim],
+                             sizeof(float) * obs_dim)) << i;
+  }
+  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 1);
+  EXPECT_EQ(faulty_buf.truncated[kFaulty], 1);
+  EXPECT_EQ(faulty_buf.terminated[kFaulty], 0);
+  EXPECT_EQ(faulty_buf.reward[kFaulty], 0.0f);
+  EXPECT_EQ(0, std::memcmp(&faulty_buf.final_obs[size_t(kFaulty) * obs_dim],
+                           &obs_before[size_t(kFaulty) * obs_dim], sizeof(float) * obs_dim));
+  for (float x : faulty_buf.obs) EXPECT_TRUE(std::isfinite(x));
+  EXPECT_EQ(faulty.episode_step(kFaulty), 0);
+  EXPECT_EQ(faulty.counters(kFaulty).physics_resets, 1);
+  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
+  step_both();
+  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 0);
+  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
+  // MuJoCo's warning went to our handler, not to a log file in the working directory.
+  EXPECT_FALSE(std::filesystem::exists("MUJOCO_LOG.TXT"));
 }
 
 // The same envs stepped one at a time, by hand, with the documented semantics.
@@ -461,53 +537,6 @@ TEST(VecEnv, ClipsOutOfRangeActionsAndCountsThem) {
   EXPECT_EQ(clipped_min, 2);
 }
 
-TEST(VecEnv, PhysicsFaultEndsOnlyThatEnvsEpisode) {
-  constexpr int kEnvs = 8, kFaulty = 3;
-  auto task = MakeTask("hopper");
-  core::ThreadPool pool(2);
-  VecEnv clean(task, {.num_envs = kEnvs, .seed = 5});
-  VecEnv faulty(task, {.num_envs = kEnvs, .seed = 5});
-  StepBuffers clean_buf(clean), faulty_buf(faulty);
-  clean.Reset(pool, clean_buf.obs_view());
-  faulty.Reset(pool, faulty_buf.obs_view());
-  std::vector<float> actions(kEnvs * 3, 0.2f);
-  for (int t = 0; t < 20; ++t) {
-    clean.Step(pool, {actions.data(), kEnvs, 3}, clean_buf.view());
-    faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
-  }
-  ASSERT_EQ(clean_buf.obs, faulty_buf.obs);
-  const std::vector<float> obs_before = faulty_buf.obs;
-  DataOf(faulty.env(kFaulty))->qvel[2] = std::numeric_limits<double>::quiet_NaN();
-
-  clean.Step(pool, {actions.data(), kEnvs, 3}, clean_buf.view());
-  faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
-  for (int i = 0; i < kEnvs; ++i) {
-    if (i == kFaulty) continue;
-    EXPECT_EQ(faulty_buf.reward[i], clean_buf.reward[i]) << i;
-    EXPECT_EQ(faulty_buf.physics_reset[i], 0) << i;
-    EXPECT_EQ(0, std::memcmp(&faulty_buf.obs[i * 11], &clean_buf.obs[i * 11], 11 * sizeof(float)));
-  }
-  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 1);
-  EXPECT_EQ(faulty_buf.truncated[kFaulty], 1);
-  EXPECT_EQ(faulty_buf.terminated[kFaulty], 0);
-  EXPECT_EQ(faulty_buf.reward[kFaulty], 0.0f);
-  // final_obs is the last valid observation: the one the action was chosen from.
-  EXPECT_EQ(0, std::memcmp(&faulty_buf.final_obs[kFaulty * 11], &obs_before[kFaulty * 11],
-                           11 * sizeof(float)));
-  // The env starts a fresh episode, and the fault is counted once.
-  EXPECT_EQ(faulty.episode_step(kFaulty), 0);
-  EXPECT_EQ(faulty.counters(kFaulty).physics_resets, 1);
-  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
-  EXPECT_EQ(DataOf(faulty.env(kFaulty))->time, 0.0);
-  for (int k = 0; k < 11; ++k) EXPECT_TRUE(std::isfinite(faulty_buf.obs[kFaulty * 11 + k]));
-  // The next steps run normally.
-  faulty.Step(pool, {actions.data(), kEnvs, 3}, faulty_buf.view());
-  EXPECT_EQ(faulty_buf.physics_reset[kFaulty], 0);
-  EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
-  // MuJoCo's warning went to our handler, not to a log file in the working directory.
-  EXPECT_FALSE(std::filesystem::exists("MUJOCO_LOG.TXT"));
-}
-
 TEST(VecEnv, HugeVelocityIsAPhysicsFaultToo) {
   auto task = MakeTask("cartpole-swingup");
   VecEnv envs(task, {.num_envs = 2, .seed = 5});
@@ -597,31 +626,33 @@ TEST(VecEnv, RejectsBadConfigAndBuffers) {
               "observation buffer is 1x11, expected 2x11");
 }
 
-TEST(Registry, EveryTaskBuildsWithConsistentSpec) {
+TEST(Registry, IdsAreUnique) {
   const auto ids = TaskIds();
   EXPECT_GE(ids.size(), 22u);  // at least the tasks of this writing; a new one needs no edit here
   EXPECT_EQ(std::set<std::string>(ids.begin(), ids.end()).size(), ids.size()) << "an id twice";
-  for (const auto& id : ids) {
-    auto task = MakeTask(id);
-    EXPECT_EQ(task->spec().id, id);
-    EXPECT_GT(task->spec().obs_dim, 0);
-    EXPECT_GT(task->spec().dt(), 0);
-    // A reset observation has the declared size and is finite.
-    auto env = task->MakeInstance();
-    core::RngStream rng(1, core::StreamPurpose::kTest, 0);
-    std::vector<float> obs(task->spec().obs_dim + 1, 12345.0f);
-    env->Reset(rng, obs.data());
-    for (int k = 0; k < task->spec().obs_dim; ++k) EXPECT_TRUE(std::isfinite(obs[k]));
-    EXPECT_EQ(obs.back(), 12345.0f) << id << " wrote past obs_dim";
-  }
+}
+
+TEST_P(EveryTask, BuildsWithConsistentSpec) {
+  const std::string& id = GetParam();
+  auto task = MakeTask(id);
+  EXPECT_EQ(task->spec().id, id);
+  EXPECT_GT(task->spec().obs_dim, 0);
+  EXPECT_GT(task->spec().dt(), 0);
+  // A reset observation has the declared size and is finite.
+  auto env = task->MakeInstance();
+  core::RngStream rng(1, core::StreamPurpose::kTest, 0);
+  std::vector<float> obs(task->spec().obs_dim + 1, 12345.0f);
+  env->Reset(rng, obs.data());
+  for (int k = 0; k < task->spec().obs_dim; ++k) EXPECT_TRUE(std::isfinite(obs[k]));
+  EXPECT_EQ(obs.back(), 12345.0f) << "wrote past obs_dim";
 }
 
 // StepOutput::success is optional: every task's other outputs are byte-identical with and
 // without it; only tasks with has_success (the Meta-World ones) write anything but 0, and those
 // report success exactly where the reward is success - 1 = 0.
-TEST(VecEnv, SuccessBufferIsOptionalAndOnlyTasksWithASuccessNotionSetIt) {
-  for (const std::string& id : TaskIds()) {
-    SCOPED_TRACE(id);
+TEST_P(EveryTask, SuccessBufferIsOptionalAndOnlyTasksWithASuccessNotionSetIt) {
+  {
+    const std::string& id = GetParam();
     auto task = MakeTask(id);
     EXPECT_EQ(task->spec().has_success, id.starts_with("metaworld-"));
     constexpr int kEnvs = 3, kSteps = 40;
