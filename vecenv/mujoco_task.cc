@@ -261,6 +261,24 @@ bool MujocoEnvInstance::LoadState(std::span<const std::byte> in, const core::Str
   return false;
 }
 
+void ResetAroundInitialState(const mjModel& m, mjData* d, core::RngStream& rng, double pos_noise,
+                             VelocityNoise velocity_noise, double vel_noise) {
+  mj_resetData(&m, d);
+  for (int i = 0; i < m.nq; ++i) d->qpos[i] = m.qpos0[i] + rng.Uniform(-pos_noise, pos_noise);
+  for (int i = 0; i < m.nv; ++i) {
+    d->qvel[i] = velocity_noise == VelocityNoise::kUniform ? rng.Uniform(-vel_noise, vel_noise)
+                                                           : vel_noise * rng.Normal();
+  }
+}
+
+CoverageProjection QposCoverage(std::string x_label, double x_min, double x_max,
+                                std::string y_label, double y_min, double y_max) {
+  return {.x = {.label = std::move(x_label), .source = CoverageAxis::Source::kQpos, .index = 0,
+                .min = x_min, .max = x_max},
+          .y = {.label = std::move(y_label), .source = CoverageAxis::Source::kQpos, .index = 1,
+                .min = y_min, .max = y_max}};
+}
+
 void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu) {
   if (m.nq != nq || m.nv != nv || m.nu != nu) {
     core::Fail(core::ErrorKind::kInputData,

@@ -145,6 +145,19 @@ class MujocoEnvInstance final : public EnvInstance {
   std::vector<double> last_inputs_;
 };
 
+// How ResetAroundInitialState perturbs the velocities.
+enum class VelocityNoise { kUniform, kNormal };
+
+// Gymnasium's locomotion reset_model: mj_resetData, then every qpos = qpos0 + U(±pos_noise),
+// then every qvel = U(±vel_noise) (kUniform) or vel_noise · N(0, 1) (kNormal), drawn from `rng`
+// in that order. No forward: the task runs it (after keeping whatever it observes as sampled).
+void ResetAroundInitialState(const mjModel& m, mjData* d, core::RngStream& rng, double pos_noise,
+                             VelocityNoise velocity_noise, double vel_noise);
+
+// The coverage projection onto qpos[0] × qpos[1] (a torso's x and its height or y).
+CoverageProjection QposCoverage(std::string x_label, double x_min, double x_max,
+                                std::string y_label, double y_min, double y_max);
+
 // Throws core::Error(kInputData) unless the model has nq, nv, nu as a task expects; `what` names
 // the model in the message.
 void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu);

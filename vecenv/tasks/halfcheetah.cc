@@ -30,11 +30,7 @@ class HalfCheetah final : public MujocoTask {
 
   void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
     const mjModel& m = model();
-    mj_resetData(&m, d);
-    for (int i = 0; i < kNq; ++i) {
-      d->qpos[i] = m.qpos0[i] + rng.Uniform(-kResetPosNoise, kResetPosNoise);
-    }
-    for (int i = 0; i < kNv; ++i) d->qvel[i] = kResetVelNoise * rng.Normal();
+    ResetAroundInitialState(m, d, rng, kResetPosNoise, VelocityNoise::kNormal, kResetVelNoise);
     mj_forward(&m, d);
     Observe(d, obs);
   }
@@ -78,11 +74,8 @@ std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
-                                    .index = 0, .component = 0, .min = -10, .max = 90},
-                             .y = {.label = "torso height (m, from its start)",
-                                    .source = CoverageAxis::Source::kQpos, .index = 1,
-                                    .component = 0, .min = -1, .max = 1}}};
+                .coverage = QposCoverage("torso x (m)", -10, 90, "torso height (m, from its start)",
+                                         -1, 1)};
   return std::make_shared<HalfCheetah>(std::move(spec), std::move(model), reward);
 }
 

@@ -31,9 +31,7 @@ class Hopper final : public MujocoTask {
 
   void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
     const mjModel& m = model();
-    mj_resetData(&m, d);
-    for (int i = 0; i < m.nq; ++i) d->qpos[i] = m.qpos0[i] + rng.Uniform(-kResetNoise, kResetNoise);
-    for (int i = 0; i < m.nv; ++i) d->qvel[i] = rng.Uniform(-kResetNoise, kResetNoise);
+    ResetAroundInitialState(m, d, rng, kResetNoise, VelocityNoise::kUniform, kResetNoise);
     mj_forward(&m, d);
     Observe(d, obs);
   }
@@ -88,11 +86,7 @@ std::shared_ptr<const Task> MakeHopper(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
-                                    .index = 0, .component = 0, .min = -2, .max = 18},
-                             .y = {.label = "torso height (m)",
-                                    .source = CoverageAxis::Source::kQpos, .index = 1,
-                                    .component = 0, .min = 0, .max = 2}}};
+                .coverage = QposCoverage("torso x (m)", -2, 18, "torso height (m)", 0, 2)};
   return std::make_shared<Hopper>(std::move(spec), std::move(model), reward);
 }
 

@@ -46,9 +46,7 @@ class Humanoid final : public MujocoTask {
 
   void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
     const mjModel& m = model();
-    mj_resetData(&m, d);
-    for (int i = 0; i < kNq; ++i) d->qpos[i] = m.qpos0[i] + rng.Uniform(-kResetNoise, kResetNoise);
-    for (int i = 0; i < kNv; ++i) d->qvel[i] = rng.Uniform(-kResetNoise, kResetNoise);
+    ResetAroundInitialState(m, d, rng, kResetNoise, VelocityNoise::kUniform, kResetNoise);
     // MuJoCo 2.2.2's mj_kinematics normalises the free-joint quaternion in qpos; Gymnasium on
     // MuJoCo >= 3.2 observes it as sampled (§13.2.1), so the reset observation keeps the sample.
     double quat[4];
@@ -144,10 +142,7 @@ std::shared_ptr<const Task> MakeHumanoid(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kRnePostConstraint,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
-                                    .index = 0, .component = 0, .min = -10, .max = 10},
-                             .y = {.label = "torso y (m)", .source = CoverageAxis::Source::kQpos,
-                                    .index = 1, .component = 0, .min = -10, .max = 10}}};
+                .coverage = QposCoverage("torso x (m)", -10, 10, "torso y (m)", -10, 10)};
   return std::make_shared<Humanoid>(std::move(spec), std::move(model), reward);
 }
 

@@ -33,9 +33,7 @@ class Walker2d final : public MujocoTask {
 
   void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
     const mjModel& m = model();
-    mj_resetData(&m, d);
-    for (int i = 0; i < kNq; ++i) d->qpos[i] = m.qpos0[i] + rng.Uniform(-kResetNoise, kResetNoise);
-    for (int i = 0; i < kNv; ++i) d->qvel[i] = rng.Uniform(-kResetNoise, kResetNoise);
+    ResetAroundInitialState(m, d, rng, kResetNoise, VelocityNoise::kUniform, kResetNoise);
     mj_forward(&m, d);
     Observe(d, obs);
   }
@@ -87,11 +85,7 @@ std::shared_ptr<const Task> MakeWalker2d(const TaskRequest& request) {
                 .timestep = model->opt.timestep,
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
-                .coverage = {.x = {.label = "torso x (m)", .source = CoverageAxis::Source::kQpos,
-                                    .index = 0, .component = 0, .min = -2, .max = 18},
-                             .y = {.label = "torso height (m)",
-                                    .source = CoverageAxis::Source::kQpos, .index = 1,
-                                    .component = 0, .min = 0, .max = 2}}};
+                .coverage = QposCoverage("torso x (m)", -2, 18, "torso height (m)", 0, 2)};
   return std::make_shared<Walker2d>(std::move(spec), std::move(model), reward);
 }
 
