@@ -5,7 +5,7 @@
 //   for (const auto& id : vecenv::TaskIds()) ...
 //
 // Adding a task: write vecenv/tasks/<name>.cc (a factory `MakeX(const TaskRequest&)`), and add
-// one PBAC_TASK line per id to tasks.inc.
+// one PBAC_TASK line per id to tasks.inc; the every-task tests and benchmarks pick it up.
 #pragma once
 
 #include <memory>
