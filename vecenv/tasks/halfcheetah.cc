@@ -7,6 +7,7 @@
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 #include "vecenv/reward_terms.h"
+#include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
 namespace models {
@@ -22,39 +23,6 @@ constexpr int kNq = 9;
 constexpr int kNv = 9;
 constexpr double kResetPosNoise = 0.1;  // qpos0 + U(±0.1) on all 9
 constexpr double kResetVelNoise = 0.1;  // qvel = 0.1·N(0, 1) on all 9
-
-class HalfCheetah final : public MujocoTask {
- public:
-  HalfCheetah(TaskSpec spec, ModelPtr model, LocomotionReward reward)
-      : MujocoTask(std::move(spec), std::move(model)), reward_(reward) {}
-
-  void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
-    const mjModel& m = model();
-    ResetAroundInitialState(m, d, rng, kResetPosNoise, VelocityNoise::kNormal, kResetVelNoise);
-    mj_forward(&m, d);
-    Observe(d, obs);
-  }
-
-  PreStep BeforeStep(const mjData* d) const noexcept override { return {d->qpos[0]}; }
-
-  StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
-                        float* obs) const noexcept override {
-    Observe(d, obs);
-    // healthy_reward is 0 (no alive bonus), and the episode never terminates (§4.5).
-    const double reward = reward_.Reward(true, pre.x, d->qpos[0], spec().dt(), d->qpos[0],
-                                         d->qvel[0], action, kActDim);
-    return {reward, false, false};
-  }
-
- private:
-  // [qpos[1:9], qvel[0:9]], velocities not clipped
-  static void Observe(const mjData* d, float* obs) {
-    for (int i = 0; i < kNq - 1; ++i) obs[i] = static_cast<float>(d->qpos[i + 1]);
-    for (int i = 0; i < kNv; ++i) obs[kNq - 1 + i] = static_cast<float>(d->qvel[i]);
-  }
-
-  LocomotionReward reward_;
-};
 
 }  // namespace
 
@@ -76,7 +44,13 @@ std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
                 .post_step = PostStep::kNone,
                 .coverage = QposCoverage("torso x (m)", -10, 90, "torso height (m, from its start)",
                                          -1, 1)};
-  return std::make_shared<HalfCheetah>(std::move(spec), std::move(model), reward);
+  // Observation [qpos[1:9], qvel[0:9]], velocities not clipped; healthy_reward is 0 (no alive
+  // bonus), and the episode never terminates (§4.5).
+  return std::make_shared<PlanarLocomotionTask>(
+      std::move(spec), std::move(model), reward,
+      PlanarLocomotion{.reset_pos_noise = kResetPosNoise,
+                       .reset_vel_kind = VelocityNoise::kNormal,
+                       .reset_vel_noise = kResetVelNoise});
 }
 
 }  // namespace pbac::vecenv

@@ -1,12 +1,12 @@
 // Hopper-v5 (Gymnasium) and the paper's sparse / very-sparse variants.
 // ../shared/spec/environments.md §1.1, §2, §7. Registry ids: hopper, hopper-sparse,
 // hopper-verysparse.
-#include <algorithm>
 #include <cmath>
 
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 #include "vecenv/reward_terms.h"
+#include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
 namespace models {
@@ -24,50 +24,16 @@ constexpr double kHealthyStateBound = 100;  // |qpos[2:], qvel| < 100 (strict)
 constexpr double kHealthyMinZ = 0.7;        // z > 0.7 (strict)
 constexpr double kHealthyAngle = 0.2;       // |angle| < 0.2 (strict)
 
-class Hopper final : public MujocoTask {
- public:
-  Hopper(TaskSpec spec, ModelPtr model, LocomotionReward reward)
-      : MujocoTask(std::move(spec), std::move(model)), reward_(reward) {}
-
-  void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
-    const mjModel& m = model();
-    ResetAroundInitialState(m, d, rng, kResetNoise, VelocityNoise::kUniform, kResetNoise);
-    mj_forward(&m, d);
-    Observe(d, obs);
+// |qpos[2:], qvel| < 100, z > 0.7 and |angle| < 0.2, all strict (NaN fails them).
+bool IsHealthy(const mjData* d) {
+  for (int i = 2; i < 6; ++i) {
+    if (!(std::abs(d->qpos[i]) < kHealthyStateBound)) return false;
   }
-
-  PreStep BeforeStep(const mjData* d) const noexcept override { return {d->qpos[0]}; }
-
-  StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
-                        float* obs) const noexcept override {
-    Observe(d, obs);
-    const bool healthy = IsHealthy(d);
-    const double reward = reward_.Reward(healthy, pre.x, d->qpos[0], spec().dt(), d->qpos[0],
-                                         d->qvel[0], action, kActDim);
-    return {reward, !healthy, false};
+  for (int i = 0; i < 6; ++i) {
+    if (!(std::abs(d->qvel[i]) < kHealthyStateBound)) return false;
   }
-
- private:
-  // [qpos[1:6], clip(qvel[0:6], ±10)]
-  static void Observe(const mjData* d, float* obs) {
-    for (int i = 0; i < 5; ++i) obs[i] = static_cast<float>(d->qpos[i + 1]);
-    for (int i = 0; i < 6; ++i) {
-      obs[5 + i] = static_cast<float>(std::clamp(d->qvel[i], -kVelocityClip, kVelocityClip));
-    }
-  }
-
-  static bool IsHealthy(const mjData* d) {
-    for (int i = 2; i < 6; ++i) {
-      if (!(std::abs(d->qpos[i]) < kHealthyStateBound)) return false;
-    }
-    for (int i = 0; i < 6; ++i) {
-      if (!(std::abs(d->qvel[i]) < kHealthyStateBound)) return false;
-    }
-    return d->qpos[1] > kHealthyMinZ && std::abs(d->qpos[2]) < kHealthyAngle;
-  }
-
-  LocomotionReward reward_;
-};
+  return d->qpos[1] > kHealthyMinZ && std::abs(d->qpos[2]) < kHealthyAngle;
+}
 
 }  // namespace
 
@@ -87,7 +53,14 @@ std::shared_ptr<const Task> MakeHopper(const TaskRequest& request) {
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
                 .coverage = QposCoverage("torso x (m)", -2, 18, "torso height (m)", 0, 2)};
-  return std::make_shared<Hopper>(std::move(spec), std::move(model), reward);
+  // Observation [qpos[1:6], clip(qvel[0:6], ±10)].
+  return std::make_shared<PlanarLocomotionTask>(
+      std::move(spec), std::move(model), reward,
+      PlanarLocomotion{.reset_pos_noise = kResetNoise,
+                       .reset_vel_kind = VelocityNoise::kUniform,
+                       .reset_vel_noise = kResetNoise,
+                       .velocity_clip = kVelocityClip,
+                       .healthy = IsHealthy});
 }
 
 }  // namespace pbac::vecenv

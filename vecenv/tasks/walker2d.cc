@@ -1,12 +1,12 @@
 // Walker2d-v5 (Gymnasium) and the paper's sparse variant.
 // ../shared/spec/environments.md §1.1, §3, §7. Registry ids: walker2d, walker2d-sparse (the paper
 // gives no delay for Walker2d, so there is no very-sparse id; TaskOptions.delay still sets one).
-#include <algorithm>
 #include <cmath>
 
 #include "vecenv/mujoco_task.h"
 #include "vecenv/registry.h"
 #include "vecenv/reward_terms.h"
+#include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
 namespace models {
@@ -26,47 +26,11 @@ constexpr double kHealthyMinZ = 0.8;    // z ∈ (0.8, 2.0) (strict)
 constexpr double kHealthyMaxZ = 2.0;
 constexpr double kHealthyAngle = 1.0;   // angle ∈ (−1, 1) (strict)
 
-class Walker2d final : public MujocoTask {
- public:
-  Walker2d(TaskSpec spec, ModelPtr model, LocomotionReward reward)
-      : MujocoTask(std::move(spec), std::move(model)), reward_(reward) {}
-
-  void Reset(mjData* d, core::RngStream& rng, float* obs) const noexcept override {
-    const mjModel& m = model();
-    ResetAroundInitialState(m, d, rng, kResetNoise, VelocityNoise::kUniform, kResetNoise);
-    mj_forward(&m, d);
-    Observe(d, obs);
-  }
-
-  PreStep BeforeStep(const mjData* d) const noexcept override { return {d->qpos[0]}; }
-
-  StepOutcome AfterStep(const mjData* d, const PreStep& pre, const float* action,
-                        float* obs) const noexcept override {
-    Observe(d, obs);
-    const bool healthy = IsHealthy(d);
-    const double reward = reward_.Reward(healthy, pre.x, d->qpos[0], spec().dt(), d->qpos[0],
-                                         d->qvel[0], action, kActDim);
-    return {reward, !healthy, false};
-  }
-
- private:
-  // [qpos[1:9], clip(qvel[0:9], ±10)]
-  static void Observe(const mjData* d, float* obs) {
-    for (int i = 0; i < kNq - 1; ++i) obs[i] = static_cast<float>(d->qpos[i + 1]);
-    for (int i = 0; i < kNv; ++i) {
-      obs[kNq - 1 + i] =
-          static_cast<float>(std::clamp(d->qvel[i], -kVelocityClip, kVelocityClip));
-    }
-  }
-
-  // No state-range or finiteness test in v5 (§3.5); NaN fails the comparisons, so it is unhealthy.
-  static bool IsHealthy(const mjData* d) {
-    const double z = d->qpos[1], angle = d->qpos[2];
-    return z > kHealthyMinZ && z < kHealthyMaxZ && angle > -kHealthyAngle && angle < kHealthyAngle;
-  }
-
-  LocomotionReward reward_;
-};
+// No state-range or finiteness test in v5 (§3.5); NaN fails the comparisons, so it is unhealthy.
+bool IsHealthy(const mjData* d) {
+  const double z = d->qpos[1], angle = d->qpos[2];
+  return z > kHealthyMinZ && z < kHealthyMaxZ && angle > -kHealthyAngle && angle < kHealthyAngle;
+}
 
 }  // namespace
 
@@ -86,7 +50,14 @@ std::shared_ptr<const Task> MakeWalker2d(const TaskRequest& request) {
                 .max_episode_steps = 1000,
                 .post_step = PostStep::kNone,
                 .coverage = QposCoverage("torso x (m)", -2, 18, "torso height (m)", 0, 2)};
-  return std::make_shared<Walker2d>(std::move(spec), std::move(model), reward);
+  // Observation [qpos[1:9], clip(qvel[0:9], ±10)].
+  return std::make_shared<PlanarLocomotionTask>(
+      std::move(spec), std::move(model), reward,
+      PlanarLocomotion{.reset_pos_noise = kResetNoise,
+                       .reset_vel_kind = VelocityNoise::kUniform,
+                       .reset_vel_noise = kResetNoise,
+                       .velocity_clip = kVelocityClip,
+                       .healthy = IsHealthy});
 }
 
 }  // namespace pbac::vecenv
