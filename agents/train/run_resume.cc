@@ -104,16 +104,38 @@ nlohmann::json WithoutResumableKeys(const nlohmann::json& config) {
   return out;
 }
 
-nlohmann::json ReadRunConfig(const fs::path& dir) {
+namespace {
+
+// dir/config.json, checked to hold a "config" object.
+nlohmann::json ReadRunConfigFile(const fs::path& dir) {
   const fs::path path = dir / "config.json";
   std::ifstream in(path);
   if (!in) core::Fail(core::ErrorKind::kInputData, "{} is not a run folder: no config.json", dir.string());
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
   if (!j.is_object() || !j.contains("config") || !j["config"].is_object()) {
     core::Fail(core::ErrorKind::kInputData, "{} is not a pbac run config (no \"config\" object)",
                path.string());
   }
-  return j["config"];
+  return j;
+}
+
+}  // namespace
+
+nlohmann::json ReadRunConfig(const fs::path& dir) { return ReadRunConfigFile(dir)["config"]; }
+
+std::string BuildName(const nlohmann::json& provenance) {
+  if (!provenance.is_object() || !provenance.contains("git")) return "an unrecorded build";
+  const nlohmann::json& git = provenance["git"];
+  if (!git.is_object() || !git.contains("commit") || !git["commit"].is_string()) {
+    return "an unrecorded build";
+  }
+  const bool dirty = git.contains("dirty") && git["dirty"].is_boolean() && git["dirty"].get<bool>();
+  return git["commit"].get<std::string>() + (dirty ? " (dirty)" : "");
+}
+
+std::string RunBuildName(const fs::path& dir) {
+  const nlohmann::json j = ReadRunConfigFile(dir);
+  return BuildName(j.contains("provenance") ? j["provenance"] : nlohmann::json());
 }
 
 namespace {

@@ -34,6 +34,13 @@ nlohmann::json WithoutResumableKeys(const nlohmann::json& config);
 // is missing or not such a file.
 nlohmann::json ReadRunConfig(const std::filesystem::path& dir);
 
+// The pbac build a provenance object names (train::Provenance: its git commit, with " (dirty)"
+// for a modified tree), or "an unrecorded build".
+std::string BuildName(const nlohmann::json& provenance);
+// BuildName of the provenance in dir/config.json: the build that last wrote the run (a resume
+// rewrites it). Read like ReadRunConfig.
+std::string RunBuildName(const std::filesystem::path& dir);
+
 // The newest unfinished run folder under `seed_dir` (the folder of one env/algo/seed): same
 // config (ConfigDifferences empty), at least one checkpoint file in checkpoints/, and no
 // summary.json (a finished run; continue one with --resume PATH). Unreadable or foreign folders

@@ -277,6 +277,16 @@ int RunTrainCommand(const std::vector<std::string>& args) {
                    "uninterrupted one\n",
                    mujoco.c_str(), std::string(vecenv::MujocoVersionString()).c_str(), approximate);
     }
+    // Before the resume rewrites config.json with this build's provenance.
+    const std::string run_build = train::RunBuildName(*resume_dir);
+    const std::string this_build = train::BuildName(provenance);
+    if (run_build != this_build) {
+      std::fprintf(stderr,
+                   "pbac train: warning: the run was last written by pbac %s, this is pbac %s: "
+                   "where the two compute differently, the resumed run is no longer bit-identical "
+                   "to an uninterrupted one\n",
+                   run_build.c_str(), this_build.c_str());
+    }
     writer.emplace(train::RunWriter::Resume(*resume_dir, std::move(*resume_lock), info,
                                             run.log_every_updates,
                                             core::ReadValue<train::RunWriter::State>(reader, "run.writer")));

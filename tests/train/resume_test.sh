@@ -196,6 +196,25 @@ if grep -q -w avx2 /proc/cpuinfo; then
   [ -f "$(run_dir "$root")/$final" ] || fail "the resumed run under another ISA did not finish"
 fi
 
+# A run last written by another pbac build (its config.json names another commit) resumes and
+# finishes, with one warning naming both builds.
+root="$tmp/other_build"
+"$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
+pid=$!; sleep 0.5; kill -TERM "$pid"; wait "$pid"
+python3 - "$(run_dir "$root")/config.json" <<'PY'
+import json, sys
+path = sys.argv[1]
+j = json.load(open(path))
+j["provenance"]["git"] = {"commit": "0123456789abcdef", "dirty": False}
+json.dump(j, open(path, "w"), indent=2)
+PY
+"$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/build.log" 2>&1 \
+  || fail "resume of a run written by another build: $(tail -1 "$tmp/build.log")"
+[ "$(grep -c "warning: the run was last written by pbac 0123456789abcdef, this is pbac " "$tmp/build.log")" -eq 1 ] \
+  || fail "no single warning about the other build: $(cat "$tmp/build.log")"
+grep -q "warning: the run was last written" "$tmp/k6.log" && fail "a resume by the same build warned about the build"
+same_as_reference "$root" "resume of a run written by another build"
+
 # L1: a diverging run (absurd learning rate) stops with exit 5 at its first update, naming the
 # gradient step; the checkpoints taken before stay valid.
 root="$tmp/diverge"
