@@ -258,6 +258,7 @@ TEST_P(EveryTask, PhysicsFaultEndsOnlyThatEnvsEpisode) {
     faulty.Step(pool, {actions.data(), kEnvs, act_dim}, faulty_buf.view());
   };
   for (int t = 0; t < 5; ++t) step_both();
+  ASSERT_EQ(clean_buf.obs, faulty_buf.obs);
   const std::vector<float> obs_before = faulty_buf.obs;
   DataOf(faulty.env(kFaulty))->qvel[0] = std::numeric_limits<double>::quiet_NaN();
   step_both();
@@ -276,6 +277,12 @@ TEST_P(EveryTask, PhysicsFaultEndsOnlyThatEnvsEpisode) {
                            &obs_before[size_t(kFaulty) * obs_dim], sizeof(float) * obs_dim));
   for (float x : faulty_buf.obs) EXPECT_TRUE(std::isfinite(x));
   EXPECT_EQ(faulty.episode_step(kFaulty), 0);
+  // Its physics restarted from the reset state: at a fresh reset's time (0 for Gymnasium's).
+  auto fresh = task->MakeInstance();
+  core::RngStream fresh_rng(1, core::StreamPurpose::kTest, 0);
+  std::vector<float> fresh_obs(obs_dim);
+  fresh->Reset(fresh_rng, fresh_obs.data());
+  EXPECT_EQ(DataOf(faulty.env(kFaulty))->time, DataOf(*fresh)->time);
   EXPECT_EQ(faulty.counters(kFaulty).physics_resets, 1);
   EXPECT_EQ(faulty.TotalCounters().physics_resets, 1);
   step_both();
@@ -651,39 +658,37 @@ TEST_P(EveryTask, BuildsWithConsistentSpec) {
 // without it; only tasks with has_success (the Meta-World ones) write anything but 0, and those
 // report success exactly where the reward is success - 1 = 0.
 TEST_P(EveryTask, SuccessBufferIsOptionalAndOnlyTasksWithASuccessNotionSetIt) {
-  {
-    const std::string& id = GetParam();
-    auto task = MakeTask(id);
-    EXPECT_EQ(task->spec().has_success, id.starts_with("metaworld-"));
-    constexpr int kEnvs = 3, kSteps = 40;
-    core::ThreadPool pool(2);
-    VecEnv with(task, {.num_envs = kEnvs, .seed = 4}), without(task, {.num_envs = kEnvs, .seed = 4});
-    StepBuffers with_buf(with), without_buf(without);
-    with.Reset(pool, with_buf.obs_view());
-    without.Reset(pool, without_buf.obs_view());
-    std::vector<float> actions(static_cast<size_t>(kEnvs) * task->spec().act_dim);
-    core::RngStream action_rng(4, core::StreamPurpose::kTest, 7);
-    Trace a, b;
-    std::vector<uint8_t> success(kEnvs, 7);
-    for (int t = 0; t < kSteps; ++t) {
-      FillActions(action_rng, actions);
-      StepOutput out = with_buf.view();
-      out.success = success.data();
-      with.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, out);
-      without.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, without_buf.view());
-      Append(a, with_buf);
-      Append(b, without_buf);
-      for (int i = 0; i < kEnvs; ++i) {
-        ASSERT_LE(success[i], 1) << t << " " << i;  // written every step
-        if (task->spec().has_success) {
-          EXPECT_EQ(success[i] == 1, with_buf.reward[i] == 0.0f) << t << " " << i;
-        } else {
-          EXPECT_EQ(success[i], 0) << t << " " << i;
-        }
+  const std::string& id = GetParam();
+  auto task = MakeTask(id);
+  EXPECT_EQ(task->spec().has_success, id.starts_with("metaworld-"));
+  constexpr int kEnvs = 3, kSteps = 40;
+  core::ThreadPool pool(2);
+  VecEnv with(task, {.num_envs = kEnvs, .seed = 4}), without(task, {.num_envs = kEnvs, .seed = 4});
+  StepBuffers with_buf(with), without_buf(without);
+  with.Reset(pool, with_buf.obs_view());
+  without.Reset(pool, without_buf.obs_view());
+  std::vector<float> actions(static_cast<size_t>(kEnvs) * task->spec().act_dim);
+  core::RngStream action_rng(4, core::StreamPurpose::kTest, 7);
+  Trace a, b;
+  std::vector<uint8_t> success(kEnvs, 7);
+  for (int t = 0; t < kSteps; ++t) {
+    FillActions(action_rng, actions);
+    StepOutput out = with_buf.view();
+    out.success = success.data();
+    with.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, out);
+    without.Step(pool, {actions.data(), kEnvs, task->spec().act_dim}, without_buf.view());
+    Append(a, with_buf);
+    Append(b, without_buf);
+    for (int i = 0; i < kEnvs; ++i) {
+      ASSERT_LE(success[i], 1) << t << " " << i;  // written every step
+      if (task->spec().has_success) {
+        EXPECT_EQ(success[i] == 1, with_buf.reward[i] == 0.0f) << t << " " << i;
+      } else {
+        EXPECT_EQ(success[i], 0) << t << " " << i;
       }
     }
-    EXPECT_TRUE(BytesEqual(a, b));
   }
+  EXPECT_TRUE(BytesEqual(a, b));
 }
 
 TEST(Registry, UnknownIdNamesTheClosestAndTheKnownOnes) {
