@@ -9,6 +9,8 @@ packages=(
   libmujoco-dev libqhull-dev      # physics; MuJoCo's CMake config needs qhull's headers
   libtbb-dev
   libdnnl-dev                  # oneDNN: the kernels' GEMM, JIT-compiled for the CPU's ISA
+  ocl-icd-opencl-dev           # Debian's dnnl-config.cmake finds OpenCL (its GPU runtime); only
+                               # recommended by libdnnl-dev, which --no-install-recommends skips
   libbenchmark-dev libgtest-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libspdlog-dev libfmt-dev
