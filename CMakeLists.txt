@@ -73,10 +73,12 @@ endif()
 add_subdirectory(core)
 add_subdirectory(kernels)
 add_subdirectory(vecenv)
+add_subdirectory(provenance)  # what produced a result (run folders, benchmarks)
 add_subdirectory(plot)    # PNG figures (matplotlib)
 add_subdirectory(render)  # headless MuJoCo rendering and video files (pbac render)
 add_subdirectory(agents)
-add_subdirectory(run)    # sweeps (pbac sweep)
+add_subdirectory(modelio)  # safetensors export / import of an agent
+add_subdirectory(run)    # one run around its loop (pbac train), sweeps (pbac sweep)
 add_subdirectory(report) # pbac report: statistics, tables, figures
 add_subdirectory(bench)  # pbac_bench_lib (for pbac-bench) always; the micro-benchmarks if PBAC_BUILD_BENCH
 add_subdirectory(apps)

@@ -57,7 +57,7 @@ struct Metric {
   double value;
 };
 
-// The parameters an export (safetensors, agents/train/safetensors.h) holds, as views into the
+// The parameters an export (safetensors, modelio/agent_export.h) holds, as views into the
 // agent: networks tensor by tensor in PyTorch's nn.Linear layout, plain arrays (log α), and the
 // metadata that must match on import (dims, topology, switches that change the parameters'
 // meaning) or that only informs (the evaluation action).

@@ -1,7 +1,8 @@
 # pbac_bench_lib: the measurements behind pbac-bench (apps/pbac-bench), shared with the
 # google-benchmark micro-benchmarks (`make bench`): the raw physics loop, the GEMM-only floor of
-# an update, warm-up / repetitions / median-min-max, and the env, update and train measurements.
-add_library(pbac_bench_lib STATIC bench_agent.cc measure.cc measure_env.cc measure_update.cc measure_train.cc
+# an update, warm-up / repetitions / median-min-max, and the env and update measurements (the
+# training one, which needs the trainer, is pbac-bench's own: apps/pbac-bench/measure_train.h).
+add_library(pbac_bench_lib STATIC bench_agent.cc measure.cc measure_env.cc measure_update.cc
             raw_physics.cc update_floor.cc gemm_floor.cc fma_peak.cc thread_model.cc)
 # The FMA loops of each ISA, in translation units of their own.
 if(PBAC_ENABLE_AVX2)
@@ -13,7 +14,7 @@ if(PBAC_ENABLE_AVX512)
   pbac_avx512_sources(fma_peak_avx512.cc)
 endif()
 add_library(pbac::bench ALIAS pbac_bench_lib)
-target_link_libraries(pbac_bench_lib PUBLIC pbac::train pbac::vecenv pbac::agents pbac::kernels
+target_link_libraries(pbac_bench_lib PUBLIC pbac::provenance pbac::vecenv pbac::agents pbac::kernels
                       pbac::core nlohmann_json::nlohmann_json)
 pbac_set_warnings(pbac_bench_lib)
 

@@ -4,7 +4,7 @@
 #include <optional>
 #include <vector>
 
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 #include "bench/raw_physics.h"
 #include "bench/side_by_side.h"
 #include "core/config.h"
@@ -93,7 +93,7 @@ nlohmann::json MeasureEnv(const EnvRequest& r, const MeasureOptions& options) {
   }
   point["physics_resets"] = envs.TotalCounters().physics_resets;
   point["phases"] = phases;
-  point["machine"] = train::Provenance(r.threads);
+  point["machine"] = provenance::Collect(r.threads);
   return point;
 }
 

@@ -6,7 +6,7 @@
 
 #include "agents/registry.h"
 #include "agents/replay_buffer.h"
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 #include "agents/update_phases.h"
 #include "bench/bench_agent.h"
 #include "bench/fma_peak.h"
@@ -135,7 +135,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
                            {"floor_share_of_peak", ShareOfPeak(Summarize(floor_gflops), peaks)},
                            {"phases", phase_json},
                            {"floor_phases", floor_json},
-                           {"machine", train::Provenance(r.threads)}};
+                           {"machine", provenance::Collect(r.threads)}};
   if (!r.model_threads.empty()) {
     result["thread_model"] = ModelUpdateThreads(r, *agent.config, obs_dim, act_dim, options);
   }

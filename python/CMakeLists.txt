@@ -3,7 +3,7 @@
 #   PYTHONPATH=build/python /usr/bin/python3 -c "import pbac; print(pbac.envs())"
 # `pip install --no-build-isolation .` builds the same through pyproject.toml and setup.py.
 pybind11_add_module(_pbac MODULE module.cc policy.cc)
-target_link_libraries(_pbac PRIVATE pbac::train pbac::vecenv pbac::core)
+target_link_libraries(_pbac PRIVATE pbac::run pbac::vecenv pbac::core)
 pbac_set_warnings(_pbac)
 set(PBAC_PYTHON_DIR ${CMAKE_BINARY_DIR}/python/pbac)
 set_target_properties(_pbac PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PBAC_PYTHON_DIR})

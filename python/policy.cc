@@ -1,5 +1,5 @@
 // pbac._pbac.Policy: the evaluation actions of a trained run, through the same C++ agent and
-// calls as `pbac eval` (train::LoadTrainedRun, train::EvalActions), with the GIL released.
+// calls as `pbac eval` (run::LoadTrainedRun, run::EvalActions), with the GIL released.
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
@@ -8,8 +8,8 @@
 #include <optional>
 #include <string>
 
-#include "agents/train/model_file_record.h"
-#include "agents/train/trained_run.h"
+#include "run/model_file_record.h"
+#include "run/trained_run.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "python/bindings.h"
@@ -33,12 +33,12 @@ class PyPolicy {
       if (run_dir.filename() == "checkpoints") run_dir = run_dir.parent_path();
       if (file.filename() != "final_model.safetensors") chosen = file;
     }
-    run_ = train::LoadRunConfig(run_dir);
-    train::RequireUnchangedModelFile(run_dir, "pbac.load_policy", allow_changed_model);
+    run_ = run::LoadRunConfig(run_dir);
+    run::RequireUnchangedModelFile(run_dir, "pbac.load_policy", allow_changed_model);
     core::ThreadPool::RequireValidThreadCount("threads", threads);
-    source_ = train::ChooseModel(run_dir, chosen.string());
+    source_ = run::ChooseModel(run_dir, chosen.string());
     pool_ = std::make_unique<core::ThreadPool>(threads);
-    trainer_ = train::LoadTrainedRun(run_dir, run_, source_);
+    trainer_ = run::LoadTrainedRun(run_dir, run_, source_);
     const agents::ExportLayout layout = trainer_->agent().Export();
     obs_dim_ = layout.obs_dim;
     act_dim_ = layout.act_dim;
@@ -58,7 +58,7 @@ class PyPolicy {
                                       : std::vector<py::ssize_t>{rows, act_dim_});
     {
       py::gil_scoped_release release;
-      train::EvalActions(trainer_->agent(), *pool_, {obs.data(), rows, obs_dim_},
+      run::EvalActions(trainer_->agent(), *pool_, {obs.data(), rows, obs_dim_},
                          run_.trainer.eval_episodes, {actions.mutable_data(), rows, act_dim_});
     }
     return actions;
@@ -66,12 +66,12 @@ class PyPolicy {
 
   int obs_dim() const { return obs_dim_; }
   int act_dim() const { return act_dim_; }
-  const train::RunConfig& run() const { return run_; }
-  const train::ModelSource& source() const { return source_; }
+  const run::RunConfig& run() const { return run_; }
+  const run::ModelSource& source() const { return source_; }
 
  private:
-  train::RunConfig run_;
-  train::ModelSource source_;
+  run::RunConfig run_;
+  run::ModelSource source_;
   std::unique_ptr<core::ThreadPool> pool_;
   std::unique_ptr<train::Trainer> trainer_;
   int obs_dim_ = 0, act_dim_ = 0;

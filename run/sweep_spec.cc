@@ -7,7 +7,7 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
-#include "agents/train/run_config.h"
+#include "run/run_config.h"
 #include "core/error.h"
 #include "core/paths.h"
 #include "core/settings.h"
@@ -366,9 +366,9 @@ std::vector<SweepRun> ExpandSweep(const SweepSpec& spec, int threads_per_run) {
             for (const std::string& part : id_parts) crossed_part += part + "/";
             r.id = fmt::format("{}/{}/{}seed_{:03d}", env, algo, crossed_part, seed);
             try {
-              train::RunConfig config;
+              run::RunConfig config;
               core::Settings settings;
-              train::LoadRunSettings(settings, config, "", r.flags);
+              run::LoadRunSettings(settings, config, "", r.flags);
               config.Validate();
               core::RequireOutputFolder("logging.result_path", config.result_path);
               r.config = settings.ToJson();

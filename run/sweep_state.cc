@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "agents/train/run_resume.h"
+#include "run/run_resume.h"
 #include "core/checkpoint_file.h"
 #include "core/checkpoint_store.h"
 #include "core/dir_lock.h"
@@ -37,7 +37,7 @@ std::optional<Summary> ReadSummary(const fs::path& dir) {
   if (!j.is_object() || !j.contains("env_steps") || !j["env_steps"].is_number_integer()) {
     return std::nullopt;
   }
-  return Summary{j["env_steps"].get<int64_t>(), train::SummarySaysSolved(j)};
+  return Summary{j["env_steps"].get<int64_t>(), run::SummarySaysSolved(j)};
 }
 
 const std::map<std::string, RunState>& StatesByName() {
@@ -106,7 +106,7 @@ RunStatus FindRunOnDisk(const SweepRun& run) {
   std::optional<RunStatus> done, resumable;
   for (const fs::path& dir : dirs) {
     try {
-      if (!train::ConfigDifferences(train::ReadRunConfig(dir), run.config).empty()) continue;
+      if (!run::ConfigDifferences(run::ReadRunConfig(dir), run.config).empty()) continue;
     } catch (const core::Error&) {
       continue;  // not a run folder, or not one of ours
     }
@@ -234,7 +234,7 @@ void RequireSameOrLargerGrid(const Manifest& previous, const std::vector<SweepRu
                  "{} holds another sweep: its run {} is not in this grid; give this sweep "
                  "another --out, or a grid that contains the old one", sweep_dir.string(), old.id);
     }
-    const std::vector<std::string> diff = train::ConfigDifferences(old.config, it->second->config);
+    const std::vector<std::string> diff = run::ConfigDifferences(old.config, it->second->config);
     if (!diff.empty()) {
       core::Fail(core::ErrorKind::kUsage,
                  "{} holds another sweep: run {} had another configuration ({}); give this sweep "

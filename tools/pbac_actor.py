@@ -19,14 +19,14 @@ lists action_scale, e.g. 2 for pendulum).
 
 Reading (numpy and the standard library only): the safetensors layout (8-byte little-endian
 header length N, N bytes of JSON header, the raw little-endian data) is parsed and checked here,
-like pbac's reader (agents/train/safetensors_file.h): the structure, then the CRC-32 of the header
+like pbac's reader (modelio/safetensors_file.h): the structure, then the CRC-32 of the header
 ("pbac_header_crc32", computed over the header text with its own 8 hex digits as "00000000") and
 of every tensor's bytes ("pbac_crc32.<name>"). Any mismatch is refused naming the header or the
 tensor; a file without any checksum is read with a warning on stderr. The metadata format_version
 must be "pbac-safetensors-1"; the actor's topology comes from actor_num_layers, actor_hidden_dim,
 actor_activation and actor_layer_norm, and every actor tensor's shape is checked against it.
 
-The actor (agents/train/safetensors.h): each network is Linear(in -> W), then num_layers - 1 times
+The actor (modelio/agent_export.h): each network is Linear(in -> W), then num_layers - 1 times
 [LayerNorm(W, eps 1e-5, no affine parameters, biased variance)] -> act -> Linear, with act ReLU
 or CReLU(x) = [relu(x), relu(-x)] (the next layer then has 2W inputs). The last layer holds H
 heads: soft heads 2A units each (unit h*2A + j: mu_hj for j < A, log sigma_h(j-A) after; the

@@ -487,4 +487,31 @@ int Trainer::LoadState(const core::CheckpointReader& r) {
   return approximate;
 }
 
+void MultiSink::OnEpisode(const EpisodeRecord& e) {
+  for (TrainSink* s : sinks_) s->OnEpisode(e);
+}
+void MultiSink::OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) {
+  for (TrainSink* s : sinks_) s->OnUpdate(step, update, m);
+}
+void MultiSink::OnEvalStart(int64_t step) {
+  for (TrainSink* s : sinks_) s->OnEvalStart(step);
+}
+EvalObserver MultiSink::ObserveEval(int64_t step) {
+  std::vector<EvalObserver> observers;
+  for (TrainSink* s : sinks_) {
+    if (EvalObserver o = s->ObserveEval(step)) observers.push_back(std::move(o));
+  }
+  if (observers.empty()) return {};
+  return [observers = std::move(observers)](const vecenv::VecEnv& envs, const EvalRecord& so_far,
+                                            std::span<const uint8_t> done) {
+    for (const EvalObserver& o : observers) o(envs, so_far, done);
+  };
+}
+void MultiSink::OnEval(const EvalRecord& e) {
+  for (TrainSink* s : sinks_) s->OnEval(e);
+}
+void MultiSink::OnDiagnostics(const DiagnosticsRecord& d) {
+  for (TrainSink* s : sinks_) s->OnDiagnostics(d);
+}
+
 }  // namespace pbac::train

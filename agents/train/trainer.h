@@ -215,4 +215,19 @@ class Trainer {
   std::unique_ptr<State> state_;
 };
 
+// Fans one stream of events out to several sinks, in order.
+class MultiSink : public TrainSink {
+ public:
+  void Add(TrainSink* sink) { sinks_.push_back(sink); }
+  void OnEpisode(const EpisodeRecord& e) override;
+  void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) override;
+  void OnEvalStart(int64_t step) override;
+  EvalObserver ObserveEval(int64_t step) override;  // every sink's, in order
+  void OnEval(const EvalRecord& e) override;
+  void OnDiagnostics(const DiagnosticsRecord& d) override;
+
+ private:
+  std::vector<TrainSink*> sinks_;
+};
+
 }  // namespace pbac::train

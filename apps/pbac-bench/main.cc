@@ -20,13 +20,13 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 #include "agents/registry.h"
 #include "apps/pbac-bench/report.h"
 #include "apps/pbac-bench/suggest.h"
 #include "bench/measure.h"
 #include "bench/measure_env.h"
-#include "bench/measure_train.h"
+#include "apps/pbac-bench/measure_train.h"
 #include "bench/measure_update.h"
 #include "core/config.h"
 #include "core/error.h"

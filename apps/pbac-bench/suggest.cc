@@ -11,7 +11,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 #include "apps/pbac-bench/report.h"
 #include "bench/measure_env.h"
 #include "bench/measure_update.h"
@@ -128,7 +128,7 @@ int RunSuggest(const SuggestArgs& a) {
       "--env.num_envs {} --system.threads {}",
       a.env, a.steps, best->num_critics, a.batch_size, a.width, a.width, best->updates_per_step,
       best->num_envs, best->threads);
-  const json machine = train::Provenance(best->threads);
+  const json machine = provenance::Collect(best->threads);
   if (a.json) {
     std::cout << json{{"bench", "suggest"},
                       {"env", a.env},

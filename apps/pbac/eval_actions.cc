@@ -13,7 +13,7 @@
 
 #include <fmt/format.h>
 
-#include "agents/train/trained_run.h"
+#include "run/trained_run.h"
 #include "core/error.h"
 
 namespace pbac::app {
@@ -138,7 +138,7 @@ void WriteEvalActions(agents::Agent& agent, core::ThreadPool& pool, const Observ
              "batch {}, obs_dim {} for an agent of {}, act_dim {}", max_batch, obs.obs_dim,
              layout.obs_dim, act_dim);
   std::vector<float> actions(static_cast<size_t>(obs.rows) * act_dim);
-  train::EvalActions(agent, pool, {obs.values.data(), obs.rows, obs.obs_dim}, max_batch,
+  run::EvalActions(agent, pool, {obs.values.data(), obs.rows, obs.obs_dim}, max_batch,
                      {actions.data(), obs.rows, act_dim});
   std::string text;
   for (int64_t r = 0; r < obs.rows; ++r) {

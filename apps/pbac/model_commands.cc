@@ -6,11 +6,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "agents/train/model_file_record.h"
-#include "agents/train/run_config.h"
-#include "agents/train/safetensors.h"
+#include "run/model_file_record.h"
+#include "run/run_config.h"
+#include "modelio/agent_export.h"
 #include "agents/train/statistics.h"
-#include "agents/train/trained_run.h"
+#include "run/trained_run.h"
 #include "agents/train/trainer.h"
 #include "apps/pbac/eval_actions.h"
 #include "core/config.h"
@@ -23,7 +23,7 @@ namespace pbac::app {
 
 namespace fs = std::filesystem;
 
-void SayWhich(const char* command, const train::ModelSource& source) {
+void SayWhich(const char* command, const run::ModelSource& source) {
   for (const std::string& why : source.skipped) {
     std::fprintf(stderr, "pbac: skipping a damaged checkpoint: %s\n", why.c_str());
   }
@@ -32,8 +32,8 @@ void SayWhich(const char* command, const train::ModelSource& source) {
 }
 
 int RunEvalCommand(const EvalArgs& args) {
-  train::RunConfig run = train::LoadRunConfig(args.model.run_dir);
-  train::RequireUnchangedModelFile(args.model.run_dir, "pbac eval", args.model.allow_changed_model);
+  run::RunConfig run = run::LoadRunConfig(args.model.run_dir);
+  run::RequireUnchangedModelFile(args.model.run_dir, "pbac eval", args.model.allow_changed_model);
   if (args.episodes) {  // the same range and message as training.eval_episodes
     core::RequireConfig(*args.episodes >= 1 && *args.episodes <= 1000, "--episodes", *args.episodes,
                         "an integer in [1, 1000]");
@@ -53,9 +53,9 @@ int RunEvalCommand(const EvalArgs& args) {
     const int obs_dim = vecenv::MakeTask(run.env_name, run.task_options)->spec().obs_dim;
     observations = ReadObservationsCsv(*args.observations, obs_dim);
   }
-  const train::ModelSource source = train::ChooseModel(args.model.run_dir, args.model.checkpoint);
+  const run::ModelSource source = run::ChooseModel(args.model.run_dir, args.model.checkpoint);
   core::ThreadPool pool(run.threads);
-  auto trainer = train::LoadTrainedRun(args.model.run_dir, run, source);
+  auto trainer = run::LoadTrainedRun(args.model.run_dir, run, source);
   SayWhich("eval", source);
   if (observations) {
     return PrintEvalActions(trainer->agent(), pool, *observations, run.trainer.eval_episodes);
@@ -76,13 +76,13 @@ int RunEvalCommand(const EvalArgs& args) {
 
 int RunExportCommand(const ModelArgs& args, const std::string& out_path) {
   if (!out_path.empty()) core::RequireOutputFile("--out", out_path);
-  train::RunConfig run = train::LoadRunConfig(args.run_dir);
-  train::RequireUnchangedModelFile(args.run_dir, "pbac export", args.allow_changed_model);
-  const train::ModelSource source = train::ChooseModel(args.run_dir, args.checkpoint);
-  auto trainer = train::LoadTrainedRun(args.run_dir, run, source);
+  run::RunConfig run = run::LoadRunConfig(args.run_dir);
+  run::RequireUnchangedModelFile(args.run_dir, "pbac export", args.allow_changed_model);
+  const run::ModelSource source = run::ChooseModel(args.run_dir, args.checkpoint);
+  auto trainer = run::LoadTrainedRun(args.run_dir, run, source);
   SayWhich("export", source);
   const fs::path out = out_path.empty() ? fs::path(args.run_dir) / "model.safetensors" : fs::path(out_path);
-  train::ExportAgent(trainer->agent(), out, {{"env", run.env_name}, {"algo", run.model_name}});
+  modelio::ExportAgent(trainer->agent(), out, {{"env", run.env_name}, {"algo", run.model_name}});
   std::printf("wrote %s\n", out.string().c_str());
   return 0;
 }

@@ -3,7 +3,7 @@
 //             [--observations FILE.csv]
 //   pbac export --run DIR [--checkpoint latest|PATH] [--out FILE]
 // The run's config.json is re-read through the same strict parser as `pbac train`. The weights
-// come from DIR/final_model.safetensors when the run finished (agents/train/safetensors.h
+// come from DIR/final_model.safetensors when the run finished (modelio/agent_export.h
 // documents the tensor names), else from its newest valid checkpoint (a stopped, killed or
 // preempted run); `--checkpoint latest` takes the newest valid checkpoint even of a finished run
 // and `--checkpoint PATH` a given one, whose configuration must be this run's. Both commands say
@@ -20,7 +20,7 @@
 #include <optional>
 #include <string>
 
-#include "agents/train/trained_run.h"
+#include "run/trained_run.h"
 
 namespace pbac::app {
 
@@ -39,7 +39,7 @@ struct EvalArgs {
 
 // "pbac COMMAND: using final model|checkpoint PATH" on stderr, after the damaged checkpoints
 // that were passed over (eval, export, render).
-void SayWhich(const char* command, const train::ModelSource& source);
+void SayWhich(const char* command, const run::ModelSource& source);
 
 int RunEvalCommand(const EvalArgs& args);
 int RunExportCommand(const ModelArgs& args, const std::string& out_path);

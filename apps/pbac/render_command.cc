@@ -6,8 +6,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "agents/train/model_file_record.h"
-#include "agents/train/trained_run.h"
+#include "run/model_file_record.h"
+#include "run/trained_run.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/parallel.h"
@@ -25,8 +25,8 @@ namespace fs = std::filesystem;
 
 int RunRenderCommand(const RenderArgs& args) {
   const fs::path dir = args.model.run_dir;
-  train::RunConfig run = train::LoadRunConfig(dir);
-  train::RequireUnchangedModelFile(dir, "pbac render", args.model.allow_changed_model);
+  run::RunConfig run = run::LoadRunConfig(dir);
+  run::RequireUnchangedModelFile(dir, "pbac render", args.model.allow_changed_model);
   core::RequireConfig(args.episodes >= 1 && args.episodes <= 64, "--episodes", args.episodes,
                       "an integer in [1, 64] (one tile each)");
   run.trainer.eval_episodes = args.episodes;
@@ -54,9 +54,9 @@ int RunRenderCommand(const RenderArgs& args) {
                                                         .tile_height = args.height,
                                                         .tiles = args.episodes,
                                                         .camera = args.camera});
-  const train::ModelSource source = train::ChooseModel(dir, args.model.checkpoint);
+  const run::ModelSource source = run::ChooseModel(dir, args.model.checkpoint);
   core::ThreadPool pool(1);
-  auto trainer = train::LoadTrainedRun(dir, run, source);
+  auto trainer = run::LoadTrainedRun(dir, run, source);
   SayWhich("render", source);
   render::VideoWriter video(out, {.width = renderer.width(), .height = renderer.height(), .fps = fps});
   const train::EvalRecord eval = trainer->Evaluate(

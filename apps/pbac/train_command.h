@@ -1,6 +1,6 @@
 // `pbac train [--config FILE.toml] [--resume auto|never|PATH] [--overwrite] [--no-space-check]
 // [--section.key value ...]`: trains an agent and writes its
-// run folder (see agents/train/run_writer.h). `pbac train --help` (-h) summarises it
+// run folder (see run/run_writer.h). `pbac train --help` (-h) summarises it
 // (apps/pbac/train_help.h); `pbac train --help-keys` lists every key.
 #pragma once
 

@@ -7,7 +7,7 @@
 #include <fmt/format.h>
 
 #include "agents/registry.h"
-#include "agents/train/run_config.h"
+#include "run/run_config.h"
 #include "core/settings.h"
 
 namespace pbac::app {
@@ -65,20 +65,20 @@ std::string Rows(const std::vector<Row>& rows) {
 }  // namespace
 
 std::string TrainHelpText(std::span<const std::string> flags) {
-  train::RunConfig run;
+  run::RunConfig run;
   {
-    core::Settings first;  // model.name only, as train::LoadRunSettings reads it
+    core::Settings first;  // model.name only, as run::LoadRunSettings reads it
     first.AddString("model.name", &run.model_name, "algorithm").OneOf(agents::AlgorithmNames());
     first.IgnoreUnknownKeys();
     first.ApplyFlags(flags);
   }
   core::Settings settings;
-  train::RegisterRunSettings(settings, run);  // the defaults: no file, no flags
+  run::RegisterRunSettings(settings, run);  // the defaults: no file, no flags
   const std::vector<std::string> keys = settings.Keys();
   // model.name's own default is that of a run that does not choose one.
-  train::RunConfig default_run;
+  run::RunConfig default_run;
   core::Settings defaults;
-  train::RegisterRunSettings(defaults, default_run);
+  run::RegisterRunSettings(defaults, default_run);
 
   std::string out =
       "Usage: pbac train [--config FILE.toml] [--section.key VALUE ...] [--resume auto|never|PATH]\n"

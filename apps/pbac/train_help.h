@@ -1,5 +1,5 @@
 // `pbac train --help` (and -h): usage, the sections and the most used keys of the settings
-// registry (train::RegisterRunSettings, so defaults and ranges cannot drift from what is
+// registry (run::RegisterRunSettings, so defaults and ranges cannot drift from what is
 // enforced), the train-only flags, and where to find every key (`--help-keys`).
 #pragma once
 

@@ -8,4 +8,4 @@ foreach(target fuzz_checkpoint_reader fuzz_settings fuzz_safetensors_reader)
 endforeach()
 # The safetensors reader is one translation unit over pbac::core: compiled in directly, so the
 # fuzz build does not instrument the whole training library.
-target_sources(fuzz_safetensors_reader PRIVATE ${PROJECT_SOURCE_DIR}/agents/train/safetensors_file.cc)
+target_sources(fuzz_safetensors_reader PRIVATE ${PROJECT_SOURCE_DIR}/modelio/safetensors_file.cc)

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "agents/train/safetensors_file.h"
+#include "modelio/safetensors_file.h"
 #include "core/error.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -19,9 +19,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size > 0) std::fwrite(data, 1, size, f);
   std::fclose(f);
   try {
-    const pbac::train::SafetensorsFile file = pbac::train::SafetensorsFile::Read(path);
+    const pbac::modelio::SafetensorsFile file = pbac::modelio::SafetensorsFile::Read(path);
     for (const std::string& name : file.names()) {
-      const pbac::train::SafetensorsTensorInfo* info = file.Find(name);
+      const pbac::modelio::SafetensorsTensorInfo* info = file.Find(name);
       if (info == nullptr || info->end - info->begin > size) __builtin_trap();
       if (info->dtype != "F32") continue;
       std::vector<float> values((info->end - info->begin) / sizeof(float));

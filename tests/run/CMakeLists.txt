@@ -1,4 +1,13 @@
 pbac_add_test(run_sweep_spec_test SRCS sweep_spec_test.cc DEPS pbac::run LABELS run)
+pbac_add_test(run_config_test SRCS run_config_test.cc DEPS pbac::run LABELS run)
+# pbac train killed (SIGTERM, SIGINT, SIGKILL) and resumed, damaged checkpoints, full disk,
+# space pre-flight, changed config: 10 kill points by default, 40 under the opt-in label.
+add_test(NAME run_resume_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 10)
+set_tests_properties(run_resume_test PROPERTIES LABELS run TIMEOUT 600)
+add_test(NAME run_resume_long_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 40)
+set_tests_properties(run_resume_long_test PROPERTIES LABELS faults-long TIMEOUT 1800)
 # pbac sweep end to end: real pbac train processes (pendulum), stop and continue, a killed run,
 # two writers of one run folder.
 add_test(NAME run_sweep_test

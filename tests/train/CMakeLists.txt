@@ -1,4 +1,4 @@
-pbac_add_test(train_test SRCS train_test.cc DEPS pbac::train LABELS train)
+pbac_add_test(train_test SRCS train_test.cc DEPS pbac::run LABELS train)
 pbac_add_test(train_learning_test SRCS learning_test.cc DEPS pbac::train LABELS learning TIMEOUT 600)
 set_tests_properties(train_learning_test PROPERTIES
                      ENVIRONMENT GTEST_FILTER=-LearningLong*)
@@ -6,19 +6,9 @@ set_tests_properties(train_learning_test PROPERTIES
 add_test(NAME train_learning_long_test COMMAND train_learning_test
          --gtest_filter=LearningLong*)
 set_tests_properties(train_learning_long_test PROPERTIES LABELS learning-long TIMEOUT 7200)
-pbac_add_test(train_run_config_test SRCS run_config_test.cc DEPS pbac::train LABELS train)
 # The memory estimate against what the agents and the trainer allocate (mallinfo2), every
 # algorithm at three sizes, and the refusal before allocating (a few seconds).
-pbac_add_test(train_memory_estimate_test SRCS memory_estimate_test.cc DEPS pbac::train LABELS train)
-pbac_add_test(train_safetensors_test SRCS safetensors_test.cc DEPS pbac::train ZLIB::ZLIB LABELS train)
-# pbac train killed (SIGTERM, SIGINT, SIGKILL) and resumed, damaged checkpoints, full disk,
-# space pre-flight, changed config: 10 kill points by default, 40 under the opt-in label.
-add_test(NAME train_resume_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 10)
-set_tests_properties(train_resume_test PROPERTIES LABELS train TIMEOUT 600)
-add_test(NAME train_resume_long_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:pbac> 40)
-set_tests_properties(train_resume_long_test PROPERTIES LABELS faults-long TIMEOUT 1800)
+pbac_add_test(train_memory_estimate_test SRCS memory_estimate_test.cc DEPS pbac::run LABELS train)
 # The exploration diagnostics: task projections, ensemble spread, counters and cells.
 pbac_add_test(train_diagnostics_test SRCS diagnostics_test.cc DEPS pbac::train LABELS train)
 # training.stop_when_solved through pbac train and pbac sweep: bad values, the success records of

@@ -14,7 +14,7 @@
 
 #include "agents/registry.h"
 #include "agents/replay_buffer.h"
-#include "agents/train/run_config.h"
+#include "run/run_config.h"
 #include "agents/train/trainer.h"
 #include "core/error.h"
 #include "core/settings.h"
@@ -28,10 +28,10 @@ int64_t HeapInUse() {
   return static_cast<int64_t>(info.uordblks + info.hblkhd);
 }
 
-RunConfig Configure(const std::vector<std::string>& flags) {
-  RunConfig run;
+run::RunConfig Configure(const std::vector<std::string>& flags) {
+  run::RunConfig run;
   core::Settings settings;
-  LoadRunSettings(settings, run, "", flags);
+  run::LoadRunSettings(settings, run, "", flags);
   run.Validate();
   return run;
 }
@@ -67,7 +67,7 @@ void ExpectClose(int64_t estimate, int64_t measured, const std::string& what) {
 
 TEST(MemoryEstimate, AgentEstimateMatchesWhatMakeAllocates) {
   for (const Case& c : Cases()) {
-    const RunConfig run = Configure({"--model.name", c.algorithm,
+    const run::RunConfig run = Configure({"--model.name", c.algorithm,
                                      "--model.actor_hidden_dim", std::to_string(c.hidden),
                                      "--model.critic_hidden_dim", std::to_string(c.hidden),
                                      "--training.batch_size", std::to_string(c.batch)});
@@ -84,7 +84,7 @@ TEST(MemoryEstimate, AgentEstimateMatchesWhatMakeAllocates) {
 
 TEST(MemoryEstimate, TrainerEstimateMatchesWhatTheTrainerAllocates) {
   for (const Case& c : Cases()) {
-    const RunConfig run = Configure({"--model.name", c.algorithm, "--env.name", c.env,
+    const run::RunConfig run = Configure({"--model.name", c.algorithm, "--env.name", c.env,
                                      "--model.actor_hidden_dim", std::to_string(c.hidden),
                                      "--model.critic_hidden_dim", std::to_string(c.hidden),
                                      "--training.batch_size", std::to_string(c.batch),
@@ -109,7 +109,7 @@ TEST(MemoryEstimate, RunTooBigForTheMachineIsRefusedBeforeAllocating) {
   const int64_t machine = agents::MachineMemory().bytes;
   ASSERT_GT(machine, 0);
   // 100 critics of width 8192 (3 layers, CReLU): about 100 x 2 x 8192^2 x 5 floats x 4 bytes.
-  const RunConfig run = Configure({"--model.num_critics", "100", "--model.critic_hidden_dim", "8192"});
+  const run::RunConfig run = Configure({"--model.num_critics", "100", "--model.critic_hidden_dim", "8192"});
   const auto task = vecenv::MakeTask("hopper", {});
   const TrainerMemory estimate = EstimateTrainerMemory(*task, run.trainer, *run.model);
   ASSERT_GT(estimate.total(), machine) << "this machine has more than " << estimate.total() << " bytes";

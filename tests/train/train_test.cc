@@ -22,7 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "agents/registry.h"
-#include "agents/train/run_writer.h"
+#include "run/run_writer.h"
 #include "agents/train/statistics.h"
 #include "agents/train/trainer.h"
 #include "core/checkpoint_file.h"
@@ -88,8 +88,8 @@ fs::path ShortRun(const fs::path& root, uint64_t seed, int threads, int64_t step
                          .updates_per_step = 0.5, .eval_frequency = 600, .eval_episodes = 2,
                          .buffer_size = 5000, .seed = seed};
   Trainer trainer(task, tc, *SmallPbac());
-  RunInfo info{"cartpole-swingup", "pbac", seed, {{"seed", seed}}, {{"threads", threads}}};
-  RunWriter writer(root, info, /*log_every_updates=*/25);
+  run::RunInfo info{"cartpole-swingup", "pbac", seed, {{"seed", seed}}, {{"threads", threads}}};
+  run::RunWriter writer(root, info, /*log_every_updates=*/25);
   core::ThreadPool pool(threads);
   const TrainResult result = trainer.Run(pool, &writer);
   EXPECT_EQ(result.env_steps, steps);
@@ -644,9 +644,9 @@ TEST_F(TrainRunTest, RunFolderRecordsSuccessesAndTheSolvedStop) {
   const auto task = std::make_shared<ScriptedSuccessTask>(kShare);
   const TrainerConfig c = SolvedTestConfig(InterestingSeed(21), 2);
   Trainer trainer(task, c, *SmallPbac());
-  RunInfo info{"scripted-success", "pbac", c.seed, {{"seed", c.seed}}, {{"threads", 1}}};
+  run::RunInfo info{"scripted-success", "pbac", c.seed, {{"seed", c.seed}}, {{"threads", 1}}};
   info.success = true;
-  RunWriter writer(root_, info, /*log_every_updates=*/0);
+  run::RunWriter writer(root_, info, /*log_every_updates=*/0);
   core::ThreadPool pool(1);
   const TrainResult result = trainer.Run(pool, &writer);
   ASSERT_TRUE(result.solved);
@@ -685,10 +685,10 @@ TEST_F(TrainRunTest, RunFolderRecordsSuccessesAndTheSolvedStop) {
 }
 
 TEST(JsonNumber, NonFiniteValuesStayVisible) {
-  EXPECT_EQ(JsonNumber(std::nan("")), "nan");
-  EXPECT_EQ(JsonNumber(INFINITY), "inf");
-  EXPECT_EQ(JsonNumber(-INFINITY), "-inf");
-  EXPECT_EQ(JsonNumber(1.5), 1.5);
+  EXPECT_EQ(run::JsonNumber(std::nan("")), "nan");
+  EXPECT_EQ(run::JsonNumber(INFINITY), "inf");
+  EXPECT_EQ(run::JsonNumber(-INFINITY), "-inf");
+  EXPECT_EQ(run::JsonNumber(1.5), 1.5);
 }
 
 }  // namespace

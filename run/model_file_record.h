@@ -1,8 +1,8 @@
 // A user's MJCF file (env.model_file) recorded by content, so that a run is never evaluated,
 // exported or resumed on a different model that happens to have the same path.
 //
-//   provenance["model_file"] = train::ModelFileRecord(run.model_file);   // pbac train
-//   train::RequireUnchangedModelFile(run_dir, "pbac eval", allow_changed);
+//   provenance["model_file"] = run::ModelFileRecord(run.model_file);   // pbac train
+//   run::RequireUnchangedModelFile(run_dir, "pbac eval", allow_changed);
 //
 // The record is {"path", "bytes", "sha256"} (SHA-256 of the file's bytes, lower-case hex) under
 // "provenance" in the run's config.json; runs without a model file, or written before the
@@ -16,7 +16,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace pbac::train {
+namespace pbac::run {
 
 struct FileDigest {
   int64_t bytes = 0;
@@ -35,4 +35,4 @@ nlohmann::json ModelFileRecord(const std::string& path);
 void RequireUnchangedModelFile(const std::filesystem::path& run_dir, std::string_view command,
                                bool allow_changed);
 
-}  // namespace pbac::train
+}  // namespace pbac::run

@@ -1,4 +1,4 @@
-#include "agents/train/safetensors_file.h"
+#include "modelio/safetensors_file.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -22,7 +22,7 @@
 #include "core/checkpoint_file.h"
 #include "core/error.h"
 
-namespace pbac::train {
+namespace pbac::modelio {
 namespace {
 
 namespace fs = std::filesystem;
@@ -512,4 +512,4 @@ void SafetensorsFile::ReadF32(std::string_view name, std::span<const int64_t> sh
   if (!out.empty()) std::memcpy(out.data(), data_.data() + info->begin, out.size_bytes());
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::modelio

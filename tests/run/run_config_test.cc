@@ -14,12 +14,12 @@
 
 #include "agents/pbac.h"
 #include "agents/registry.h"
-#include "agents/train/run_config.h"
-#include "agents/train/run_resume.h"
+#include "run/run_config.h"
+#include "run/run_resume.h"
 #include "core/error.h"
 #include "core/parallel.h"
 
-namespace pbac::train {
+namespace pbac::run {
 namespace {
 
 namespace fs = std::filesystem;
@@ -266,4 +266,4 @@ TEST(RunConfig, C5UnknownEnvOrAlgorithm) {
 }
 
 }  // namespace
-}  // namespace pbac::train
+}  // namespace pbac::run

@@ -1,4 +1,4 @@
-#include "agents/train/trained_run.h"
+#include "run/trained_run.h"
 
 #include <algorithm>
 #include <fstream>
@@ -6,15 +6,15 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "agents/train/run_resume.h"
-#include "agents/train/safetensors.h"
+#include "run/run_resume.h"
+#include "modelio/agent_export.h"
 #include "core/checkpoint_file.h"
 #include "core/checkpoint_store.h"
 #include "core/error.h"
 #include "core/settings.h"
 #include "vecenv/registry.h"
 
-namespace pbac::train {
+namespace pbac::run {
 
 namespace fs = std::filesystem;
 
@@ -105,18 +105,18 @@ ModelSource ChooseModel(const fs::path& dir, const std::string& checkpoint) {
   return source;
 }
 
-std::unique_ptr<Trainer> LoadTrainedRun(const fs::path& dir, RunConfig& run,
+std::unique_ptr<train::Trainer> LoadTrainedRun(const fs::path& dir, RunConfig& run,
                                         const ModelSource& source) {
   run.trainer.buffer_size = run.model->batch_size();  // evaluation stores no transitions
   auto task = vecenv::MakeTask(run.env_name, run.task_options);
-  auto trainer = std::make_unique<Trainer>(task, run.trainer, *run.model);
+  auto trainer = std::make_unique<train::Trainer>(task, run.trainer, *run.model);
   if (!source.checkpoint) {
-    ImportAgent(trainer->agent(), source.path);
+    modelio::ImportAgent(trainer->agent(), source.path);
     return trainer;
   }
   RunConfig saved = LoadRunConfig(dir);
   saved.trainer.buffer_size = saved.model->batch_size();
-  Trainer loader(task, saved.trainer, *saved.model);
+  train::Trainer loader(task, saved.trainer, *saved.model);
   const core::CheckpointReader reader = core::CheckpointReader::Open(source.path);
   const std::vector<std::byte> config_bytes = reader.ReadAll("run.config");
   const nlohmann::json saved_config =
@@ -140,7 +140,7 @@ void EvalActions(agents::Agent& agent, core::ThreadPool& pool, core::MatrixView<
                  int max_batch, core::MatrixView<float> actions) {
   PBAC_CHECK(max_batch >= 1 && actions.rows == obs.rows, "EvalActions: batch {}, {} rows for {}",
              max_batch, actions.rows, obs.rows);
-  agent.BeginEvaluation(0);  // as Trainer::Evaluate's evaluation 0
+  agent.BeginEvaluation(0);  // as train::Trainer::Evaluate's evaluation 0
   for (int64_t first = 0; first < obs.rows; first += max_batch) {
     const int64_t n = std::min<int64_t>(max_batch, obs.rows - first);
     agent.ActEval(pool, {obs.data + first * obs.cols, n, obs.cols},
@@ -148,4 +148,4 @@ void EvalActions(agents::Agent& agent, core::ThreadPool& pool, core::MatrixView<
   }
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::run

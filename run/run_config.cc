@@ -1,4 +1,4 @@
-#include "agents/train/run_config.h"
+#include "run/run_config.h"
 
 #include <algorithm>
 
@@ -8,7 +8,7 @@
 #include "core/parallel.h"
 #include "core/strings.h"
 
-namespace pbac::train {
+namespace pbac::run {
 namespace {
 
 // "model.x is a key of pbac, redq, not of model.name = sac" for a model key other algorithms
@@ -58,7 +58,7 @@ void RunConfig::Validate() {
 
 void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   run.model = agents::MakeAgentConfig(run.model_name);
-  TrainerConfig& t = run.trainer;
+  train::TrainerConfig& t = run.trainer;
   t.updates_per_step = run.model->training_defaults().updates_per_step;
   // env
   s.AddString("env.name", &run.env_name, "task id (see `pbac envs`)").OneOf(vecenv::TaskIds());
@@ -175,4 +175,4 @@ std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config) {
   return flags;
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::run

@@ -1,4 +1,4 @@
-#include "agents/train/safetensors.h"
+#include "modelio/agent_export.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,7 +12,7 @@
 #include "core/error.h"
 #include "core/log.h"
 
-namespace pbac::train {
+namespace pbac::modelio {
 namespace {
 
 namespace fs = std::filesystem;
@@ -163,4 +163,4 @@ void ImportAgent(agents::Agent& agent, const fs::path& path) {
   }
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::modelio

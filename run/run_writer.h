@@ -16,7 +16,7 @@
 //                  evaluation curve, episodes, physics resets; wall time and steps/s under
 //                  "timing". With RunInfo::success also final_success_rate; a run that
 //                  training.stop_when_solved ended has "stopped": "solved" and "solved_step"
-//                  (TrainResult::solved_step), and is as finished as one that reached max_steps.
+//                  (train::TrainResult::solved_step), and is as finished as one that reached max_steps.
 // Non-finite numbers are written as the strings "nan", "inf", "-inf" (JSON has none), so a
 // diverging loss stays visible. Every write is checked: a failure throws core::Error(kIo)
 // naming the file. Files are flushed at every evaluation.
@@ -45,7 +45,7 @@
 #include "agents/train/trainer.h"
 #include "core/dir_lock.h"
 
-namespace pbac::train {
+namespace pbac::run {
 
 struct RunInfo {
   std::string env_id;
@@ -54,12 +54,12 @@ struct RunInfo {
   nlohmann::json config;     // the resolved configuration
   nlohmann::json provenance; // versions, compiler, CPU, threads
   std::vector<std::string> update_metrics;  // the agent's metric names (losses/<name> tags)
-  bool diagnostics = false;                  // TrainerConfig::diagnostics: diagnostics.jsonl
+  bool diagnostics = false;                  // train::TrainerConfig::diagnostics: diagnostics.jsonl
   vecenv::CoverageProjection coverage;       // the task's, for diagnostics.jsonl's schema
   bool success = false;  // the task's TaskSpec::has_success: eval.csv's success column
 };
 
-class RunWriter : public TrainSink {
+class RunWriter : public train::TrainSink {
  public:
   // What a checkpoint keeps of the writer (no padding: equal states give equal bytes).
   struct State {
@@ -85,13 +85,13 @@ class RunWriter : public TrainSink {
   // Flushes every file (kIo on failure, e.g. a full disk) and returns the line counts.
   State CurrentState();
 
-  void OnEpisode(const EpisodeRecord& episode) override;
+  void OnEpisode(const train::EpisodeRecord& episode) override;
   void OnUpdate(int64_t global_step, int64_t update,
                 std::span<const agents::Metric> metrics) override;
-  void OnEval(const EvalRecord& eval) override;
-  void OnDiagnostics(const DiagnosticsRecord& diagnostics) override;
+  void OnEval(const train::EvalRecord& eval) override;
+  void OnDiagnostics(const train::DiagnosticsRecord& diagnostics) override;
   // Writes summary.json and returns its contents.
-  nlohmann::json Finish(const TrainResult& result);
+  nlohmann::json Finish(const train::TrainResult& result);
 
  private:
   // One output file; every line goes through WriteLine, which counts it.
@@ -120,22 +120,7 @@ class RunWriter : public TrainSink {
   bool success_ = false;             // RunInfo::success
 };
 
-// Fans one stream of events out to several sinks, in order.
-class MultiSink : public TrainSink {
- public:
-  void Add(TrainSink* sink) { sinks_.push_back(sink); }
-  void OnEpisode(const EpisodeRecord& e) override;
-  void OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) override;
-  void OnEvalStart(int64_t step) override;
-  EvalObserver ObserveEval(int64_t step) override;  // every sink's, in order
-  void OnEval(const EvalRecord& e) override;
-  void OnDiagnostics(const DiagnosticsRecord& d) override;
-
- private:
-  std::vector<TrainSink*> sinks_;
-};
-
 // A finite number as itself, a non-finite one as "nan" / "inf" / "-inf".
 nlohmann::json JsonNumber(double value);
 
-}  // namespace pbac::train
+}  // namespace pbac::run

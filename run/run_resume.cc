@@ -1,4 +1,4 @@
-#include "agents/train/run_resume.h"
+#include "run/run_resume.h"
 
 #include <algorithm>
 #include <fstream>
@@ -7,11 +7,12 @@
 
 #include <fmt/format.h>
 
-#include "agents/train/run_config.h"
+#include "provenance/provenance.h"
+#include "run/run_config.h"
 #include "core/checkpoint_store.h"
 #include "core/error.h"
 
-namespace pbac::train {
+namespace pbac::run {
 namespace {
 
 namespace fs = std::filesystem;
@@ -123,19 +124,9 @@ nlohmann::json ReadRunConfigFile(const fs::path& dir) {
 
 nlohmann::json ReadRunConfig(const fs::path& dir) { return ReadRunConfigFile(dir)["config"]; }
 
-std::string BuildName(const nlohmann::json& provenance) {
-  if (!provenance.is_object() || !provenance.contains("git")) return "an unrecorded build";
-  const nlohmann::json& git = provenance["git"];
-  if (!git.is_object() || !git.contains("commit") || !git["commit"].is_string()) {
-    return "an unrecorded build";
-  }
-  const bool dirty = git.contains("dirty") && git["dirty"].is_boolean() && git["dirty"].get<bool>();
-  return git["commit"].get<std::string>() + (dirty ? " (dirty)" : "");
-}
-
 std::string RunBuildName(const fs::path& dir) {
   const nlohmann::json j = ReadRunConfigFile(dir);
-  return BuildName(j.contains("provenance") ? j["provenance"] : nlohmann::json());
+  return provenance::BuildName(j.contains("provenance") ? j["provenance"] : nlohmann::json());
 }
 
 namespace {
@@ -180,4 +171,4 @@ std::optional<FinishedRun> FindFinishedRun(const fs::path& seed_dir, const nlohm
   return std::nullopt;
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::run

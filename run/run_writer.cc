@@ -1,4 +1,4 @@
-#include "agents/train/run_writer.h"
+#include "run/run_writer.h"
 
 #include <algorithm>
 #include <cerrno>
@@ -14,7 +14,7 @@
 #include "core/dir_lock.h"
 #include "core/error.h"
 
-namespace pbac::train {
+namespace pbac::run {
 namespace {
 
 constexpr int kSchemaVersion = 1;
@@ -62,7 +62,7 @@ nlohmann::json DiagnosticsSchema(const vecenv::CoverageProjection& coverage) {
   if (coverage.defined()) {
     projection = {{"x", CoverageAxisJson(coverage.x)},
                   {"y", CoverageAxisJson(coverage.y)},
-                  {"cells_per_axis", kCoverageCells}};
+                  {"cells_per_axis", train::kCoverageCells}};
   }
   return {{"schema", {{"version", 1}, {"key", "step"}, {"coverage", projection}}}};
 }
@@ -264,7 +264,7 @@ double RunWriter::ElapsedSeconds() const {
          std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
 }
 
-void RunWriter::OnEpisode(const EpisodeRecord& e) {
+void RunWriter::OnEpisode(const train::EpisodeRecord& e) {
   nlohmann::json line{{"step", e.global_step},
                       {"charts/episodic_return", JsonNumber(e.episode_return)},
                       {"charts/episodic_length", e.length}};
@@ -293,7 +293,7 @@ void RunWriter::OnUpdate(int64_t global_step, int64_t update,
   last_timing_seconds_ = now;
 }
 
-void RunWriter::OnEval(const EvalRecord& e) {
+void RunWriter::OnEval(const train::EvalRecord& e) {
   PBAC_CHECK(e.has_success() == success_ && (!success_ || e.successes.size() == e.returns.size()),
              "evaluation at step {}: {} successes for {} episodes, the run folder expects {}",
              e.global_step, e.successes.size(), e.returns.size(), success_ ? "one each" : "none");
@@ -307,13 +307,13 @@ void RunWriter::OnEval(const EvalRecord& e) {
   }
   nlohmann::json line{{"step", e.global_step},
                       {"eval/mean_return", JsonNumber(e.mean_return())},
-                      {"eval/iqm_return", JsonNumber(InterquartileMean(e.returns))}};
+                      {"eval/iqm_return", JsonNumber(train::InterquartileMean(e.returns))}};
   if (success_) line["eval/success_rate"] = JsonNumber(e.success_rate());
   WriteLine(metrics_, line.dump());
   FlushAll();
 }
 
-void RunWriter::OnDiagnostics(const DiagnosticsRecord& d) {
+void RunWriter::OnDiagnostics(const train::DiagnosticsRecord& d) {
   const nlohmann::json scalars{
       {"critic_std_probe", JsonNumber(d.critic_std_probe)},
       {"critic_std_batch", JsonNumber(d.critic_std_batch)},
@@ -330,25 +330,25 @@ void RunWriter::OnDiagnostics(const DiagnosticsRecord& d) {
   line["step"] = d.global_step;
   if (d.has_coverage) {
     nlohmann::json cells = nlohmann::json::array();
-    for (const CoverageCell& c : d.cells) cells.push_back({c.x, c.y, c.visits});
+    for (const train::CoverageCell& c : d.cells) cells.push_back({c.x, c.y, c.visits});
     line["coverage_cells"] = d.coverage_cells;
     line["cells"] = std::move(cells);
   }
   WriteLine(*diagnostics_, line.dump());
 }
 
-nlohmann::json RunWriter::Finish(const TrainResult& result) {
+nlohmann::json RunWriter::Finish(const train::TrainResult& result) {
   std::vector<double> steps, means;
-  for (const EvalRecord& e : result.evals) {
+  for (const train::EvalRecord& e : result.evals) {
     steps.push_back(static_cast<double>(e.global_step));
     means.push_back(e.mean_return());
   }
-  const EvalRecord* last = result.evals.empty() ? nullptr : &result.evals.back();
+  const train::EvalRecord* last = result.evals.empty() ? nullptr : &result.evals.back();
   const double wall = ElapsedSeconds();
   nlohmann::json summary{
       {"final_mean_return", JsonNumber(last ? last->mean_return() : 0.0)},
-      {"final_iqm_return", JsonNumber(last ? InterquartileMean(last->returns) : 0.0)},
-      {"normalized_auc", JsonNumber(NormalizedAreaUnderCurve(steps, means))},
+      {"final_iqm_return", JsonNumber(last ? train::InterquartileMean(last->returns) : 0.0)},
+      {"normalized_auc", JsonNumber(train::NormalizedAreaUnderCurve(steps, means))},
       {"env_steps", result.env_steps},
       {"updates", result.updates},
       {"episodes", result.episodes},
@@ -370,31 +370,4 @@ nlohmann::json RunWriter::Finish(const TrainResult& result) {
   return summary;
 }
 
-void MultiSink::OnEpisode(const EpisodeRecord& e) {
-  for (TrainSink* s : sinks_) s->OnEpisode(e);
-}
-void MultiSink::OnUpdate(int64_t step, int64_t update, std::span<const agents::Metric> m) {
-  for (TrainSink* s : sinks_) s->OnUpdate(step, update, m);
-}
-void MultiSink::OnEvalStart(int64_t step) {
-  for (TrainSink* s : sinks_) s->OnEvalStart(step);
-}
-EvalObserver MultiSink::ObserveEval(int64_t step) {
-  std::vector<EvalObserver> observers;
-  for (TrainSink* s : sinks_) {
-    if (EvalObserver o = s->ObserveEval(step)) observers.push_back(std::move(o));
-  }
-  if (observers.empty()) return {};
-  return [observers = std::move(observers)](const vecenv::VecEnv& envs, const EvalRecord& so_far,
-                                            std::span<const uint8_t> done) {
-    for (const EvalObserver& o : observers) o(envs, so_far, done);
-  };
-}
-void MultiSink::OnEval(const EvalRecord& e) {
-  for (TrainSink* s : sinks_) s->OnEval(e);
-}
-void MultiSink::OnDiagnostics(const DiagnosticsRecord& d) {
-  for (TrainSink* s : sinks_) s->OnDiagnostics(d);
-}
-
-}  // namespace pbac::train
+}  // namespace pbac::run

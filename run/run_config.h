@@ -1,15 +1,15 @@
 // Everything a `pbac train` run is configured by, and its binding to config keys.
 //
-//   train::RunConfig run;
+//   run::RunConfig run;
 //   core::Settings settings;
-//   train::LoadRunSettings(settings, run, toml_path, flags);  // defaults < file < flags
+//   run::LoadRunSettings(settings, run, toml_path, flags);  // defaults < file < flags
 //   run.Validate();                              // cross-key checks (e.g. warm-up <= max_steps)
 //
 // Keys follow ObjectRL's sections (env, training, system, logging, model) with CleanRL's
 // aliases (--env-id, --seed, --total-timesteps, --num-envs). model.name picks the algorithm
 // (agents/registry.h), and with it which model.* keys exist and their defaults (and the
 // algorithm's training defaults, e.g. REDQ's 20 updates per step). Each component later
-// receives only its own struct (TrainerConfig, the algorithm's config, TaskOptions).
+// receives only its own struct (train::TrainerConfig, the algorithm's config, TaskOptions).
 #pragma once
 
 #include <cstdint>
@@ -26,7 +26,7 @@
 #include "core/settings.h"
 #include "vecenv/registry.h"
 
-namespace pbac::train {
+namespace pbac::run {
 
 struct RunConfig {
   // env
@@ -37,7 +37,7 @@ struct RunConfig {
   std::string model_name = "pbac";
   std::unique_ptr<agents::AgentConfig> model;  // of model_name, made by RegisterRunSettings
   // training (num_envs and seed live here too, set from env.num_envs and system.seed)
-  TrainerConfig trainer;
+  train::TrainerConfig trainer;
   // system
   int64_t seed = 1;
   int threads = 1;
@@ -79,4 +79,4 @@ std::optional<nlohmann::json> DefaultRunConfig(const std::string& model_name);
 // same strict parser.
 std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config);
 
-}  // namespace pbac::train
+}  // namespace pbac::run

@@ -1,10 +1,10 @@
-#include "bench/measure_train.h"
+#include "apps/pbac-bench/measure_train.h"
 
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 #include "agents/train/trainer.h"
 #include "bench/side_by_side.h"
 #include "core/config.h"
@@ -108,7 +108,7 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
           {"wall_s", ToJson(Summarize(wall))},
           {"phases", phases},
           {"phase_share", shares},
-          {"machine", train::Provenance(r.threads)}};
+          {"machine", provenance::Collect(r.threads)}};
 }
 
 }  // namespace pbac::bench

@@ -14,7 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace pbac::train {
+namespace pbac::run {
 
 bool ResumeMayChange(std::string_view key);
 
@@ -34,11 +34,8 @@ nlohmann::json WithoutResumableKeys(const nlohmann::json& config);
 // is missing or not such a file.
 nlohmann::json ReadRunConfig(const std::filesystem::path& dir);
 
-// The pbac build a provenance object names (train::Provenance: its git commit, with " (dirty)"
-// for a modified tree), or "an unrecorded build".
-std::string BuildName(const nlohmann::json& provenance);
-// BuildName of the provenance in dir/config.json: the build that last wrote the run (a resume
-// rewrites it). Read like ReadRunConfig.
+// provenance::BuildName of the provenance in dir/config.json: the build that last wrote the run
+// (a resume rewrites it). Read like ReadRunConfig.
 std::string RunBuildName(const std::filesystem::path& dir);
 
 // The newest unfinished run folder under `seed_dir` (the folder of one env/algo/seed): same
@@ -62,4 +59,4 @@ bool SummarySaysSolved(const nlohmann::json& summary);
 std::optional<FinishedRun> FindFinishedRun(const std::filesystem::path& seed_dir,
                                            const nlohmann::json& config);
 
-}  // namespace pbac::train
+}  // namespace pbac::run

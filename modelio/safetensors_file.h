@@ -1,5 +1,5 @@
 // safetensors files (https://github.com/huggingface/safetensors): a strict minimal writer and
-// reader with integrity checks. The export of an agent's networks is agents/train/safetensors.h.
+// reader with integrity checks. The export of an agent's networks is modelio/agent_export.h.
 //
 // File format: an 8-byte little-endian uint64 N, then N bytes of UTF-8 JSON
 //   {"__metadata__": {"key": "value", ...},
@@ -37,7 +37,7 @@
 #include <string_view>
 #include <vector>
 
-namespace pbac::train {
+namespace pbac::modelio {
 
 using SafetensorsMetadata = std::map<std::string, std::string>;
 
@@ -95,4 +95,4 @@ class SafetensorsFile {
 // The reader's refusal: core::Error(kInputData) "<path>: <problem>" on one printable line.
 [[noreturn]] void RefuseSafetensors(const std::filesystem::path& path, const std::string& problem);
 
-}  // namespace pbac::train
+}  // namespace pbac::modelio

@@ -1,4 +1,4 @@
-#include "agents/train/model_file_record.h"
+#include "run/model_file_record.h"
 
 #include <openssl/evp.h>
 
@@ -11,7 +11,7 @@
 #include "core/error.h"
 #include "core/log.h"
 
-namespace pbac::train {
+namespace pbac::run {
 
 FileDigest DigestFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -77,4 +77,4 @@ void RequireUnchangedModelFile(const std::filesystem::path& run_dir, std::string
   core::Log().warn("{}: {}; used anyway (--allow-changed-model)", command, what);
 }
 
-}  // namespace pbac::train
+}  // namespace pbac::run

@@ -1,4 +1,4 @@
-// agents/train/safetensors.h: the safetensors writer/reader and the PBAC export/import.
+// modelio/agent_export.h: the safetensors writer/reader and the PBAC export/import.
 // - Round trip: export, import into an agent built with another seed: byte-identical actor,
 //   critics, target critics and log α, identical evaluation actions.
 // - The file parsed independently here (length field, JSON header, raw bytes): names, shapes,
@@ -7,7 +7,7 @@
 //   that reproduces ActEval (actor) and the critics' Q values (online and target).
 // - Every refusal of the reader and of ImportAgent is core::Error(kInputData), one line, naming
 //   the file; atomic writes leave no .tmp behind; write failures are kIo.
-#include "agents/train/safetensors.h"
+#include "modelio/agent_export.h"
 
 #include <algorithm>
 #include <cmath>
@@ -39,7 +39,7 @@
 #include "core/parallel.h"
 #include "core/rng.h"
 
-namespace pbac::train {
+namespace pbac::modelio {
 namespace {
 
 namespace fs = std::filesystem;
@@ -942,4 +942,4 @@ TEST_F(SafetensorsTest, EveryAlgorithmRoundTrips) {
 }
 
 }  // namespace
-}  // namespace pbac::train
+}  // namespace pbac::modelio

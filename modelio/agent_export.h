@@ -1,8 +1,8 @@
 // The export / import of an agent's networks (any algorithm: Agent::Export lists them) as
-// safetensors files (agents/train/safetensors_file.h: the format, its checks and checksums).
+// safetensors files (modelio/safetensors_file.h: the format, its checks and checksums).
 //
-//   train::ExportAgent(agent, "policy.safetensors", {{"env_id", "hopper"}});
-//   train::ImportAgent(fresh_agent, "policy.safetensors");   // same config and dimensions
+//   modelio::ExportAgent(agent, "policy.safetensors", {{"env_id", "hopper"}});
+//   modelio::ImportAgent(fresh_agent, "policy.safetensors");   // same config and dimensions
 //
 //   # PyTorch
 //   from safetensors.torch import load_file
@@ -71,9 +71,9 @@
 #include <filesystem>
 
 #include "agents/agent.h"
-#include "agents/train/safetensors_file.h"
+#include "modelio/safetensors_file.h"
 
-namespace pbac::train {
+namespace pbac::modelio {
 
 inline constexpr const char* kPbacSafetensorsFormat = "pbac-safetensors-1";
 
@@ -91,4 +91,4 @@ void ExportAgent(agents::Agent& agent, const std::filesystem::path& path,
 // Optimizer state is left as it is.
 void ImportAgent(agents::Agent& agent, const std::filesystem::path& path);
 
-}  // namespace pbac::train
+}  // namespace pbac::modelio

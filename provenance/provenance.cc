@@ -1,4 +1,4 @@
-#include "agents/train/provenance.h"
+#include "provenance/provenance.h"
 
 #include <fstream>
 #include <iterator>
@@ -19,7 +19,7 @@
 #define PBAC_BUILD_FLAGS "unknown"
 #endif
 
-namespace pbac::train {
+namespace pbac::provenance {
 namespace {
 
 std::string Compiler() {
@@ -55,7 +55,7 @@ std::string CommandLine() {
 
 }  // namespace
 
-nlohmann::json Provenance(int threads) {
+nlohmann::json Collect(int threads) {
   nlohmann::json kernels = nlohmann::json::object();
   for (const kernels::KernelIsa& k : kernels::KernelIsas()) kernels[k.family] = k.isa;
   return {{"pbac_version", "0.1.0"},
@@ -76,4 +76,14 @@ nlohmann::json Provenance(int threads) {
                       : nlohmann::json{{"commit", PBAC_GIT_COMMIT}, {"dirty", PBAC_GIT_DIRTY}}}};
 }
 
-}  // namespace pbac::train
+std::string BuildName(const nlohmann::json& provenance) {
+  if (!provenance.is_object() || !provenance.contains("git")) return "an unrecorded build";
+  const nlohmann::json& git = provenance["git"];
+  if (!git.is_object() || !git.contains("commit") || !git["commit"].is_string()) {
+    return "an unrecorded build";
+  }
+  const bool dirty = git.contains("dirty") && git["dirty"].is_boolean() && git["dirty"].get<bool>();
+  return git["commit"].get<std::string>() + (dirty ? " (dirty)" : "");
+}
+
+}  // namespace pbac::provenance
