@@ -30,6 +30,7 @@
 
 #include "agents/network_config.h"
 #include "agents/replay_buffer.h"
+#include "agents/state_io.h"
 #include "agents/update_phases.h"
 #include "core/checkpoint_file.h"
 #include "core/parallel.h"
@@ -123,9 +124,9 @@ class Agent {
   // transition of an env step, stored or not, so the draws do not depend on physics faults).
   virtual void DrawInsertionMasks(int /*rows*/, std::span<uint8_t> /*masks*/) {}
 
-  // Checkpoint sections under `prefix`.
-  virtual void SaveState(core::CheckpointWriter& w, std::string_view prefix) const = 0;
-  virtual void LoadState(const core::CheckpointReader& r, std::string_view prefix) = 0;
+  // Checkpoint sections under `prefix`: one VisitState pass that writes, or one that reads.
+  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const;
+  void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
   virtual ExportLayout Export() = 0;
   virtual std::vector<GemmPass> UpdateGemms() const = 0;
@@ -134,6 +135,12 @@ class Agent {
   // exploration diagnostics, agents/ensemble_spread.h; tests).
   virtual CriticEnsemble& critics() = 0;
   virtual MultiHeadActor& actor() = 0;
+
+ protected:
+  // Everything SaveState/LoadState capture, each part named once, in one order, through `v`
+  // (which writes it or reads it back). After a read, the algorithm rebuilds what it derives
+  // from its state (v.loading()). A write changes nothing.
+  virtual void VisitState(StateVisit& v) = 0;
 };
 
 // What an algorithm asks of the training loop by default (set before the training.* keys are

@@ -278,18 +278,8 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   return metric_list_;
 }
 
-void Ben::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  noise_.SaveState(w, prefix);
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-}
-
-void Ben::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  noise_.LoadState(r, prefix);
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+void Ben::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_).Here(noise_).Value("updates", update_index_);
 }
 
 ExportLayout Ben::Export() {

@@ -91,8 +91,6 @@ class Ben final : public Agent {
   std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
   int batch_size() const override { return config_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -103,6 +101,7 @@ class Ben final : public Agent {
   std::span<const uint8_t> last_mask() const { return mask_; }
 
  private:
+  void VisitState(StateVisit& v) override;
   void ListMetrics();
   // a = clamp(tanh(o) + σ ε, ±0.9999) after an actor forward; keep[i] = inside the clamp.
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);

@@ -217,18 +217,9 @@ std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBa
   return metric_list_;
 }
 
-void BootDqnP::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  schedule_.SaveState(w, SectionName(prefix, "heads"));
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-}
-
-void BootDqnP::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  schedule_.LoadState(r, SectionName(prefix, "heads"));
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+void BootDqnP::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_).Part("heads", schedule_);
+  v.Value("updates", update_index_);
 }
 
 ExportLayout BootDqnP::Export() {

@@ -76,8 +76,6 @@ class BootDqnP final : public Agent {
   std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
   int batch_size() const override { return config_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -89,6 +87,7 @@ class BootDqnP final : public Agent {
   std::span<const uint8_t> last_mask() const { return mask_; }
 
  private:
+  void VisitState(StateVisit& v) override;
   void ListMetrics();
 
   BootDqnPConfig config_;

@@ -150,25 +150,17 @@ void Drnd::AppendMetrics(std::vector<Metric>& metrics) const {
   metrics.push_back({"predictor_loss", predictor_loss_});
 }
 
-void Drnd::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  Sac::SaveState(w, prefix);
-  const std::string p = SectionName(prefix, "drnd_predictor");
-  core::AddArray(w, SectionName(p, "params"), std::span<const float>(predictor_params_));
-  SaveAdam(w, p, predictor_adam_);
-  SaveStreams(w, SectionName(prefix, "drnd_rng"), {&predictor_rng_, 1});
-  core::AddValue(w, SectionName(prefix, "drnd_metrics"), std::array{bonus_mean_, predictor_loss_});
-}
-
-void Drnd::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  Sac::LoadState(r, prefix);
-  const std::string p = SectionName(prefix, "drnd_predictor");
-  core::ReadArray(r, SectionName(p, "params"), std::span<float>(predictor_params_));
-  LoadAdam(r, p, predictor_adam_);
-  LoadStreams(r, SectionName(prefix, "drnd_rng"), {&predictor_rng_, 1});
-  const auto m = core::ReadValue<std::array<double, 2>>(r, SectionName(prefix, "drnd_metrics"));
-  bonus_mean_ = m[0];
-  predictor_loss_ = m[1];
-  ListMetrics();
+void Drnd::VisitState(StateVisit& v) {
+  Sac::VisitState(v);
+  v.Array("drnd_predictor.params", predictor_params_).Adam("drnd_predictor", predictor_adam_);
+  v.Streams("drnd_rng", {&predictor_rng_, 1});
+  std::array metrics{bonus_mean_, predictor_loss_};
+  v.Value("drnd_metrics", metrics);
+  if (v.loading()) {
+    bonus_mean_ = metrics[0];
+    predictor_loss_ = metrics[1];
+    ListMetrics();
+  }
 }
 
 ExportLayout Drnd::Export() {

@@ -56,8 +56,6 @@ class Drnd final : public Sac {
   // SAC's bytes plus the bonus networks' (agent.h).
   static int64_t BytesNeeded(const DrndConfig& config, const AgentDims& dims);
 
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -68,6 +66,7 @@ class Drnd final : public Sac {
   std::span<const float> predictor_params() const { return predictor_params_; }
 
  private:
+  void VisitState(StateVisit& v) override;
   bool has_target_penalty() const override { return true; }
   void TargetPenalty(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                      core::MatrixView<const float> next_action, float* penalty) override;

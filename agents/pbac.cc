@@ -318,24 +318,10 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   actor_.Step(pool);
 }
 
-void Pbac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  temperature_.SaveState(w, SectionName(prefix, "log_alpha"));
-  schedule_.SaveState(w, SectionName(prefix, "heads"));
-  SaveStreams(w, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
-  noise_.SaveState(w, prefix);
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-}
-
-void Pbac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  temperature_.LoadState(r, SectionName(prefix, "log_alpha"));
-  schedule_.LoadState(r, SectionName(prefix, "heads"));
-  LoadStreams(r, SectionName(prefix, "target_head_rng"), {&target_head_rng_, 1});
-  noise_.LoadState(r, prefix);
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+void Pbac::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_).Part("log_alpha", temperature_);
+  v.Part("heads", schedule_).Streams("target_head_rng", {&target_head_rng_, 1}).Here(noise_);
+  v.Value("updates", update_index_);
 }
 
 std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,

@@ -91,12 +91,6 @@ class Pbac final : public Agent {
   const MultiHeadActor& actor() const { return actor_; }
   std::span<const float> log_alpha() const { return temperature_.log_alpha(); }
 
-  // Everything Update, Act and ActEval change, as checkpoint sections under `prefix`: critics
-  // and targets with Adam, actor with Adam, log α with its Adam, the head schedule, every noise
-  // stream and the update count. After LoadState into an agent built with the same config,
-  // dims and seed, the agent continues exactly as the saved one would have.
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
 
   // actor (K heads in the last layer), critic.k, critic_target.k, log_alpha; metadata: dims,
   // num_critics, actor_kind and both topologies; eval_action informs.
@@ -104,6 +98,11 @@ class Pbac final : public Agent {
   std::vector<GemmPass> UpdateGemms() const override;
 
  private:
+  // Everything Update, Act and ActEval change, as checkpoint sections: critics and targets with
+  // Adam, actor with Adam, log α with its Adam, the head schedule, every noise stream and the
+  // update count. After LoadState into an agent built with the same config, dims and seed, the
+  // agent continues exactly as the saved one would have.
+  void VisitState(StateVisit& v) override;
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);

@@ -269,30 +269,17 @@ std::span<const Metric> Sac::Update(core::ThreadPool& pool, const SampledBatch& 
   return metric_list_;
 }
 
-void Sac::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  temperature_.SaveState(w, SectionName(prefix, "log_alpha"));
-  noise_.SaveState(w, prefix);
-  SaveStreams(w, SectionName(prefix, "member_rng"), {&member_rng_, 1});
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-  core::AddValue(w, SectionName(prefix, "last_actor_metrics"),
-                 std::array{last_.actor_loss, last_.alpha_loss, last_.log_pi_mean});
-}
-
-void Sac::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  temperature_.LoadState(r, SectionName(prefix, "log_alpha"));
-  noise_.LoadState(r, prefix);
-  LoadStreams(r, SectionName(prefix, "member_rng"), {&member_rng_, 1});
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
-  const auto actor_metrics =
-      core::ReadValue<std::array<double, 3>>(r, SectionName(prefix, "last_actor_metrics"));
-  last_.actor_loss = actor_metrics[0];
-  last_.alpha_loss = actor_metrics[1];
-  last_.log_pi_mean = actor_metrics[2];
-  ListMetrics();
+void Sac::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_).Part("log_alpha", temperature_).Here(noise_);
+  v.Streams("member_rng", {&member_rng_, 1}).Value("updates", update_index_);
+  std::array actor_metrics{last_.actor_loss, last_.alpha_loss, last_.log_pi_mean};
+  v.Value("last_actor_metrics", actor_metrics);
+  if (v.loading()) {
+    last_.actor_loss = actor_metrics[0];
+    last_.alpha_loss = actor_metrics[1];
+    last_.log_pi_mean = actor_metrics[2];
+    ListMetrics();
+  }
 }
 
 ExportLayout Sac::Export() {

@@ -96,8 +96,6 @@ class Sac : public Agent {
   std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
   int batch_size() const override { return config_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -111,6 +109,7 @@ class Sac : public Agent {
   EntropyTemperature& temperature() { return temperature_; }
 
  protected:
+  void VisitState(StateVisit& v) override;  // Drnd adds its own after SAC's
   // Hooks of the family, all no-ops for SAC:
   // per-sample penalty p_b subtracted inside the discounted target (DRND's λ·bonus at (s', a'));
   // `penalty` has B floats, zeroed.

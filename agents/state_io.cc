@@ -34,4 +34,31 @@ void LoadStreams(const core::CheckpointReader& r, std::string_view name,
   for (size_t i = 0; i < streams.size(); ++i) streams[i].set_state(states[i]);
 }
 
+StateVisit& StateVisit::Array(std::string_view name, std::span<float> x) {
+  if (loading()) {
+    core::ReadArray(*reader_, Name(name), x);
+  } else {
+    core::AddArray(*writer_, Name(name), std::span<const float>(x));
+  }
+  return *this;
+}
+
+StateVisit& StateVisit::Adam(std::string_view name, kernels::AdamState& adam) {
+  if (loading()) {
+    LoadAdam(*reader_, Name(name), adam);
+  } else {
+    SaveAdam(*writer_, Name(name), adam);
+  }
+  return *this;
+}
+
+StateVisit& StateVisit::Streams(std::string_view name, std::span<core::RngStream> streams) {
+  if (loading()) {
+    LoadStreams(*reader_, Name(name), streams);
+  } else {
+    SaveStreams(*writer_, Name(name), streams);
+  }
+  return *this;
+}
+
 }  // namespace pbac::agents

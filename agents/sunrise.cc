@@ -330,28 +330,11 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
   return metric_list_;
 }
 
-void Sunrise::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  const std::string alpha = SectionName(prefix, "log_alpha");
-  core::AddArray(w, alpha, std::span<const float>(log_alpha_));
-  SaveAdam(w, alpha, alpha_adam_);
-  noise_.SaveState(w, prefix);
-  episode_member_.SaveState(w, SectionName(prefix, "episode_member"));
-  SaveStreams(w, SectionName(prefix, "mask_rng"), {&mask_rng_, 1});
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-}
-
-void Sunrise::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  const std::string alpha = SectionName(prefix, "log_alpha");
-  core::ReadArray(r, alpha, std::span<float>(log_alpha_));
-  LoadAdam(r, alpha, alpha_adam_);
-  noise_.LoadState(r, prefix);
-  episode_member_.LoadState(r, SectionName(prefix, "episode_member"));
-  LoadStreams(r, SectionName(prefix, "mask_rng"), {&mask_rng_, 1});
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
+void Sunrise::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_);
+  v.Array("log_alpha", log_alpha_).Adam("log_alpha", alpha_adam_).Here(noise_);
+  v.Part("episode_member", episode_member_).Streams("mask_rng", {&mask_rng_, 1});
+  v.Value("updates", update_index_);
 }
 
 ExportLayout Sunrise::Export() {

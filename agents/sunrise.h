@@ -93,8 +93,6 @@ class Sunrise final : public Agent {
   int64_t num_updates() const override { return update_index_; }
   int insertion_mask_width() const override { return config_.num_members; }
   void DrawInsertionMasks(int rows, std::span<uint8_t> masks) override;
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -107,6 +105,7 @@ class Sunrise final : public Agent {
   std::span<const int> last_acting_members() const { return acting_; }
 
  private:
+  void VisitState(StateVisit& v) override;
   void ListMetrics();
   // [N x B x A] member actions -> [2N x B x A], member i's at critics 2i and 2i + 1.
   void PerCriticActions(const float* member_actions, int B);

@@ -187,20 +187,9 @@ std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& 
   return metric_list_;
 }
 
-void Td3::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {
-  critics_.SaveState(w, SectionName(prefix, "critic"));
-  actor_.SaveState(w, SectionName(prefix, "actor"));
-  noise_.SaveState(w, prefix);
-  core::AddValue(w, SectionName(prefix, "updates"), update_index_);
-  core::AddValue(w, SectionName(prefix, "last_actor_loss"), last_.actor_loss);
-}
-
-void Td3::LoadState(const core::CheckpointReader& r, std::string_view prefix) {
-  critics_.LoadState(r, SectionName(prefix, "critic"));
-  actor_.LoadState(r, SectionName(prefix, "actor"));
-  noise_.LoadState(r, prefix);
-  update_index_ = core::ReadValue<int64_t>(r, SectionName(prefix, "updates"));
-  last_.actor_loss = core::ReadValue<double>(r, SectionName(prefix, "last_actor_loss"));
+void Td3::VisitState(StateVisit& v) {
+  v.Part("critic", critics_).Part("actor", actor_).Here(noise_).Value("updates", update_index_);
+  v.Value("last_actor_loss", last_.actor_loss);
 }
 
 ExportLayout Td3::Export() {

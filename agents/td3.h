@@ -80,8 +80,6 @@ class Td3 final : public Agent {
   std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
   int batch_size() const override { return config_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
-  void SaveState(core::CheckpointWriter& w, std::string_view prefix) const override;
-  void LoadState(const core::CheckpointReader& r, std::string_view prefix) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -91,6 +89,7 @@ class Td3 final : public Agent {
   MultiHeadActor& actor() override { return actor_; }
 
  private:
+  void VisitState(StateVisit& v) override;
   void ListMetrics();
 
   Td3Config config_;
