@@ -9,8 +9,10 @@
 #include <cstring>
 #include <numbers>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
+#include "vecenv/builtin_models.h"
 
 namespace pbac::vecenv {
 
@@ -349,17 +351,16 @@ ModelPtr LoadModelFile(const std::string& path) {
 
 }  // namespace
 
-ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
-                       std::string_view builtin_xml,
-                       std::span<const ModelText> builtin_includes) {
-  if (!request.options.model_file) {
-    return CompileModel(builtin_file_name, builtin_xml, builtin_includes);
-  }
-  return LoadModelFile(*request.options.model_file);
+ModelPtr LoadTaskModel(const TaskRequest& request,
+                       std::span<const std::string_view> builtin_includes) {
+  if (request.options.model_file) return LoadModelFile(*request.options.model_file);
+  std::vector<ModelText> includes;
+  for (std::string_view file : builtin_includes) includes.push_back({file, BuiltinModelXml(file)});
+  return CompileModel(request.model, BuiltinModelXml(request.model), includes);
 }
 
-std::string TaskModelName(const TaskRequest& request, std::string_view builtin_file_name) {
-  return request.options.model_file ? *request.options.model_file : std::string(builtin_file_name);
+std::string TaskModelName(const TaskRequest& request) {
+  return request.options.model_file ? *request.options.model_file : std::string(request.model);
 }
 
 int RequireModelObject(const mjModel& m, std::string_view what, mjtObj type, const char* name) {

@@ -162,18 +162,17 @@ CoverageProjection QposCoverage(std::string x_label, double x_min, double x_max,
 // the model in the message.
 void RequireModelDims(const mjModel& m, std::string_view what, int nq, int nv, int nu);
 
-// The model a task factory runs: with no request.options.model_file, the built-in MJCF text
-// compiled under `builtin_file_name`; with one, that file loaded from disk (mj_loadXML, so
-// <include> resolves relative to its folder), after refusing a missing path, a directory or an
-// unreadable file. Every actuator of a user model must be ctrllimited with a finite range.
-// Throws core::Error(kInputData), one line naming the path.
-// `builtin_includes`: the files the built-in model <include>s (see CompileModel).
-ModelPtr LoadTaskModel(const TaskRequest& request, std::string_view builtin_file_name,
-                       std::string_view builtin_xml,
-                       std::span<const ModelText> builtin_includes = {});
+// The model a task factory runs: with no request.options.model_file, the built-in file its
+// tasks.inc line names (request.model, vecenv/builtin_models.h) compiled from memory; with one,
+// that file loaded from disk (mj_loadXML, so <include> resolves relative to its folder), after
+// refusing a missing path, a directory or an unreadable file. Every actuator of a user model
+// must be ctrllimited with a finite range. Throws core::Error(kInputData), one line naming the
+// path. `builtin_includes`: the built-in files the built-in model <include>s (see CompileModel).
+ModelPtr LoadTaskModel(const TaskRequest& request,
+                       std::span<const std::string_view> builtin_includes = {});
 
 // How messages name the task's model: the user's path, or the built-in file name.
-std::string TaskModelName(const TaskRequest& request, std::string_view builtin_file_name);
+std::string TaskModelName(const TaskRequest& request);
 
 // Throws core::Error(kInputData) naming `what` and `name` unless the model has an object of that
 // type and name; returns its id.

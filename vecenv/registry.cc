@@ -9,7 +9,8 @@
 
 namespace pbac::vecenv {
 
-#define PBAC_TASK(id, factory, variant) std::shared_ptr<const Task> factory(const TaskRequest&);
+#define PBAC_TASK(id, factory, variant, model) \
+  std::shared_ptr<const Task> factory(const TaskRequest&);
 #include "vecenv/tasks/tasks.inc"
 #undef PBAC_TASK
 
@@ -19,10 +20,11 @@ struct Entry {
   std::string_view id;
   std::shared_ptr<const Task> (*factory)(const TaskRequest&);
   std::string_view variant;
+  std::string_view model;
 };
 
 constexpr Entry kEntries[] = {
-#define PBAC_TASK(id, factory, variant) {id, &factory, variant},
+#define PBAC_TASK(id, factory, variant, model) {id, &factory, variant, model},
 #include "vecenv/tasks/tasks.inc"
 #undef PBAC_TASK
 };
@@ -60,7 +62,7 @@ std::vector<std::string> TaskIds() {
 std::shared_ptr<const Task> MakeTask(std::string_view id, const TaskOptions& options) {
   for (const Entry& e : kEntries) {
     if (e.id != id) continue;
-    std::shared_ptr<const Task> task = e.factory(TaskRequest{e.id, e.variant, options});
+    std::shared_ptr<const Task> task = e.factory(TaskRequest{e.id, e.variant, e.model, options});
     if (options.model_file) CheckModelFileRollout(*task, *options.model_file);
     return task;
   }

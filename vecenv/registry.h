@@ -4,8 +4,9 @@
 //   auto task = vecenv::MakeTask("hopper-verysparse", {.delay = 1.5});
 //   for (const auto& id : vecenv::TaskIds()) ...
 //
-// Adding a task: write vecenv/tasks/<name>.cc (a factory `MakeX(const TaskRequest&)`), and add
-// one PBAC_TASK line per id to tasks.inc; the every-task tests and benchmarks pick it up.
+// Adding a task: write vecenv/tasks/<name>.cc (a factory `MakeX(const TaskRequest&)`) and, for a
+// MuJoCo task, its model vecenv/models/<name>.xml; add one PBAC_TASK line per id to tasks.inc,
+// naming the model; the every-task tests and benchmarks pick it up.
 #pragma once
 
 #include <memory>
@@ -33,10 +34,12 @@ struct TaskOptions {
   bool dense_reward = false;
 };
 
-// What a factory receives: the registry line's id and variant, and the user's options.
+// What a factory receives: the registry line's id, variant and built-in model file, and the
+// user's options.
 struct TaskRequest {
   std::string_view id;
   std::string_view variant;
+  std::string_view model;  // a file of vecenv/models/ ("hopper.xml"); empty: no MuJoCo model
   TaskOptions options;
 };
 

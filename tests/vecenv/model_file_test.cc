@@ -11,21 +11,15 @@
 
 #include "core/error.h"
 #include "test_util.h"
+#include "vecenv/builtin_models.h"
 #include "vecenv/registry.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char hopper_xml[];
-extern const std::size_t hopper_xml_size;
-}  // namespace models
-
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string HopperXml() {
-  return {reinterpret_cast<const char*>(models::hopper_xml), models::hopper_xml_size};
-}
+std::string HopperXml() { return std::string(BuiltinModelXml("hopper.xml")); }
 
 std::string ReplaceAll(std::string s, const std::string& from, const std::string& to) {
   for (size_t pos = s.find(from); pos != std::string::npos; pos = s.find(from, pos + to.size())) {

@@ -59,7 +59,7 @@ TEST(Tolerance, FiniteSupportSigmoidsReachZero) {
 TEST(LocomotionReward, VariantsAndOverrides) {
   const LocomotionReward::Defaults defaults{.default_ctrl_cost_weight = 0.5, .verysparse_delay = 2.0};
   auto resolve = [&](std::string_view variant, TaskOptions options = {}) {
-    return LocomotionReward::Resolve({"ant", variant, options}, defaults);
+    return LocomotionReward::Resolve({.id = "ant", .variant = variant, .options = options}, defaults);
   };
   const float a[2] = {1.0f, -2.0f};  // Σa² = 5
   const auto dense = resolve("dense");

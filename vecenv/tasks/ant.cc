@@ -11,11 +11,6 @@
 #include "vecenv/reward_terms.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char ant_xml[];
-extern const std::size_t ant_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kNq = 15;
@@ -103,12 +98,11 @@ class Ant final : public MujocoTask {
 std::shared_ptr<const Task> MakeAnt(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 0.5, .verysparse_delay = 2.0});
-  ModelPtr model = LoadTaskModel(request,
-      "ant.xml", {reinterpret_cast<const char*>(models::ant_xml), models::ant_xml_size});
-  RequireModelDims(*model, TaskModelName(request, "ant.xml"), kNq, kNv, kActDim);
+  ModelPtr model = LoadTaskModel(request);
+  RequireModelDims(*model, TaskModelName(request), kNq, kNv, kActDim);
   if (model->nbody != kNbody) {
     core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: it has {} bodies, the cfrc_ext slices assume {}",
-               TaskModelName(request, "ant.xml"),
+               TaskModelName(request),
              model->nbody, kNbody);
   }
   std::string variant = reward.Describe();

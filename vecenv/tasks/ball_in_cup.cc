@@ -7,11 +7,6 @@
 #include "vecenv/registry.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char ball_in_cup_xml[];
-extern const std::size_t ball_in_cup_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 8;
@@ -85,10 +80,8 @@ class BallInCup final : public MujocoTask {
 
 std::shared_ptr<const Task> MakeBallInCup(const TaskRequest& request) {
   RequireNoTaskOptions(request);
-  ModelPtr model = LoadTaskModel(request, "ball_in_cup.xml",
-                                {reinterpret_cast<const char*>(models::ball_in_cup_xml),
-                                 models::ball_in_cup_xml_size});
-  const std::string name = TaskModelName(request, "ball_in_cup.xml");
+  ModelPtr model = LoadTaskModel(request);
+  const std::string name = TaskModelName(request);
   RequireModelDims(*model, name, 4, 4, 2);
   const int ball = RequireModelObject(*model, name, mjOBJ_BODY, "ball");
   RequireModelObject(*model, name, mjOBJ_GEOM, "ball");

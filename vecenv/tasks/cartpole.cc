@@ -10,11 +10,6 @@
 #include "vecenv/reward_terms.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char cartpole_xml[];
-extern const std::size_t cartpole_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 5;
@@ -76,9 +71,8 @@ class Cartpole final : public MujocoTask {
 std::shared_ptr<const Task> MakeCartpole(const TaskRequest& request) {
   RequireNoTaskOptions(request);
   const bool sparse = request.variant == "swingup_sparse";
-  ModelPtr model = LoadTaskModel(request, "cartpole.xml", {reinterpret_cast<const char*>(models::cartpole_xml),
-                                                 models::cartpole_xml_size});
-  const std::string name = TaskModelName(request, "cartpole.xml");
+  ModelPtr model = LoadTaskModel(request);
+  const std::string name = TaskModelName(request);
   RequireModelDims(*model, name, 2, 2, 1);
   if (RequireModelObject(*model, name, mjOBJ_BODY, "pole_1") != kPoleBody) {
     core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: body pole_1 must be body {}",

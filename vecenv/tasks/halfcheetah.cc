@@ -10,11 +10,6 @@
 #include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char halfcheetah_xml[];
-extern const std::size_t halfcheetah_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 17;
@@ -29,10 +24,8 @@ constexpr double kResetVelNoise = 0.1;  // qvel = 0.1·N(0, 1) on all 9
 std::shared_ptr<const Task> MakeHalfCheetah(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 0.1, .healthy_reward = 0.0});
-  ModelPtr model =
-      LoadTaskModel(request, "halfcheetah.xml", {reinterpret_cast<const char*>(models::halfcheetah_xml),
-                                       models::halfcheetah_xml_size});
-  RequireModelDims(*model, TaskModelName(request, "halfcheetah.xml"), kNq, kNv, kActDim);
+  ModelPtr model = LoadTaskModel(request);
+  RequireModelDims(*model, TaskModelName(request), kNq, kNv, kActDim);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,

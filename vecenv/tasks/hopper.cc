@@ -9,11 +9,6 @@
 #include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char hopper_xml[];
-extern const std::size_t hopper_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 11;
@@ -40,9 +35,8 @@ bool IsHealthy(const mjData* d) {
 std::shared_ptr<const Task> MakeHopper(const TaskRequest& request) {
   const LocomotionReward reward = LocomotionReward::Resolve(
       request, {.default_ctrl_cost_weight = 1e-3, .verysparse_delay = 1.0});
-  ModelPtr model = LoadTaskModel(request,
-      "hopper.xml", {reinterpret_cast<const char*>(models::hopper_xml), models::hopper_xml_size});
-  RequireModelDims(*model, TaskModelName(request, "hopper.xml"), 6, 6, 3);
+  ModelPtr model = LoadTaskModel(request);
+  RequireModelDims(*model, TaskModelName(request), 6, 6, 3);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,

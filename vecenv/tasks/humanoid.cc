@@ -14,11 +14,6 @@
 #include "vecenv/reward_terms.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char humanoid_xml[];
-extern const std::size_t humanoid_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kNq = 24;
@@ -122,13 +117,11 @@ std::shared_ptr<const Task> MakeHumanoid(const TaskRequest& request) {
                 .verysparse_delay = 1.0,
                 .healthy_reward = 5.0,
                 .forward_weight = 1.25});
-  ModelPtr model = LoadTaskModel(request,
-      "humanoid.xml",
-      {reinterpret_cast<const char*>(models::humanoid_xml), models::humanoid_xml_size});
-  RequireModelDims(*model, TaskModelName(request, "humanoid.xml"), kNq, kNv, kActDim);
+  ModelPtr model = LoadTaskModel(request);
+  RequireModelDims(*model, TaskModelName(request), kNq, kNv, kActDim);
   if (model->nbody != kNbody) {
     core::Fail(core::ErrorKind::kInputData, "{} does not fit the task: it has {} bodies, the observation assumes {}",
-               TaskModelName(request, "humanoid.xml"),
+               TaskModelName(request),
              model->nbody, kNbody);
   }
   std::string variant = reward.Describe();

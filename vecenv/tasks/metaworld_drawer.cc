@@ -49,16 +49,10 @@
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char metaworld_sawyer_drawer_xml[];
-extern const std::size_t metaworld_sawyer_drawer_xml_size;
-}  // namespace models
-
 namespace {
 
 using metaworld::kUserGoal;
 
-constexpr char kModelFile[] = "metaworld_sawyer_drawer.xml";
 constexpr int kSlideQpos = metaworld::kObjectQpos;  // goal_slidey
 constexpr int kUserDrawer = metaworld::kUserTask;
 
@@ -219,10 +213,8 @@ std::shared_ptr<const Task> MakeMetaWorldDrawer(const TaskRequest& request) {
   PBAC_CHECK(request.variant == "close" || request.variant == "open",
              "metaworld drawer: unknown variant {}", request.variant);
   const Variant variant = request.variant == "close" ? Variant::kClose : Variant::kOpen;
-  ModelPtr model = metaworld::LoadSawyerModel(request, kModelFile,
-                                              models::metaworld_sawyer_drawer_xml,
-                                              models::metaworld_sawyer_drawer_xml_size);
-  const std::string name = TaskModelName(request, kModelFile);
+  ModelPtr model = metaworld::LoadSawyerModel(request);
+  const std::string name = TaskModelName(request);
   metaworld::RequireSlideScene(*model, name, "drawer", "goal_slidey", {"drawer_link"}, {});
   metaworld::ResetMocapWelds(model);
   TaskSpec spec = metaworld::SawyerTaskSpec(

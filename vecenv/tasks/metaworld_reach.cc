@@ -34,17 +34,11 @@
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char metaworld_sawyer_reach_xml[];
-extern const std::size_t metaworld_sawyer_reach_xml_size;
-}  // namespace models
-
 namespace {
 
 using metaworld::kUserGoal;
 using metaworld::kUserSize;
 
-constexpr char kModelFile[] = "metaworld_sawyer_reach.xml";
 constexpr int kNq = 16, kNv = 15, kNu = 2;
 constexpr int kObjQpos = metaworld::kObjectQpos, kObjQvel = 9;  // the free joint's first qpos / qvel
 constexpr int kUserObjStart = metaworld::kUserTask;
@@ -171,10 +165,8 @@ class MetaWorldReach final : public metaworld::SawyerTask {
 
 std::shared_ptr<const Task> MakeMetaWorldReach(const TaskRequest& request) {
   const metaworld::SawyerSetting setting = metaworld::ResolveSawyerSetting(request);
-  ModelPtr model = metaworld::LoadSawyerModel(request, kModelFile,
-                                              models::metaworld_sawyer_reach_xml,
-                                              models::metaworld_sawyer_reach_xml_size);
-  const std::string name = TaskModelName(request, kModelFile);
+  ModelPtr model = metaworld::LoadSawyerModel(request);
+  const std::string name = TaskModelName(request);
   RequireModelDims(*model, name, kNq, kNv, kNu);
   for (const char* body : {"hand", "rightclaw", "leftclaw", "obj", "mocap"}) {
     RequireModelObject(*model, name, mjOBJ_BODY, body);

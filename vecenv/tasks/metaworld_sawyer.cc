@@ -10,11 +10,6 @@
 #include "core/error.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char metaworld_sawyer_arm_xml[];
-extern const std::size_t metaworld_sawyer_arm_xml_size;
-}  // namespace models
-
 namespace metaworld {
 namespace {
 
@@ -57,13 +52,9 @@ double HamacherProduct(double a, double b) {
   return denominator > 0.0 ? a * b / denominator : 0.0;
 }
 
-ModelPtr LoadSawyerModel(const TaskRequest& request, std::string_view builtin_file_name,
-                         const unsigned char* builtin_xml, std::size_t builtin_xml_size) {
-  const ModelText arm[] = {{"metaworld_sawyer_arm.xml",
-                            {reinterpret_cast<const char*>(models::metaworld_sawyer_arm_xml),
-                             models::metaworld_sawyer_arm_xml_size}}};
-  return LoadTaskModel(request, builtin_file_name,
-                       {reinterpret_cast<const char*>(builtin_xml), builtin_xml_size}, arm);
+ModelPtr LoadSawyerModel(const TaskRequest& request) {
+  constexpr std::string_view kArm[] = {"metaworld_sawyer_arm.xml"};
+  return LoadTaskModel(request, kArm);
 }
 
 bool MocapWeldedToHand(const mjModel& m) {

@@ -90,8 +90,7 @@ struct StepInputs {
 
 // The task's model, the built-in one (which includes the arm, metaworld_sawyer_arm.xml) or the
 // request's model_file; see LoadTaskModel.
-ModelPtr LoadSawyerModel(const TaskRequest& request, std::string_view builtin_file_name,
-                         const unsigned char* builtin_xml, std::size_t builtin_xml_size);
+ModelPtr LoadSawyerModel(const TaskRequest& request);
 
 // True when body "mocap" is a mocap body welded to body "hand" (both must exist).
 bool MocapWeldedToHand(const mjModel& m);

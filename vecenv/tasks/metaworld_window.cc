@@ -41,16 +41,10 @@
 #include "vecenv/tasks/metaworld_sawyer.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char metaworld_sawyer_window_xml[];
-extern const std::size_t metaworld_sawyer_window_xml_size;
-}  // namespace models
-
 namespace {
 
 using metaworld::kUserGoal;
 
-constexpr char kModelFile[] = "metaworld_sawyer_window.xml";
 constexpr int kSlideQpos = metaworld::kObjectQpos;  // window_slide
 constexpr int kUserWindow = metaworld::kUserTask;
 constexpr double kSuccessDistance = 0.05;  // Meta-World's TARGET_RADIUS, on x alone
@@ -172,10 +166,8 @@ std::shared_ptr<const Task> MakeMetaWorldWindow(const TaskRequest& request) {
   PBAC_CHECK(request.variant == "open" || request.variant == "close",
              "metaworld window: unknown variant {}", request.variant);
   const Variant variant = request.variant == "open" ? Variant::kOpen : Variant::kClose;
-  ModelPtr model = metaworld::LoadSawyerModel(request, kModelFile,
-                                              models::metaworld_sawyer_window_xml,
-                                              models::metaworld_sawyer_window_xml_size);
-  const std::string name = TaskModelName(request, kModelFile);
+  ModelPtr model = metaworld::LoadSawyerModel(request);
+  const std::string name = TaskModelName(request);
   metaworld::RequireSlideScene(*model, name, "window", "window_slide", {"windowb_a"},
                                {ConstantsOf(variant).handle_site});
   metaworld::ResetMocapWelds(model);

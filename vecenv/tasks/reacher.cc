@@ -15,11 +15,6 @@
 #include "vecenv/reward_terms.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char reacher_xml[];
-extern const std::size_t reacher_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 6;
@@ -90,9 +85,8 @@ class Reacher final : public MujocoTask {
 std::shared_ptr<const Task> MakeReacher(const TaskRequest& request) {
   RequireNoTaskOptions(request);
   const bool hard = request.variant == "hard";
-  ModelPtr model = LoadTaskModel(request, "reacher.xml", {reinterpret_cast<const char*>(models::reacher_xml),
-                                                models::reacher_xml_size});
-  const std::string name = TaskModelName(request, "reacher.xml");
+  ModelPtr model = LoadTaskModel(request);
+  const std::string name = TaskModelName(request);
   RequireModelDims(*model, name, 2, 2, 2);
   const int finger = RequireModelObject(*model, name, mjOBJ_GEOM, "finger");
   RequireModelObject(*model, name, mjOBJ_JOINT, "wrist");

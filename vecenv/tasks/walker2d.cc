@@ -9,11 +9,6 @@
 #include "vecenv/tasks/planar_locomotion.h"
 
 namespace pbac::vecenv {
-namespace models {
-extern const unsigned char walker2d_xml[];
-extern const std::size_t walker2d_xml_size;
-}  // namespace models
-
 namespace {
 
 constexpr int kObsDim = 17;
@@ -37,9 +32,8 @@ bool IsHealthy(const mjData* d) {
 std::shared_ptr<const Task> MakeWalker2d(const TaskRequest& request) {
   const LocomotionReward reward =
       LocomotionReward::Resolve(request, {.default_ctrl_cost_weight = 1e-3});
-  ModelPtr model = LoadTaskModel(request, "walker2d.xml", {reinterpret_cast<const char*>(models::walker2d_xml),
-                                                 models::walker2d_xml_size});
-  RequireModelDims(*model, TaskModelName(request, "walker2d.xml"), kNq, kNv, kActDim);
+  ModelPtr model = LoadTaskModel(request);
+  RequireModelDims(*model, TaskModelName(request), kNq, kNv, kActDim);
   TaskSpec spec{.id = std::string(request.id),
                 .reward_variant = reward.Describe(),
                 .obs_dim = kObsDim,
