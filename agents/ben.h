@@ -35,6 +35,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/multi_head_actor.h"
@@ -72,7 +73,7 @@ struct BenUpdateMetrics {
   double q_mean = 0, target_mean = 0, target_variance = 0;
 };
 
-class Ben final : public Agent {
+class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
  public:
   Ben(const BenConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -88,16 +89,10 @@ class Ben final : public Agent {
   // target_variance (y_v).
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
-  const BenConfig& config() const { return config_; }
   const BenUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
   std::span<const uint8_t> last_mask() const { return mask_; }
 
  private:
@@ -106,14 +101,8 @@ class Ben final : public Agent {
   // a = clamp(tanh(o) + σ ε, ±0.9999) after an actor forward; keep[i] = inside the clamp.
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
 
-  BenConfig config_;
-  AgentDims dims_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   PolicyNoise noise_;
-  int64_t update_index_ = 0;
   BenUpdateMetrics last_;
-  std::array<Metric, 7> metric_list_;
   std::vector<int> heads_;
   std::vector<uint8_t> mask_, keep_;
   std::vector<float> eps_, next_action_, out_next_, y_mu_, v_y_, out_, d_out_, a_pi_, q_pi_,

@@ -80,21 +80,23 @@ ActorConfig ActorOf(const BootDqnPConfig& config) {
           .kind = ActorKind::kDeterministic};
 }
 
+ActorCriticParts PartsOf(const BootDqnPConfig& config, const AgentDims& dims) {
+  return {.critics = CriticsOf(config),
+          .critic_rows = config.batch_size,
+          .actor = ActorOf(config),
+          .actor_rows = ActorRows(dims, config.batch_size)};
+}
+
 }  // namespace
 
 int64_t BootDqnP::BytesNeeded(const BootDqnPConfig& config, const AgentDims& dims) {
-  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
-                               ActorRows(dims, config.batch_size), dims);
+  return ActorCriticBytes(PartsOf(config, dims), dims);
 }
 
 BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
-    : config_((config.Validate(), config)),
-      dims_(dims),
-      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
-      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
+    : ActorCriticAgent(config, dims, PartsOf),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 dims_.num_envs, dims_.seed) {
-  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
   const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.resize(rows);

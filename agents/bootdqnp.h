@@ -27,6 +27,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/head_schedule.h"
@@ -58,7 +59,7 @@ struct BootDqnPUpdateMetrics {
   double critic_loss = 0, actor_loss = 0, q_mean = 0, target_mean = 0, mask_fraction = 0;
 };
 
-class BootDqnP final : public Agent {
+class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric, 5>> {
  public:
   BootDqnP(const BootDqnPConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -73,16 +74,10 @@ class BootDqnP final : public Agent {
   // (critic, sample) pairs).
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
-  const BootDqnPConfig& config() const { return config_; }
   const BootDqnPUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<const uint8_t> last_mask() const { return mask_; }
 
@@ -90,14 +85,8 @@ class BootDqnP final : public Agent {
   void VisitState(StateVisit& v) override;
   void ListMetrics();
 
-  BootDqnPConfig config_;
-  AgentDims dims_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   HeadSchedule schedule_;
-  int64_t update_index_ = 0;
   BootDqnPUpdateMetrics last_;
-  std::array<Metric, 5> metric_list_;
   std::vector<int> heads_;
   std::vector<uint8_t> mask_;
   std::vector<float> head_actions_, critic_actions_, q_next_, y_, q_, dq_, q_pi_, dq_pi_,

@@ -101,18 +101,21 @@ ActorConfig ActorOf(const PbacConfig& config) {
           .kind = config.actor_kind};
 }
 
+ActorCriticParts PartsOf(const PbacConfig& config, const AgentDims& dims) {
+  return {.critics = CriticsOf(config),
+          .critic_rows = config.batch_size,
+          .actor = ActorOf(config),
+          .actor_rows = ActorRows(dims, config.batch_size)};
+}
+
 }  // namespace
 
 int64_t Pbac::BytesNeeded(const PbacConfig& config, const AgentDims& dims) {
-  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
-                               ActorRows(dims, config.batch_size), dims);
+  return ActorCriticBytes(PartsOf(config, dims), dims);
 }
 
 Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
-    : config_((config.Validate(), config)),
-      dims_(dims),
-      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
-      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
+    : ActorCriticAgent(config, dims, PartsOf),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 dims_.num_envs, dims_.seed),
       target_head_rng_(dims_.seed, core::StreamPurpose::kTargetHead, 0),
@@ -120,9 +123,8 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
       temperature_({.init_alpha = config.init_alpha,
                     .lr = config.alpha_lr,
                     .learn = config.learn_alpha && config.actor_kind == ActorKind::kSoft},
-                   config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),
-      metric_list_(NamedMetrics({})) {
-  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
+                   config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))) {
+  metric_list_ = NamedMetrics({});
   const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
   heads_.resize(std::max<size_t>(B, dims_.num_envs));
   eps_row_.resize(std::max<size_t>(B, dims_.num_envs) * A);

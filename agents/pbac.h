@@ -25,6 +25,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/entropy_temperature.h"
@@ -48,7 +49,7 @@ struct PbacUpdateMetrics {
   double q_mean = 0, target_mean = 0, log_pi_mean = 0;
 };
 
-class Pbac final : public Agent {
+class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
  public:
   Pbac(const PbacConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -76,21 +77,12 @@ class Pbac final : public Agent {
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
   const PbacUpdateMetrics& last_metrics() const { return last_; }
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
 
-  const PbacConfig& config() const { return config_; }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   double alpha() const;
   double target_entropy() const { return temperature_.target_entropy(); }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<float> log_alpha() { return temperature_.log_alpha(); }
-  const CriticEnsemble& critics() const { return critics_; }
-  const MultiHeadActor& actor() const { return actor_; }
   std::span<const float> log_alpha() const { return temperature_.log_alpha(); }
-
 
   // actor (K heads in the last layer), critic.k, critic_target.k, log_alpha; metadata: dims,
   // num_critics, actor_kind and both topologies; eval_action informs.
@@ -107,17 +99,11 @@ class Pbac final : public Agent {
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);
 
-  PbacConfig config_;
-  AgentDims dims_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   HeadSchedule schedule_;
   core::RngStream target_head_rng_;
   PolicyNoise noise_;
   EntropyTemperature temperature_;
-  int64_t update_index_ = 0;
   PbacUpdateMetrics last_;
-  std::array<Metric, 10> metric_list_;  // last_ as named metrics
   // Update buffers, sized for batch_size.
   std::vector<int> heads_;
   std::vector<float> eps_row_, next_action_, next_log_pi_, q_next_, y_, q_, dq_;

@@ -68,24 +68,26 @@ ActorConfig ActorOf(const SacConfig& config) {
           .kind = ActorKind::kSoft};
 }
 
+ActorCriticParts PartsOf(const SacConfig& config, const AgentDims& dims) {
+  return {.critics = CriticsOf(config),
+          .critic_rows = config.batch_size,
+          .actor = ActorOf(config),
+          .actor_rows = ActorRows(dims, config.batch_size)};
+}
+
 }  // namespace
 
 int64_t Sac::BytesNeeded(const SacConfig& config, const AgentDims& dims) {
-  return CriticActorAgentBytes(CriticsOf(config), config.batch_size, ActorOf(config),
-                               ActorRows(dims, config.batch_size), dims);
+  return ActorCriticBytes(PartsOf(config, dims), dims);
 }
 
 Sac::Sac(const SacConfig& config, const AgentDims& dims)
-    : config_((config.Validate(), config)),
-      dims_(dims),
-      critics_(MakeCritics(CriticsOf(config), dims, config.batch_size)),
-      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
+    : ActorCriticAgent(config, dims, PartsOf),
       temperature_({.init_alpha = config.init_alpha, .lr = config.alpha_lr,
                     .learn = config.learn_alpha},
                    config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),
       noise_(dims_.seed, dims_.num_envs, dims_.max_eval_batch),
       member_rng_(dims_.seed, core::StreamPurpose::kMemberDraw, 0) {
-  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
   const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   target_members_.resize(config.target_subset > 0 ? config.target_subset : N);

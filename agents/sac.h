@@ -31,6 +31,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/entropy_temperature.h"
@@ -78,7 +79,7 @@ struct SacUpdateMetrics {
   bool actor_updated = false;  // false: actor_loss, alpha_loss, log_pi_mean are the last step's
 };
 
-class Sac : public Agent {
+class Sac : public ActorCriticAgent<SacConfig, std::vector<Metric>> {
  public:
   Sac(const SacConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -93,19 +94,13 @@ class Sac : public Agent {
   // then the subclass's.
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
-  const SacConfig& config() const { return config_; }
   const SacUpdateMetrics& last_metrics() const { return last_; }
   // The critics of the last target (all of them, or the drawn subset), in draw order.
   std::span<const int> last_target_members() const { return target_members_; }
   double alpha() const { return temperature_.alpha(); }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
   EntropyTemperature& temperature() { return temperature_; }
 
  protected:
@@ -124,8 +119,6 @@ class Sac : public Agent {
 
   // For subclasses' constructors: call once the subclass's metrics can be listed.
   void ListMetrics();
-  const AgentDims& dims() const { return dims_; }
-  int64_t update_index() const { return update_index_; }
 
  private:
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch);
@@ -133,16 +126,10 @@ class Sac : public Agent {
                            core::PhaseTimer* timer);
   void DrawTargetMembers();
 
-  SacConfig config_;
-  AgentDims dims_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   EntropyTemperature temperature_;
   PolicyNoise noise_;
   core::RngStream member_rng_;  // REDQ's target subsets
-  int64_t update_index_ = 0;
   SacUpdateMetrics last_;
-  std::vector<Metric> metric_list_;
   std::vector<int> target_members_, permutation_, heads_;
   std::vector<float> eps_, next_action_, next_log_pi_, q_next_, penalty_, y_, q_, dq_;
   std::vector<float> a_pi_, log_pi_, q_pi_, dq_pi_, d_a_, d_log_pi_, sample_;

@@ -62,26 +62,28 @@ ActorConfig ActorOf(const SunriseConfig& config) {
           .kind = ActorKind::kSoft};
 }
 
+ActorCriticParts PartsOf(const SunriseConfig& config, const AgentDims& dims) {
+  return {.critics = CriticsOf(config),
+          .critic_rows = CriticRows(config, dims),
+          .actor = ActorOf(config),
+          .actor_rows = ActorRows(dims, config.batch_size)};
+}
+
 }  // namespace
 
 int64_t Sunrise::BytesNeeded(const SunriseConfig& config, const AgentDims& dims) {
-  return CriticActorAgentBytes(CriticsOf(config), CriticRows(config, dims), ActorOf(config),
-                               ActorRows(dims, config.batch_size), dims);
+  return ActorCriticBytes(PartsOf(config, dims), dims);
 }
 
 Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
-    : config_((config.Validate(), config)),
-      dims_(dims),
+    : ActorCriticAgent(config, dims, PartsOf),
       target_entropy_(config.target_entropy.value_or(-static_cast<double>(dims.act_dim))),
-      critics_(MakeCritics(CriticsOf(config), dims, CriticRows(config, dims))),
-      actor_(MakeActor(ActorOf(config), dims, ActorRows(dims, config.batch_size))),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0),
       episode_member_(config.num_members, std::numeric_limits<int>::max(),
                       HeadResample::kPsrAndEpisode, dims_.num_envs, dims_.seed),
       mask_rng_(dims_.seed, core::StreamPurpose::kBootstrapMask, 1),
       log_alpha_(config.num_members, static_cast<float>(std::log(config.init_alpha))),
       alpha_adam_(kernels::MakeAdamState(config.num_members)) {
-  core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
   const size_t N = config.num_members, B = config.batch_size, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   acting_.resize(dims_.num_envs);

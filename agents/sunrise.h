@@ -38,6 +38,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/head_schedule.h"
@@ -73,7 +74,7 @@ struct SunriseUpdateMetrics {
   double q_mean = 0, target_mean = 0, weight_mean = 0, log_pi_mean = 0;
 };
 
-class Sunrise final : public Agent {
+class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 8>> {
  public:
   Sunrise(const SunriseConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -88,18 +89,12 @@ class Sunrise final : public Agent {
   // alpha, qf_mean, target_mean, weight_mean (w), log_pi_mean.
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   int insertion_mask_width() const override { return config_.num_members; }
   void DrawInsertionMasks(int rows, std::span<uint8_t> masks) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
-  const SunriseConfig& config() const { return config_; }
   const SunriseUpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
   std::span<float> log_alpha() { return log_alpha_; }
   // The member each env acted with at the last Act call.
   std::span<const int> last_acting_members() const { return acting_; }
@@ -110,19 +105,13 @@ class Sunrise final : public Agent {
   // [N x B x A] member actions -> [2N x B x A], member i's at critics 2i and 2i + 1.
   void PerCriticActions(const float* member_actions, int B);
 
-  SunriseConfig config_;
-  AgentDims dims_;
   double target_entropy_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   PolicyNoise noise_;
   HeadSchedule episode_member_;  // λ = 0: the member of each env's episode
   core::RngStream mask_rng_;
   std::vector<float> log_alpha_;
   kernels::AdamState alpha_adam_;
-  int64_t update_index_ = 0;
   SunriseUpdateMetrics last_;
-  std::array<Metric, 8> metric_list_;
   std::vector<int> acting_;
   std::vector<float> eps_, a_all_, log_pi_, critic_actions_, q_next_, q_, y_, dq_, weights_, obs_rep_,
       q_act_, d_critic_actions_, d_a_, d_log_pi_, alpha_grad_, head_means_;

@@ -26,6 +26,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
 #include "agents/multi_head_actor.h"
@@ -63,7 +64,7 @@ struct Td3UpdateMetrics {
   bool actor_updated = false;  // false: actor_loss is the last actor step's
 };
 
-class Td3 final : public Agent {
+class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
  public:
   Td3(const Td3Config& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
@@ -77,29 +78,17 @@ class Td3 final : public Agent {
   // Metrics: critic_loss, actor_loss, qf_mean, target_mean.
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) override;
-  std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
-  int64_t num_updates() const override { return update_index_; }
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
-  const Td3Config& config() const { return config_; }
   const Td3UpdateMetrics& last_metrics() const { return last_; }
-  CriticEnsemble& critics() override { return critics_; }
-  MultiHeadActor& actor() override { return actor_; }
 
  private:
   void VisitState(StateVisit& v) override;
   void ListMetrics();
 
-  Td3Config config_;
-  AgentDims dims_;
-  CriticEnsemble critics_;
-  MultiHeadActor actor_;
   PolicyNoise noise_;
-  int64_t update_index_ = 0;
   Td3UpdateMetrics last_;
-  std::array<Metric, 4> metric_list_;
   std::vector<int> heads_;
   std::vector<float> eps_, next_action_, q_next_, y_, q_, dq_, a_pi_, q_pi_, dq_pi_, d_a_;  // q_pi_, dq_pi_: [B], the first critic
 };
