@@ -29,6 +29,12 @@ struct ActorCriticParts {
   int critic_rows = 0;  // usually the batch size
   ActorConfig actor;
   int actor_rows = 0;  // usually ActorRows(dims, batch_size)
+
+  // The usual rows: critics for an update batch, the actor for updates, acting and evaluation.
+  static ActorCriticParts ForBatch(const CriticEnsembleConfig& critics, const ActorConfig& actor,
+                                   const AgentDims& dims, int batch_size) {
+    return {critics, batch_size, actor, ActorRows(dims, batch_size)};
+  }
 };
 
 // Agent::BytesNeeded of the parts, with the usual bound on the algorithm's own scratch vectors

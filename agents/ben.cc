@@ -75,10 +75,7 @@ ActorConfig ActorOf(const BenConfig& config) {
 }
 
 ActorCriticParts PartsOf(const BenConfig& config, const AgentDims& dims) {
-  return {.critics = CriticsOf(config),
-          .critic_rows = config.batch_size,
-          .actor = ActorOf(config),
-          .actor_rows = ActorRows(dims, config.batch_size)};
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
 }
 
 }  // namespace

@@ -102,10 +102,7 @@ ActorConfig ActorOf(const PbacConfig& config) {
 }
 
 ActorCriticParts PartsOf(const PbacConfig& config, const AgentDims& dims) {
-  return {.critics = CriticsOf(config),
-          .critic_rows = config.batch_size,
-          .actor = ActorOf(config),
-          .actor_rows = ActorRows(dims, config.batch_size)};
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
 }
 
 }  // namespace
