@@ -37,6 +37,22 @@ same_as_reference() {  # same_as_reference <root> <what>
   done
 }
 
+# Waits (at most 30 s) until the run under <root> is training: <n> checkpoint files written, or
+# with n = 0 an update logged to metrics.jsonl. A signal sent next then finds its handlers
+# installed and a checkpoint to fall back on, however loaded the machine is.
+wait_for_training() {  # wait_for_training <root> <n>
+  local root=$1 n=$2 i
+  for ((i = 0; i < 1500; ++i)); do
+    if [ "$n" -gt 0 ]; then
+      [ "$(ls "$root"/hopper/pbac/seed_001/*/checkpoints/ckpt_*.pbac 2>/dev/null | wc -l)" -ge "$n" ] && return 0
+    else
+      [ "$(tail -n +2 "$root"/hopper/pbac/seed_001/*/metrics.jsonl 2>/dev/null | grep -c "\"losses/")" -ge 1 ] && return 0
+    fi
+    sleep 0.02
+  done
+  fail "the run under $root did not start training within 30 s"
+}
+
 "$pbac" train "${args[@]}" --logging.result_path "$tmp/ref" >/dev/null 2>&1 || fail "reference run"
 ref=$(run_dir "$tmp/ref")
 [ -f "$ref/$final" ] || fail "reference run has no final checkpoint"
@@ -73,7 +89,7 @@ done
 # K1/K2 at resume: the newest checkpoint truncated, the run goes on from the previous one.
 root="$tmp/damaged"
 "$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
-pid=$!; sleep 0.3; kill -TERM "$pid"; wait "$pid"
+pid=$!; wait_for_training "$root" 1; kill -TERM "$pid"; wait "$pid"
 dir=$(run_dir "$root")
 newest=$(ls "$dir"/checkpoints/ckpt_*.pbac | sort | tail -1)
 truncate -s -7 "$newest"
@@ -135,7 +151,7 @@ root="$tmp/full_metrics"
 root="$tmp/usr1"
 "$pbac" train "${common[@]}" "${run[@]}" --logging.checkpoint_every 0 --logging.result_path "$root" \
   >/dev/null 2>&1 &
-pid=$!; sleep 0.25; kill -USR1 "$pid"; wait "$pid"; rc=$?
+pid=$!; wait_for_training "$root" 0; kill -USR1 "$pid"; wait "$pid"; rc=$?
 dir=$(run_dir "$root")
 [ "$rc" -eq 0 ] && [ "$(ls "$dir"/checkpoints/ckpt_*.pbac | wc -l)" -eq 2 ] \
   || fail "SIGUSR1: exit $rc, checkpoints: $(ls "$dir"/checkpoints)"
@@ -151,7 +167,7 @@ err=$("$pbac" train --env-id hopper --training.buffer_size 20000000 --logging.ke
 # rewritten with valid CRCs, as a real other build would have written it).
 root="$tmp/other_mujoco"
 "$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
-pid=$!; sleep 0.3; kill -TERM "$pid"; wait "$pid"
+pid=$!; wait_for_training "$root" 1; kill -TERM "$pid"; wait "$pid"
 dir=$(run_dir "$root")
 newest=$(ls "$dir"/checkpoints/ckpt_*.pbac | sort | tail -1)
 python3 - "$newest" <<'PY'
@@ -188,7 +204,7 @@ same_as_reference "$root" "resume of a checkpoint from another MuJoCo build"
 if grep -q -w avx2 /proc/cpuinfo; then
   root="$tmp/other_isa"
   PBAC_ISA=scalar "$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
-  pid=$!; sleep 0.5; kill -TERM "$pid"; wait "$pid"
+  pid=$!; wait_for_training "$root" 1; kill -TERM "$pid"; wait "$pid"
   "$pbac" train "${args[@]}" --logging.result_path "$root" --resume auto >"$tmp/isa.log" 2>&1 \
     || fail "resume of a checkpoint computed under another ISA: $(tail -1 "$tmp/isa.log")"
   [ "$(grep -c "warning: the checkpoint was computed with scalar, .* this process uses avx" "$tmp/isa.log")" -eq 1 ] \
@@ -200,7 +216,7 @@ fi
 # finishes, with one warning naming both builds.
 root="$tmp/other_build"
 "$pbac" train "${args[@]}" --logging.result_path "$root" >/dev/null 2>&1 &
-pid=$!; sleep 0.5; kill -TERM "$pid"; wait "$pid"
+pid=$!; wait_for_training "$root" 1; kill -TERM "$pid"; wait "$pid"
 python3 - "$(run_dir "$root")/config.json" <<'PY'
 import json, sys
 path = sys.argv[1]
