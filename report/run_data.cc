@@ -15,6 +15,16 @@
 namespace pbac::report {
 namespace {
 
+// A configuration without what differs between seeds of one experiment (RunData::group_config).
+nlohmann::json GroupConfig(nlohmann::json config) {
+  if (config.contains("system") && config["system"].is_object()) {
+    config["system"].erase("seed");
+    config["system"].erase("threads");
+  }
+  config.erase("logging");
+  return config;
+}
+
 namespace fs = std::filesystem;
 
 nlohmann::json ReadJsonFile(const fs::path& path) {
@@ -145,6 +155,19 @@ RunDiagnostics ReadDiagnostics(const fs::path& path) {
 
 }  // namespace
 
+void FillDefaultKeys(RunData& run, const nlohmann::json& defaults) {
+  if (!defaults.is_object()) return;
+  const nlohmann::json grouped = GroupConfig(defaults);
+  for (const auto& [section, keys] : grouped.items()) {
+    if (!keys.is_object()) continue;
+    nlohmann::json& have = run.group_config[section];
+    if (!have.is_object()) continue;  // a malformed section stays as it is (and groups apart)
+    for (const auto& [key, value] : keys.items()) {
+      if (!have.contains(key)) have[key] = value;
+    }
+  }
+}
+
 std::vector<fs::path> FindRunFolders(const std::vector<fs::path>& roots) {
   // Keyed by the canonical path (a folder reached twice is one run), kept as found (the report
   // names folders as the user gave them, not by absolute paths of this machine).
@@ -212,10 +235,7 @@ RunData ReadRun(const fs::path& dir) {
       r.config["logging"].contains("label") && r.config["logging"]["label"].is_string()) {
     r.label = r.config["logging"]["label"].get<std::string>();
   }
-  r.group_config = r.config;
-  r.group_config["system"].erase("seed");
-  r.group_config["system"].erase("threads");
-  r.group_config.erase("logging");
+  r.group_config = GroupConfig(r.config);
 
   const fs::path eval_path = dir / "eval.csv";
   std::ifstream in(eval_path);

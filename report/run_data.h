@@ -54,6 +54,12 @@ struct RunData {
   RunDiagnostics diagnostics;
 };
 
+// Completes run.group_config with the keys it lacks from `defaults` (a resolved configuration of
+// the run's algorithm at its defaults, as run::DefaultRunConfig gives it; null: nothing): a run
+// written before pbac added a key ran with that key's default behaviour, so it groups with the
+// runs that record the default, and apart from those that set another value.
+void FillDefaultKeys(RunData& run, const nlohmann::json& defaults);
+
 // Run folders (a folder holding config.json) under each root, or the root itself, as paths below
 // the roots given; without repeats (by canonical path), in canonical-path order; checkpoints/
 // and logs/ are not searched.

@@ -11,6 +11,7 @@
 #include "core/paths.h"
 #include "report/report.h"
 #include "report/run_data.h"
+#include "run/run_config.h"
 
 namespace pbac::app {
 namespace {
@@ -90,7 +91,13 @@ int RunReportCommand(const ReportArgs& args) {
                "writes it)", given);
   }
   std::vector<report::RunData> runs;
-  for (const fs::path& d : dirs) runs.push_back(report::ReadRun(d));
+  for (const fs::path& d : dirs) {
+    runs.push_back(report::ReadRun(d));
+    // Runs written before a key existed group with those at its default.
+    if (const auto defaults = run::DefaultRunConfig(runs.back().algo)) {
+      report::FillDefaultKeys(runs.back(), *defaults);
+    }
+  }
   if (!args.groups.empty()) KeepGroups(args.groups, runs);
   const nlohmann::json r = report::BuildReport(runs, options);
   if (!r["unfinished"].empty()) {

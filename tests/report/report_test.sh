@@ -260,6 +260,45 @@ assert [g["label"] for g in r["groups"]] == ["td3"], [g["label"] for g in r["gro
 assert len(r["groups"][0]["seeds"]) == 3, r["groups"][0]["seeds"]
 PY
 expect 2 "--groups redq: no run of that group (the runs' groups: sac, td3)" "$tmp/runs" --groups sac,redq --out "$tmp/x"
+
+# A run written before pbac had a key (its config.json lacks it) groups with the runs that record
+# the key's default, and apart from one that sets another value.
+cp -r "$tmp/runs" "$tmp/old_runs"
+"$python" - "$tmp/old_runs" <<'PY' || fail "could not edit the copied runs' config.json"
+import glob, json, os, sys
+root = sys.argv[1]
+def edit(seed, change):
+    (path,) = glob.glob(os.path.join(root, "pendulum", "td3", f"seed_{seed:03d}", "*", "config.json"))
+    j = json.load(open(path))
+    change(j["config"])
+    json.dump(j, open(path, "w"), indent=2)
+edit(1, lambda c: c["training"].pop("stop_when_solved"))  # an older build: the key at its default
+edit(2, lambda c: c["env"].pop("dense_reward"))
+PY
+"$pbac" report "$tmp/old_runs" --out "$tmp/old" --baseline sac --reps 2000 --no-figures >/dev/null 2>&1 \
+  || fail "report over runs with keys missing: exit $?"
+"$python" - "$tmp/old/report.json" <<'PY' || fail "runs without a key did not group with those at its default"
+import json, sys
+r = json.load(open(sys.argv[1]))
+groups = {g["label"]: len(g["seeds"]) for g in r["groups"]}
+assert groups == {"sac": 3, "td3": 3}, groups
+PY
+"$python" - "$tmp/old_runs" <<'PY' || fail "could not edit the copied runs' config.json"
+import glob, json, os, sys
+(path,) = glob.glob(os.path.join(sys.argv[1], "pendulum", "td3", "seed_003", "*", "config.json"))
+j = json.load(open(path))
+j["config"]["training"]["stop_when_solved"] = 2
+json.dump(j, open(path, "w"), indent=2)
+PY
+"$pbac" report "$tmp/old_runs" --out "$tmp/old2" --baseline sac --reps 2000 --no-figures >/dev/null 2>&1 \
+  || fail "report over runs with another value: exit $?"
+"$python" - "$tmp/old2/report.json" <<'PY' || fail "a run with another value grouped with those at the default"
+import json, sys
+r = json.load(open(sys.argv[1]))
+groups = sorted((g["label"], len(g["seeds"])) for g in r["groups"])
+assert groups == [("sac", 3), ("td3 (training.stop_when_solved=0)", 2),
+                  ("td3 (training.stop_when_solved=2)", 1)], groups
+PY
 expect 3 'eval.csv:3: the success "2" is not 0 or 1' "$tmp/succ" --out "$tmp/x"
 cp "$tmp/eval.bak" "$f"
 
