@@ -141,18 +141,40 @@ void Ben::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
   actor_.HeadMeans(actions.data);  // tanh(o): no noise, no clamp
 }
 
+namespace {
+
+// A member's mean and log-variance outputs at row b of a [K x B x 2] critic output.
+double Mu(const std::vector<float>& out, int B, int k, int b) {
+  return double{out[(size_t(k) * B + b) * 2]};
+}
+double LogVar(const std::vector<float>& out, int B, int k, int b) {
+  return double{out[(size_t(k) * B + b) * 2 + 1]};
+}
+
+}  // namespace
+
 std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
-  const int G = K - 1;  // Gaussian members
   CheckBatch(dims_, config_.batch_size, 0, batch);
-  const auto mu = [B](const std::vector<float>& out, int k, int b) {
-    return double{out[(size_t(k) * B + b) * 2]};
-  };
-  const auto log_var = [B](const std::vector<float>& out, int k, int b) {
-    return double{out[(size_t(k) * B + b) * 2 + 1]};
-  };
+  ComputeTarget(pool, batch, timer);
+  StepCritics(pool, batch, timer);
+  StepActor(pool, batch, timer);
+  // 4. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  actor_.UpdateTarget(pool, config_.tau);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Ben::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                        core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), A = dims_.act_dim;
+  const int G = config_.num_critics - 1;  // Gaussian members
   // 1. Target moments from the K−1 Gaussian target members.
   PhaseTimer::Switch(timer, kPhaseTarget);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
@@ -170,10 +192,10 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   for (int b = 0; b < B; ++b) {
     double mean = 0, second = 0, aleatoric = 0;
     for (int k = 0; k < G; ++k) {
-      const double m = mu(out_next_, k, b);
+      const double m = Mu(out_next_, B, k, b);
       mean += m;
       second += m * m;
-      aleatoric += std::clamp(std::exp(log_var(out_next_, k, b)), kVarianceMin, kVarianceMax);
+      aleatoric += std::clamp(std::exp(LogVar(out_next_, B, k, b)), kVarianceMin, kVarianceMax);
     }
     mean /= G;
     const double epistemic = second / G - mean * mean;
@@ -194,7 +216,12 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   last_.target_variance = v_sum / B;
   // Masked-out rows never reach the KL: a non-finite target must not hide there.
   RequireFinite(last_.target_mean, "Bellman target", update_index_);
+}
 
+void Ben::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
+  const int G = K - 1;  // Gaussian members
   // 2. Masked KL of the Gaussian members + consistency of the deterministic one.
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), out_.data());
@@ -209,13 +236,13 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   for (int b = 0; b < B; ++b) {
     const double v_y = v_y_[b];
     double mean_all = 0;
-    for (int k = 0; k < K; ++k) mean_all += mu(out_, k, b);
+    for (int k = 0; k < K; ++k) mean_all += Mu(out_, B, k, b);
     mean_all /= K;
     for (int k = 0; k < G; ++k) {
       if (!mask_[size_t(k) * B + b]) continue;
-      const double e = std::exp(log_var(out_, k, b));
+      const double e = std::exp(LogVar(out_, B, k, b));
       const double v_q = std::clamp(e, kVarianceMin, kVarianceMax);
-      const double d = double{y_mu_[b]} - mu(out_, k, b);
+      const double d = double{y_mu_[b]} - Mu(out_, B, k, b);
       kl += c * (std::log(v_q) - std::log(v_y)) + (v_y + d * d) / (2 * v_q) - 0.5;
       float* grad = &d_out_[(size_t(k) * B + b) * 2];
       grad[0] = static_cast<float>(kl_scale * (-d / v_q));
@@ -223,7 +250,7 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
       const bool inside = e >= kVarianceMin && e <= kVarianceMax;  // torch.clamp's gradient
       grad[1] = static_cast<float>(inside ? kl_scale * d_vq * e : 0.0);
     }
-    const double det = mu(out_, G, b);
+    const double det = Mu(out_, B, G, b);
     consistency += (mean_all - det) * (mean_all - det);
     d_out_[(size_t(G) * B + b) * 2] = static_cast<float>(-2.0 * (mean_all - det) / B);
     q_sum += det;
@@ -237,7 +264,12 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   critics_.Backward(pool, d_out_.data());
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics_.Step(pool);
+}
 
+void Ben::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), A = dims_.act_dim;
+  const int G = config_.num_critics - 1;  // the deterministic member's index
   // 3. Actor through the deterministic member at the noisy action.
   PhaseTimer::Switch(timer, kPhaseActor);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
@@ -266,15 +298,6 @@ std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& 
   actor_.Backward(pool, d_a_.data(), nullptr);
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   actor_.Step(pool);
-
-  // 4. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
-  actor_.UpdateTarget(pool, config_.tau);
-  critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Ben::VisitState(StateVisit& v) {

@@ -100,6 +100,11 @@ class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
   void ListMetrics();
   // a = clamp(tanh(o) + σ ε, ±0.9999) after an actor forward; keep[i] = inside the clamp.
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
+  // The update's steps, in order (Update): the Bellman target's moments (y_mu_, v_y_), the
+  // critics' masked KL and consistency step, the actor's step through the deterministic member.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
 
   PolicyNoise noise_;
   BenUpdateMetrics last_;

@@ -144,8 +144,23 @@ void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs
 std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                          core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   CheckBatch(dims_, config_.batch_size, 0, batch);
+  ComputeTarget(pool, batch, timer);
+  StepCritics(pool, batch, timer);
+  StepActor(pool, batch, timer);
+  // 4. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void BootDqnP::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                             core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   const double KB = double(K) * B;
   // 1. Target: critic k at its own head's action.
   PhaseTimer::Switch(timer, kPhaseTarget);
@@ -163,7 +178,13 @@ std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBa
     }
   }
   last_.target_mean = y_sum / KB;
+}
 
+void BootDqnP::StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                           core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
+  const double KB = double(K) * B;
   // 2. Masked critic MSE.
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
@@ -189,7 +210,13 @@ std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBa
   critics_.Backward(pool, dq_.data());
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics_.Step(pool);
+}
 
+void BootDqnP::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                         core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
+  const double KB = double(K) * B;
   // 3. Actor: head k scored by critic k (prior included).
   PhaseTimer::Switch(timer, kPhaseActor);
   actor_.Forward(pool, batch.obs_view());
@@ -206,14 +233,6 @@ std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBa
   actor_.Backward(pool, d_head_actions_.data(), nullptr);
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   actor_.Step(pool);
-
-  // 4. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
-  critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void BootDqnP::VisitState(StateVisit& v) {

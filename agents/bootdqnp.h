@@ -84,6 +84,11 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
  private:
   void VisitState(StateVisit& v) override;
   void ListMetrics();
+  // The update's steps, in order (Update): each critic's target at its own head's next action
+  // (y_), the masked critic step, each head's step against its own critic.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
 
   HeadSchedule schedule_;
   BootDqnPUpdateMetrics last_;

@@ -202,17 +202,41 @@ void Sunrise::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
   }
 }
 
+namespace {
+
+// Whether sample b was inserted for member i (its bootstrap mask, drawn at insertion), as 0 or 1.
+double MaskOf(const SampledBatch& batch, int N, int b, int i) {
+  return batch.masks[size_t(b) * N + i] ? 1.0 : 0.0;
+}
+
+}  // namespace
+
 std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                         core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members;
   CheckBatch(dims_, config_.batch_size, N, batch);
-  const auto mask = [&](int b, int i) { return batch.masks[size_t(b) * N + i] ? 1.0 : 0.0; };
   for (int i = 0; i < N; ++i) {
     double count = 0;
-    for (int b = 0; b < B; ++b) count += mask(b, i);
+    for (int b = 0; b < B; ++b) count += MaskOf(batch, N, b, i);
     denominators_[i] = count + 1;
   }
+  ComputeTarget(pool, batch, timer);
+  StepCritics(pool, batch, timer);
+  StepActorsAndTemperatures(pool, batch, timer);
+  // 5. Targets.
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  critics_.UpdateTargets(pool, config_.tau);
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Sunrise::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                            core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;
   // 1. Weighted Bellman targets.
   PhaseTimer::Switch(timer, kPhaseTarget);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
@@ -248,7 +272,12 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
   }
   last_.target_mean = y_sum / (double(N) * B);
   last_.weight_mean = w_sum / B;
+}
 
+void Sunrise::StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                          core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members;
   // 2. Masked, weighted critic losses.
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
@@ -259,7 +288,7 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
     for (int b = 0; b < B; ++b) {
       const double q = q_[size_t(k) * B + b];
       const double diff = q - y_[size_t(i) * B + b];
-      const double mw = mask(b, i) * weights_[b];
+      const double mw = MaskOf(batch, N, b, i) * weights_[b];
       loss += mw * diff * diff / denominators_[i];
       dq_[size_t(k) * B + b] = static_cast<float>(2.0 * mw * diff / denominators_[i]);
       q_sum += q;
@@ -272,7 +301,12 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
   critics_.Backward(pool, dq_.data());
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics_.Step(pool);
+}
 
+void Sunrise::StepActorsAndTemperatures(core::ThreadPool& pool, const SampledBatch& batch,
+                                        core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;
   // 3. Actors, each against the min of its own two critics, masked.
   PhaseTimer::Switch(timer, kPhaseActor);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kActorNoise, 0},
@@ -291,7 +325,7 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
     for (int b = 0; b < B; ++b) {
       const size_t c0 = (2 * size_t(i)) * B + b, c1 = c0 + B;
       const size_t argmin = q_act_[c1] < q_act_[c0] ? c1 : c0;
-      const double m = mask(b, i) / denominators_[i];
+      const double m = MaskOf(batch, N, b, i) / denominators_[i];
       const double log_pi = log_pi_[size_t(i) * B + b];
       actor_loss += m * (alpha * log_pi - q_act_[argmin]);
       dq_[argmin] = static_cast<float>(-m);
@@ -322,14 +356,6 @@ std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBat
   for (float la : log_alpha_) alpha_sum += std::exp(double{la});
   last_.alpha = alpha_sum / N;
   RequireFinite(last_.alpha, "alpha", update_index_);
-
-  // 5. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
-  critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Sunrise::VisitState(StateVisit& v) {

@@ -104,6 +104,13 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   void ListMetrics();
   // [N x B x A] member actions -> [2N x B x A], member i's at critics 2i and 2i + 1.
   void PerCriticActions(const float* member_actions, int B);
+  // The update's steps, in order (Update, after the masks' per-member counts): the weighted
+  // Bellman targets (y_, weights_), the masked weighted critic step, the actors' and the
+  // temperatures' steps.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepActorsAndTemperatures(core::ThreadPool& pool, const SampledBatch& batch,
+                                 core::PhaseTimer* timer);
 
   double target_entropy_;
   PolicyNoise noise_;
