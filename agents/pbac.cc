@@ -249,64 +249,11 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   actor_.SampleAllHeads(pool, eps_all_.data(), a_all_.data(), log_pi_all_.data());
   std::fill(d_a_.begin(), d_a_.end(), 0.0f);
   std::fill(d_log_pi_.begin(), d_log_pi_.end(), 0.0f);
-  double loss = 0;
-  int64_t num_log_pi = 0;
-  if (config_.actor_loss == ActorLoss::kPerHeadOwnCritic) {
-    // Critic k sees head k's actions: [B x K x A] -> [K x B x A].
-    for (int b = 0; b < B; ++b) {
-      for (int k = 0; k < K; ++k) {
-        std::memcpy(&critic_actions_[(size_t(k) * B + b) * A], &a_all_[(size_t(b) * K + k) * A],
-                    sizeof(float) * A);
-      }
-    }
-    critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), false, q_pi_.data());
-    const double scale = 1.0 / (static_cast<double>(K) * B);
-    for (int k = 0; k < K; ++k) {
-      for (int b = 0; b < B; ++b) {
-        loss += alpha * log_pi_all_[size_t(b) * K + k] - q_pi_[size_t(k) * B + b];
-      }
-    }
-    loss *= scale;
-    std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-scale));
-    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
-    for (int b = 0; b < B; ++b) {
-      for (int k = 0; k < K; ++k) {
-        std::memcpy(&d_a_[(size_t(b) * K + k) * A], &d_critic_actions_[(size_t(k) * B + b) * A],
-                    sizeof(float) * A);
-        d_log_pi_[size_t(b) * K + k] = static_cast<float>(alpha * scale);
-      }
-    }
-    std::copy(log_pi_all_.begin(), log_pi_all_.begin() + size_t(B) * K, log_pi_selected_.begin());
-    num_log_pi = int64_t{B} * K;
-  } else {
-    // ObjectRL: one fresh head j against the min over all critics.
-    const int j = static_cast<int>(target_head_rng_.UniformInt(K));
-    for (int b = 0; b < B; ++b) {
-      std::memcpy(&critic_actions_[size_t(b) * A], &a_all_[(size_t(b) * K + j) * A],
-                  sizeof(float) * A);
-    }
-    critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), true, q_pi_.data());
-    std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
-    for (int b = 0; b < B; ++b) {
-      int argmin = 0;
-      for (int k = 1; k < K; ++k) {
-        if (q_pi_[size_t(k) * B + b] < q_pi_[size_t(argmin) * B + b]) argmin = k;
-      }
-      const float log_pi = log_pi_all_[size_t(b) * K + j];
-      loss += alpha * log_pi - q_pi_[size_t(argmin) * B + b];
-      dq_pi_[size_t(argmin) * B + b] = static_cast<float>(-1.0 / B);
-      d_log_pi_[size_t(b) * K + j] = static_cast<float>(alpha / B);
-      log_pi_selected_[b] = log_pi;
-    }
-    loss /= B;
-    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
-    for (int b = 0; b < B; ++b) {
-      std::memcpy(&d_a_[(size_t(b) * K + j) * A], &d_critic_actions_[size_t(b) * A],
-                  sizeof(float) * A);
-    }
-    num_log_pi = B;
-  }
-  m.actor_loss = loss;
+  const ActorObjective objective = config_.actor_loss == ActorLoss::kPerHeadOwnCritic
+                                        ? PerHeadOwnCriticObjective(pool, batch, alpha)
+                                        : MinOverCriticsObjective(pool, batch, alpha);
+  const int64_t num_log_pi = objective.num_log_pi;
+  m.actor_loss = objective.loss;
   actor_.Backward(pool, d_a_.data(), soft ? d_log_pi_.data() : nullptr);
 
   double log_pi_sum = 0;
@@ -315,6 +262,70 @@ void Pbac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   m.alpha_loss = temperature_.Step({log_pi_selected_.data(), size_t(num_log_pi)});
   actor_.Step(pool);
+}
+
+Pbac::ActorObjective Pbac::PerHeadOwnCriticObjective(core::ThreadPool& pool,
+                                                     const SampledBatch& batch, double alpha) {
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
+  double loss = 0;
+  // Critic k sees head k's actions: [B x K x A] -> [K x B x A].
+  for (int b = 0; b < B; ++b) {
+    for (int k = 0; k < K; ++k) {
+      std::memcpy(&critic_actions_[(size_t(k) * B + b) * A], &a_all_[(size_t(b) * K + k) * A],
+                  sizeof(float) * A);
+    }
+  }
+  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), false, q_pi_.data());
+  const double scale = 1.0 / (static_cast<double>(K) * B);
+  for (int k = 0; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      loss += alpha * log_pi_all_[size_t(b) * K + k] - q_pi_[size_t(k) * B + b];
+    }
+  }
+  loss *= scale;
+  std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-scale));
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
+  for (int b = 0; b < B; ++b) {
+    for (int k = 0; k < K; ++k) {
+      std::memcpy(&d_a_[(size_t(b) * K + k) * A], &d_critic_actions_[(size_t(k) * B + b) * A],
+                  sizeof(float) * A);
+      d_log_pi_[size_t(b) * K + k] = static_cast<float>(alpha * scale);
+    }
+  }
+  std::copy(log_pi_all_.begin(), log_pi_all_.begin() + size_t(B) * K, log_pi_selected_.begin());
+  return {loss, int64_t{B} * K};
+}
+
+Pbac::ActorObjective Pbac::MinOverCriticsObjective(core::ThreadPool& pool,
+                                                   const SampledBatch& batch, double alpha) {
+  const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
+  double loss = 0;
+  // ObjectRL: one fresh head j against the min over all critics.
+  const int j = static_cast<int>(target_head_rng_.UniformInt(K));
+  for (int b = 0; b < B; ++b) {
+    std::memcpy(&critic_actions_[size_t(b) * A], &a_all_[(size_t(b) * K + j) * A],
+                sizeof(float) * A);
+  }
+  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), true, q_pi_.data());
+  std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
+  for (int b = 0; b < B; ++b) {
+    int argmin = 0;
+    for (int k = 1; k < K; ++k) {
+      if (q_pi_[size_t(k) * B + b] < q_pi_[size_t(argmin) * B + b]) argmin = k;
+    }
+    const float log_pi = log_pi_all_[size_t(b) * K + j];
+    loss += alpha * log_pi - q_pi_[size_t(argmin) * B + b];
+    dq_pi_[size_t(argmin) * B + b] = static_cast<float>(-1.0 / B);
+    d_log_pi_[size_t(b) * K + j] = static_cast<float>(alpha / B);
+    log_pi_selected_[b] = log_pi;
+  }
+  loss /= B;
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
+  for (int b = 0; b < B; ++b) {
+    std::memcpy(&d_a_[(size_t(b) * K + j) * A], &d_critic_actions_[size_t(b) * A],
+                sizeof(float) * A);
+  }
+  return {loss, B};
 }
 
 void Pbac::VisitState(StateVisit& v) {

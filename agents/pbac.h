@@ -98,6 +98,17 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);
+  // The actor objective of model.actor_loss on the actor's current sample (a_all_, log_pi_all_):
+  // its loss, its gradients added into d_a_ and d_log_pi_ (zeroed by the caller), and the log π
+  // it averages in log_pi_selected_ (num_log_pi of them).
+  struct ActorObjective {
+    double loss = 0;
+    int64_t num_log_pi = 0;
+  };
+  ActorObjective PerHeadOwnCriticObjective(core::ThreadPool& pool, const SampledBatch& batch,
+                                           double alpha);
+  ActorObjective MinOverCriticsObjective(core::ThreadPool& pool, const SampledBatch& batch,
+                                         double alpha);
 
   HeadSchedule schedule_;
   core::RngStream target_head_rng_;
