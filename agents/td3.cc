@@ -121,8 +121,31 @@ void Td3::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& batch,
                                     core::PhaseTimer* timer) {
   using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = dims_.act_dim;
+  const int B = static_cast<int>(batch.batch_size);
   CheckBatch(dims_, config_.batch_size, 0, batch);
+  ComputeTarget(pool, batch, timer);  // 1. the target with the smoothed target policy
+  // 2. Critics.
+  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
+                                       dq_.data(), &last_.q_mean, update_index_, timer);
+
+  // 3. Delayed actor: −mean_b Q_1(s, μ(s)), the first critic alone.
+  last_.actor_updated = update_index_ % config_.policy_delay == 0;
+  if (last_.actor_updated) StepActor(pool, batch, timer);
+  // 4. Critic targets.
+  if (last_.actor_updated || config_.target_update == CriticTargetUpdate::kEveryUpdate) {
+    PhaseTimer::Switch(timer, kPhasePolyak);
+    critics_.UpdateTargets(pool, config_.tau);
+  }
+  PhaseTimer::Stop(timer);
+  ++update_index_;
+  ListMetrics();
+  return metric_list_;
+}
+
+void Td3::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                        core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size), N = config_.num_critics, A = dims_.act_dim;
   // 1. Target with the smoothed target policy.
   PhaseTimer::Switch(timer, kPhaseTarget);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
@@ -150,40 +173,27 @@ std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& 
     y_sum += y_[b];
   }
   last_.target_mean = y_sum / B;
+}
 
-  // 2. Critics.
-  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
-                                       dq_.data(), &last_.q_mean, update_index_, timer);
-
-  // 3. Delayed actor: −mean_b Q_1(s, μ(s)), the first critic alone.
-  last_.actor_updated = update_index_ % config_.policy_delay == 0;
-  if (last_.actor_updated) {
-    PhaseTimer::Switch(timer, kPhaseActor);
-    actor_.Forward(pool, batch.obs_view());
-    actor_.SampleAllHeads(pool, nullptr, a_pi_.data(), nullptr);
-    constexpr int kFirstCritic = 0;
-    critics_.PolicyQSubset(pool, batch.obs_view(), a_pi_.data(), &kFirstCritic, 1, q_pi_.data());
-    double actor_loss = 0;
-    for (int b = 0; b < B; ++b) actor_loss -= q_pi_[b];
-    last_.actor_loss = actor_loss / B;
-    RequireFinite(last_.actor_loss, "actor loss", update_index_);
-    std::fill(dq_pi_.begin(), dq_pi_.begin() + B, static_cast<float>(-1.0 / B));
-    critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
-    actor_.Backward(pool, d_a_.data(), nullptr);
-    PhaseTimer::Switch(timer, kPhaseOptimizers);
-    actor_.Step(pool);
-    PhaseTimer::Switch(timer, kPhasePolyak);
-    actor_.UpdateTarget(pool, config_.tau);
-  }
-  // 4. Critic targets.
-  if (last_.actor_updated || config_.target_update == CriticTargetUpdate::kEveryUpdate) {
-    PhaseTimer::Switch(timer, kPhasePolyak);
-    critics_.UpdateTargets(pool, config_.tau);
-  }
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
+void Td3::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
+  const int B = static_cast<int>(batch.batch_size);
+  PhaseTimer::Switch(timer, kPhaseActor);
+  actor_.Forward(pool, batch.obs_view());
+  actor_.SampleAllHeads(pool, nullptr, a_pi_.data(), nullptr);
+  constexpr int kFirstCritic = 0;
+  critics_.PolicyQSubset(pool, batch.obs_view(), a_pi_.data(), &kFirstCritic, 1, q_pi_.data());
+  double actor_loss = 0;
+  for (int b = 0; b < B; ++b) actor_loss -= q_pi_[b];
+  last_.actor_loss = actor_loss / B;
+  RequireFinite(last_.actor_loss, "actor loss", update_index_);
+  std::fill(dq_pi_.begin(), dq_pi_.begin() + B, static_cast<float>(-1.0 / B));
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());
+  actor_.Backward(pool, d_a_.data(), nullptr);
+  PhaseTimer::Switch(timer, kPhaseOptimizers);
+  actor_.Step(pool);
+  PhaseTimer::Switch(timer, kPhasePolyak);
+  actor_.UpdateTarget(pool, config_.tau);
 }
 
 void Td3::VisitState(StateVisit& v) {

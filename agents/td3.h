@@ -86,6 +86,10 @@ class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
  private:
   void VisitState(StateVisit& v) override;
   void ListMetrics();
+  // The update's steps (Update): the target with the smoothed target policy (y_), and on every
+  // policy_delay-th update the actor's step and its target's.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
 
   PolicyNoise noise_;
   Td3UpdateMetrics last_;
