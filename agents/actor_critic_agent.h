@@ -1,8 +1,9 @@
 // What every actor-critic algorithm here shares: its validated config, its dimensions, one
-// critic ensemble, one actor, the update counter and the named metrics of the last update, with
-// the Agent overrides that only read them. An algorithm derives from
-// ActorCriticAgent<ItsConfig, ItsMetricList>, says how its critics and actor are built in one
-// function (ActorCriticParts), and keeps only its own state, target, losses and acting rule.
+// critic ensemble, one actor, the update counter and the named metrics of the last update, the
+// Agent overrides that only read them, and the order of an update's steps. An algorithm derives
+// from ActorCriticAgent<ItsConfig, ItsMetricList>, says how its critics and actor are built in
+// one function (ActorCriticParts), and supplies its own state, its steps (target, critic loss,
+// actor loss, target networks) and its acting rule.
 //
 //   ActorCriticParts PartsOf(const Td3Config& c, const AgentDims& d) { return {...}; }
 //   Td3::Td3(const Td3Config& c, const AgentDims& d) : ActorCriticAgent(c, d, PartsOf), ... {}
@@ -12,6 +13,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -20,6 +22,8 @@
 #include "agents/critic_ensemble.h"
 #include "agents/multi_head_actor.h"
 #include "core/config.h"
+#include "core/parallel.h"
+#include "core/phase_timer.h"
 
 namespace pbac::agents {
 
@@ -60,7 +64,37 @@ class ActorCriticAgent : public Agent {
   const MultiHeadActor& actor() const { return actor_; }
   const Config& config() const { return config_; }
 
+  // One update on a replay batch: the batch checked, then ComputeTarget, StepCritics, StepActor
+  // and UpdateTargets in that order (each switching the timer to its phases), the update counter
+  // advanced and ListMetrics called; the metrics stay valid until the next update.
+  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
+                                 core::PhaseTimer* timer = nullptr) final {
+    CheckBatch(dims_, config_.batch_size, insertion_mask_width(), batch);
+    ComputeTarget(pool, batch, timer);
+    StepCritics(pool, batch, timer);
+    StepActor(pool, batch, timer);
+    UpdateTargets(pool, batch, timer);
+    core::PhaseTimer::Stop(timer);
+    ++update_index_;
+    ListMetrics();
+    return metric_list_;
+  }
+
  protected:
+  // The steps of update number update_index_ (Update). Each throws core::Error(kNumerical)
+  // naming its loss when the loss is not finite.
+  virtual void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                             core::PhaseTimer* timer) = 0;
+  virtual void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                           core::PhaseTimer* timer) = 0;
+  virtual void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                         core::PhaseTimer* timer) = 0;
+  // The target networks' Polyak steps (and whatever the algorithm does after them).
+  virtual void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                             core::PhaseTimer* timer) = 0;
+  // metric_list_ from the last update's results (also called by constructors and after a load).
+  virtual void ListMetrics() = 0;
+
   // Validates `config` before anything is built (Config::Validate: core::Error(kUsage)), then
   // builds the critics and the actor from parts(config, dims) (MakeCritics, MakeActor: the
   // same initial parameters for every algorithm with the same networks), and requires at

@@ -153,21 +153,11 @@ double LogVar(const std::vector<float>& out, int B, int k, int b) {
 
 }  // namespace
 
-std::span<const Metric> Ben::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                    core::PhaseTimer* timer) {
-  using core::PhaseTimer;
-  CheckBatch(dims_, config_.batch_size, 0, batch);
-  ComputeTarget(pool, batch, timer);
-  StepCritics(pool, batch, timer);
-  StepActor(pool, batch, timer);
-  // 4. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
+void Ben::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                       core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhasePolyak);
   actor_.UpdateTarget(pool, config_.tau);
   critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Ben::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,

@@ -84,11 +84,9 @@ class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
   void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions) override;
-  // Metrics: critic_loss (= kl_loss + consistency_loss), kl_loss, consistency_loss,
-  // actor_loss, qf_mean (the deterministic member at (s, a)), target_mean (y_μ),
+  // Update (ActorCriticAgent::Update) reports: critic_loss (= kl_loss + consistency_loss), kl_loss,
+  // consistency_loss, actor_loss, qf_mean (the deterministic member at (s, a)), target_mean (y_μ),
   // target_variance (y_v).
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -97,14 +95,19 @@ class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
 
  private:
   void VisitState(StateVisit& v) override;
-  void ListMetrics();
+  void ListMetrics() override;
   // a = clamp(tanh(o) + σ ε, ±0.9999) after an actor forward; keep[i] = inside the clamp.
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
-  // The update's steps, in order (Update): the Bellman target's moments (y_mu_, v_y_), the
+  // The update's steps (ActorCriticAgent::Update): the Bellman target's moments (y_mu_, v_y_), the
   // critics' masked KL and consistency step, the actor's step through the deterministic member.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
 
   PolicyNoise noise_;
   BenUpdateMetrics last_;

@@ -141,20 +141,10 @@ void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs
   }
 }
 
-std::span<const Metric> BootDqnP::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                         core::PhaseTimer* timer) {
-  using core::PhaseTimer;
-  CheckBatch(dims_, config_.batch_size, 0, batch);
-  ComputeTarget(pool, batch, timer);
-  StepCritics(pool, batch, timer);
-  StepActor(pool, batch, timer);
-  // 4. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
+void BootDqnP::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                            core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhasePolyak);
   critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void BootDqnP::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,

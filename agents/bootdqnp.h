@@ -70,10 +70,8 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
   void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions) override;
-  // Metrics: critic_loss, actor_loss, qf_mean, target_mean, mask_fraction (share of kept
-  // (critic, sample) pairs).
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
+  // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, qf_mean, target_mean,
+  // mask_fraction (share of kept (critic, sample) pairs).
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -83,12 +81,17 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
 
  private:
   void VisitState(StateVisit& v) override;
-  void ListMetrics();
-  // The update's steps, in order (Update): each critic's target at its own head's next action
-  // (y_), the masked critic step, each head's step against its own critic.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void ListMetrics() override;
+  // The update's steps (ActorCriticAgent::Update): each critic's target at its own head's next
+  // action (y_), the masked critic step, each head's step against its own critic.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
 
   HeadSchedule schedule_;
   BootDqnPUpdateMetrics last_;

@@ -121,7 +121,7 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
                     .lr = config.alpha_lr,
                     .learn = config.learn_alpha && config.actor_kind == ActorKind::kSoft},
                    config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))) {
-  metric_list_ = NamedMetrics({});
+  ListMetrics();
   const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
   heads_.resize(std::max<size_t>(B, dims_.num_envs));
   eps_row_.resize(std::max<size_t>(B, dims_.num_envs) * A);
@@ -205,7 +205,10 @@ void Pbac::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
 }
 
 void Pbac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                         PbacUpdateMetrics& m) {
+                         core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhaseTarget);
+  pending_ = {};  // this update's metrics, filled by its steps
+  PbacUpdateMetrics& m = pending_;
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   const int head = config_.target_head == TargetHead::kActive
                        ? schedule_.active_head(0)
@@ -334,15 +337,10 @@ void Pbac::VisitState(StateVisit& v) {
   v.Value("updates", update_index_);
 }
 
-std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                     core::PhaseTimer* timer) {
+void Pbac::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics;
-  CheckBatch(dims_, config_.batch_size, 0, batch);
-  PbacUpdateMetrics m;
-  PhaseTimer::Switch(timer, kPhaseTarget);
-  ComputeTarget(pool, batch, m);
-
+  PbacUpdateMetrics& m = pending_;
   PhaseTimer::Switch(timer, kPhaseCriticForward);
   critics_.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q_.data());
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
@@ -369,18 +367,25 @@ std::span<const Metric> Pbac::Update(core::ThreadPool& pool, const SampledBatch&
   critics_.Backward(pool, dq_.data());
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics_.Step(pool);
+}
 
+void Pbac::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  PbacUpdateMetrics& m = pending_;
   UpdateActorAndAlpha(pool, batch, m, timer);
   RequireFinite(m.actor_loss, "actor loss", update_index_);
   m.alpha = alpha();
   RequireFinite(m.alpha, "alpha", update_index_);
-  PhaseTimer::Switch(timer, kPhasePolyak);
+}
+
+void Pbac::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                         core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhasePolyak);
   critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  last_ = m;
-  metric_list_ = NamedMetrics(m);
-  return metric_list_;
+}
+
+void Pbac::ListMetrics() {
+  last_ = pending_;
+  metric_list_ = NamedMetrics(pending_);
 }
 
 ExportLayout Pbac::Export() {

@@ -70,12 +70,9 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   // Starts evaluation number `evaluation`: its noise never depends on earlier (or abandoned)
   // evaluations, so an evaluation cut short by a signal can be rerun exactly after a resume.
   void BeginEvaluation(uint64_t evaluation) override;
-  // One gradient step of critics, actor, α and targets on a replay batch. With a timer (of
-  // kUpdatePhaseNames), each phase's wall time is added to it; the numbers are the same either way.
-  // Metrics: critic_loss, emp, kl_term, var_offset, actor_loss, alpha_loss, alpha, qf_mean,
-  // target_mean, log_pi_mean (last_metrics() has them typed).
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
+  // An update (ActorCriticAgent::Update) is one gradient step of critics, actor, α and targets
+  // on a replay batch. Metrics: critic_loss, emp, kl_term, var_offset, actor_loss, alpha_loss,
+  // alpha, qf_mean, target_mean, log_pi_mean (last_metrics() has them typed).
   const PbacUpdateMetrics& last_metrics() const { return last_; }
 
   double alpha() const;
@@ -95,7 +92,17 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   // update count. After LoadState into an agent built with the same config, dims and seed, the
   // agent continues exactly as the saved one would have.
   void VisitState(StateVisit& v) override;
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, PbacUpdateMetrics& m);
+  // The update's steps (ActorCriticAgent::Update): the critics' Bellman targets (y_), their
+  // PAC-Bayes loss step, the actor's and α's step, the critic targets' Polyak step.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void ListMetrics() override;  // last_ and metric_list_ from pending_
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);
   // The actor objective of model.actor_loss on the actor's current sample (a_all_, log_pi_all_):
@@ -115,6 +122,7 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   PolicyNoise noise_;
   EntropyTemperature temperature_;
   PbacUpdateMetrics last_;
+  PbacUpdateMetrics pending_;  // the current update's, until ListMetrics
   // Update buffers, sized for batch_size.
   std::vector<int> heads_;
   std::vector<float> eps_row_, next_action_, next_log_pi_, q_next_, y_, q_, dq_;

@@ -167,7 +167,9 @@ void Sac::DrawTargetMembers() {
   }
 }
 
-void Sac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch) {
+void Sac::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                        core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhaseTarget);
   const int B = static_cast<int>(batch.batch_size), A = dims_.act_dim;
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
                               static_cast<uint64_t>(update_index_), B, A,
@@ -243,29 +245,26 @@ void Sac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
   last_.alpha_loss = temperature_.Step({log_pi_.data(), size_t(B)});
 }
 
-std::span<const Metric> Sac::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                    core::PhaseTimer* timer) {
-  using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size);
-  CheckBatch(dims_, config_.batch_size, 0, batch);
-  PhaseTimer::Switch(timer, kPhaseTarget);
-  ComputeTarget(pool, batch);
+void Sac::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  const std::span<const float> y(y_.data(), size_t(batch.batch_size));
+  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, y, q_.data(), dq_.data(),
+                                       &last_.q_mean, update_index_, timer);
+}
 
-  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
-                                       dq_.data(), &last_.q_mean, update_index_, timer);
-
+void Sac::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
   last_.actor_updated = update_index_ % config_.policy_delay == 0;
   if (last_.actor_updated) UpdateActorAndAlpha(pool, batch, timer);
   last_.alpha = temperature_.alpha();
   RequireFinite(last_.alpha, "alpha", update_index_);
+}
+
+void Sac::UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                        core::PhaseTimer* timer) {
+  using core::PhaseTimer;
   PhaseTimer::Switch(timer, kPhasePolyak);
   critics_.UpdateTargets(pool, config_.tau);
   PhaseTimer::Switch(timer, kPhaseAuxiliary);
   AuxiliaryUpdate(pool, batch);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Sac::VisitState(StateVisit& v) {

@@ -90,10 +90,8 @@ class Sac : public ActorCriticAgent<SacConfig, std::vector<Metric>> {
   void BeginEvaluation(uint64_t evaluation) override { noise_.BeginEvaluation(evaluation); }
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions) override;
-  // Metrics: critic_loss, actor_loss, alpha_loss, alpha, qf_mean, target_mean, log_pi_mean,
-  // then the subclass's.
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
+  // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, alpha_loss, alpha, qf_mean,
+  // target_mean, log_pi_mean, then the subclass's.
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -117,11 +115,21 @@ class Sac : public ActorCriticAgent<SacConfig, std::vector<Metric>> {
   // Extra metrics after SAC's (their names are fixed at construction).
   virtual void AppendMetrics(std::vector<Metric>& /*metrics*/) const {}
 
-  // For subclasses' constructors: call once the subclass's metrics can be listed.
-  void ListMetrics();
+  // Also for subclasses' constructors: call once the subclass's metrics can be listed.
+  void ListMetrics() override;
 
  private:
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch);
+  // The update's steps (ActorCriticAgent::Update): the Bellman target (y_, with the family's
+  // target penalty), the critics' MSE step, every policy_delay-th update the actor's and α's
+  // step, then the critic targets and the family's auxiliary step.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            core::PhaseTimer* timer);
   void DrawTargetMembers();

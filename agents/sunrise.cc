@@ -211,32 +211,22 @@ double MaskOf(const SampledBatch& batch, int N, int b, int i) {
 
 }  // namespace
 
-std::span<const Metric> Sunrise::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                        core::PhaseTimer* timer) {
-  using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size), N = config_.num_members;
-  CheckBatch(dims_, config_.batch_size, N, batch);
-  for (int i = 0; i < N; ++i) {
-    double count = 0;
-    for (int b = 0; b < B; ++b) count += MaskOf(batch, N, b, i);
-    denominators_[i] = count + 1;
-  }
-  ComputeTarget(pool, batch, timer);
-  StepCritics(pool, batch, timer);
-  StepActorsAndTemperatures(pool, batch, timer);
-  // 5. Targets.
-  PhaseTimer::Switch(timer, kPhasePolyak);
+void Sunrise::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                           core::PhaseTimer* timer) {
+  core::PhaseTimer::Switch(timer, kPhasePolyak);
   critics_.UpdateTargets(pool, config_.tau);
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Sunrise::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
                             core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;
+  // Each member's share of the batch (its masks), for its losses' denominators.
+  for (int i = 0; i < N; ++i) {
+    double count = 0;
+    for (int b = 0; b < B; ++b) count += MaskOf(batch, N, b, i);
+    denominators_[i] = count + 1;
+  }
   // 1. Weighted Bellman targets.
   PhaseTimer::Switch(timer, kPhaseTarget);
   kernels::FillStandardNormal({dims_.seed, core::StreamPurpose::kTargetNoise, 0},
@@ -303,7 +293,7 @@ void Sunrise::StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
   critics_.Step(pool);
 }
 
-void Sunrise::StepActorsAndTemperatures(core::ThreadPool& pool, const SampledBatch& batch,
+void Sunrise::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
                                         core::PhaseTimer* timer) {
   using core::PhaseTimer;
   const int B = static_cast<int>(batch.batch_size), N = config_.num_members, A = dims_.act_dim;

@@ -85,10 +85,8 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions) override;
-  // Metrics (means over members): critic_loss (L_{i,1} + L_{i,2}), actor_loss, alpha_loss,
-  // alpha, qf_mean, target_mean, weight_mean (w), log_pi_mean.
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
+  // Update (ActorCriticAgent::Update) reports (means over members): critic_loss (L_{i,1} +
+  // L_{i,2}), actor_loss, alpha_loss, alpha, qf_mean, target_mean, weight_mean (w), log_pi_mean.
   int insertion_mask_width() const override { return config_.num_members; }
   void DrawInsertionMasks(int rows, std::span<uint8_t> masks) override;
   ExportLayout Export() override;
@@ -101,16 +99,19 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
 
  private:
   void VisitState(StateVisit& v) override;
-  void ListMetrics();
+  void ListMetrics() override;
   // [N x B x A] member actions -> [2N x B x A], member i's at critics 2i and 2i + 1.
   void PerCriticActions(const float* member_actions, int B);
-  // The update's steps, in order (Update, after the masks' per-member counts): the weighted
-  // Bellman targets (y_, weights_), the masked weighted critic step, the actors' and the
-  // temperatures' steps.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepActorsAndTemperatures(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer);
+  // The update's steps (ActorCriticAgent::Update): the weighted Bellman targets (y_, weights_), the
+  // masked weighted critic step, the actors' and the temperatures' steps.
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;  // the actors' and the temperatures' steps
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
 
   double target_entropy_;
   PolicyNoise noise_;

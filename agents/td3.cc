@@ -118,28 +118,18 @@ void Td3::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
   actor_.HeadMeans(actions.data);
 }
 
-std::span<const Metric> Td3::Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                    core::PhaseTimer* timer) {
-  using core::PhaseTimer;
-  const int B = static_cast<int>(batch.batch_size);
-  CheckBatch(dims_, config_.batch_size, 0, batch);
-  ComputeTarget(pool, batch, timer);  // 1. the target with the smoothed target policy
-  // 2. Critics.
-  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, {y_.data(), size_t(B)}, q_.data(),
-                                       dq_.data(), &last_.q_mean, update_index_, timer);
+void Td3::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
+  const std::span<const float> y(y_.data(), size_t(batch.batch_size));
+  last_.critic_loss = StepCriticsOnMse(pool, critics_, batch, y, q_.data(), dq_.data(),
+                                       &last_.q_mean, update_index_, timer);
+}
 
-  // 3. Delayed actor: −mean_b Q_1(s, μ(s)), the first critic alone.
-  last_.actor_updated = update_index_ % config_.policy_delay == 0;
-  if (last_.actor_updated) StepActor(pool, batch, timer);
-  // 4. Critic targets.
+void Td3::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                        core::PhaseTimer* timer) {
   if (last_.actor_updated || config_.target_update == CriticTargetUpdate::kEveryUpdate) {
-    PhaseTimer::Switch(timer, kPhasePolyak);
+    core::PhaseTimer::Switch(timer, kPhasePolyak);
     critics_.UpdateTargets(pool, config_.tau);
   }
-  PhaseTimer::Stop(timer);
-  ++update_index_;
-  ListMetrics();
-  return metric_list_;
 }
 
 void Td3::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
@@ -175,8 +165,11 @@ void Td3::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
   last_.target_mean = y_sum / B;
 }
 
+// The delayed actor, every policy_delay-th update: −mean_b Q_1(s, μ(s)), the first critic alone.
 void Td3::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {
   using core::PhaseTimer;
+  last_.actor_updated = update_index_ % config_.policy_delay == 0;
+  if (!last_.actor_updated) return;
   const int B = static_cast<int>(batch.batch_size);
   PhaseTimer::Switch(timer, kPhaseActor);
   actor_.Forward(pool, batch.obs_view());

@@ -75,9 +75,7 @@ class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
   void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
   void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
                core::MatrixView<float> actions) override;
-  // Metrics: critic_loss, actor_loss, qf_mean, target_mean.
-  std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
-                                 core::PhaseTimer* timer = nullptr) override;
+  // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, qf_mean, target_mean.
   ExportLayout Export() override;
   std::vector<GemmPass> UpdateGemms() const override;
 
@@ -85,11 +83,18 @@ class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
 
  private:
   void VisitState(StateVisit& v) override;
-  void ListMetrics();
-  // The update's steps (Update): the target with the smoothed target policy (y_), and on every
-  // policy_delay-th update the actor's step and its target's.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer);
+  void ListMetrics() override;
+  // The update's steps (ActorCriticAgent::Update): the target with the smoothed target policy
+  // (y_), the critics' MSE step, on every policy_delay-th update the actor's step and its
+  // target's, and the critic targets (with_actor: on the actor's updates only).
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
+                   core::PhaseTimer* timer) override;
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
+                 core::PhaseTimer* timer) override;
+  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
+                     core::PhaseTimer* timer) override;
 
   PolicyNoise noise_;
   Td3UpdateMetrics last_;
