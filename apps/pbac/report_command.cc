@@ -3,6 +3,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <map>
+#include <optional>
 #include <set>
 
 #include <fmt/format.h>
@@ -91,12 +93,14 @@ int RunReportCommand(const ReportArgs& args) {
                "writes it)", given);
   }
   std::vector<report::RunData> runs;
+  std::map<std::string, std::optional<nlohmann::json>> defaults;  // per algorithm, built once
   for (const fs::path& d : dirs) {
     runs.push_back(report::ReadRun(d));
     // Runs written before a key existed group with those at its default.
-    if (const auto defaults = run::DefaultRunConfig(runs.back().algo)) {
-      report::FillDefaultKeys(runs.back(), *defaults);
-    }
+    const std::string& algo = runs.back().algo;
+    auto it = defaults.find(algo);
+    if (it == defaults.end()) it = defaults.emplace(algo, run::DefaultRunConfig(algo)).first;
+    if (it->second) report::FillDefaultKeys(runs.back(), *it->second);
   }
   if (!args.groups.empty()) KeepGroups(args.groups, runs);
   const nlohmann::json r = report::BuildReport(runs, options);
