@@ -19,19 +19,11 @@ constexpr double kTargetVarMin = 0.01, kTargetVarMax = 100.0;     // y_v
 
 }  // namespace
 
-void BenConfig::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
-                "an integer >= 2 (K−1 Gaussian members and a deterministic one)");
-  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate < 1, "model.bootstrap_rate",
-                bootstrap_rate, "a value in [0, 1)");
-  RequireConfig(exploration_noise >= 0 && std::isfinite(exploration_noise),
-                "model.exploration_noise", exploration_noise, "a finite value >= 0");
-}
+void BenConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, BenConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");
+  // K >= 2: K−1 Gaussian members and a deterministic one.
   s.AddInt("model.num_critics", &c.num_critics,
            "K: K−1 Gaussian critics and one deterministic Q-network")
       .Range(2, 1024);

@@ -33,17 +33,7 @@ void CriticsToHeads(const float* src, int B, int K, int A, float* dst) {
 
 }  // namespace
 
-void BootDqnPConfig::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
-  RequireConfig(prior_scale >= 0 && std::isfinite(prior_scale), "model.prior_scale", prior_scale,
-                "a finite value >= 0");
-  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate < 1, "model.bootstrap_rate",
-                bootstrap_rate, "a value in [0, 1)");
-  RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
-                posterior_sampling_rate, "an integer >= 1");
-}
+void BootDqnPConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");

@@ -34,10 +34,6 @@ void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const cha
             std::string("target critics start as copies or independent nets") + help);
 }
 
-void RequirePositiveFinite(const char* key, double value) {
-  core::RequireConfig(value > 0 && std::isfinite(value), key, value, "a finite value > 0");
-}
-
 CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& dims,
                            int max_batch) {
   core::RngStream init(dims.seed, core::StreamPurpose::kParameterInit, 0);

@@ -1,5 +1,5 @@
-// What the algorithm files share besides the Agent interface: the keys and checks of the parts
-// every actor-critic has, the streams its networks are drawn from, and the shape checks of
+// What the algorithm files share besides the Agent interface: the keys of the parts every
+// actor-critic has, the streams its networks are drawn from, and the shape checks of
 // acting. Each algorithm's config struct keeps its own fields (batch_size, gamma, tau,
 // actor_lr, critic_lr, actor_network, critic_network and, where it has one, target_init); the
 // templates below read them by name.
@@ -44,25 +44,8 @@ void RegisterActorCriticKeys(core::Settings& s, Config& c, const char* target_in
   }
 }
 
-// core::Error(kUsage) "<key> = <value>: expected a finite value > 0" unless it is (learning
-// rates, α, variances).
-void RequirePositiveFinite(const char* key, double value);
-
-// The checks of the keys RegisterActorCriticKeys registers (kUsage naming the key).
-template <typename Config>
-void ValidateActorCritic(const Config& c) {
-  using core::RequireConfig;
-  RequireConfig(c.gamma >= 0 && c.gamma < 1, "training.gamma", c.gamma, "a value in [0, 1)");
-  RequireConfig(c.tau > 0 && c.tau <= 1, "training.tau", c.tau, "a value in (0, 1]");
-  RequireConfig(c.batch_size >= 1, "training.batch_size", c.batch_size, "an integer >= 1");
-  RequirePositiveFinite("model.actor_lr", c.actor_lr);
-  RequirePositiveFinite("model.critic_lr", c.critic_lr);
-  c.actor_network.Validate("model.actor");
-  c.critic_network.Validate("model.critic");
-}
-
 // The learned temperature's keys of the soft actors: model.alpha_lr, init_alpha, target_entropy
-// and (if the config has it) learn_alpha; and their checks.
+// and (if the config has it) learn_alpha.
 template <typename Config>
 void RegisterEntropyKeys(core::Settings& s, Config& c) {
   s.AddDouble("model.alpha_lr", &c.alpha_lr, "log α Adam learning rate").Above(0);
@@ -72,15 +55,6 @@ void RegisterEntropyKeys(core::Settings& s, Config& c) {
   }
   s.AddOptionalDouble("model.target_entropy", &c.target_entropy,
                       "target entropy (default −act_dim)");
-}
-template <typename Config>
-void ValidateEntropy(const Config& c) {
-  RequirePositiveFinite("model.alpha_lr", c.alpha_lr);
-  RequirePositiveFinite("model.init_alpha", c.init_alpha);
-  if (c.target_entropy) {
-    core::RequireConfig(std::isfinite(*c.target_entropy), "model.target_entropy",
-                        *c.target_entropy, "a finite value");
-  }
 }
 
 // Every algorithm draws its critics from (seed, kParameterInit, 0) and its actor from

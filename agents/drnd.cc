@@ -12,16 +12,8 @@
 namespace pbac::agents {
 
 void DrndConfig::Validate() const {
-  using core::RequireConfig;
-  SacConfig::Validate();
-  RequireConfig(bonus_targets >= 1, "model.bonus_targets", bonus_targets, "an integer >= 1");
-  RequireConfig(bonus_dim >= 1, "model.bonus_dim", bonus_dim, "an integer >= 1");
-  bonus_network.Validate("model.bonus");
-  RequireConfig(scale_factor >= 0 && scale_factor <= 1, "model.scale_factor", scale_factor,
-                "a value in [0, 1]");
-  RequireConfig(bonus_coef >= 0 && std::isfinite(bonus_coef), "model.bonus_coef", bonus_coef,
-                "a finite value >= 0");
-  RequirePositiveFinite("model.predictor_lr", predictor_lr);
+  SacConfig::Validate();  // its cross-key check (and its ranges)
+  core::RequireRegisteredRanges(*this);
 }
 
 void RegisterSettings(core::Settings& s, DrndConfig& c) {

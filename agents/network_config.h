@@ -1,7 +1,6 @@
 // The network settings every agent shares (algorithms.md §1.1): depth, width, activation, norm.
 #pragma once
 
-#include "core/config.h"
 #include "kernels/ensemble_mlp.h"
 
 namespace pbac::agents {
@@ -12,12 +11,7 @@ struct NetworkConfig {
   kernels::Activation activation = kernels::Activation::kCrelu;
   bool layer_norm = true;
 
-  void Validate(const char* prefix) const {
-    core::RequireConfig(hidden_dim >= 1, std::string(prefix) + "_hidden_dim", hidden_dim,
-                        "an integer >= 1");
-    core::RequireConfig(num_layers >= 1, std::string(prefix) + "_num_layers", num_layers,
-                        "an integer >= 1");
-  }
+  // Its keys and ranges: RegisterNetworkKeys (agents/common.h).
   kernels::EnsembleMlpShape Shape(int members, int in_dim, int out_dim) const {
     return {.num_members = members, .in_dim = in_dim, .hidden_dim = hidden_dim,
             .num_layers = num_layers, .out_dim = out_dim, .activation = activation,

@@ -34,22 +34,11 @@ std::array<Metric, 10> NamedMetrics(const PbacUpdateMetrics& m) {
 
 }  // namespace
 
-void PbacConfig::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_critics >= 2, "model.num_critics", num_critics,
-                "an integer >= 2 (the ensemble variance divides by K - 1)");
-  RequireConfig(bootstrap_rate >= 0 && bootstrap_rate <= 1, "model.bootstrap_rate",
-                bootstrap_rate, "a value in [0, 1]");
-  RequirePositiveFinite("model.prior_variance", prior_variance);
-  RequirePositiveFinite("model.variance_clamp", variance_clamp);
-  RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
-                posterior_sampling_rate, "an integer >= 1");
-  ValidateEntropy(*this);
-}
+void PbacConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, PbacConfig& p) {
   RegisterActorCriticKeys(s, p, " (independent = PAC/ADR)");
+  // K >= 2: the ensemble variance divides by K - 1.
   s.AddInt("model.num_critics", &p.num_critics, "K: critics and actor heads").Range(2, 1024);
   s.AddDouble("model.bootstrap_rate", &p.bootstrap_rate, "κ: mask-out probability").Range(0, 1);
   s.AddDouble("model.prior_variance", &p.prior_variance, "σ0²").Above(0);

@@ -22,13 +22,9 @@ const char* EvalActionName(SacEvalAction e) {
 }  // namespace
 
 void SacConfig::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
-  RequireConfig(target_subset >= 0 && target_subset <= num_critics, "model.target_subset",
-                target_subset, "an integer in [0, model.num_critics] (0: all critics)");
-  RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
-  ValidateEntropy(*this);
+  core::RequireRegisteredRanges(*this);
+  core::RequireConfig(target_subset <= num_critics, "model.target_subset", target_subset,
+                      "an integer in [0, model.num_critics] (0: all critics)");
 }
 
 void RegisterSettings(core::Settings& s, SacConfig& c) {

@@ -13,18 +13,7 @@
 
 namespace pbac::agents {
 
-void SunriseConfig::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_members >= 1, "model.num_members", num_members, "an integer >= 1");
-  RequireConfig(temperature >= 0 && std::isfinite(temperature), "model.temperature",
-                temperature, "a finite value >= 0");
-  RequireConfig(ucb_lambda >= 0 && std::isfinite(ucb_lambda), "model.ucb_lambda", ucb_lambda,
-                "a finite value >= 0");
-  RequireConfig(mask_probability > 0 && mask_probability <= 1, "model.mask_probability",
-                mask_probability, "a value in (0, 1]");
-  ValidateEntropy(*this);
-}
+void SunriseConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, SunriseConfig& c) {
   RegisterActorCriticKeys(s, c);

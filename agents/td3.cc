@@ -11,17 +11,7 @@
 
 namespace pbac::agents {
 
-void Td3Config::Validate() const {
-  using core::RequireConfig;
-  ValidateActorCritic(*this);
-  RequireConfig(num_critics >= 1, "model.num_critics", num_critics, "an integer >= 1");
-  RequireConfig(policy_delay >= 1, "model.policy_delay", policy_delay, "an integer >= 1");
-  for (auto [key, v] : {std::pair{"model.exploration_noise", exploration_noise},
-                        std::pair{"model.target_noise", target_noise},
-                        std::pair{"model.target_noise_clip", target_noise_clip}}) {
-    RequireConfig(v >= 0 && std::isfinite(v), key, v, "a finite value >= 0");
-  }
-}
+void Td3Config::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, Td3Config& c) {
   RegisterActorCriticKeys(s, c);

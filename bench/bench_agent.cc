@@ -1,16 +1,20 @@
 #include "bench/bench_agent.h"
 
-#include <algorithm>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "agents/registry.h"
 #include "core/error.h"
 #include "core/settings.h"
 
 namespace pbac::bench {
+namespace {
+
+constexpr std::string_view kNumCriticsKey = "model.num_critics";
+constexpr std::string_view kBatchSizeKey = "training.batch_size";
+constexpr std::string_view kCriticWidthKey = "model.critic_hidden_dim";
+
+}  // namespace
 
 BenchAgent MakeBenchAgent(const AgentShape& shape) {
   std::unique_ptr<agents::AgentConfig> config = [&] {
@@ -22,39 +26,38 @@ BenchAgent MakeBenchAgent(const AgentShape& shape) {
   }();
   core::Settings settings;
   config->Register(settings);
-  const std::vector<std::string> keys = settings.Keys();
-  // Each of pbac-bench's flags becomes the algorithm's keys; errors name both.
-  const auto apply = [&](const char* flag, int value, const std::vector<std::string>& to) {
-    std::vector<std::string> flags;
-    for (const std::string& key : to) flags.push_back(fmt::format("--{}={}", key, value));
+  // Each of pbac-bench's flags sets the algorithm's keys through their declared ranges; errors
+  // name both.
+  const auto apply = [&](std::string_view flag, int value, const std::vector<std::string>& keys) {
     try {
-      settings.ApplyFlags(flags);
+      for (const std::string& key : keys) settings.SetInt(key, value, flag);
     } catch (const core::Error& e) {
       throw core::Error(e.kind(), fmt::format("{} {}: {}", flag, value, e.what()));
     }
   };
   if (shape.num_critics) {
-    if (std::find(keys.begin(), keys.end(), "model.num_critics") == keys.end()) {
+    if (!settings.Has(kNumCriticsKey)) {
       core::Fail(core::ErrorKind::kUsage,
-                 "--num-critics: agent {} has a fixed critic count (no model.num_critics)",
-                 shape.agent);
+                 "--num-critics: agent {} has a fixed critic count (no {})", shape.agent,
+                 kNumCriticsKey);
     }
-    apply("--num-critics", *shape.num_critics, {"model.num_critics"});
+    apply("--num-critics", *shape.num_critics, {std::string(kNumCriticsKey)});
   }
-  if (shape.batch_size) apply("--batch-size", *shape.batch_size, {"training.batch_size"});
+  if (shape.batch_size) apply("--batch-size", *shape.batch_size, {std::string(kBatchSizeKey)});
   if (shape.width) {
     std::vector<std::string> widths;
-    for (const std::string& key : keys) {
+    for (const std::string& key : settings.Keys()) {
       if (key.ends_with("_hidden_dim")) widths.push_back(key);
     }
     apply("--width", *shape.width, widths);
   }
   config->Validate();
-  const nlohmann::json model = settings.ToJson()["model"];
-  const int critics = model.contains("num_critics") ? model["num_critics"].get<int>() : 0;
-  const int width = model.contains("critic_hidden_dim") ? model["critic_hidden_dim"].get<int>() : 0;
+  const auto value_or_zero = [&](std::string_view key) {
+    return settings.Has(key) ? static_cast<int>(settings.GetInt(key)) : 0;
+  };
   const int batch_size = config->batch_size();
-  return {std::move(config), critics, batch_size, width};
+  return {std::move(config), value_or_zero(kNumCriticsKey), batch_size,
+          value_or_zero(kCriticWidthKey)};
 }
 
 }  // namespace pbac::bench

@@ -26,7 +26,7 @@ struct BenchAgent {
 };
 
 // Throws core::Error(kUsage) for an unknown agent (listing the known ones), a shape the
-// algorithm refuses ("--num-critics 1: --model.num_critics: expected an integer in [2, 1024],
+// algorithm refuses ("--num-critics 1: model.num_critics: expected an integer in [2, 1024],
 // got 1"), or --num-critics for an algorithm without model.num_critics.
 BenchAgent MakeBenchAgent(const AgentShape& shape);
 

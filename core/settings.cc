@@ -52,6 +52,9 @@ struct Entry {
 
   std::string default_text;  // for HelpText, captured at registration
   SettingOrigin origin;
+  // False in Settings::Mode::kCheckValues: the bound value is checked by RequireValidValues, not
+  // taken as a default that must be valid.
+  bool value_is_default = true;
 };
 
 }  // namespace settings_internal
@@ -349,7 +352,29 @@ bool ValidName(std::string_view text, bool allow_dash_dot) {
   return true;
 }
 
+// Whether the bound value is inside the range and choices (finite for numbers).
+bool ValueIsValid(const Entry& e) {
+  switch (e.kind) {
+    case Kind::kInt: {
+      const std::int64_t v = e.i32 ? *e.i32 : *e.i64;
+      return !(e.has_lo && v < e.ilo) && !(e.has_hi && v > e.ihi);
+    }
+    case Kind::kDouble: return std::isfinite(*e.f64) && InRange(e, *e.f64);
+    case Kind::kOptionalDouble:
+      return !e.opt->has_value() || (std::isfinite(**e.opt) && InRange(e, **e.opt));
+    case Kind::kBool: return true;
+    case Kind::kString:
+      return e.choices.empty() ||
+             std::find(e.choices.begin(), e.choices.end(), *e.str) != e.choices.end();
+    case Kind::kEnum:
+      return std::find(e.enum_values.begin(), e.enum_values.end(), e.enum_get()) !=
+             e.enum_values.end();
+  }
+  return false;
+}
+
 void CheckDefaultInRange(const Entry& e) {
+  if (!e.value_is_default) return;
   switch (e.kind) {
     case Kind::kInt: {
       const std::int64_t v = e.i32 ? *e.i32 : *e.i64;
@@ -447,7 +472,8 @@ StringSetting& StringSetting::OneOf(std::vector<std::string> choices) {
                          choices[i]) == choices.begin() + static_cast<std::ptrdiff_t>(i),
                "setting {}: choice {} listed twice", entry_->key, choices[i]);
   }
-  PBAC_CHECK(std::find(choices.begin(), choices.end(), *entry_->str) != choices.end(),
+  PBAC_CHECK(!entry_->value_is_default ||
+                 std::find(choices.begin(), choices.end(), *entry_->str) != choices.end(),
              "setting {}: default {} is not one of {}", entry_->key, Quote(*entry_->str),
              JoinComma(choices));
   entry_->choices = std::move(choices);
@@ -457,6 +483,7 @@ StringSetting& StringSetting::OneOf(std::vector<std::string> choices) {
 // ---- registration ------------------------------------------------------------------------------
 
 Settings::Settings() = default;
+Settings::Settings(Mode mode) : mode_(mode) {}
 Settings::~Settings() = default;
 Settings::Settings(Settings&&) noexcept = default;
 Settings& Settings::operator=(Settings&&) noexcept = default;
@@ -479,6 +506,7 @@ Entry& Settings::AddEntry(std::string key, std::string help) {
   entry->section = std::move(section);
   entry->name = std::move(name);
   entry->help = std::move(help);
+  entry->value_is_default = mode_ == Mode::kRead;
   entries_.push_back(std::move(entry));
   return *entries_.back();
 }
@@ -503,7 +531,8 @@ IntSetting Settings::AddInt(std::string key, int* target, std::string help) {
 
 NumberSetting Settings::AddDouble(std::string key, double* target, std::string help) {
   PBAC_CHECK(target != nullptr, "setting {}: null target", key);
-  PBAC_CHECK(std::isfinite(*target), "setting {}: default must be finite", key);
+  PBAC_CHECK(mode_ == Mode::kCheckValues || std::isfinite(*target),
+             "setting {}: default must be finite", key);
   Entry& e = AddEntry(std::move(key), std::move(help));
   e.kind = Kind::kDouble;
   e.f64 = target;
@@ -514,8 +543,8 @@ NumberSetting Settings::AddDouble(std::string key, double* target, std::string h
 NumberSetting Settings::AddOptionalDouble(std::string key, std::optional<double>* target,
                                           std::string help) {
   PBAC_CHECK(target != nullptr, "setting {}: null target", key);
-  PBAC_CHECK(!target->has_value() || std::isfinite(**target), "setting {}: default must be finite",
-             key);
+  PBAC_CHECK(mode_ == Mode::kCheckValues || !target->has_value() || std::isfinite(**target),
+             "setting {}: default must be finite", key);
   Entry& e = AddEntry(std::move(key), std::move(help));
   e.kind = Kind::kOptionalDouble;
   e.opt = target;
@@ -554,9 +583,8 @@ void Settings::AddEnumImpl(std::string key, std::vector<std::pair<std::string, s
   }
   e.enum_set = std::move(set);
   e.enum_get = std::move(get);
-  PBAC_CHECK(std::find(e.enum_values.begin(), e.enum_values.end(), e.enum_get()) !=
-                 e.enum_values.end(),
-             "setting {}: default value {} has no name", e.key, e.enum_get());
+  PBAC_CHECK(!e.value_is_default || ValueIsValid(e), "setting {}: default value {} has no name",
+             e.key, e.enum_get());
   e.default_text = ValueText(e);
 }
 
@@ -573,6 +601,42 @@ void Settings::AddAlias(std::string alias, std::string key) {
     PBAC_CHECK(other != alias, "alias {} registered twice", alias);
   }
   aliases_.emplace_back(std::move(alias), std::move(key));
+}
+
+// ---- typed access by key -------------------------------------------------------------------------
+
+Entry* Settings::FindEntry(std::string_view key) const {
+  for (const auto& e : entries_) {
+    if (e->key == key) return e.get();
+  }
+  return nullptr;
+}
+
+bool Settings::Has(std::string_view key) const { return FindEntry(key) != nullptr; }
+
+void Settings::SetInt(std::string_view key, std::int64_t value, std::string_view where) {
+  Entry* e = FindEntry(key);
+  PBAC_CHECK(e != nullptr && e->kind == Kind::kInt, "SetInt: no integer setting {}", key);
+  AssignInt(*e, value, e->key, /*write=*/true);
+  e->origin = {SettingSource::kFlag, std::string(where)};
+}
+
+std::int64_t Settings::GetInt(std::string_view key) const {
+  const Entry* e = FindEntry(key);
+  PBAC_CHECK(e != nullptr && e->kind == Kind::kInt, "GetInt: no integer setting {}", key);
+  return e->i32 ? *e->i32 : *e->i64;
+}
+
+// ---- checking values set in code ----------------------------------------------------------------
+
+void Settings::RequireValidValues() const {
+  for (const auto& e : entries_) {
+    if (ValueIsValid(*e)) continue;
+    const bool unbounded_number =
+        (e->kind == Kind::kDouble || e->kind == Kind::kOptionalDouble) && !e->has_lo && !e->has_hi;
+    Fail(ErrorKind::kUsage, "{} = {}: expected {}", e->key, ValueText(*e),
+         unbounded_number ? std::string("a finite number") : Expected(*e));
+  }
 }
 
 // ---- lookups and suggestions -------------------------------------------------------------------
@@ -777,6 +841,92 @@ void Settings::LoadTomlString(std::string_view text, std::string_view source_nam
           break;
       }
       if (write) e.origin = {SettingSource::kFile, Position(source_name, item.pos)};
+    }
+  }
+}
+
+// ---- a resolved configuration as JSON ------------------------------------------------------------
+
+namespace {
+
+// "a string \"256\"", "a float 1.5", "null".
+std::string DescribeJson(const Json& value) {
+  switch (value.type()) {
+    case Json::value_t::string: return "a string " + value.dump();
+    case Json::value_t::number_integer:
+    case Json::value_t::number_unsigned: return "an integer " + value.dump();
+    case Json::value_t::number_float: return "a float " + value.dump();
+    case Json::value_t::boolean: return "a boolean " + value.dump();
+    case Json::value_t::null: return "null";
+    case Json::value_t::array: return "an array";
+    case Json::value_t::object: return "an object";
+    default: return "a value";
+  }
+}
+
+}  // namespace
+
+void Settings::LoadJson(const nlohmann::json& config, std::string_view source_name) {
+  if (!config.is_object()) {
+    Fail(ErrorKind::kUsage, "{}: expected an object of sections, got {}", source_name,
+         DescribeJson(config));
+  }
+  struct Item {
+    std::string key;
+    const Json* value;
+  };
+  std::vector<Item> items;
+  for (const auto& [name, node] : config.items()) {
+    if (!node.is_object() || FindEntry(name) != nullptr) {
+      items.push_back({name, &node});
+      continue;
+    }
+    for (const auto& [sub, value] : node.items()) items.push_back({name + "." + sub, &value});
+  }
+  // Two passes: check everything, then write, so a configuration with an error changes nothing.
+  for (const bool write : {false, true}) {
+    for (const Item& item : items) {
+      Entry* e = FindEntry(item.key);
+      if (e == nullptr) {
+        if (ignore_unknown_) continue;
+        Fail(ErrorKind::kUsage, "unknown key {} in {}{}", item.key, source_name,
+             UnknownKeyNote(item.key));
+      }
+      const Json& v = *item.value;
+      const std::string ctx = fmt::format("{} in {}", item.key, source_name);
+      const auto type_error = [&] {
+        Fail(ErrorKind::kUsage, "{}: expected {}, got {}", ctx, Expected(*e), DescribeJson(v));
+      };
+      switch (e->kind) {
+        case Kind::kInt:
+          if (v.is_number_integer() && !(v.is_number_unsigned() &&
+                                         v.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))) {
+            AssignInt(*e, v.get<std::int64_t>(), ctx, write);
+          } else {
+            type_error();
+          }
+          break;
+        case Kind::kDouble:
+        case Kind::kOptionalDouble:
+          if (v.is_number()) {
+            AssignDouble(*e, v.get<double>(), v.dump(), ctx, write);
+          } else if (v.is_null() && e->kind == Kind::kOptionalDouble) {
+            if (write) e->opt->reset();
+          } else {
+            type_error();
+          }
+          break;
+        case Kind::kBool:
+          if (!v.is_boolean()) type_error();
+          AssignBool(*e, v.get<bool>(), write);
+          break;
+        case Kind::kString:
+        case Kind::kEnum:
+          if (!v.is_string()) type_error();
+          AssignText(*e, v.get<std::string>(), ctx, write);
+          break;
+      }
+      if (write) e->origin = {SettingSource::kFile, std::string(source_name)};
     }
   }
 }

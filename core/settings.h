@@ -102,7 +102,13 @@ class StringSetting {
 
 class Settings {
  public:
+  // kRead binds fields to read values into them (files, flags). kCheckValues binds fields only to
+  // check their current values (RequireValidValues, RequireRegisteredRanges): registration takes
+  // each field's value as it is, where kRead PBAC_CHECKs that a default is inside its own range.
+  enum class Mode { kRead, kCheckValues };
+
   Settings();
+  explicit Settings(Mode mode);
   ~Settings();
   Settings(Settings&&) noexcept;
   Settings& operator=(Settings&&) noexcept;
@@ -143,8 +149,26 @@ class Settings {
   // The same for TOML text already in memory (embedded presets, tests); `source_name` stands in
   // for the path in messages.
   void LoadTomlString(std::string_view text, std::string_view source_name);
+  // Applies a resolved configuration as ToJson() writes it (a run's config.json), with the same
+  // strictness as a file: unknown key, wrong JSON type or out-of-range value: core::Error(kUsage)
+  // "<key> in <source_name>: ...". Values are taken as they are (no text round trip).
+  void LoadJson(const nlohmann::json& config, std::string_view source_name);
   // Applies command-line flags (argv without the program name and subcommand).
   void ApplyFlags(std::span<const std::string> args);
+
+  // ---- typed access by key, for front ends with options of their own (pbac-bench) ------------
+  bool Has(std::string_view key) const;
+  // Sets a registered integer key (PBAC_CHECK) as a flag would, range-checked: core::Error(kUsage)
+  // "<key>: expected an integer in [2, 1024], got 1"; its origin becomes the flag `where`.
+  void SetInt(std::string_view key, std::int64_t value, std::string_view where);
+  // The current value of a registered integer key (PBAC_CHECK).
+  std::int64_t GetInt(std::string_view key) const;
+
+  // ---- checking values set in code -----------------------------------------------------------
+  // core::Error(kUsage) "<key> = <value>: expected <what the key allows>" for the first key, in
+  // registration order, whose current value is outside its declared range or choices or is not
+  // finite ("model.num_critics = 1: expected an integer in [2, 1024]").
+  void RequireValidValues() const;
 
   // ---- results ---------------------------------------------------------------------------------
   // Every key with its current value, nested by section ({"training": {"gamma": 0.99}}); enums
@@ -170,12 +194,14 @@ class Settings {
 
  private:
   settings_internal::Entry& AddEntry(std::string key, std::string help);
+  settings_internal::Entry* FindEntry(std::string_view key) const;  // nullptr if not registered
   void AddEnumImpl(std::string key, std::vector<std::pair<std::string, std::int64_t>> names,
                    std::function<void(std::int64_t)> set, std::function<std::int64_t()> get,
                    std::string help);
 
   std::vector<std::unique_ptr<settings_internal::Entry>> entries_;
   std::vector<std::pair<std::string, std::string>> aliases_;  // (alias, key)
+  Mode mode_ = Mode::kRead;
   bool ignore_unknown_ = false;
   std::function<std::string(std::string_view)> unknown_key_note_;
   std::string UnknownKeyNote(std::string_view key) const;
@@ -193,6 +219,18 @@ void Settings::AddEnum(std::string key, E* target, std::vector<std::pair<std::st
   AddEnumImpl(
       std::move(key), std::move(raw), [target](std::int64_t v) { *target = static_cast<E>(v); },
       [target] { return static_cast<std::int64_t>(*target); }, std::move(help));
+}
+
+// The declared ranges and choices of every key that `RegisterSettings(Settings&, Config&)` (found
+// by argument-dependent lookup) binds, checked against `config`'s values (on a copy): the range
+// half of a config struct's Validate(), so that each range is written once, where its key is
+// registered. Throws as RequireValidValues.
+template <typename Config>
+void RequireRegisteredRanges(const Config& config) {
+  Config copy = config;
+  Settings check(Settings::Mode::kCheckValues);
+  RegisterSettings(check, copy);
+  check.RequireValidValues();
 }
 
 }  // namespace pbac::core

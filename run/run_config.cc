@@ -1,6 +1,7 @@
 #include "run/run_config.h"
 
 #include <algorithm>
+#include <functional>
 
 #include "agents/registry.h"
 #include "core/config.h"
@@ -28,20 +29,38 @@ std::string OtherAlgorithmsNote(std::string_view key, const std::string& algorit
                      algorithm);
 }
 
+// model.name first, from the sources `apply_sources` applies, because it decides which model.*
+// keys exist; then every key from them, strictly.
+void LoadRunSettingsFrom(core::Settings& settings, RunConfig& run,
+                         const std::function<void(core::Settings&)>& apply_sources) {
+  {
+    core::Settings first;  // model.name only
+    AddModelNameKey(first, run.model_name);
+    first.IgnoreUnknownKeys();
+    apply_sources(first);
+  }
+  RegisterRunSettings(settings, run);
+  apply_sources(settings);
+}
+
 }  // namespace
+
+void AddModelNameKey(core::Settings& s, std::string& model_name) {
+  s.AddString("model.name", &model_name, "algorithm (see `pbac algorithms`)")
+      .OneOf(agents::AlgorithmNames());
+}
 
 void LoadRunSettings(core::Settings& settings, RunConfig& run, const std::string& toml_path,
                      std::span<const std::string> flags) {
-  {
-    core::Settings first;  // model.name only
-    first.AddString("model.name", &run.model_name, "algorithm").OneOf(agents::AlgorithmNames());
-    first.IgnoreUnknownKeys();
-    if (!toml_path.empty()) first.LoadTomlFile(toml_path);
-    first.ApplyFlags(flags);
-  }
-  RegisterRunSettings(settings, run);
-  if (!toml_path.empty()) settings.LoadTomlFile(toml_path);
-  settings.ApplyFlags(flags);
+  LoadRunSettingsFrom(settings, run, [&](core::Settings& s) {
+    if (!toml_path.empty()) s.LoadTomlFile(toml_path);
+    s.ApplyFlags(flags);
+  });
+}
+
+void LoadRunSettingsFromJson(core::Settings& settings, RunConfig& run,
+                             const nlohmann::json& config, std::string_view source_name) {
+  LoadRunSettingsFrom(settings, run, [&](core::Settings& s) { s.LoadJson(config, source_name); });
 }
 
 void RunConfig::Validate() {
@@ -62,7 +81,6 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   t.updates_per_step = run.model->training_defaults().updates_per_step;
   // env
   s.AddString("env.name", &run.env_name, "task id (see `pbac envs`)").OneOf(vecenv::TaskIds());
-  s.AddInt("env.num_envs", &t.num_envs, "parallel training envs").Range(1, 4096);
   s.AddOptionalDouble("env.delay", &run.task_options.delay,
                       "position-delay threshold c in metres (locomotion tasks)");
   s.AddOptionalDouble("env.ctrl_cost_weight", &run.task_options.ctrl_cost_weight,
@@ -74,26 +92,8 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
             "Meta-World's shaped v2 reward instead of success - 1 (Meta-World tasks)");
   s.AddString("env.model_file", &run.model_file,
               "MJCF file loaded in place of the task's built-in model (empty: built-in)");
-  // training
-  s.AddInt("training.max_steps", &t.total_timesteps, "env steps (transitions) in total").Min(1);
-  s.AddInt("training.warmup_steps", &t.warmup_steps,
-           "uniform-random steps before learning (at most training.max_steps)")
-      .Min(0);
-  s.AddDouble("training.updates_per_step", &t.updates_per_step,
-              "gradient updates per env step (fractional allowed)")
-      .Above(0)
-      .Max(1000);
-  s.AddInt("training.eval_frequency", &t.eval_frequency, "env steps between evaluations").Min(1);
-  s.AddInt("training.eval_episodes", &t.eval_episodes, "episodes per evaluation").Range(1, 1000);
-  s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
-  s.AddInt("training.stop_when_solved", &t.stop_when_solved,
-           "end the run after this many consecutive evaluations with success rate 1.0 (every "
-           "episode successful at its last step; tasks with a success notion, e.g. metaworld-*); "
-           "0: off")
-      .Min(0);
-  s.AddBool("training.diagnostics", &t.diagnostics,
-            "exploration diagnostics at every evaluation: ensemble disagreement, rewarded "
-            "episodes, state coverage (metrics.jsonl diagnostics/*, diagnostics.jsonl)");
+  // training (and env.num_envs)
+  train::RegisterSettings(s, t);
   // system
   s.AddInt("system.seed", &run.seed, "master seed").Min(0);
   // The range is core::ThreadPool::RequireValidThreadCount's (Validate), from the same bound.
@@ -127,8 +127,7 @@ void RegisterRunSettings(core::Settings& s, RunConfig& run) {
   s.AddInt("logging.keep_checkpoints", &run.keep_checkpoints, "newest checkpoints kept")
       .Range(1, 1000);
   // model
-  s.AddString("model.name", &run.model_name, "algorithm (see `pbac algorithms`)")
-      .OneOf(agents::AlgorithmNames());
+  AddModelNameKey(s, run.model_name);
   run.model->Register(s);
   s.SetUnknownKeyNote([name = run.model_name](std::string_view key) {
     return OtherAlgorithmsNote(key, name);
@@ -148,31 +147,6 @@ std::optional<nlohmann::json> DefaultRunConfig(const std::string& model_name) {
   run.model_name = model_name;
   RegisterRunSettings(settings, run);
   return settings.ToJson();
-}
-
-std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config) {
-  std::vector<std::string> flags;
-  auto add = [&](const std::string& key, const nlohmann::json& value) {
-    std::string text;
-    if (value.is_null()) {
-      text = "none";
-    } else if (value.is_string()) {
-      text = value.get<std::string>();
-    } else if (value.is_boolean()) {
-      text = value.get<bool>() ? "true" : "false";
-    } else {
-      text = value.dump();
-    }
-    flags.push_back("--" + key + "=" + text);
-  };
-  for (const auto& [section, entries] : config.items()) {
-    if (!entries.is_object()) {
-      add(section, entries);
-      continue;
-    }
-    for (const auto& [key, value] : entries.items()) add(section + "." + key, value);
-  }
-  return flags;
 }
 
 }  // namespace pbac::run

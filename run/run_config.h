@@ -17,6 +17,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -61,6 +62,10 @@ struct RunConfig {
 // it afterwards is a bug (which keys exist depends on it): use LoadRunSettings.
 void RegisterRunSettings(core::Settings& settings, RunConfig& run);
 
+// model.name alone, bound to `model_name` (the first pass of LoadRunSettings, which reads it
+// before it knows which model.* keys exist).
+void AddModelNameKey(core::Settings& settings, std::string& model_name);
+
 // Reads a run's configuration into `run` through `settings` (fresh): model.name first (flags >
 // file > default), because it decides which model.* keys exist, then every key strictly from
 // the TOML file (if toml_path is not empty) and the flags. A model.* key of another algorithm
@@ -68,15 +73,16 @@ void RegisterRunSettings(core::Settings& settings, RunConfig& run);
 void LoadRunSettings(core::Settings& settings, RunConfig& run, const std::string& toml_path,
                      std::span<const std::string> flags);
 
+// The same for a resolved configuration (a run's config.json "config" object, as
+// core::Settings::ToJson() writes it): its values are applied as they are, strictly (an unknown
+// key, a wrong type or an out-of-range value is core::Error(kUsage) naming `source_name`).
+void LoadRunSettingsFromJson(core::Settings& settings, RunConfig& run,
+                             const nlohmann::json& config, std::string_view source_name);
+
 // Every key's default for the algorithm `model_name`, as Settings::ToJson() writes a resolved
 // configuration (the algorithm's training defaults applied); nullopt for an unknown algorithm.
 // A key added to pbac keeps the old behaviour at its default, so this is also what a run written
 // before the key existed ran with (ConfigDifferences relies on it).
 std::optional<nlohmann::json> DefaultRunConfig(const std::string& model_name);
-
-// The flags that reproduce a resolved configuration (core::Settings::ToJson(), as saved in a
-// run's config.json): "--section.key=value" for every key, so a saved run is re-read through the
-// same strict parser.
-std::vector<std::string> FlagsFromConfigJson(const nlohmann::json& config);
 
 }  // namespace pbac::run

@@ -37,7 +37,7 @@ RunConfig LoadRunConfig(const fs::path& dir) {
   RunConfig run;
   core::Settings settings;
   try {
-    LoadRunSettings(settings, run, "", FlagsFromConfigJson(saved["config"]));
+    LoadRunSettingsFromJson(settings, run, saved["config"], "its \"config\" object");
     run.Validate();
   } catch (core::Error& e) {
     throw core::Error(core::ErrorKind::kInputData, fmt::format("{}: {}", path.string(), e.what()));

@@ -14,20 +14,33 @@
 
 namespace pbac::train {
 
+void RegisterSettings(core::Settings& s, TrainerConfig& t) {
+  s.AddInt("env.num_envs", &t.num_envs, "parallel training envs").Range(1, 4096);
+  s.AddInt("training.max_steps", &t.total_timesteps, "env steps (transitions) in total").Min(1);
+  s.AddInt("training.warmup_steps", &t.warmup_steps,
+           "uniform-random steps before learning (at most training.max_steps)")
+      .Min(0);
+  s.AddDouble("training.updates_per_step", &t.updates_per_step,
+              "gradient updates per env step (fractional allowed)")
+      .Above(0)
+      .Max(1000);
+  s.AddInt("training.eval_frequency", &t.eval_frequency, "env steps between evaluations").Min(1);
+  s.AddInt("training.eval_episodes", &t.eval_episodes, "episodes per evaluation").Range(1, 1000);
+  s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
+  s.AddInt("training.stop_when_solved", &t.stop_when_solved,
+           "end the run after this many consecutive evaluations with success rate 1.0 (every "
+           "episode successful at its last step; tasks with a success notion, e.g. metaworld-*); "
+           "0: off")
+      .Min(0);
+  s.AddBool("training.diagnostics", &t.diagnostics,
+            "exploration diagnostics at every evaluation: ensemble disagreement, rewarded "
+            "episodes, state coverage (metrics.jsonl diagnostics/*, diagnostics.jsonl)");
+}
+
 void TrainerConfig::Validate() const {
-  using core::RequireConfig;
-  RequireConfig(total_timesteps >= 1, "training.max_steps", total_timesteps, "an integer >= 1");
-  RequireConfig(warmup_steps >= 0 && warmup_steps <= total_timesteps, "training.warmup_steps",
-                warmup_steps, "an integer in [0, training.max_steps]");
-  RequireConfig(num_envs >= 1, "env.num_envs", num_envs, "an integer >= 1");
-  RequireConfig(updates_per_step > 0 && std::isfinite(updates_per_step),
-                "training.updates_per_step", updates_per_step, "a finite value > 0");
-  RequireConfig(eval_frequency >= 1, "training.eval_frequency", eval_frequency,
-                "an integer >= 1");
-  RequireConfig(eval_episodes >= 1, "training.eval_episodes", eval_episodes, "an integer >= 1");
-  RequireConfig(buffer_size >= 1, "training.buffer_size", buffer_size, "an integer >= 1");
-  RequireConfig(stop_when_solved >= 0, "training.stop_when_solved", stop_when_solved,
-                "an integer >= 0 (0 = off)");
+  core::RequireRegisteredRanges(*this);
+  core::RequireConfig(warmup_steps <= total_timesteps, "training.warmup_steps", warmup_steps,
+                      "an integer in [0, training.max_steps]");
 }
 
 namespace {

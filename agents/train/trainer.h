@@ -42,6 +42,7 @@
 #include "core/checkpoint_file.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
+#include "core/settings.h"
 #include "vecenv/task.h"
 
 namespace pbac::vecenv {
@@ -68,6 +69,10 @@ struct TrainerConfig {
 
   void Validate() const;  // throws core::Error(kUsage) naming the training.* key
 };
+
+// The keys of TrainerConfig (training.*, env.num_envs) bound to `config`, with their ranges; seed
+// is the run's system.seed.
+void RegisterSettings(core::Settings& settings, TrainerConfig& config);
 
 // The memory a Trainer for (task, config, agent) allocates, by part, computed without allocating.
 struct TrainerMemory {

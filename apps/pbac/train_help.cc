@@ -68,7 +68,7 @@ std::string TrainHelpText(std::span<const std::string> flags) {
   run::RunConfig run;
   {
     core::Settings first;  // model.name only, as run::LoadRunSettings reads it
-    first.AddString("model.name", &run.model_name, "algorithm").OneOf(agents::AlgorithmNames());
+    run::AddModelNameKey(first, run.model_name);
     first.IgnoreUnknownKeys();
     first.ApplyFlags(flags);
   }

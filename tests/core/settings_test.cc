@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -749,6 +750,142 @@ TEST(SettingsRegistration, MovedSettingsStillBind) {
   Settings b = std::move(a);
   b.ApplyFlags(std::vector<std::string>{"--seed", "3"});
   EXPECT_EQ(c.seed, 3);
+}
+
+// ---- checking values set in code (Mode::kCheckValues, RequireRegisteredRanges) -----------------
+
+// RegisterSettings for Config, found by RequireRegisteredRanges through argument-dependent lookup.
+void RegisterSettings(Settings& s, Config& c) { Register(s, c); }
+
+TEST(SettingsCheckValues, EveryDeclaredRangeAndChoiceIsCheckedNamingTheKey) {
+  EXPECT_NO_THROW(RequireRegisteredRanges(Config{}));
+  const std::vector<std::pair<std::function<void(Config&)>, std::string>> cases = {
+      {[](Config& c) { c.batch_size = 0; }, "training.batch_size = 0: expected an integer in [1, 4096]"},
+      {[](Config& c) { c.batch_size = 4097; },
+       "training.batch_size = 4097: expected an integer in [1, 4096]"},
+      {[](Config& c) { c.gamma = 1; }, "training.gamma = 1: expected a number in [0, 1)"},
+      {[](Config& c) { c.tau = 0; }, "training.tau = 0: expected a number in (0, 1]"},
+      {[](Config& c) { c.tau = std::nan(""); }, "training.tau = nan: expected a number in (0, 1]"},
+      {[](Config& c) { c.total_timesteps = 0; },
+       "training.total_timesteps = 0: expected an integer >= 1"},
+      {[](Config& c) { c.target_entropy = INFINITY; },
+       "training.target_entropy = inf: expected a finite number"},
+      {[](Config& c) { c.max_grad_norm = -1.0; },
+       "training.max_grad_norm = -1: expected a number > 0 or \"none\""},
+      {[](Config& c) { c.env_name = "ant"; },
+       "env.name = \"ant\": expected one of hopper, walker, cheetah"},
+      {[](Config& c) { c.algo = static_cast<Algo>(3); },
+       "model.name = 3: expected one of sac, redq, pbac"},
+  };
+  for (const auto& [set, message] : cases) {
+    Config c;
+    set(c);
+    ExpectUsage([&] { RequireRegisteredRanges(c); }, message);
+  }
+  // The edges that are allowed, and an unset optional.
+  Config edges;
+  edges.batch_size = 4096;
+  edges.gamma = 0;
+  edges.tau = 1;
+  edges.max_grad_norm.reset();
+  EXPECT_NO_THROW(RequireRegisteredRanges(edges));
+}
+
+TEST(SettingsCheckValues, TheFirstBadKeyInRegistrationOrderIsNamed) {
+  Config c;
+  c.num_envs = 0;  // registered after batch_size
+  c.batch_size = 0;
+  ExpectUsage([&] { RequireRegisteredRanges(c); },
+              "training.batch_size = 0: expected an integer in [1, 4096]");
+}
+
+TEST(SettingsCheckValues, CheckModeTakesBadValuesWhereReadModeRefusesThemAsDefaults) {
+  Config c;
+  c.seed = -5;
+  c.gamma = INFINITY;
+  ExpectInternal([&] {
+    Settings s;
+    Register(s, c);
+  });
+  Settings check(Settings::Mode::kCheckValues);
+  Register(check, c);
+  ExpectUsage([&] { check.RequireValidValues(); }, "training.gamma = inf: expected a number in [0, 1)");
+  // The copy RequireRegisteredRanges checks is its own: `c` keeps its values.
+  EXPECT_EQ(c.seed, -5);
+}
+
+// ---- a resolved configuration as JSON -----------------------------------------------------------
+
+TEST_F(SettingsTest, LoadJsonTakesWhatToJsonWrote) {
+  Config other;
+  other.env_name = "walker";
+  other.batch_size = 64;
+  other.gamma = 0.1 + 0.2;  // not a short decimal: the value, not a text of it, travels
+  other.autotune = false;
+  other.target_entropy = -2.5;
+  other.max_grad_norm.reset();
+  other.seed = std::int64_t{1} << 40;
+  other.algo = Algo::kRedq;
+  Settings written;
+  Register(written, other);
+  settings_.LoadJson(written.ToJson(), "config.json");
+  EXPECT_EQ(settings_.ToJson(), written.ToJson());
+  EXPECT_EQ(config_.gamma, 0.1 + 0.2);
+  EXPECT_EQ(config_.seed, std::int64_t{1} << 40);
+  EXPECT_FALSE(config_.max_grad_norm.has_value());
+  EXPECT_EQ(config_.algo, Algo::kRedq);
+  EXPECT_EQ(settings_.Origin("training.gamma").source, SettingSource::kFile);
+  EXPECT_EQ(settings_.Origin("training.gamma").where, "config.json");
+  settings_.LoadJson(nlohmann::json::parse(R"({"verbose": true, "training": {"tau": 1}})"), "j");
+  EXPECT_TRUE(config_.verbose);
+  EXPECT_EQ(config_.tau, 1.0);  // an integer for a number key
+}
+
+TEST_F(SettingsTest, LoadJsonIsStrictAndAllOrNothing) {
+  const auto load = [&](const char* text) {
+    return [this, text] { settings_.LoadJson(nlohmann::json::parse(text), "config.json"); };
+  };
+  ExpectUsage(load(R"({"training": {"batch_size": 64, "gama": 0.9}})"),
+              "unknown key training.gama in config.json");
+  EXPECT_EQ(config_.batch_size, 256);  // nothing changed
+  ExpectUsage(load(R"({"training": {"batch_size": 1.5}})"),
+              "training.batch_size in config.json: expected an integer in [1, 4096], got a float "
+              "1.5");
+  ExpectUsage(load(R"({"training": {"batch_size": 18446744073709551615}})"),
+              "training.batch_size in config.json: expected an integer in [1, 4096], got an "
+              "integer 18446744073709551615");
+  ExpectUsage(load(R"({"training": {"batch_size": 0}})"),
+              "training.batch_size in config.json: expected an integer in [1, 4096], got 0");
+  ExpectUsage(load(R"({"training": {"gamma": null}})"),
+              "training.gamma in config.json: expected a number in [0, 1), got null");
+  ExpectUsage(load(R"({"training": {"autotune": "yes"}})"),
+              "training.autotune in config.json: expected a boolean, got a string \"yes\"");
+  ExpectUsage(load(R"({"model": {"name": "ppo"}})"),
+              "model.name in config.json: expected one of sac, redq, pbac, got \"ppo\"");
+  ExpectUsage(load("[1, 2]"), "config.json: expected an object of sections, got an array");
+  Settings lenient;
+  Config c;
+  Register(lenient, c);
+  lenient.IgnoreUnknownKeys();
+  lenient.LoadJson(nlohmann::json::parse(R"({"other": {"x": 1}, "system": {"seed": 4}})"), "j");
+  EXPECT_EQ(c.seed, 4);
+}
+
+// ---- typed access by key ------------------------------------------------------------------------
+
+TEST_F(SettingsTest, SetIntIsRangeCheckedAndRecordsTheFlag) {
+  EXPECT_TRUE(settings_.Has("training.batch_size"));
+  EXPECT_FALSE(settings_.Has("training.batch"));
+  settings_.SetInt("training.batch_size", 64, "--batch-size");
+  EXPECT_EQ(config_.batch_size, 64);
+  EXPECT_EQ(settings_.GetInt("training.batch_size"), 64);
+  EXPECT_EQ(settings_.Origin("training.batch_size").where, "--batch-size");
+  EXPECT_EQ(settings_.GetInt("training.total_timesteps"), 1'000'000);
+  ExpectUsage([&] { settings_.SetInt("training.batch_size", 0, "--batch-size"); },
+              "training.batch_size: expected an integer in [1, 4096], got 0");
+  EXPECT_EQ(config_.batch_size, 64);
+  ExpectInternal([&] { settings_.SetInt("training.gamma", 1, "--gamma"); });  // not an integer
+  ExpectInternal([&] { (void)settings_.GetInt("training.batch"); });
 }
 
 }  // namespace

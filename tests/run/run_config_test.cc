@@ -29,6 +29,11 @@ namespace fs = std::filesystem;
 struct Parsed {
   RunConfig run;
   core::Settings settings;
+  // A saved resolved configuration, through LoadRunSettingsFromJson.
+  struct FromSaved {};
+  Parsed(const nlohmann::json& saved, FromSaved) {
+    LoadRunSettingsFromJson(settings, run, saved, "saved");
+  }
   explicit Parsed(const std::vector<std::string>& flags = {}, const std::string& toml = "") {
     std::string path;
     if (!toml.empty()) {
@@ -90,14 +95,14 @@ TEST(RunConfig, FileThenFlagsThenAliases) {
   EXPECT_FALSE(p.pbac().learn_alpha);
 }
 
-// A saved config.json reads back through the strict parser to the same configuration.
+// A saved config.json reads back, strictly and value for value, to the same configuration.
 TEST(RunConfig, SavedConfigRoundTrips) {
   Parsed a({"--env-id", "hopper-verysparse", "--env.delay", "1.5", "--model.variance_clamp",
             "1e-7", "--model.actor_activation", "relu", "--no-model.critic_layer_norm",
             "--training.tau", "0.01", "--model.target_entropy", "-2.5", "--logging.result_path",
             "/tmp/some where"});
   const nlohmann::json saved = a.settings.ToJson();
-  Parsed b(FlagsFromConfigJson(saved));
+  Parsed b(saved, Parsed::FromSaved());
   EXPECT_EQ(b.settings.ToJson(), saved);
   EXPECT_EQ(b.run.env_name, "hopper-verysparse");
   EXPECT_EQ(b.run.task_options.delay, 1.5);
@@ -105,6 +110,33 @@ TEST(RunConfig, SavedConfigRoundTrips) {
   EXPECT_EQ(b.pbac().variance_clamp, 1e-7);
   EXPECT_FALSE(b.pbac().critic_network.layer_norm);
   EXPECT_EQ(b.run.result_path, "/tmp/some where");
+}
+
+TEST(RunConfig, ASavedConfigWithAnUnknownKeyOrABadValueIsRefusedNamingIt) {
+  const nlohmann::json saved = Parsed({"--model.name", "sac"}).settings.ToJson();
+  const auto expect_refused = [](const nlohmann::json& config, const std::string& message) {
+    try {
+      Parsed p(config, Parsed::FromSaved());
+      ADD_FAILURE() << "accepted; expected: " << message;
+    } catch (const core::Error& e) {
+      EXPECT_EQ(e.kind(), core::ErrorKind::kUsage) << e.what();
+      EXPECT_EQ(std::string(e.what()), message);
+    }
+  };
+  nlohmann::json other_algorithms_key = saved;
+  other_algorithms_key["model"]["bootstrap_rate"] = 0.05;
+  expect_refused(other_algorithms_key,
+                 "unknown key model.bootstrap_rate in saved; model.bootstrap_rate is a key of "
+                 "pbac, bootdqnp, ben, not of model.name = sac");
+  nlohmann::json out_of_range = saved;
+  out_of_range["model"]["num_critics"] = 0;
+  expect_refused(out_of_range,
+                 "model.num_critics in saved: expected an integer in [1, 1024], got 0");
+  nlohmann::json as_text = saved;
+  as_text["training"]["batch_size"] = "256";
+  expect_refused(as_text,
+                 "training.batch_size in saved: expected an integer in [1, 65536], got a string "
+                 "\"256\"");
 }
 
 TEST(RunConfig, DefaultRunConfigIsTheAlgorithmsResolvedDefaults) {
@@ -242,7 +274,7 @@ TEST(RunConfig, ModelNameSelectsTheAlgorithmsKeysAndDefaults) {
     a.run.Validate();
     EXPECT_EQ(a.run.model->algorithm(), name);
     const nlohmann::json saved = a.settings.ToJson();
-    Parsed b(FlagsFromConfigJson(saved));
+    Parsed b(saved, Parsed::FromSaved());
     EXPECT_EQ(b.settings.ToJson(), saved);
   }
 }

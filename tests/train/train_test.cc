@@ -622,7 +622,7 @@ TEST(StopWhenSolved, RefusesNegativeValuesAndTasksWithoutSuccess) {
     ADD_FAILURE() << "stop_when_solved = -1 accepted";
   } catch (const core::Error& e) {
     EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
-    EXPECT_STREQ(e.what(), "training.stop_when_solved = -1: expected an integer >= 0 (0 = off)");
+    EXPECT_STREQ(e.what(), "training.stop_when_solved = -1: expected an integer >= 0");
   }
   c.stop_when_solved = 2;
   try {
