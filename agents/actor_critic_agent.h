@@ -32,12 +32,12 @@ struct ActorCriticParts {
   CriticEnsembleConfig critics;
   int critic_rows = 0;  // usually the batch size
   ActorConfig actor;
-  int actor_rows = 0;  // usually ActorRows(dims, batch_size)
+  int actor_rows = 0;  // usually ActorRows(dims)
 
   // The usual rows: critics for an update batch, the actor for updates, acting and evaluation.
   static ActorCriticParts ForBatch(const CriticEnsembleConfig& critics, const ActorConfig& actor,
-                                   const AgentDims& dims, int batch_size) {
-    return {critics, batch_size, actor, ActorRows(dims, batch_size)};
+                                   const AgentDims& dims) {
+    return {critics, dims.batch_size, actor, ActorRows(dims)};
   }
 };
 
@@ -56,7 +56,7 @@ class ActorCriticAgent : public Agent {
   using PartsFunction = ActorCriticParts (*)(const Config&, const AgentDims&);
 
   std::vector<std::string> MetricNames() const override { return NamesOf(metric_list_); }
-  int batch_size() const override { return config_.batch_size; }
+  int batch_size() const override { return dims_.batch_size; }
   int64_t num_updates() const override { return update_index_; }
   CriticEnsemble& critics() override { return critics_; }
   MultiHeadActor& actor() override { return actor_; }
@@ -69,7 +69,7 @@ class ActorCriticAgent : public Agent {
   // advanced and ListMetrics called; the metrics stay valid until the next update.
   std::span<const Metric> Update(core::ThreadPool& pool, const SampledBatch& batch,
                                  core::PhaseTimer* timer = nullptr) final {
-    CheckBatch(dims_, config_.batch_size, insertion_mask_width(), batch);
+    CheckBatch(dims_, insertion_mask_width(), batch);
     ComputeTarget(pool, batch, timer);
     StepCritics(pool, batch, timer);
     StepActor(pool, batch, timer);
@@ -97,16 +97,14 @@ class ActorCriticAgent : public Agent {
 
   // Validates `config` before anything is built (Config::Validate: core::Error(kUsage)), then
   // builds the critics and the actor from parts(config, dims) (MakeCritics, MakeActor: the
-  // same initial parameters for every algorithm with the same networks), and requires at
-  // least one env.
+  // same initial parameters for every algorithm with the same networks); `dims` must have at
+  // least one env and one batch row (RequireValidDims).
   ActorCriticAgent(const Config& config, const AgentDims& dims, PartsFunction parts)
       : config_((config.Validate(), config)),
-        dims_(dims),
+        dims_((RequireValidDims(dims), dims)),
         critics_(MakeCritics(parts(config_, dims_).critics, dims_,
                              parts(config_, dims_).critic_rows)),
-        actor_(MakeActor(parts(config_, dims_).actor, dims_, parts(config_, dims_).actor_rows)) {
-    core::RequireConfig(dims_.num_envs >= 1, "env.num_envs", dims_.num_envs, "an integer >= 1");
-  }
+        actor_(MakeActor(parts(config_, dims_).actor, dims_, parts(config_, dims_).actor_rows)) {}
 
   Config config_;
   AgentDims dims_;

@@ -1,6 +1,14 @@
 #include "agents/agent.h"
 
+#include "core/config.h"
+
 namespace pbac::agents {
+
+void RequireValidDims(const AgentDims& dims) {
+  core::RequireConfig(dims.num_envs >= 1, "env.num_envs", dims.num_envs, "an integer >= 1");
+  core::RequireConfig(dims.batch_size >= 1, "training.batch_size", dims.batch_size,
+                      "an integer >= 1");
+}
 
 std::vector<std::string> NamesOf(std::span<const Metric> metrics) {
   std::vector<std::string> names;

@@ -49,8 +49,12 @@ struct AgentDims {
   int act_dim = 1;
   int num_envs = 1;        // rows of every Act call
   int max_eval_batch = 1;  // most rows of an ActEval call
+  int batch_size = 256;    // rows of every Update batch (training.batch_size)
   uint64_t seed = 1;
 };
+
+// core::Error(kUsage) naming env.num_envs or training.batch_size unless each is at least 1.
+void RequireValidDims(const AgentDims& dims);
 
 // One scalar of an update, written to metrics.jsonl as "losses/<name>".
 struct Metric {
@@ -155,10 +159,9 @@ class AgentConfig {
  public:
   virtual ~AgentConfig() = default;
   virtual std::string_view algorithm() const = 0;
-  // The algorithm's keys (model.*, and training.batch_size / gamma / tau bound to its fields).
+  // The algorithm's keys (model.*, and training.gamma / tau bound to its fields).
   virtual void Register(core::Settings& settings) = 0;
   virtual void Validate() const = 0;  // core::Error(kUsage) naming the key
-  virtual int batch_size() const = 0;
   virtual TrainingDefaults training_defaults() const { return {}; }
   virtual std::unique_ptr<Agent> Make(const AgentDims& dims) const = 0;
   // About the bytes Make(dims) allocates (networks, targets, gradients, optimizer state,
@@ -168,7 +171,7 @@ class AgentConfig {
   virtual std::unique_ptr<AgentConfig> Clone() const = 0;
 };
 
-// The AgentConfig of an algorithm whose file provides `Config` (with batch_size and Validate()),
+// The AgentConfig of an algorithm whose file provides `Config` (with Validate()),
 // `void RegisterSettings(core::Settings&, Config&)` (found by argument-dependent lookup),
 // optionally `TrainingDefaults DefaultsFor(const Config&)`, and `AgentT(const Config&,
 // const AgentDims&)` with `static int64_t AgentT::BytesNeeded(const Config&, const AgentDims&)`.
@@ -181,7 +184,6 @@ class AgentConfigOf final : public AgentConfig {
   std::string_view algorithm() const override { return name_; }
   void Register(core::Settings& settings) override { RegisterSettings(settings, config); }
   void Validate() const override { config.Validate(); }
-  int batch_size() const override { return config.batch_size; }
   TrainingDefaults training_defaults() const override {
     if constexpr (requires { DefaultsFor(config); }) {
       return DefaultsFor(config);

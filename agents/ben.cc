@@ -67,7 +67,7 @@ ActorConfig ActorOf(const BenConfig& config) {
 }
 
 ActorCriticParts PartsOf(const BenConfig& config, const AgentDims& dims) {
-  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims);
 }
 
 }  // namespace
@@ -79,7 +79,7 @@ int64_t Ben::BytesNeeded(const BenConfig& config, const AgentDims& dims) {
 Ben::Ben(const BenConfig& config, const AgentDims& dims)
     : ActorCriticAgent(config, dims, PartsOf),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
-  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  const size_t B = dims.batch_size, K = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.assign(rows, 0);
   mask_.resize((K - 1) * B);
@@ -300,7 +300,7 @@ ExportLayout Ben::Export() {
 std::vector<GemmPass> Ben::UpdateGemms() const {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   return ActorCriticGemms(actor_.mlp().shape(), critic, critic, kernels::SubsetShape(critic, 1),
-                          config_.batch_size, dims_.act_dim);
+                          dims_.batch_size, dims_.act_dim);
 }
 
 }  // namespace pbac::agents

@@ -56,7 +56,6 @@ struct BenConfig {
   BenTargetPolicy target_policy = BenTargetPolicy::kOnlineNoisy;
   double gamma = 0.99;
   double tau = 0.005;
-  int batch_size = 256;
   double actor_lr = 3e-4;
   double critic_lr = 3e-4;
   NetworkConfig actor_network;  // crelu + LayerNorm 3 x 256 (ADR)

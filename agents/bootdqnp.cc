@@ -71,7 +71,7 @@ ActorConfig ActorOf(const BootDqnPConfig& config) {
 }
 
 ActorCriticParts PartsOf(const BootDqnPConfig& config, const AgentDims& dims) {
-  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims);
 }
 
 }  // namespace
@@ -84,7 +84,7 @@ BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
     : ActorCriticAgent(config, dims, PartsOf),
       schedule_(config.num_critics, config.posterior_sampling_rate, config.head_resample,
                 dims_.num_envs, dims_.seed) {
-  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  const size_t B = dims.batch_size, K = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.resize(rows);
   mask_.resize(K * B);
@@ -238,7 +238,7 @@ ExportLayout BootDqnP::Export() {
 std::vector<GemmPass> BootDqnP::UpdateGemms() const {
   const kernels::EnsembleMlpShape& actor = actor_.mlp().shape();
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  const int B = config_.batch_size, A = dims_.act_dim;
+  const int B = dims_.batch_size, A = dims_.act_dim;
   using G = GemmPass;
   return {{kPhaseTarget, actor, B, G::kForward},
           {kPhaseTarget, critic, B, G::kForward},  // target nets

@@ -11,9 +11,7 @@ void RequireFinite(double value, const char* what, int64_t update) {
   }
 }
 
-void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau) {
-  s.AddInt("training.batch_size", batch_size, "minibatch size (at most training.buffer_size)")
-      .Range(1, 65536);
+void RegisterLearningKeys(core::Settings& s, double* gamma, double* tau) {
   s.AddDouble("training.gamma", gamma, "discount").Min(0).Below(1);
   s.AddDouble("training.tau", tau, "Polyak rate of the target networks").Above(0).Max(1);
 }
@@ -45,8 +43,8 @@ MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int m
   return MultiHeadActor(config, dims.obs_dim, dims.act_dim, max_batch, init);
 }
 
-int ActorRows(const AgentDims& dims, int batch_size) {
-  return std::max({batch_size, dims.num_envs, dims.max_eval_batch});
+int ActorRows(const AgentDims& dims) {
+  return std::max({dims.batch_size, dims.num_envs, dims.max_eval_batch});
 }
 
 int64_t CriticActorAgentBytes(const CriticEnsembleConfig& critics, int critic_rows,
@@ -75,11 +73,11 @@ void CheckEvalShapes(const AgentDims& dims, core::MatrixView<const float> obs,
              "ActEval takes up to {} rows of {} observations", dims.max_eval_batch, dims.obs_dim);
 }
 
-void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const SampledBatch& batch) {
-  PBAC_CHECK(batch.batch_size == batch_size && batch.obs_dim == dims.obs_dim &&
+void CheckBatch(const AgentDims& dims, int mask_width, const SampledBatch& batch) {
+  PBAC_CHECK(batch.batch_size == dims.batch_size && batch.obs_dim == dims.obs_dim &&
                  batch.act_dim == dims.act_dim && batch.mask_width == mask_width,
              "replay batch {}x(obs {}, act {}, masks {}) does not fit the agent ({}x({}, {}, {}))",
-             batch.batch_size, batch.obs_dim, batch.act_dim, batch.mask_width, batch_size,
+             batch.batch_size, batch.obs_dim, batch.act_dim, batch.mask_width, dims.batch_size,
              dims.obs_dim, dims.act_dim, mask_width);
 }
 

@@ -1,8 +1,8 @@
 // What the algorithm files share besides the Agent interface: the keys of the parts every
 // actor-critic has, the streams its networks are drawn from, and the shape checks of
-// acting. Each algorithm's config struct keeps its own fields (batch_size, gamma, tau,
-// actor_lr, critic_lr, actor_network, critic_network and, where it has one, target_init); the
-// templates below read them by name.
+// acting. Each algorithm's config struct keeps its own fields (gamma, tau, actor_lr, critic_lr,
+// actor_network, critic_network and, where it has one, target_init); the templates below read
+// them by name. The batch size is the trainer's (training.batch_size): AgentDims::batch_size.
 #pragma once
 
 #include <algorithm>
@@ -25,16 +25,16 @@ namespace pbac::agents {
 void RequireFinite(double value, const char* what, int64_t update);
 
 // Keys every algorithm has, bound to its fields (shared so that names, ranges and help agree).
-void RegisterLearningKeys(core::Settings& s, int* batch_size, double* gamma, double* tau);
+void RegisterLearningKeys(core::Settings& s, double* gamma, double* tau);
 // model.<prefix>_hidden_dim / _num_layers / _activation / _layer_norm.
 void RegisterNetworkKeys(core::Settings& s, const std::string& prefix, NetworkConfig& network);
 void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const char* help);
 
-// training.batch_size / gamma / tau, model.actor_lr / critic_lr, both networks and (if the
+// training.gamma / tau, model.actor_lr / critic_lr, both networks and (if the
 // config has one) model.target_init.
 template <typename Config>
 void RegisterActorCriticKeys(core::Settings& s, Config& c, const char* target_init_help = "") {
-  RegisterLearningKeys(s, &c.batch_size, &c.gamma, &c.tau);
+  RegisterLearningKeys(s, &c.gamma, &c.tau);
   s.AddDouble("model.actor_lr", &c.actor_lr, "actor Adam learning rate").Above(0);
   s.AddDouble("model.critic_lr", &c.critic_lr, "critic Adam learning rate").Above(0);
   RegisterNetworkKeys(s, "model.actor", c.actor_network);
@@ -64,7 +64,7 @@ CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& 
                            int max_batch);
 MultiHeadActor MakeActor(const ActorConfig& config, const AgentDims& dims, int max_batch);
 // Rows an actor serves: updates (batch), acting (num_envs), evaluation (max_eval_batch).
-int ActorRows(const AgentDims& dims, int batch_size);
+int ActorRows(const AgentDims& dims);
 // Agent::BytesNeeded of an agent built from one critic ensemble (MakeCritics with critic_rows)
 // and one actor (MakeActor with actor_rows): theirs, exact, plus a bound on the agent's own
 // vectors (targets, losses, per-head actions and their gradients: a dozen or so arrays of at most
@@ -78,7 +78,7 @@ void CheckActShapes(const AgentDims& dims, core::MatrixView<const float> obs,
 void CheckEvalShapes(const AgentDims& dims, core::MatrixView<const float> obs,
                      core::MatrixView<float> actions);
 // The update batch fits (B, obs and action widths, insertion masks).
-void CheckBatch(const AgentDims& dims, int batch_size, int mask_width, const SampledBatch& batch);
+void CheckBatch(const AgentDims& dims, int mask_width, const SampledBatch& batch);
 
 // The GEMM passes of an actor-critic update (Agent::UpdateGemms): target: the actor at s' and
 // `target_critics`; critic_forward / critic_backward: `critics` at (s, a) and their parameter

@@ -57,12 +57,12 @@ int64_t Drnd::BytesNeeded(const DrndConfig& config, const AgentDims& dims) {
   const kernels::EnsembleMlpShape targets =
       config.bonus_network.Shape(config.bonus_targets, dims.obs_dim + dims.act_dim, config.bonus_dim);
   const kernels::EnsembleMlpShape one = kernels::SubsetShape(targets, 1);
-  const int64_t B = config.batch_size, D = config.bonus_dim;
+  const int64_t B = dims.batch_size, D = config.bonus_dim;
   const int64_t floats = targets.NumParams() + 5 * one.NumParams() + B * (dims.obs_dim + dims.act_dim) +
                          (config.bonus_targets + 2) * B * D;
   return Sac::BytesNeeded(config, dims) +
-         kernels::EnsembleWorkspace::BytesNeeded(targets, config.batch_size) +
-         2 * kernels::EnsembleWorkspace::BytesNeeded(one, config.batch_size) +
+         kernels::EnsembleWorkspace::BytesNeeded(targets, dims.batch_size) +
+         2 * kernels::EnsembleWorkspace::BytesNeeded(one, dims.batch_size) +
          static_cast<int64_t>(sizeof(float)) * floats;
 }
 
@@ -78,15 +78,15 @@ Drnd::Drnd(const DrndConfig& config, const AgentDims& dims)
       predictor_grads_(predictor_.num_params()),
       chosen_params_(chosen_target_.num_params()),
       predictor_adam_(kernels::MakeAdamState(predictor_.num_params())),
-      targets_ws_(targets_, config.batch_size),
-      predictor_ws_(predictor_, config.batch_size),
-      chosen_ws_(chosen_target_, config.batch_size),
+      targets_ws_(targets_, dims.batch_size),
+      predictor_ws_(predictor_, dims.batch_size),
+      chosen_ws_(chosen_target_, dims.batch_size),
       predictor_rng_(dims.seed, core::StreamPurpose::kMemberDraw, 1) {
   core::RngStream target_init(dims.seed, core::StreamPurpose::kParameterInit, 2);
   targets_.InitParameters(target_params_.data(), target_init);
   core::RngStream predictor_init(dims.seed, core::StreamPurpose::kParameterInit, 3);
   predictor_.InitParameters(predictor_params_.data(), predictor_init);
-  const size_t B = config.batch_size, D = config.bonus_dim;
+  const size_t B = dims.batch_size, D = config.bonus_dim;
   input_.resize(B * (dims.obs_dim + dims.act_dim));
   g_.resize(size_t(config.bonus_targets) * B * D);
   f_.resize(B * D);
@@ -167,7 +167,7 @@ ExportLayout Drnd::Export() {
 
 std::vector<GemmPass> Drnd::UpdateGemms() const {
   std::vector<GemmPass> passes = Sac::UpdateGemms();
-  const int B = drnd_.batch_size;
+  const int B = dims_.batch_size;
   using G = GemmPass;
   passes.insert(passes.begin() + 2, {{kPhaseTarget, targets_.shape(), B, G::kForward},
                                      {kPhaseTarget, predictor_.shape(), B, G::kForward}});

@@ -91,7 +91,7 @@ ActorConfig ActorOf(const PbacConfig& config) {
 }
 
 ActorCriticParts PartsOf(const PbacConfig& config, const AgentDims& dims) {
-  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims);
 }
 
 }  // namespace
@@ -111,7 +111,7 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
                     .learn = config.learn_alpha && config.actor_kind == ActorKind::kSoft},
                    config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))) {
   ListMetrics();
-  const size_t B = config.batch_size, K = config.num_critics, A = dims_.act_dim;
+  const size_t B = dims.batch_size, K = config.num_critics, A = dims_.act_dim;
   heads_.resize(std::max<size_t>(B, dims_.num_envs));
   eps_row_.resize(std::max<size_t>(B, dims_.num_envs) * A);
   next_action_.resize(B * A);
@@ -394,7 +394,7 @@ ExportLayout Pbac::Export() {
 
 std::vector<GemmPass> Pbac::UpdateGemms() const {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, config_.batch_size,
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, dims_.batch_size,
                           dims_.act_dim);
 }
 

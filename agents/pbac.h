@@ -54,9 +54,6 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   Pbac(const PbacConfig& config, const AgentDims& dims);
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const PbacConfig& config, const AgentDims& dims);
-  Pbac(const PbacConfig& config, int obs_dim, int act_dim, int num_envs, int max_eval_batch,
-       uint64_t seed)
-      : Pbac(config, {obs_dim, act_dim, num_envs, max_eval_batch, seed}) {}
 
   // Training action for every env: obs [N x S] -> actions [N x A]; episode_start[i] marks the
   // first action of a new episode in env i (it triggers a head resample).

@@ -51,7 +51,6 @@ struct PbacConfig {
   int posterior_sampling_rate = 5;
   double gamma = 0.99;
   double tau = 0.005;
-  int batch_size = 256;
   double actor_lr = 3e-4;
   double critic_lr = 3e-4;
   double alpha_lr = 3e-4;
@@ -70,7 +69,7 @@ struct PbacConfig {
   void Validate() const;  // throws core::Error(kUsage) naming the model.* key
 };
 
-// The model.* keys of PBAC (and training.batch_size / gamma / tau) bound to `c`.
+// The model.* keys of PBAC (and training.gamma / tau) bound to `c`.
 void RegisterSettings(core::Settings& s, PbacConfig& c);
 
 }  // namespace pbac::agents

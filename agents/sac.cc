@@ -65,7 +65,7 @@ ActorConfig ActorOf(const SacConfig& config) {
 }
 
 ActorCriticParts PartsOf(const SacConfig& config, const AgentDims& dims) {
-  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims);
 }
 
 }  // namespace
@@ -81,7 +81,7 @@ Sac::Sac(const SacConfig& config, const AgentDims& dims)
                    config.target_entropy.value_or(-static_cast<double>(dims_.act_dim))),
       noise_(dims_.seed, dims_.num_envs, dims_.max_eval_batch),
       member_rng_(dims_.seed, core::StreamPurpose::kMemberDraw, 0) {
-  const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;
+  const size_t B = dims.batch_size, N = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   target_members_.resize(config.target_subset > 0 ? config.target_subset : N);
   std::iota(target_members_.begin(), target_members_.end(), 0);
@@ -292,7 +292,7 @@ std::vector<GemmPass> Sac::UpdateGemms() const {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   const kernels::EnsembleMlpShape target =
       config_.target_subset > 0 ? kernels::SubsetShape(critic, config_.target_subset) : critic;
-  return ActorCriticGemms(actor_.mlp().shape(), target, critic, critic, config_.batch_size,
+  return ActorCriticGemms(actor_.mlp().shape(), target, critic, critic, dims_.batch_size,
                           dims_.act_dim, config_.policy_delay);
 }
 

@@ -54,7 +54,6 @@ struct SacConfig {
   int policy_delay = 1;
   double gamma = 0.99;
   double tau = 0.005;
-  int batch_size = 256;
   double actor_lr = 3e-4;
   double critic_lr = 3e-4;
   double alpha_lr = 3e-4;

@@ -40,7 +40,7 @@ CriticEnsembleConfig CriticsOf(const SunriseConfig& config) {
 
 // The critics also score every member's acting actions (num_members x num_envs rows).
 int CriticRows(const SunriseConfig& config, const AgentDims& dims) {
-  return std::max(config.batch_size, config.num_members * dims.num_envs);
+  return std::max(dims.batch_size, config.num_members * dims.num_envs);
 }
 
 ActorConfig ActorOf(const SunriseConfig& config) {
@@ -55,7 +55,7 @@ ActorCriticParts PartsOf(const SunriseConfig& config, const AgentDims& dims) {
   return {.critics = CriticsOf(config),
           .critic_rows = CriticRows(config, dims),
           .actor = ActorOf(config),
-          .actor_rows = ActorRows(dims, config.batch_size)};
+          .actor_rows = ActorRows(dims)};
 }
 
 }  // namespace
@@ -73,7 +73,7 @@ Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
       mask_rng_(dims_.seed, core::StreamPurpose::kBootstrapMask, 1),
       log_alpha_(config.num_members, static_cast<float>(std::log(config.init_alpha))),
       alpha_adam_(kernels::MakeAdamState(config.num_members)) {
-  const size_t N = config.num_members, B = config.batch_size, A = dims_.act_dim;
+  const size_t N = config.num_members, B = dims.batch_size, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   acting_.resize(dims_.num_envs);
   eps_.resize(N * rows * A);
@@ -357,7 +357,7 @@ ExportLayout Sunrise::Export() {
 
 std::vector<GemmPass> Sunrise::UpdateGemms() const {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
-  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, config_.batch_size,
+  return ActorCriticGemms(actor_.mlp().shape(), critic, critic, critic, dims_.batch_size,
                           dims_.act_dim);
 }
 

@@ -53,7 +53,7 @@ ActorConfig ActorOf(const Td3Config& config) {
 }
 
 ActorCriticParts PartsOf(const Td3Config& config, const AgentDims& dims) {
-  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims, config.batch_size);
+  return ActorCriticParts::ForBatch(CriticsOf(config), ActorOf(config), dims);
 }
 
 }  // namespace
@@ -65,7 +65,7 @@ int64_t Td3::BytesNeeded(const Td3Config& config, const AgentDims& dims) {
 Td3::Td3(const Td3Config& config, const AgentDims& dims)
     : ActorCriticAgent(config, dims, PartsOf),
       noise_(dims_.seed, dims_.num_envs, /*max_eval_rows=*/0) {
-  const size_t B = config.batch_size, N = config.num_critics, A = dims_.act_dim;
+  const size_t B = dims.batch_size, N = config.num_critics, A = dims_.act_dim;
   const size_t rows = std::max<size_t>({B, size_t(dims_.num_envs), size_t(dims_.max_eval_batch)});
   heads_.assign(rows, 0);
   eps_.resize(rows * A);
@@ -201,7 +201,7 @@ ExportLayout Td3::Export() {
 std::vector<GemmPass> Td3::UpdateGemms() const {
   const kernels::EnsembleMlpShape& critic = critics_.mlp().shape();
   return ActorCriticGemms(actor_.mlp().shape(), critic, critic, kernels::SubsetShape(critic, 1),
-                          config_.batch_size, dims_.act_dim, config_.policy_delay);
+                          dims_.batch_size, dims_.act_dim, config_.policy_delay);
 }
 
 }  // namespace pbac::agents

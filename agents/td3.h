@@ -47,7 +47,6 @@ struct Td3Config {
   CriticTargetUpdate target_update = CriticTargetUpdate::kEveryUpdate;
   double gamma = 0.99;
   double tau = 0.005;
-  int batch_size = 256;
   double actor_lr = 3e-4;
   double critic_lr = 3e-4;
   NetworkConfig actor_network = ReluNetwork();

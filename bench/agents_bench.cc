@@ -29,8 +29,8 @@ void BM_PbacUpdate(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(2));
   core::ThreadPool pool(threads);
   const agents::PbacConfig config;  // the paper settings
-  const int B = config.batch_size;
-  agents::Pbac agent(config, obs_dim, act_dim, /*num_envs=*/1, /*max_eval_batch=*/1, 1);
+  const int B = agents::AgentDims{}.batch_size;  // the paper's 256
+  agents::Pbac agent(config, {.obs_dim = obs_dim, .act_dim = act_dim, .batch_size = B});
   agents::SampledBatch batch(B, obs_dim, act_dim);
   bench::FillRandomBatch(batch);
 

@@ -11,7 +11,6 @@ namespace pbac::bench {
 namespace {
 
 constexpr std::string_view kNumCriticsKey = "model.num_critics";
-constexpr std::string_view kBatchSizeKey = "training.batch_size";
 constexpr std::string_view kCriticWidthKey = "model.critic_hidden_dim";
 
 }  // namespace
@@ -43,7 +42,15 @@ BenchAgent MakeBenchAgent(const AgentShape& shape) {
     }
     apply("--num-critics", *shape.num_critics, {std::string(kNumCriticsKey)});
   }
-  if (shape.batch_size) apply("--batch-size", *shape.batch_size, {std::string(kBatchSizeKey)});
+  agents::AgentDims dims;  // the batch size is a dimension of the agent, not one of its keys
+  if (shape.batch_size) {
+    dims.batch_size = *shape.batch_size;
+    try {
+      agents::RequireValidDims(dims);
+    } catch (const core::Error& e) {
+      throw core::Error(e.kind(), fmt::format("--batch-size {}: {}", *shape.batch_size, e.what()));
+    }
+  }
   if (shape.width) {
     std::vector<std::string> widths;
     for (const std::string& key : settings.Keys()) {
@@ -55,8 +62,7 @@ BenchAgent MakeBenchAgent(const AgentShape& shape) {
   const auto value_or_zero = [&](std::string_view key) {
     return settings.Has(key) ? static_cast<int>(settings.GetInt(key)) : 0;
   };
-  const int batch_size = config->batch_size();
-  return {std::move(config), value_or_zero(kNumCriticsKey), batch_size,
+  return {std::move(config), value_or_zero(kNumCriticsKey), dims.batch_size,
           value_or_zero(kCriticWidthKey)};
 }
 

@@ -27,9 +27,9 @@ namespace {
 // One agent update on a fixed batch, and the floor of the same shapes.
 class UpdateSubject {
  public:
-  UpdateSubject(const agents::AgentConfig& config, int obs_dim, int act_dim)
-      : agent_(config.Make({.obs_dim = obs_dim, .act_dim = act_dim})),
-        batch_(config.batch_size(), obs_dim, act_dim, agent_->insertion_mask_width()),
+  UpdateSubject(const agents::AgentConfig& config, int obs_dim, int act_dim, int batch_size)
+      : agent_(config.Make({.obs_dim = obs_dim, .act_dim = act_dim, .batch_size = batch_size})),
+        batch_(batch_size, obs_dim, act_dim, agent_->insertion_mask_width()),
         floor_(agent_->UpdateGemms()) {
     FillRandomBatch(batch_);
   }
@@ -44,10 +44,11 @@ class UpdateSubject {
 };
 
 // Updates on a traced one-thread pool, modelled for r.model_threads.
-nlohmann::json ModelUpdateThreads(const UpdateRequest& r, const agents::AgentConfig& config,
-                                  int obs_dim, int act_dim, const MeasureOptions& options) {
+nlohmann::json ModelUpdateThreads(const UpdateRequest& r, const BenchAgent& agent, int obs_dim,
+                                  int act_dim, const MeasureOptions& options) {
   core::ThreadPool pool(1);
-  const auto subject = std::make_unique<UpdateSubject>(config, obs_dim, act_dim);
+  const auto subject =
+      std::make_unique<UpdateSubject>(*agent.config, obs_dim, act_dim, agent.batch_size);
   RunFor(options.warmup_s, 1, [&] { subject->Update(pool, nullptr); });
   core::ParallelTrace trace;
   pool.SetTrace(&trace);
@@ -78,7 +79,8 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
   core::ThreadPool pool(r.threads);
   const std::vector<FmaPeak>& peaks = MeasureFmaPeaks(pool);
   const BenchAgent agent = MakeBenchAgent(r.shape);
-  const auto subject = std::make_unique<UpdateSubject>(*agent.config, obs_dim, act_dim);
+  const auto subject = std::make_unique<UpdateSubject>(*agent.config, obs_dim, act_dim,
+                                                       agent.batch_size);
   core::PhaseTimer phases(agents::kUpdatePhaseNames), floor_phases(agents::kUpdatePhaseNames);
   auto update = [&] { subject->Update(pool, &phases); };
   auto floor = [&] { subject->Floor(pool, &floor_phases); };
@@ -137,7 +139,7 @@ nlohmann::json MeasureUpdate(const UpdateRequest& r, const MeasureOptions& optio
                            {"floor_phases", floor_json},
                            {"machine", provenance::Collect(r.threads)}};
   if (!r.model_threads.empty()) {
-    result["thread_model"] = ModelUpdateThreads(r, *agent.config, obs_dim, act_dim, options);
+    result["thread_model"] = ModelUpdateThreads(r, agent, obs_dim, act_dim, options);
   }
   return result;
 }

@@ -71,8 +71,6 @@ void RunConfig::Validate() {
              "RunConfig::Validate before RegisterRunSettings, or model.name changed after it");
   model->Validate();
   core::ThreadPool::RequireValidThreadCount("system.threads", threads);
-  core::RequireConfig(model->batch_size() <= trainer.buffer_size, "training.batch_size",
-                      model->batch_size(), "at most training.buffer_size");
 }
 
 void RegisterRunSettings(core::Settings& s, RunConfig& run) {

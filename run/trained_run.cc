@@ -107,7 +107,7 @@ ModelSource ChooseModel(const fs::path& dir, const std::string& checkpoint) {
 
 std::unique_ptr<train::Trainer> LoadTrainedRun(const fs::path& dir, RunConfig& run,
                                         const ModelSource& source) {
-  run.trainer.buffer_size = run.model->batch_size();  // evaluation stores no transitions
+  run.trainer.buffer_size = run.trainer.batch_size;  // evaluation stores no transitions
   auto task = vecenv::MakeTask(run.env_name, run.task_options);
   auto trainer = std::make_unique<train::Trainer>(task, run.trainer, *run.model);
   if (!source.checkpoint) {
@@ -115,7 +115,7 @@ std::unique_ptr<train::Trainer> LoadTrainedRun(const fs::path& dir, RunConfig& r
     return trainer;
   }
   RunConfig saved = LoadRunConfig(dir);
-  saved.trainer.buffer_size = saved.model->batch_size();
+  saved.trainer.buffer_size = saved.trainer.batch_size;
   train::Trainer loader(task, saved.trainer, *saved.model);
   const core::CheckpointReader reader = core::CheckpointReader::Open(source.path);
   const std::vector<std::byte> config_bytes = reader.ReadAll("run.config");

@@ -26,6 +26,8 @@ void RegisterSettings(core::Settings& s, TrainerConfig& t) {
       .Max(1000);
   s.AddInt("training.eval_frequency", &t.eval_frequency, "env steps between evaluations").Min(1);
   s.AddInt("training.eval_episodes", &t.eval_episodes, "episodes per evaluation").Range(1, 1000);
+  s.AddInt("training.batch_size", &t.batch_size, "minibatch size (at most training.buffer_size)")
+      .Range(1, 65536);
   s.AddInt("training.buffer_size", &t.buffer_size, "replay capacity (transitions)").Min(1);
   s.AddInt("training.stop_when_solved", &t.stop_when_solved,
            "end the run after this many consecutive evaluations with success rate 1.0 (every "
@@ -41,6 +43,17 @@ void TrainerConfig::Validate() const {
   core::RequireRegisteredRanges(*this);
   core::RequireConfig(warmup_steps <= total_timesteps, "training.warmup_steps", warmup_steps,
                       "an integer in [0, training.max_steps]");
+  core::RequireConfig(batch_size <= buffer_size, "training.batch_size", batch_size,
+                      "at most training.buffer_size");
+}
+
+agents::AgentDims AgentDimsFor(const vecenv::TaskSpec& spec, const TrainerConfig& config) {
+  return {.obs_dim = spec.obs_dim,
+          .act_dim = spec.act_dim,
+          .num_envs = config.num_envs,
+          .max_eval_batch = config.eval_episodes,
+          .batch_size = config.batch_size,
+          .seed = config.seed};
 }
 
 namespace {
@@ -96,9 +109,7 @@ int64_t TrainerMemory::total() const { return agent + replay + envs; }
 TrainerMemory EstimateTrainerMemory(const vecenv::Task& task, const TrainerConfig& config,
                                     const agents::AgentConfig& agent) {
   const vecenv::TaskSpec& spec = task.spec();
-  const agents::AgentDims dims{.obs_dim = spec.obs_dim, .act_dim = spec.act_dim,
-                               .num_envs = config.num_envs, .max_eval_batch = config.eval_episodes,
-                               .seed = config.seed};
+  const agents::AgentDims dims = AgentDimsFor(spec, config);
   // Per env: its instance and a row of the step buffers (obs, next obs, action, reward, flags).
   const int64_t env_bytes = task.InstanceBytes() +
       static_cast<int64_t>(sizeof(float)) * (2 * spec.obs_dim + spec.act_dim + 1) + 2;
@@ -111,7 +122,7 @@ TrainerMemory EstimateTrainerMemory(const vecenv::Task& task, const TrainerConfi
   m.replay = agents::ReplayBuffer::BytesNeeded({.capacity = config.buffer_size,
                                                 .obs_dim = spec.obs_dim,
                                                 .act_dim = spec.act_dim}) +
-             agent.batch_size() * batch_row;
+             config.batch_size * batch_row;
   m.envs = (int64_t{config.num_envs} + config.eval_episodes) * env_bytes;
   return m;
 }
@@ -149,19 +160,15 @@ struct Trainer::State {
                          .reset_stream = core::StreamPurpose::kEvalEnvReset}),
         buffers(envs),
         eval_buffers(eval_envs),
-        agent(a.Make({.obs_dim = spec.obs_dim,
-                      .act_dim = spec.act_dim,
-                      .num_envs = c.num_envs,
-                      .max_eval_batch = c.eval_episodes,
-                      .seed = c.seed})),
+        agent(a.Make(AgentDimsFor(spec, c))),
         replay({.capacity = c.buffer_size,
                 .obs_dim = spec.obs_dim,
                 .act_dim = spec.act_dim,
                 .mask_width = agent->insertion_mask_width()}),
-        batch(a.batch_size(), replay.config()),
+        batch(c.batch_size, replay.config()),
         sample_rng(c.seed, core::StreamPurpose::kReplaySample, 0),
         masks(static_cast<size_t>(c.num_envs) * agent->insertion_mask_width()) {
-    if (c.diagnostics) diagnostics.emplace(spec, c.num_envs, a.batch_size());
+    if (c.diagnostics) diagnostics.emplace(spec, c.num_envs, c.batch_size);
     for (int i = 0; i < c.num_envs; ++i) {
       warmup_rng.emplace_back(c.seed, core::StreamPurpose::kWarmupActions, i);
     }

@@ -58,6 +58,7 @@ struct TrainerConfig {
   double updates_per_step = 1.0;
   int64_t eval_frequency = 20'000;
   int eval_episodes = 10;
+  int batch_size = 256;  // every algorithm's (the paper's) minibatch
   int64_t buffer_size = 1'000'000;
   uint64_t seed = 1;
   // The exploration diagnostics (agents/train/exploration_diagnostics.h) at every evaluation.
@@ -73,6 +74,10 @@ struct TrainerConfig {
 // The keys of TrainerConfig (training.*, env.num_envs) bound to `config`, with their ranges; seed
 // is the run's system.seed.
 void RegisterSettings(core::Settings& settings, TrainerConfig& config);
+
+// The dimensions the Trainer builds its agent with: the task's, the envs', the evaluation batch,
+// the minibatch and the seed.
+agents::AgentDims AgentDimsFor(const vecenv::TaskSpec& spec, const TrainerConfig& config);
 
 // The memory a Trainer for (task, config, agent) allocates, by part, computed without allocating.
 struct TrainerMemory {

@@ -15,15 +15,16 @@
 namespace pbac::bench {
 namespace {
 
-train::TrainerConfig TrainerConfigFor(const TrainRequest& r, int64_t steps) {
+train::TrainerConfig TrainerConfigFor(const TrainRequest& r, int64_t steps, int batch_size) {
   train::TrainerConfig c;
+  c.batch_size = batch_size;
   c.total_timesteps = steps;
   c.warmup_steps = std::min(r.warmup_steps, steps);
   c.num_envs = r.num_envs;
   c.updates_per_step = r.updates_per_step;
   c.eval_frequency = r.eval_frequency > 0 ? r.eval_frequency : steps;
   c.eval_episodes = r.eval_episodes;
-  c.buffer_size = std::max<int64_t>(steps, 1);
+  c.buffer_size = std::max<int64_t>(steps, batch_size);
   c.seed = r.seed;
   c.diagnostics = r.diagnostics;
   return c;
@@ -56,7 +57,7 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
   core::ThreadPool pool(r.threads);
   if (options.warmup_s > 0) {
     const int64_t steps = std::min(r.steps, r.warmup_steps + 16 * int64_t{r.num_envs});
-    train::Trainer warmup(task, TrainerConfigFor(r, steps), *agent.config);
+    train::Trainer warmup(task, TrainerConfigFor(r, steps, agent.batch_size), *agent.config);
     warmup.Run(pool);
   }
   core::PhaseTimer timer(train::kTrainPhaseNames);
@@ -65,7 +66,7 @@ nlohmann::json MeasureTrain(const TrainRequest& r, const MeasureOptions& options
   std::vector<std::vector<double>> ms(num_phases), share(num_phases);
   int64_t updates = 0, physics_resets = 0;
   for (int rep = 0; rep < options.repetitions; ++rep) {
-    train::Trainer trainer(task, TrainerConfigFor(r, r.steps), *agent.config);
+    train::Trainer trainer(task, TrainerConfigFor(r, r.steps, agent.batch_size), *agent.config);
     timer.Reset();
     train::TrainResult result;
     const double seconds = Seconds([&] { result = trainer.Run(pool, nullptr, &timer); });

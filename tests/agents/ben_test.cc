@@ -56,8 +56,14 @@ std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(r
 
 // K = 4 (three Gaussian members), tiny nets; γ, τ, σ, κ and the learning rates off their
 // defaults so each is visible; κ large enough that the mask has zeros.
-BenConfig SmallBen(int B = 8) {
-  BenConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct BenCase : BenConfig {
+  int batch_size = 8;
+};
+
+BenCase SmallBen(int B = 8) {
+  BenCase c;
   c.num_critics = 4;
   c.batch_size = B;
   c.gamma = 0.9;
@@ -73,9 +79,9 @@ BenConfig SmallBen(int B = 8) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const BenCase& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -336,9 +342,9 @@ CheckedInfo CheckedUpdate(Ben& agent, core::ThreadPool& pool, const SampledBatch
   return info;
 }
 
-std::vector<CheckedInfo> RunChecked(const BenConfig& c, uint64_t seed, int updates) {
+std::vector<CheckedInfo> RunChecked(const BenCase& c, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  Ben agent(c, Dims(2, 3, seed));
+  Ben agent(c, Dims(c, 2, 3, seed));
   std::vector<CheckedInfo> infos;
   for (int u = 0; u < updates; ++u) {
     const std::vector<float> obs = RandomObs(2, 100 + u);
@@ -367,7 +373,7 @@ TEST(BenUpdate, MatchesReferenceWithTheCodesSwitches) {
 }
 
 TEST(BenUpdate, MatchesReferenceWithTheOtherSwitchesAndClampedActions) {
-  BenConfig c = SmallBen(7);
+  BenCase c = SmallBen(7);
   c.target_variance = BenTargetVariance::kVariance;
   c.kl_log_ratio = BenKlLogRatio::kHalf;
   c.target_policy = BenTargetPolicy::kTargetActor;
@@ -393,15 +399,15 @@ TEST(BenUpdate, SwitchesChangeTheUpdate) {
   // Each switch alone changes the critic step (kl / V_y), or the target (target_policy after
   // the actor target has moved away from the actor).
   core::ThreadPool pool(1);
-  const BenConfig base = SmallBen(8);
-  const auto run = [&](const BenConfig& c) {
-    Ben agent(c, Dims(1, 1, kSeed));
+  const BenCase base = SmallBen(8);
+  const auto run = [&](const BenCase& c) {
+    Ben agent(c, Dims(c, 1, 1, kSeed));
     agent.Update(pool, MakeBatch(c.batch_size, 11));
     agent.Update(pool, MakeBatch(c.batch_size, 12));
     return agent.last_metrics();
   };
   const BenUpdateMetrics m0 = run(base);
-  BenConfig v = base, h = base, ta = base;
+  BenCase v = base, h = base, ta = base;
   v.target_variance = BenTargetVariance::kVariance;
   h.kl_log_ratio = BenKlLogRatio::kHalf;
   ta.target_policy = BenTargetPolicy::kTargetActor;
@@ -419,7 +425,7 @@ TEST(BenUpdate, DefaultsAndIndependentTargets) {
   EXPECT_EQ(d.kl_log_ratio, BenKlLogRatio::kNoHalf);
   EXPECT_EQ(d.target_policy, BenTargetPolicy::kOnlineNoisy);
   EXPECT_EQ(d.target_init, TargetInit::kIndependent);
-  Ben agent(SmallBen(), Dims(1, 1, kSeed));
+  Ben agent(SmallBen(), Dims(SmallBen(), 1, 1, kSeed));
   EXPECT_FALSE(SameBytes(agent.critics().params(), agent.critics().target_params()));
   EXPECT_TRUE(SameBytes(agent.actor().params(), agent.actor().target_params()));
 }
@@ -428,12 +434,12 @@ TEST(BenUpdate, DefaultsAndIndependentTargets) {
 // 2: acting and evaluation.
 
 TEST(BenAct, NoisyClampedActionsFromPerEnvStreams) {
-  BenConfig c = SmallBen();
+  BenCase c = SmallBen();
   c.exploration_noise = 0.7;  // some actions reach the clamp
   const Model md(c);
   constexpr int kEnvs = 3;
   core::ThreadPool pool(1);
-  Ben agent(c, Dims(kEnvs, 2, kSeed));
+  Ben agent(c, Dims(c, kEnvs, 2, kSeed));
   std::vector<core::RngStream> noise;
   for (int i = 0; i < kEnvs; ++i) noise.emplace_back(kSeed, StreamPurpose::kPolicyNoise, i);
   int clamped = 0;
@@ -458,10 +464,10 @@ TEST(BenAct, NoisyClampedActionsFromPerEnvStreams) {
 }
 
 TEST(BenEval, TanhOfTheOutputWithoutClamp) {
-  const BenConfig c = SmallBen();
+  const BenCase c = SmallBen();
   const Model md(c);
   core::ThreadPool pool(1);
-  Ben agent(c, Dims(1, 4, kSeed));
+  Ben agent(c, Dims(c, 1, 4, kSeed));
   const std::vector<float> obs = RandomObs(4, 77);
   std::vector<float> actions(4 * kAct), again(4 * kAct);
   agent.ActEval(pool, {obs.data(), 4, kObs}, {actions.data(), 4, kAct});
@@ -492,10 +498,10 @@ struct AgentRun {
   std::vector<uint8_t> masks;
 };
 
-AgentRun RunAgent(const BenConfig& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const BenCase& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Ben agent(c, Dims(kEnvs, 4, seed));
+  Ben agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -520,7 +526,7 @@ AgentRun RunAgent(const BenConfig& c, int threads, uint64_t seed) {
 }
 
 TEST(BenDeterminism, ThreadCountDoesNotChangeAnything) {
-  BenConfig c = SmallBen();
+  BenCase c = SmallBen();
   c.batch_size = 160;  // B >= 128: the kernels split rows over threads
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
@@ -546,7 +552,7 @@ TEST(BenDeterminism, ThreadCountDoesNotChangeAnything) {
 }
 
 TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
-  BenConfig c = SmallBen(7);
+  BenCase c = SmallBen(7);
   c.target_policy = BenTargetPolicy::kTargetActor;  // the actor target is read: it must be saved
   core::ThreadPool pool(2);
   constexpr int kEnvs = 3;
@@ -566,7 +572,7 @@ TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
     trace.insert(trace.end(), actions.begin(), actions.end());
     trace.insert(trace.end(), eval.begin(), eval.end());
   };
-  Ben saved(c, Dims(kEnvs, 4, kSeed));
+  Ben saved(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> ignored;
   for (int u = 0; u < 5; ++u) step(saved, u, ignored);
   {
@@ -574,7 +580,7 @@ TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
     saved.SaveState(w, "agent");
     w.Commit(path);
   }
-  Ben loaded(c, Dims(kEnvs, 4, kSeed));
+  Ben loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), 5);
   EXPECT_TRUE(SameBytes(saved.actor().target_params(), loaded.actor().target_params()));
@@ -588,7 +594,7 @@ TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(saved.critics().target_params(), loaded.critics().target_params()));
   EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
   EXPECT_TRUE(SameBytes(saved.actor().target_params(), loaded.actor().target_params()));
-  Ben fresh(c, Dims(kEnvs, 4, kSeed));
+  Ben fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 5; u < 9; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));
@@ -597,41 +603,40 @@ TEST(BenCheckpoint, LoadedAgentContinuesExactly) {
 
 // Row 3 alone is enough, even where the mask drops it from the KL: the target is checked.
 TEST(BenDivergence, NonFiniteRewardThrowsNumerical) {
-  const BenConfig c = SmallBen(6);
-  ExpectNonFiniteRewardDiverges([&] { return Ben(c, Dims(1, 1, kSeed)); },
+  const BenCase c = SmallBen(6);
+  ExpectNonFiniteRewardDiverges([&] { return Ben(c, Dims(c, 1, 1, kSeed)); },
                                 [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
                                 "Bellman target");
 }
 
 TEST(BenConfigValidation, BadValuesThrowUsageNamingTheKey) {
-  const std::vector<std::pair<const char*, std::function<void(BenConfig&)>>> cases = {
-      {"model.num_critics", [](BenConfig& c) { c.num_critics = 1; }},
-      {"model.bootstrap_rate", [](BenConfig& c) { c.bootstrap_rate = 1.0; }},
-      {"model.bootstrap_rate", [](BenConfig& c) { c.bootstrap_rate = -0.1; }},
-      {"model.exploration_noise", [](BenConfig& c) { c.exploration_noise = -1; }},
-      {"training.gamma", [](BenConfig& c) { c.gamma = 1.0; }},
-      {"training.tau", [](BenConfig& c) { c.tau = 0.0; }},
-      {"training.batch_size", [](BenConfig& c) { c.batch_size = 0; }},
-      {"model.actor_lr", [](BenConfig& c) { c.actor_lr = 0; }},
-      {"model.critic_lr", [](BenConfig& c) { c.critic_lr = std::nan(""); }},
-      {"model.actor_hidden_dim", [](BenConfig& c) { c.actor_network.hidden_dim = 0; }},
+  const std::vector<std::pair<const char*, std::function<void(BenCase&)>>> cases = {
+      {"model.num_critics", [](BenCase& c) { c.num_critics = 1; }},
+      {"model.bootstrap_rate", [](BenCase& c) { c.bootstrap_rate = 1.0; }},
+      {"model.bootstrap_rate", [](BenCase& c) { c.bootstrap_rate = -0.1; }},
+      {"model.exploration_noise", [](BenCase& c) { c.exploration_noise = -1; }},
+      {"training.gamma", [](BenCase& c) { c.gamma = 1.0; }},
+      {"training.tau", [](BenCase& c) { c.tau = 0.0; }},
+      {"model.actor_lr", [](BenCase& c) { c.actor_lr = 0; }},
+      {"model.critic_lr", [](BenCase& c) { c.critic_lr = std::nan(""); }},
+      {"model.actor_hidden_dim", [](BenCase& c) { c.actor_network.hidden_dim = 0; }},
   };
   for (const auto& [key, set] : cases) {
-    BenConfig c = SmallBen();
+    BenCase c = SmallBen();
     set(c);
     SCOPED_TRACE(key);
     try {
-      Ben agent(c, Dims(1, 1, kSeed));
+      Ben agent(c, Dims(c, 1, 1, kSeed));
       ADD_FAILURE() << "no error";
     } catch (const core::Error& e) {
       EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
       EXPECT_TRUE(Contains(e.what(), std::string(key) + " = ")) << e.what();
     }
   }
-  BenConfig ok = SmallBen();
+  BenCase ok = SmallBen();
   ok.num_critics = 2;
   ok.bootstrap_rate = 0;
-  EXPECT_NO_THROW(Ben(ok, Dims(1, 1, kSeed)));
+  EXPECT_NO_THROW(Ben(ok, Dims(ok, 1, 1, kSeed)));
 }
 
 }  // namespace

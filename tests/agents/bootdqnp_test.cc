@@ -48,8 +48,14 @@ SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, k
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
 // Tiny networks; β, κ, γ, τ and the learning rates off their defaults so each one is visible.
-BootDqnPConfig SmallBoot(int K = 3, int B = 6) {
-  BootDqnPConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct BootDqnPCase : BootDqnPConfig {
+  int batch_size = 6;
+};
+
+BootDqnPCase SmallBoot(int K = 3, int B = 6) {
+  BootDqnPCase c;
   c.num_critics = K;
   c.batch_size = B;
   c.prior_scale = 1.7;
@@ -66,9 +72,9 @@ BootDqnPConfig SmallBoot(int K = 3, int B = 6) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const BootDqnPCase& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 struct Model {
@@ -114,10 +120,10 @@ struct Model {
 // 1: the priors.
 
 TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
-  const BootDqnPConfig c = SmallBoot(3, 5);
+  const BootDqnPCase c = SmallBoot(3, 5);
   const Model md(c);
   core::ThreadPool pool(1);
-  BootDqnP agent(c, Dims(1, 1, kSeed));
+  BootDqnP agent(c, Dims(c, 1, 1, kSeed));
   CriticEnsemble& critics = agent.critics();
   ASSERT_EQ(critics.prior_params().size(), critics.params().size());
   EXPECT_FALSE(SameBytes(critics.prior_params(), critics.params()));
@@ -162,12 +168,12 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
 }
 
 TEST(BootDqnPPriors, TargetsStartIndependentByDefault) {
-  BootDqnPConfig c = SmallBoot();
+  BootDqnPCase c = SmallBoot();
   ASSERT_EQ(BootDqnPConfig{}.target_init, TargetInit::kIndependent);
-  BootDqnP independent(c, Dims(1, 1, kSeed));
+  BootDqnP independent(c, Dims(c, 1, 1, kSeed));
   EXPECT_FALSE(SameBytes(independent.critics().params(), independent.critics().target_params()));
   c.target_init = TargetInit::kCopy;
-  BootDqnP copy(c, Dims(1, 1, kSeed));
+  BootDqnP copy(c, Dims(c, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(copy.critics().params(), copy.critics().target_params()));
   EXPECT_TRUE(SameBytes(copy.critics().params(), independent.critics().params()));
 }
@@ -271,9 +277,9 @@ void CheckedUpdate(BootDqnP& agent, core::ThreadPool& pool, const SampledBatch& 
   for (size_t i = 0; i < names.size(); ++i) EXPECT_EQ(metrics[i].value, values[i]) << names[i];
 }
 
-void RunCheckedUpdates(const BootDqnPConfig& c, uint64_t seed, int updates) {
+void RunCheckedUpdates(const BootDqnPCase& c, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  BootDqnP agent(c, Dims(2, 3, seed));
+  BootDqnP agent(c, Dims(c, 2, 3, seed));
   int masked = 0;
   for (int u = 0; u < updates; ++u) {
     CheckedUpdate(agent, pool, MakeBatch(c.batch_size, 500 + u), seed);
@@ -286,7 +292,7 @@ void RunCheckedUpdates(const BootDqnPConfig& c, uint64_t seed, int updates) {
 TEST(BootDqnPUpdate, MatchesReference) { RunCheckedUpdates(SmallBoot(3, 6), kSeed, 2); }
 
 TEST(BootDqnPUpdate, FourCriticsOtherNetworksCopiedTargets) {
-  BootDqnPConfig c = SmallBoot(4, 5);
+  BootDqnPCase c = SmallBoot(4, 5);
   c.target_init = TargetInit::kCopy;
   c.prior_scale = 0.8;
   c.actor_network = {.hidden_dim = 8, .num_layers = 2, .activation = Activation::kRelu,
@@ -297,10 +303,10 @@ TEST(BootDqnPUpdate, FourCriticsOtherNetworksCopiedTargets) {
 }
 
 TEST(BootDqnPUpdate, PriorScaleChangesTheUpdate) {
-  BootDqnPConfig c = SmallBoot(), other = c;
+  BootDqnPCase c = SmallBoot(), other = c;
   other.prior_scale = 3.0;
   core::ThreadPool pool(1);
-  BootDqnP a(c, Dims(1, 1, kSeed)), b(other, Dims(1, 1, kSeed));
+  BootDqnP a(c, Dims(c, 1, 1, kSeed)), b(other, Dims(other, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(a.critics().prior_params(), b.critics().prior_params()));
   const SampledBatch batch = MakeBatch(c.batch_size, 9);
   a.Update(pool, batch);
@@ -313,11 +319,11 @@ TEST(BootDqnPUpdate, PriorScaleChangesTheUpdate) {
 // 3: acting and evaluation.
 
 TEST(BootDqnPAct, ActiveHeadFromTheScheduleActsDeterministically) {
-  const BootDqnPConfig c = SmallBoot(3, 6);  // psr 3
+  const BootDqnPCase c = SmallBoot(3, 6);  // psr 3
   const Model md(c);
   constexpr int kEnvs = 3;
   core::ThreadPool pool(1);
-  BootDqnP agent(c, Dims(kEnvs, 2, kSeed));
+  BootDqnP agent(c, Dims(c, kEnvs, 2, kSeed));
   // The schedule written out: env i's stream (seed, kHeadSchedule, i); a draw at episode starts
   // and when the env's counter is a multiple of psr.
   std::vector<core::RngStream> streams;
@@ -353,10 +359,10 @@ TEST(BootDqnPAct, ActiveHeadFromTheScheduleActsDeterministically) {
 }
 
 TEST(BootDqnPEval, MeanOverHeads) {
-  const BootDqnPConfig c = SmallBoot(4, 6);
+  const BootDqnPCase c = SmallBoot(4, 6);
   const Model md(c);
   core::ThreadPool pool(1);
-  BootDqnP agent(c, Dims(1, 4, kSeed));
+  BootDqnP agent(c, Dims(c, 1, 4, kSeed));
   agent.Update(pool, MakeBatch(c.batch_size, 2));
   const std::vector<float> obs = RandomObs(4, 21);
   std::vector<float> actions(4 * kAct);
@@ -384,10 +390,10 @@ struct AgentRun {
   std::vector<uint8_t> masks;
 };
 
-AgentRun RunAgent(const BootDqnPConfig& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const BootDqnPCase& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  BootDqnP agent(c, Dims(kEnvs, 4, seed));
+  BootDqnP agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -411,7 +417,7 @@ AgentRun RunAgent(const BootDqnPConfig& c, int threads, uint64_t seed) {
 }
 
 TEST(BootDqnPDeterminism, ThreadCountDoesNotChangeAnything) {
-  BootDqnPConfig c = SmallBoot(3, 160);  // B >= 128: the kernels split rows over threads
+  BootDqnPCase c = SmallBoot(3, 160);  // B >= 128: the kernels split rows over threads
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
   const AgentRun one = RunAgent(c, 1, kSeed);
@@ -434,7 +440,7 @@ TEST(BootDqnPDeterminism, ThreadCountDoesNotChangeAnything) {
 }
 
 TEST(BootDqnPCheckpoint, LoadedAgentContinuesExactly) {
-  const BootDqnPConfig c = SmallBoot(3, 7);
+  const BootDqnPCase c = SmallBoot(3, 7);
   core::ThreadPool pool(2);
   constexpr int kEnvs = 3;
   const auto path =
@@ -455,7 +461,7 @@ TEST(BootDqnPCheckpoint, LoadedAgentContinuesExactly) {
     trace.insert(trace.end(), actions.begin(), actions.end());
     trace.insert(trace.end(), eval.begin(), eval.end());
   };
-  BootDqnP saved(c, Dims(kEnvs, 4, kSeed));
+  BootDqnP saved(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> ignored;
   for (int u = 0; u < 7; ++u) step(saved, u, ignored);  // mid-psr for envs 1 and 2
   {
@@ -463,7 +469,7 @@ TEST(BootDqnPCheckpoint, LoadedAgentContinuesExactly) {
     saved.SaveState(w, "agent");
     w.Commit(path);
   }
-  BootDqnP loaded(c, Dims(kEnvs, 4, kSeed));
+  BootDqnP loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), 7);
   std::vector<float> trace_saved, trace_loaded;
@@ -476,7 +482,7 @@ TEST(BootDqnPCheckpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(saved.critics().target_params(), loaded.critics().target_params()));
   EXPECT_TRUE(SameBytes(saved.critics().prior_params(), loaded.critics().prior_params()));
   EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
-  BootDqnP fresh(c, Dims(kEnvs, 4, kSeed));
+  BootDqnP fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));

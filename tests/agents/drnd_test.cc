@@ -47,8 +47,14 @@ SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, k
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
 // Tiny networks; every coefficient off its default so each one is visible.
-DrndConfig SmallDrnd(int B = 6) {
-  DrndConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct DrndCase : DrndConfig {
+  int batch_size = 6;
+};
+
+DrndCase SmallDrnd(int B = 6) {
+  DrndCase c;
   c.batch_size = B;
   c.gamma = 0.9;
   c.tau = 0.3;
@@ -70,9 +76,9 @@ DrndConfig SmallDrnd(int B = 6) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const DrndCase& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -252,7 +258,7 @@ double RefActorLoss(const Model& md, const Vec& actor, const Vec& critic,
 }
 
 // `c` is the agent's config (Sac::config() holds only the SAC part).
-void CheckedUpdate(Drnd& agent, const DrndConfig& c, core::ThreadPool& pool,
+void CheckedUpdate(Drnd& agent, const DrndCase& c, core::ThreadPool& pool,
                    const SampledBatch& batch, CrossUpdateModel& model, uint64_t seed) {
   const Model md(c);
   const int B = static_cast<int>(batch.batch_size), N = md.N, D = md.D;
@@ -342,9 +348,9 @@ void CheckedUpdate(Drnd& agent, const DrndConfig& c, core::ThreadPool& pool,
   }
 }
 
-void RunCheckedUpdates(const DrndConfig& c, uint64_t seed, int updates) {
+void RunCheckedUpdates(const DrndCase& c, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  Drnd agent(c, Dims(2, 3, seed));
+  Drnd agent(c, Dims(c, 2, 3, seed));
   CrossUpdateModel model(seed);
   const std::vector<float> targets_at_start = Copy(agent.target_params());
   std::vector<int> chosen;
@@ -366,7 +372,7 @@ TEST(DrndUpdate, PenalizedTargetAndPredictorStepMatchReference) {
 }
 
 TEST(DrndUpdate, ExplorationSignAndOtherShapes) {
-  DrndConfig c = SmallDrnd(5);
+  DrndCase c = SmallDrnd(5);
   c.bonus_sign = BonusSign::kExploration;
   c.bonus_targets = 4;
   c.bonus_dim = 3;
@@ -379,10 +385,10 @@ TEST(DrndUpdate, ExplorationSignAndOtherShapes) {
 // The same agent state and batch with bonus_sign penalty vs exploration: per row the targets
 // differ by 2 λ_c γ (1 − d) b(s', a'), so the means by 2 λ_c γ mean((1 − d) b).
 TEST(DrndUpdate, ExplorationFlipsTheSignOfTheBonus) {
-  DrndConfig pen = SmallDrnd(), expl = pen;
+  DrndCase pen = SmallDrnd(), expl = pen;
   expl.bonus_sign = BonusSign::kExploration;
   core::ThreadPool pool(1);
-  Drnd a(pen, Dims(1, 1, kSeed)), b(expl, Dims(1, 1, kSeed));
+  Drnd a(pen, Dims(pen, 1, 1, kSeed)), b(expl, Dims(expl, 1, 1, kSeed));
   const Model md(pen);
   const SampledBatch batch = MakeBatch(pen.batch_size, 31);
   const Snapshot s = Take(a);
@@ -404,11 +410,11 @@ TEST(DrndUpdate, ExplorationFlipsTheSignOfTheBonus) {
 }
 
 TEST(DrndUpdate, ZeroBonusCoefIsSac) {
-  DrndConfig c = SmallDrnd();
+  DrndCase c = SmallDrnd();
   c.bonus_coef = 0;
   core::ThreadPool pool(1);
-  Drnd drnd(c, Dims(1, 1, kSeed));
-  Sac sac(static_cast<const SacConfig&>(c), Dims(1, 1, kSeed));
+  Drnd drnd(c, Dims(c, 1, 1, kSeed));
+  Sac sac(static_cast<const SacConfig&>(c), Dims(c, 1, 1, kSeed));
   const SampledBatch batch = MakeBatch(c.batch_size, 5);
   drnd.Update(pool, batch);
   sac.Update(pool, batch);
@@ -426,10 +432,10 @@ struct AgentRun {
   std::vector<int> chosen;
 };
 
-AgentRun RunAgent(const DrndConfig& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const DrndCase& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Drnd agent(c, Dims(kEnvs, 4, seed));
+  Drnd agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -455,7 +461,7 @@ AgentRun RunAgent(const DrndConfig& c, int threads, uint64_t seed) {
 }
 
 TEST(DrndDeterminism, ThreadCountDoesNotChangeAnything) {
-  DrndConfig c = SmallDrnd(160);  // B >= 128: the kernels split rows over threads
+  DrndCase c = SmallDrnd(160);  // B >= 128: the kernels split rows over threads
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
   c.bonus_network.hidden_dim = 16;
@@ -481,7 +487,7 @@ TEST(DrndDeterminism, ThreadCountDoesNotChangeAnything) {
 }
 
 TEST(DrndCheckpoint, LoadedAgentContinuesExactly) {
-  DrndConfig c = SmallDrnd(7);
+  DrndCase c = SmallDrnd(7);
   c.policy_delay = 2;
   c.eval_action = SacEvalAction::kSampleMean;
   core::ThreadPool pool(2);
@@ -503,7 +509,7 @@ TEST(DrndCheckpoint, LoadedAgentContinuesExactly) {
     trace.insert(trace.end(), actions.begin(), actions.end());
     trace.insert(trace.end(), eval.begin(), eval.end());
   };
-  Drnd saved(c, Dims(kEnvs, 4, kSeed));
+  Drnd saved(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> ignored;
   for (int u = 0; u < 7; ++u) step(saved, u, ignored);
   {
@@ -511,7 +517,7 @@ TEST(DrndCheckpoint, LoadedAgentContinuesExactly) {
     saved.SaveState(w, "agent");
     w.Commit(path);
   }
-  Drnd loaded(c, Dims(kEnvs, 4, kSeed));
+  Drnd loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), 7);
   EXPECT_TRUE(SameBytes(saved.predictor_params(), loaded.predictor_params()));
@@ -528,7 +534,7 @@ TEST(DrndCheckpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(saved.critics().params(), loaded.critics().params()));
   EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
   EXPECT_TRUE(SameBytes(saved.predictor_params(), loaded.predictor_params()));
-  Drnd fresh(c, Dims(kEnvs, 4, kSeed));
+  Drnd fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));

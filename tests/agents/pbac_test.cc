@@ -62,8 +62,20 @@ PbacUpdateMetrics UpdateAndReport(Pbac& agent, core::ThreadPool& pool, const Sam
 
 // PBAC-paper with tiny networks; κ large enough that masks have zeros, γ, τ and α off their
 // defaults so each one is visible.
-PbacConfig PaperConfig(int K = 3, int B = 6) {
-  PbacConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct PbacCase : PbacConfig {
+  int batch_size = 6;
+};
+
+// The agent of `c` for `num_envs` acting rows and `max_eval_batch` evaluation rows.
+AgentDims Dims(const PbacCase& c, int num_envs, int max_eval_batch, uint64_t seed) {
+  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = num_envs,
+          .max_eval_batch = max_eval_batch, .batch_size = c.batch_size, .seed = seed};
+}
+
+PbacCase PaperConfig(int K = 3, int B = 6) {
+  PbacCase c;
   c.num_critics = K;
   c.batch_size = B;
   c.bootstrap_rate = 0.3;
@@ -79,8 +91,8 @@ PbacConfig PaperConfig(int K = 3, int B = 6) {
 }
 
 // ObjectRL's flags (PBAC-OR), relu without LayerNorm.
-PbacConfig ObjectRlConfig(int K = 4, int B = 5) {
-  PbacConfig c = PaperConfig(K, B);
+PbacCase ObjectRlConfig(int K = 4, int B = 5) {
+  PbacCase c = PaperConfig(K, B);
   c.head_resample = HeadResample::kEveryCall;
   c.target_head = TargetHead::kFreshUniform;
   c.actor_loss = ActorLoss::kSingleRandomHeadMinAll;
@@ -404,9 +416,9 @@ void ActAll(Pbac& agent, core::ThreadPool& pool, int num_envs, uint64_t salt,
 }
 
 // Three checked updates with acting in between (the active head moves).
-void RunCheckedUpdates(const PbacConfig& config, uint64_t seed) {
+void RunCheckedUpdates(const PbacCase& config, uint64_t seed) {
   core::ThreadPool pool(1);
-  Pbac agent(config, kObs, kAct, /*num_envs=*/2, /*max_eval_batch=*/3, seed);
+  Pbac agent(config, Dims(config, /*num_envs=*/2, /*max_eval_batch=*/3, seed));
   CrossUpdateModel model(seed);
   for (int u = 0; u < 3; ++u) {
     for (int i = 0; i < 2; ++i) ActAll(agent, pool, 2, 100 + u * 10 + i, {uint8_t(u == 0), 0});
@@ -422,7 +434,7 @@ void RunCheckedUpdates(const PbacConfig& config, uint64_t seed) {
 TEST(PbacUpdate, PaperVariantMatchesReference) { RunCheckedUpdates(PaperConfig(), kSeed); }
 
 TEST(PbacUpdate, PaperVariantFourCriticsLargerBatch) {
-  PbacConfig c = PaperConfig(4, 8);
+  PbacCase c = PaperConfig(4, 8);
   c.actor_network = {.hidden_dim = 10, .num_layers = 3, .activation = Activation::kRelu,
                      .layer_norm = true};
   c.critic_network = {.hidden_dim = 12, .num_layers = 2, .activation = Activation::kCrelu,
@@ -435,26 +447,26 @@ TEST(PbacUpdate, ObjectRlVariantMatchesReference) { RunCheckedUpdates(ObjectRlCo
 
 TEST(PbacUpdate, SingleRandomHeadWithActiveTargetHead) {
   // kActive target: the first kTargetHead draw of an update is the actor's head.
-  PbacConfig c = ObjectRlConfig(3, 6);
+  PbacCase c = ObjectRlConfig(3, 6);
   c.target_head = TargetHead::kActive;
   c.head_resample = HeadResample::kPsrAndEpisode;
   RunCheckedUpdates(c, kSeed + 2);
 }
 
 TEST(PbacUpdate, PerHeadLossWithFreshTargetHead) {
-  PbacConfig c = PaperConfig(4, 5);
+  PbacCase c = PaperConfig(4, 5);
   c.target_head = TargetHead::kFreshUniform;
   RunCheckedUpdates(c, kSeed + 3);
 }
 
 TEST(PbacUpdate, FixedAlphaMatchesReference) {
-  PbacConfig c = PaperConfig();
+  PbacCase c = PaperConfig();
   c.learn_alpha = false;
   RunCheckedUpdates(c, kSeed + 4);
 }
 
 TEST(PbacUpdate, DeterministicActorMatchesReference) {
-  PbacConfig c = PaperConfig(2, 6);  // PBAC-det: K = 2, independent targets
+  PbacCase c = PaperConfig(2, 6);  // PBAC-det: K = 2, independent targets
   c.actor_kind = ActorKind::kDeterministic;
   c.target_init = TargetInit::kIndependent;
   RunCheckedUpdates(c, kSeed + 5);
@@ -467,7 +479,7 @@ TEST(PbacUpdate, LossAblationsMatchReference) {
        {std::pair{false, true}, {true, false}, {false, false}}) {
     SCOPED_TRACE(testing::Message() << "loss_kl_term=" << kl_term << " loss_var_offset="
                                     << var_offset);
-    PbacConfig c = PaperConfig();
+    PbacCase c = PaperConfig();
     c.loss_kl_term = kl_term;
     c.loss_var_offset = var_offset;
     RunCheckedUpdates(c, kSeed + 6);
@@ -475,12 +487,12 @@ TEST(PbacUpdate, LossAblationsMatchReference) {
 }
 
 TEST(PbacUpdate, DeterministicActorHasNoAlphaAndNoEntropy) {
-  PbacConfig c = PaperConfig();
+  PbacCase c = PaperConfig();
   c.actor_kind = ActorKind::kDeterministic;
   core::ThreadPool pool(1);
-  Pbac a(c, kObs, kAct, 1, 1, kSeed);
+  Pbac a(c, Dims(c, 1, 1, kSeed));
   c.init_alpha = 3.0;  // would change the target and the actor loss if α entered anywhere
-  Pbac b(c, kObs, kAct, 1, 1, kSeed);
+  Pbac b(c, Dims(c, 1, 1, kSeed));
   EXPECT_EQ(a.alpha(), 0.0);
   for (int u = 0; u < 2; ++u) {
     const SampledBatch batch = MakeBatch(c.batch_size, 600 + u);
@@ -498,11 +510,11 @@ TEST(PbacUpdate, DeterministicActorHasNoAlphaAndNoEntropy) {
 }
 
 TEST(PbacUpdate, OnlyTerminatedStopsBootstrapping) {
-  const PbacConfig c = PaperConfig();
+  const PbacCase c = PaperConfig();
   const Model md(c);
   core::ThreadPool pool(1);
   const SampledBatch batch = MakeBatch(c.batch_size, 700);
-  Pbac agent(c, kObs, kAct, 1, 1, kSeed);
+  Pbac agent(c, Dims(c, 1, 1, kSeed));
   ActAll(agent, pool, 1, 1, {1});
   const Snapshot s = Take(agent);
   const PbacUpdateMetrics m = UpdateAndReport(agent, pool, batch);
@@ -525,7 +537,7 @@ TEST(PbacUpdate, OnlyTerminatedStopsBootstrapping) {
     flipped_trunc.truncated[b] = flipped_trunc.truncated[b] ? 0 : 1;
   }
   flipped_term.terminated[0] = 1;
-  Pbac a1(c, kObs, kAct, 1, 1, kSeed), a2(c, kObs, kAct, 1, 1, kSeed), a3(c, kObs, kAct, 1, 1, kSeed);
+  Pbac a1(c, Dims(c, 1, 1, kSeed)), a2(c, Dims(c, 1, 1, kSeed)), a3(c, Dims(c, 1, 1, kSeed));
   for (Pbac* a : {&a1, &a2, &a3}) ActAll(*a, pool, 1, 1, {1});
   const PbacUpdateMetrics m1 = UpdateAndReport(a1, pool, batch);
   const PbacUpdateMetrics m2 = UpdateAndReport(a2, pool, flipped_trunc);
@@ -542,10 +554,10 @@ TEST(PbacUpdate, OnlyTerminatedStopsBootstrapping) {
 TEST(PbacUpdate, MaskHasZerosAndMatters) {
   // The test batches exercise the mask: κ = 0.3 masks some entries of update 0, and with the
   // all-ones mask the loss would differ.
-  const PbacConfig c = PaperConfig();
+  const PbacCase c = PaperConfig();
   const Model md(c);
   core::ThreadPool pool(1);
-  Pbac agent(c, kObs, kAct, 1, 1, kSeed);
+  Pbac agent(c, Dims(c, 1, 1, kSeed));
   const SampledBatch batch = MakeBatch(c.batch_size, 701);
   const Snapshot s = Take(agent);
   const PbacUpdateMetrics m = UpdateAndReport(agent, pool, batch);
@@ -669,11 +681,11 @@ TEST(PbacHeadSchedule, EveryCallDrawsFromTheEnvsOwnStream) {
 
 // Act: each env acts with its own schedule's head and its own noise stream (seed,
 // kPolicyNoise, env).
-void CheckActThroughAgent(const PbacConfig& c) {
+void CheckActThroughAgent(const PbacCase& c) {
   constexpr int kEnvs = 3;
   const Model md(c);
   core::ThreadPool pool(1);
-  Pbac agent(c, kObs, kAct, kEnvs, 2, kSeed);
+  Pbac agent(c, Dims(c, kEnvs, 2, kSeed));
   ScheduleModel schedule(c.num_critics, c.posterior_sampling_rate, c.head_resample, kEnvs, kSeed);
   std::vector<core::RngStream> noise;
   for (int i = 0; i < kEnvs; ++i) noise.emplace_back(kSeed, StreamPurpose::kPolicyNoise, i);
@@ -703,7 +715,7 @@ void CheckActThroughAgent(const PbacConfig& c) {
 }
 
 TEST(PbacHeadSchedule, ActUsesEachEnvsHeadAndNoise) {
-  PbacConfig c = PaperConfig(4, 6);
+  PbacCase c = PaperConfig(4, 6);
   CheckActThroughAgent(c);
   c.head_resample = HeadResample::kEveryCall;
   CheckActThroughAgent(c);
@@ -716,12 +728,12 @@ TEST(PbacHeadSchedule, ActUsesEachEnvsHeadAndNoise) {
 // 6: evaluation averaging.
 
 // ActEval on `rows` rows, twice (the second call checks the noise streams move on).
-void CheckEval(const PbacConfig& c, bool scale_up_last_layer) {
+void CheckEval(const PbacCase& c, bool scale_up_last_layer) {
   const Model md(c);
   constexpr int kRows = 3;
   const int K = md.K, A = md.A;
   core::ThreadPool pool(1);
-  Pbac agent(c, kObs, kAct, 1, /*max_eval_batch=*/4, kSeed);
+  Pbac agent(c, Dims(c, 1, /*max_eval_batch=*/4, kSeed));
   if (scale_up_last_layer) {
     // Large pre-tanh outputs: the deterministic ±0.9999 clamp becomes active.
     const int last = md.actor_shape.num_layers - 1;
@@ -772,25 +784,25 @@ void CheckEval(const PbacConfig& c, bool scale_up_last_layer) {
 }
 
 TEST(PbacEval, MeanOfHeadMeans) {
-  PbacConfig c = PaperConfig(4, 6);
+  PbacCase c = PaperConfig(4, 6);
   c.eval_action = EvalAction::kMeanOfHeadMeans;
   CheckEval(c, false);
 }
 
 TEST(PbacEval, MeanOfOneSamplePerHead) {
-  PbacConfig c = PaperConfig(4, 6);
+  PbacCase c = PaperConfig(4, 6);
   c.eval_action = EvalAction::kMeanOfOneSamplePerHead;
   CheckEval(c, false);
 }
 
 TEST(PbacEval, MeanOfHeadEvalActions) {
-  PbacConfig c = PaperConfig(3, 6);
+  PbacCase c = PaperConfig(3, 6);
   c.eval_action = EvalAction::kMeanOfHeadEvalActions;
   CheckEval(c, false);
 }
 
 TEST(PbacEval, DeterministicHeadsAreClampedAndNeverSampled) {
-  PbacConfig c = PaperConfig(3, 6);
+  PbacCase c = PaperConfig(3, 6);
   c.actor_kind = ActorKind::kDeterministic;
   for (EvalAction e : {EvalAction::kMeanOfHeadMeans, EvalAction::kMeanOfOneSamplePerHead,
                        EvalAction::kMeanOfHeadEvalActions}) {
@@ -800,11 +812,11 @@ TEST(PbacEval, DeterministicHeadsAreClampedAndNeverSampled) {
 }
 
 TEST(PbacEval, EvaluationDoesNotPerturbTraining) {
-  const PbacConfig c = PaperConfig();
-  PbacConfig c2 = c;
+  const PbacCase c = PaperConfig();
+  PbacCase c2 = c;
   c2.eval_action = EvalAction::kMeanOfOneSamplePerHead;
   core::ThreadPool pool(1);
-  Pbac a(c, kObs, kAct, 1, 3, kSeed), b(c2, kObs, kAct, 1, 3, kSeed);
+  Pbac a(c, Dims(c, 1, 3, kSeed)), b(c2, Dims(c2, 1, 3, kSeed));
   const std::vector<float> obs = RandomObs(3, 77);
   std::vector<float> act(3 * kAct);
   for (int u = 0; u < 3; ++u) {
@@ -822,10 +834,10 @@ TEST(PbacEval, EvaluationDoesNotPerturbTraining) {
 // 7: switches change what they should and nothing else.
 
 TEST(PbacSwitches, TargetInit) {
-  PbacConfig c = PaperConfig();
-  Pbac copy(c, kObs, kAct, 1, 1, kSeed);
+  PbacCase c = PaperConfig();
+  Pbac copy(c, Dims(c, 1, 1, kSeed));
   c.target_init = TargetInit::kIndependent;
-  Pbac independent(c, kObs, kAct, 1, 1, kSeed);
+  Pbac independent(c, Dims(c, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(copy.critics().params(), copy.critics().target_params()));
   EXPECT_TRUE(SameBytes(copy.critics().params(), independent.critics().params()));
   EXPECT_TRUE(SameBytes(copy.actor().params(), independent.actor().params()));
@@ -837,11 +849,11 @@ TEST(PbacSwitches, TargetInit) {
 }
 
 TEST(PbacSwitches, PolyakWithTauOneCopiesOnline) {
-  PbacConfig c = PaperConfig();
+  PbacCase c = PaperConfig();
   c.tau = 1.0;
   c.target_init = TargetInit::kIndependent;
   core::ThreadPool pool(1);
-  Pbac agent(c, kObs, kAct, 1, 1, kSeed);
+  Pbac agent(c, Dims(c, 1, 1, kSeed));
   agent.Update(pool, MakeBatch(c.batch_size, 10));
   EXPECT_TRUE(SameBytes(agent.critics().params(), agent.critics().target_params()));
 }
@@ -849,13 +861,13 @@ TEST(PbacSwitches, PolyakWithTauOneCopiesOnline) {
 TEST(PbacSwitches, ActorLossAndLearnAlphaLeaveTheCriticStepAlone) {
   // Update 1: the critic step precedes the actor and α steps, so these switches change only
   // the actor (resp. α).
-  const PbacConfig base = PaperConfig();
-  PbacConfig objectrl = base, fixed_alpha = base;
+  const PbacCase base = PaperConfig();
+  PbacCase objectrl = base, fixed_alpha = base;
   objectrl.actor_loss = ActorLoss::kSingleRandomHeadMinAll;
   fixed_alpha.learn_alpha = false;
   core::ThreadPool pool(1);
-  Pbac a(base, kObs, kAct, 1, 1, kSeed), b(objectrl, kObs, kAct, 1, 1, kSeed),
-      d(fixed_alpha, kObs, kAct, 1, 1, kSeed);
+  Pbac a(base, Dims(base, 1, 1, kSeed)), b(objectrl, Dims(objectrl, 1, 1, kSeed)),
+      d(fixed_alpha, Dims(fixed_alpha, 1, 1, kSeed));
   const SampledBatch batch = MakeBatch(base.batch_size, 11);
   const PbacUpdateMetrics ma = UpdateAndReport(a, pool, batch), mb = UpdateAndReport(b, pool, batch),
                           md = UpdateAndReport(d, pool, batch);
@@ -877,22 +889,22 @@ TEST(PbacSwitches, LossTermSwitches) {
   // both switches true is the default (the same bytes), and each false one drops its term from
   // the critic loss (and from the critic step) while the reported terms stay the same.
   auto configured = [](std::vector<std::string> flags) {
-    PbacConfig c = PaperConfig();
+    PbacCase c = PaperConfig();
     core::Settings s;
     RegisterSettings(s, c);
     s.ApplyFlags(flags);
     return c;
   };
-  const PbacConfig base = PaperConfig();
-  const PbacConfig on = configured({"--model.loss_kl_term", "--model.loss_var_offset=true"});
-  const PbacConfig no_kl = configured({"--no-model.loss_kl_term"});
-  const PbacConfig no_var = configured({"--model.loss_var_offset=false"});
+  const PbacCase base = PaperConfig();
+  const PbacCase on = configured({"--model.loss_kl_term", "--model.loss_var_offset=true"});
+  const PbacCase no_kl = configured({"--no-model.loss_kl_term"});
+  const PbacCase no_var = configured({"--model.loss_var_offset=false"});
   EXPECT_TRUE(on.loss_kl_term && on.loss_var_offset);
   EXPECT_TRUE(!no_kl.loss_kl_term && no_kl.loss_var_offset);
   EXPECT_TRUE(no_var.loss_kl_term && !no_var.loss_var_offset);
   core::ThreadPool pool(1);
-  Pbac a(base, kObs, kAct, 1, 1, kSeed), b(on, kObs, kAct, 1, 1, kSeed),
-      d(no_kl, kObs, kAct, 1, 1, kSeed), e(no_var, kObs, kAct, 1, 1, kSeed);
+  Pbac a(base, Dims(base, 1, 1, kSeed)), b(on, Dims(on, 1, 1, kSeed)),
+      d(no_kl, Dims(no_kl, 1, 1, kSeed)), e(no_var, Dims(no_var, 1, 1, kSeed));
   const SampledBatch batch = MakeBatch(base.batch_size, 12);
   const PbacUpdateMetrics ma = UpdateAndReport(a, pool, batch),
                           mb = UpdateAndReport(b, pool, batch),
@@ -951,12 +963,12 @@ struct AgentRun {
 };
 
 AgentRun RunAgent(int threads, uint64_t seed) {
-  PbacConfig c = PaperConfig(4, 160);  // B >= 128: the actor is split into row tiles
+  PbacCase c = PaperConfig(4, 160);  // B >= 128: the actor is split into row tiles
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Pbac agent(c, kObs, kAct, kEnvs, 4, seed);
+  Pbac agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 3; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -996,9 +1008,9 @@ TEST(PbacDeterminism, ThreadCountDoesNotChangeAnything) {
 }
 
 TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
-  const PbacConfig c = PaperConfig();
+  const PbacCase c = PaperConfig();
   core::ThreadPool pool(2);
-  Pbac timed(c, kObs, kAct, 1, 1, kSeed), plain(c, kObs, kAct, 1, 1, kSeed);
+  Pbac timed(c, Dims(c, 1, 1, kSeed)), plain(c, Dims(c, 1, 1, kSeed));
   core::PhaseTimer timer(kUpdatePhaseNames);
   constexpr int kUpdates = 3;
   for (int u = 0; u < kUpdates; ++u) {
@@ -1024,7 +1036,7 @@ TEST(PbacDeterminism, PhaseTimerTimesEveryPhaseAndChangesNothing) {
 // A saved agent loaded into a fresh one (same config, dims and seed) continues exactly: same
 // actions (training and eval), losses and parameters, and saving equal states gives equal files.
 TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
-  PbacConfig c = PaperConfig(4, 160);
+  PbacCase c = PaperConfig(4, 160);
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
   core::ThreadPool pool(2);
@@ -1032,7 +1044,7 @@ TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
   const auto dir = std::filesystem::temp_directory_path();
   const auto path = dir / fmt::format("pbac_agent_{}.pbac", ::getpid());
   const auto path2 = dir / fmt::format("pbac_agent_{}_again.pbac", ::getpid());
-  Pbac saved(c, kObs, kAct, kEnvs, 4, kSeed);
+  Pbac saved(c, Dims(c, kEnvs, 4, kSeed));
   const auto step = [&](Pbac& agent, int u, std::vector<float>& trace) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
     std::vector<float> actions(kEnvs * kAct), eval(4 * kAct);
@@ -1059,7 +1071,7 @@ TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
   std::ifstream a(path, std::ios::binary), b(path2, std::ios::binary);
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(a), {}),
             std::string(std::istreambuf_iterator<char>(b), {}));
-  Pbac loaded(c, kObs, kAct, kEnvs, 4, kSeed);
+  Pbac loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), saved.num_updates());
   std::vector<float> trace_saved, trace_loaded;
@@ -1074,14 +1086,14 @@ TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(Copy(saved.actor().params()), Copy(loaded.actor().params())));
   EXPECT_EQ(saved.log_alpha()[0], loaded.log_alpha()[0]);
   // Without the load, the fresh agent would have acted differently.
-  Pbac fresh(c, kObs, kAct, kEnvs, 4, kSeed);
+  Pbac fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));
   // Another shape is refused with the section named.
-  PbacConfig wider = c;
+  PbacCase wider = c;
   wider.critic_network.hidden_dim = 32;
-  Pbac other(wider, kObs, kAct, kEnvs, 4, kSeed);
+  Pbac other(wider, Dims(wider, kEnvs, 4, kSeed));
   try {
     other.LoadState(core::CheckpointReader::Open(path), "agent");
     ADD_FAILURE() << "no throw";
@@ -1098,10 +1110,10 @@ TEST(PbacCheckpoint, LoadedAgentContinuesExactly) {
 // 9: divergence.
 
 TEST(PbacDivergence, NonFiniteRewardThrowsNumerical) {
-  const PbacConfig c = PaperConfig();
+  const PbacCase c = PaperConfig();
   core::ThreadPool pool(1);
   for (float bad : {std::nanf(""), INFINITY}) {
-    Pbac agent(c, kObs, kAct, 1, 1, kSeed);
+    Pbac agent(c, Dims(c, 1, 1, kSeed));
     agent.Update(pool, MakeBatch(c.batch_size, 1));
     agent.Update(pool, MakeBatch(c.batch_size, 2));
     SampledBatch batch = MakeBatch(c.batch_size, 3);

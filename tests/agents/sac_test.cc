@@ -21,6 +21,7 @@
 #include <set>
 #include <span>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <fmt/format.h>
@@ -55,8 +56,14 @@ std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(r
 
 // Tiny networks; γ, τ, α and the three learning rates off their defaults (and distinct) so each
 // one is visible.
-SacConfig SmallSac(int B = 6) {
-  SacConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct SacCase : SacConfig {
+  int batch_size = 6;
+};
+
+SacCase SmallSac(int B = 6) {
+  SacCase c;
   c.batch_size = B;
   c.gamma = 0.9;
   c.tau = 0.3;
@@ -72,9 +79,10 @@ SacConfig SmallSac(int B = 6) {
 }
 
 // REDQ's switches (RedqConfig) with SmallSac's scales: N critics, M drawn.
-SacConfig SmallRedq(int N = 5, int M = 2, int B = 7, int policy_delay = 1) {
-  SacConfig c = RedqConfig{};
-  const SacConfig small = SmallSac(B);
+SacCase SmallRedq(int N = 5, int M = 2, int B = 7, int policy_delay = 1) {
+  SacCase c;
+  static_cast<SacConfig&>(c) = RedqConfig{};
+  const SacCase small = SmallSac(B);
   c.batch_size = B;
   c.gamma = small.gamma;
   c.tau = small.tau;
@@ -92,9 +100,9 @@ SacConfig SmallRedq(int N = 5, int M = 2, int B = 7, int policy_delay = 1) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const SacCase& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -407,9 +415,9 @@ void ActAll(Sac& agent, core::ThreadPool& pool, int num_envs, uint64_t salt) {
 }
 
 // `updates` checked updates with acting in between.
-std::vector<CheckedInfo> RunCheckedUpdates(const SacConfig& config, uint64_t seed, int updates) {
+std::vector<CheckedInfo> RunCheckedUpdates(const SacCase& config, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  Sac agent(config, Dims(2, 3, seed));
+  Sac agent(config, Dims(config, 2, 3, seed));
   CrossUpdateModel model(seed);
   std::vector<CheckedInfo> infos;
   for (int u = 0; u < updates; ++u) {
@@ -426,7 +434,7 @@ std::vector<CheckedInfo> RunCheckedUpdates(const SacConfig& config, uint64_t see
 TEST(SacUpdate, MatchesReference) { RunCheckedUpdates(SmallSac(6), kSeed, 3); }
 
 TEST(SacUpdate, ThreeCriticsOtherNetworksAndTargetEntropy) {
-  SacConfig c = SmallSac(5);
+  SacCase c = SmallSac(5);
   c.num_critics = 3;
   c.actor_network = {.hidden_dim = 8, .num_layers = 2, .activation = Activation::kCrelu,
                      .layer_norm = true};
@@ -438,17 +446,17 @@ TEST(SacUpdate, ThreeCriticsOtherNetworksAndTargetEntropy) {
 }
 
 TEST(SacUpdate, FixedAlphaMatchesReference) {
-  SacConfig c = SmallSac(6);
+  SacCase c = SmallSac(6);
   c.learn_alpha = false;
   RunCheckedUpdates(c, kSeed + 2, 2);
 }
 
 TEST(SacUpdate, TruncatedRowsBootstrapTerminatedRowsDoNot) {
-  const SacConfig c = SmallSac(6);
+  const SacCase c = SmallSac(6);
   const Model md(c);
   core::ThreadPool pool(1);
   const SampledBatch batch = MakeBatch(c.batch_size, 700);
-  Sac agent(c, Dims(1, 1, kSeed));
+  Sac agent(c, Dims(c, 1, 1, kSeed));
   const Snapshot s = Take(agent);
   agent.Update(pool, batch);
   const SacUpdateMetrics m = agent.last_metrics();
@@ -462,7 +470,7 @@ TEST(SacUpdate, TruncatedRowsBootstrapTerminatedRowsDoNot) {
   SampledBatch flipped_trunc = batch, flipped_term = batch;
   for (auto& v : flipped_trunc.truncated) v = v ? 0 : 1;
   flipped_term.terminated[0] = 1;
-  Sac a1(c, Dims(1, 1, kSeed)), a2(c, Dims(1, 1, kSeed)), a3(c, Dims(1, 1, kSeed));
+  Sac a1(c, Dims(c, 1, 1, kSeed)), a2(c, Dims(c, 1, 1, kSeed)), a3(c, Dims(c, 1, 1, kSeed));
   a1.Update(pool, batch);
   a2.Update(pool, flipped_trunc);
   a3.Update(pool, flipped_term);
@@ -474,12 +482,12 @@ TEST(SacUpdate, TruncatedRowsBootstrapTerminatedRowsDoNot) {
 }
 
 TEST(SacUpdate, TargetCriticsStartAsCopiesByDefault) {
-  SacConfig c = SmallSac();
-  Sac copy(c, Dims(1, 1, kSeed));
+  SacCase c = SmallSac();
+  Sac copy(c, Dims(c, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(copy.critics().params(), copy.critics().target_params()));
   EXPECT_EQ(copy.alpha(), std::exp(double{static_cast<float>(std::log(c.init_alpha))}));
   c.target_init = TargetInit::kIndependent;
-  Sac independent(c, Dims(1, 1, kSeed));
+  Sac independent(c, Dims(c, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(copy.critics().params(), independent.critics().params()));
   EXPECT_FALSE(SameBytes(independent.critics().params(), independent.critics().target_params()));
 }
@@ -504,7 +512,7 @@ TEST(RedqUpdate, MatchesReferenceWithDrawnDistinctMembers) {
 }
 
 TEST(RedqUpdate, WithReplacementDrawsAndMinActor) {
-  SacConfig c = SmallRedq(3, 3, 6);
+  SacCase c = SmallRedq(3, 3, 6);
   c.subset_draw = SubsetDraw::kWithReplacement;
   c.actor_reduce = CriticReduce::kMin;
   const std::vector<CheckedInfo> infos = RunCheckedUpdates(c, kSeed + 3, 6);
@@ -519,10 +527,10 @@ TEST(RedqUpdate, WithReplacementDrawsAndMinActor) {
 TEST(RedqUpdate, MeanActorReduceDiffersFromMin) {
   // The same agent state with actor_reduce min vs mean: the critic step is identical, the actor
   // step is not (and each matched its own reference in the checked runs).
-  SacConfig mean = SmallRedq(5, 2, 7), min = mean;
+  SacCase mean = SmallRedq(5, 2, 7), min = mean;
   min.actor_reduce = CriticReduce::kMin;
   core::ThreadPool pool(1);
-  Sac a(mean, Dims(1, 1, kSeed)), b(min, Dims(1, 1, kSeed));
+  Sac a(mean, Dims(mean, 1, 1, kSeed)), b(min, Dims(min, 1, 1, kSeed));
   const SampledBatch batch = MakeBatch(7, 31);
   a.Update(pool, batch);
   b.Update(pool, batch);
@@ -532,9 +540,9 @@ TEST(RedqUpdate, MeanActorReduceDiffersFromMin) {
 }
 
 TEST(RedqUpdate, PolicyDelayStepsActorAndAlphaOnlyEveryThirdUpdate) {
-  const SacConfig c = SmallRedq(5, 2, 6, /*policy_delay=*/3);
+  const SacCase c = SmallRedq(5, 2, 6, /*policy_delay=*/3);
   core::ThreadPool pool(1);
-  Sac agent(c, Dims(1, 1, kSeed + 4));
+  Sac agent(c, Dims(c, 1, 1, kSeed + 4));
   CrossUpdateModel model(kSeed + 4);
   std::vector<int> flags;
   for (int u = 0; u < 7; ++u) {
@@ -572,7 +580,7 @@ TEST(RedqDefaults, ConfigAndTrainingDefaults) {
   EXPECT_EQ(sac.tau, 0.005);
   EXPECT_EQ(sac.init_alpha, 1.0);
   // The registry's REDQ builds the SAC engine with REDQ's switches.
-  std::unique_ptr<Agent> agent = MakeAgentConfig("redq")->Make(Dims(1, 1, kSeed));
+  std::unique_ptr<Agent> agent = MakeAgentConfig("redq")->Make(Dims(SacCase{}, 1, 1, kSeed));
   auto* sac_agent = dynamic_cast<Sac*>(agent.get());
   ASSERT_NE(sac_agent, nullptr);
   EXPECT_EQ(sac_agent->config().num_critics, 10);
@@ -585,10 +593,10 @@ TEST(RedqDefaults, ConfigAndTrainingDefaults) {
 // 3: acting and evaluation.
 
 TEST(SacEval, MeanActionIsTanhOfMu) {
-  const SacConfig c = SmallSac();
+  const SacCase c = SmallSac();
   const Model md(c);
   core::ThreadPool pool(1);
-  Sac agent(c, Dims(1, 4, kSeed));
+  Sac agent(c, Dims(c, 1, 4, kSeed));
   for (int call = 0; call < 2; ++call) {
     if (call == 1) agent.Update(pool, MakeBatch(c.batch_size, 3));  // other parameters
     const std::vector<float> obs = RandomObs(3, 40 + call);
@@ -623,12 +631,12 @@ Vec RefSampleMean(const Model& md, const Vec& actor, const std::vector<float>& o
 }
 
 TEST(SacEval, SampleMeanUsesEvaluationKeyedStreams) {
-  SacConfig c = SmallSac();
+  SacCase c = SmallSac();
   c.eval_action = SacEvalAction::kSampleMean;
   const Model md(c);
   constexpr int kRows = 3;
   core::ThreadPool pool(1);
-  Sac agent(c, Dims(1, 4, kSeed));
+  Sac agent(c, Dims(c, 1, 4, kSeed));
   const Vec actor = ToDouble(agent.actor().params());
   const auto streams_of = [&](uint64_t evaluation) {
     std::vector<core::RngStream> s;
@@ -669,12 +677,12 @@ TEST(SacEval, SampleMeanUsesEvaluationKeyedStreams) {
 }
 
 TEST(SacAct, EachEnvUsesItsOwnPolicyNoiseStream) {
-  SacConfig c = SmallSac();
+  SacCase c = SmallSac();
   c.eval_action = SacEvalAction::kSampleMean;
   const Model md(c);
   constexpr int kEnvs = 3;
   core::ThreadPool pool(1);
-  Sac agent(c, Dims(kEnvs, 2, kSeed));
+  Sac agent(c, Dims(c, kEnvs, 2, kSeed));
   std::vector<core::RngStream> noise;
   for (int i = 0; i < kEnvs; ++i) noise.emplace_back(kSeed, StreamPurpose::kPolicyNoise, i);
   for (int st = 0; st < 6; ++st) {
@@ -712,10 +720,10 @@ struct AgentRun {
   std::vector<int> members;
 };
 
-AgentRun RunAgent(const SacConfig& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const SacCase& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Sac agent(c, Dims(kEnvs, 4, seed));
+  Sac agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -741,7 +749,7 @@ AgentRun RunAgent(const SacConfig& c, int threads, uint64_t seed) {
   return run;
 }
 
-void CheckThreadCounts(SacConfig c) {
+void CheckThreadCounts(SacCase c) {
   c.batch_size = 160;  // B >= 128: the kernels split rows over threads
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
@@ -767,13 +775,13 @@ void CheckThreadCounts(SacConfig c) {
 }
 
 TEST(SacDeterminism, ThreadCountDoesNotChangeAnythingSac) {
-  SacConfig c = SmallSac();
+  SacCase c = SmallSac();
   c.eval_action = SacEvalAction::kSampleMean;
   CheckThreadCounts(c);
 }
 
 TEST(SacDeterminism, ThreadCountDoesNotChangeAnythingRedq) {
-  SacConfig c = SmallRedq(5, 2, 7, /*policy_delay=*/2);
+  SacCase c = SmallRedq(5, 2, 7, /*policy_delay=*/2);
   c.eval_action = SacEvalAction::kSampleMean;
   CheckThreadCounts(c);
 }
@@ -782,7 +790,7 @@ TEST(SacDeterminism, ThreadCountDoesNotChangeAnythingRedq) {
 // 5: checkpoints.
 
 TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
-  SacConfig c = SmallRedq(5, 2, 7, /*policy_delay=*/3);
+  SacCase c = SmallRedq(5, 2, 7, /*policy_delay=*/3);
   c.eval_action = SacEvalAction::kSampleMean;
   core::ThreadPool pool(2);
   constexpr int kEnvs = 3;
@@ -803,7 +811,7 @@ TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
     trace.insert(trace.end(), actions.begin(), actions.end());
     trace.insert(trace.end(), eval.begin(), eval.end());
   };
-  Sac saved(c, Dims(kEnvs, 4, kSeed));
+  Sac saved(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> ignored;
   for (int u = 0; u < 7; ++u) step(saved, u, ignored);  // next update (7) is no actor step
   {
@@ -811,7 +819,7 @@ TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
     saved.SaveState(w, "agent");
     w.Commit(path);
   }
-  Sac loaded(c, Dims(kEnvs, 4, kSeed));
+  Sac loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), 7);
   EXPECT_TRUE(SameBytes(saved.critics().params(), loaded.critics().params()));
@@ -829,7 +837,7 @@ TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
   EXPECT_EQ(saved.temperature().log_alpha()[0], loaded.temperature().log_alpha()[0]);
   // Without the load, a fresh agent would have continued differently.
-  Sac fresh(c, Dims(kEnvs, 4, kSeed));
+  Sac fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));
@@ -840,8 +848,8 @@ TEST(SacCheckpoint, LoadedAgentContinuesExactly) {
 // 6: divergence.
 
 TEST(SacDivergence, NonFiniteRewardThrowsNumerical) {
-  const SacConfig c = SmallRedq(5, 2, 6);
-  ExpectNonFiniteRewardDiverges([&] { return Sac(c, Dims(1, 1, kSeed)); },
+  const SacCase c = SmallRedq(5, 2, 6);
+  ExpectNonFiniteRewardDiverges([&] { return Sac(c, Dims(c, 1, 1, kSeed)); },
                                 [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
                                 "critic loss");
 }
@@ -851,35 +859,34 @@ TEST(SacDivergence, NonFiniteRewardThrowsNumerical) {
 
 struct BadCase {
   const char* key;
-  std::function<void(SacConfig&)> set;
+  std::function<void(SacCase&)> set;
 };
 
 std::vector<BadCase> BadCases() {
   return {
-      {"model.num_critics", [](SacConfig& c) { c.num_critics = 0; }},
-      {"model.target_subset", [](SacConfig& c) { c.target_subset = c.num_critics + 1; }},
-      {"model.target_subset", [](SacConfig& c) { c.target_subset = -1; }},
-      {"model.policy_delay", [](SacConfig& c) { c.policy_delay = 0; }},
-      {"training.gamma", [](SacConfig& c) { c.gamma = 1.0; }},
-      {"training.gamma", [](SacConfig& c) { c.gamma = -0.1; }},
-      {"training.tau", [](SacConfig& c) { c.tau = 0.0; }},
-      {"training.tau", [](SacConfig& c) { c.tau = 1.5; }},
-      {"training.batch_size", [](SacConfig& c) { c.batch_size = 0; }},
-      {"model.actor_lr", [](SacConfig& c) { c.actor_lr = 0; }},
-      {"model.critic_lr", [](SacConfig& c) { c.critic_lr = std::nan(""); }},
-      {"model.alpha_lr", [](SacConfig& c) { c.alpha_lr = INFINITY; }},
-      {"model.init_alpha", [](SacConfig& c) { c.init_alpha = 0; }},
-      {"model.target_entropy", [](SacConfig& c) { c.target_entropy = std::nan(""); }},
+      {"model.num_critics", [](SacCase& c) { c.num_critics = 0; }},
+      {"model.target_subset", [](SacCase& c) { c.target_subset = c.num_critics + 1; }},
+      {"model.target_subset", [](SacCase& c) { c.target_subset = -1; }},
+      {"model.policy_delay", [](SacCase& c) { c.policy_delay = 0; }},
+      {"training.gamma", [](SacCase& c) { c.gamma = 1.0; }},
+      {"training.gamma", [](SacCase& c) { c.gamma = -0.1; }},
+      {"training.tau", [](SacCase& c) { c.tau = 0.0; }},
+      {"training.tau", [](SacCase& c) { c.tau = 1.5; }},
+      {"model.actor_lr", [](SacCase& c) { c.actor_lr = 0; }},
+      {"model.critic_lr", [](SacCase& c) { c.critic_lr = std::nan(""); }},
+      {"model.alpha_lr", [](SacCase& c) { c.alpha_lr = INFINITY; }},
+      {"model.init_alpha", [](SacCase& c) { c.init_alpha = 0; }},
+      {"model.target_entropy", [](SacCase& c) { c.target_entropy = std::nan(""); }},
   };
 }
 
 TEST(SacConfigValidation, BadValuesThrowUsageNamingTheKey) {
   for (const BadCase& bad : BadCases()) {
-    for (SacConfig c : {SmallSac(), SmallRedq()}) {
+    for (SacCase c : {SmallSac(), SmallRedq()}) {
       bad.set(c);
       SCOPED_TRACE(bad.key);
       try {
-        Sac agent(c, Dims(1, 1, kSeed));
+        Sac agent(c, Dims(c, 1, 1, kSeed));
         ADD_FAILURE() << "no error";
       } catch (const core::Error& e) {
         EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
@@ -889,18 +896,24 @@ TEST(SacConfigValidation, BadValuesThrowUsageNamingTheKey) {
     }
   }
   // The edges that are allowed.
-  SacConfig ok = SmallRedq(5, 5);
+  SacCase ok = SmallRedq(5, 5);
   ok.gamma = 0.0;
   ok.tau = 1.0;
-  EXPECT_NO_THROW(Sac(ok, Dims(1, 1, kSeed)));
+  EXPECT_NO_THROW(Sac(ok, Dims(ok, 1, 1, kSeed)));
   ok.target_subset = 0;
-  EXPECT_NO_THROW(Sac(ok, Dims(1, 1, kSeed)));
-  try {
-    Sac agent(SmallSac(), Dims(0, 1, kSeed));
-    ADD_FAILURE() << "no error for 0 envs";
-  } catch (const core::Error& e) {
-    EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
-    EXPECT_TRUE(Contains(e.what(), "env.num_envs = 0")) << e.what();
+  EXPECT_NO_THROW(Sac(ok, Dims(ok, 1, 1, kSeed)));
+  // The dimensions the trainer hands over are checked too.
+  for (const auto& [envs, batch, key] : {std::tuple{0, 6, "env.num_envs = 0"},
+                                         std::tuple{1, 0, "training.batch_size = 0"}}) {
+    SacCase c = SmallSac();
+    c.batch_size = batch;
+    try {
+      Sac agent(c, Dims(c, envs, 1, kSeed));
+      ADD_FAILURE() << "no error for " << key;
+    } catch (const core::Error& e) {
+      EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
+      EXPECT_TRUE(Contains(e.what(), key)) << e.what();
+    }
   }
 }
 
@@ -908,14 +921,14 @@ TEST(SacConfigValidation, BadValuesThrowUsageNamingTheKey) {
 // message points at the flag to change. Includes the network keys.
 TEST(SacConfigValidation, ErrorsNameRegisteredKeys) {
   std::vector<BadCase> cases = BadCases();
-  cases.push_back({"model.actor_hidden_dim", [](SacConfig& c) { c.actor_network.hidden_dim = 0; }});
-  cases.push_back({"model.critic_num_layers", [](SacConfig& c) { c.critic_network.num_layers = 0; }});
+  cases.push_back({"model.actor_hidden_dim", [](SacCase& c) { c.actor_network.hidden_dim = 0; }});
+  cases.push_back({"model.critic_num_layers", [](SacCase& c) { c.critic_network.num_layers = 0; }});
   SacConfig registered;
   core::Settings settings;
   RegisterSettings(settings, registered);
   const std::vector<std::string> keys = settings.Keys();
   for (const BadCase& bad : cases) {
-    SacConfig c = SmallSac();
+    SacCase c = SmallSac();
     bad.set(c);
     SCOPED_TRACE(bad.key);
     EXPECT_NE(std::find(keys.begin(), keys.end(), bad.key), keys.end()) << "not registered";

@@ -69,8 +69,14 @@ SampledBatch MakeBatch(int B, uint64_t salt) {
 }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
-SunriseConfig SmallSunrise(int B = 8, double temperature = 0.5) {
-  SunriseConfig c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct SunriseCase : SunriseConfig {
+  int batch_size = 8;
+};
+
+SunriseCase SmallSunrise(int B = 8, double temperature = 0.5) {
+  SunriseCase c;
   c.num_members = kN;
   c.batch_size = B;
   c.temperature = temperature;
@@ -87,9 +93,9 @@ SunriseConfig SmallSunrise(int B = 8, double temperature = 0.5) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const SunriseCase& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -347,9 +353,9 @@ CheckedInfo CheckedUpdate(Sunrise& agent, core::ThreadPool& pool, const SampledB
   return info;
 }
 
-std::vector<CheckedInfo> RunChecked(const SunriseConfig& c, uint64_t seed, int updates) {
+std::vector<CheckedInfo> RunChecked(const SunriseCase& c, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  Sunrise agent(c, Dims(2, 3, seed));
+  Sunrise agent(c, Dims(c, 2, 3, seed));
   AlphaModel alpha_model;
   std::vector<CheckedInfo> infos;
   for (int u = 0; u < updates; ++u) {
@@ -368,9 +374,9 @@ std::vector<CheckedInfo> RunChecked(const SunriseConfig& c, uint64_t seed, int u
 
 TEST(SunriseMasks, ReplayOfTheMaskStream) {
   for (double p : {0.5, 0.2}) {
-    SunriseConfig c = SmallSunrise();
+    SunriseCase c = SmallSunrise();
     c.mask_probability = p;
-    Sunrise agent(c, Dims(1, 1, kSeed));
+    Sunrise agent(c, Dims(c, 1, 1, kSeed));
     EXPECT_EQ(agent.insertion_mask_width(), kN);
     core::RngStream rng(kSeed, StreamPurpose::kBootstrapMask, 1);
     int forced = 0;
@@ -399,7 +405,7 @@ TEST(SunriseMasks, ReplayOfTheMaskStream) {
     }
     EXPECT_GT(forced, 0) << p;  // the all-zero fix-up happened
   }
-  Sunrise agent(SmallSunrise(), Dims(1, 1, kSeed));
+  Sunrise agent(SmallSunrise(), Dims(SmallSunrise(), 1, 1, kSeed));
   std::vector<uint8_t> wrong(2 * kN + 1);
   EXPECT_THROW(agent.DrawInsertionMasks(2, wrong), core::Error);
 }
@@ -417,7 +423,7 @@ TEST(SunriseUpdate, MatchesReferenceSmallTemperature) {
 }
 
 TEST(SunriseUpdate, MatchesReferenceLargeTemperatureOtherNetworks) {
-  SunriseConfig c = SmallSunrise(7, 40.0);
+  SunriseCase c = SmallSunrise(7, 40.0);
   c.actor_network = {.hidden_dim = 8, .num_layers = 2, .activation = Activation::kCrelu,
                      .layer_norm = true};
   c.critic_network = {.hidden_dim = 8, .num_layers = 3, .activation = Activation::kRelu,
@@ -429,9 +435,9 @@ TEST(SunriseUpdate, MatchesReferenceLargeTemperatureOtherNetworks) {
 }
 
 TEST(SunriseUpdate, BatchWithoutMasksIsRefused) {
-  const SunriseConfig c = SmallSunrise();
+  const SunriseCase c = SmallSunrise();
   core::ThreadPool pool(1);
-  Sunrise agent(c, Dims(1, 1, kSeed));
+  Sunrise agent(c, Dims(c, 1, 1, kSeed));
   const SampledBatch no_masks = test::MakeBatch(c.batch_size, kObs, kAct, 3);
   ASSERT_EQ(no_masks.mask_width, 0);
   EXPECT_THROW(agent.Update(pool, no_masks), core::Error);
@@ -447,7 +453,7 @@ TEST(SunriseUpdate, DefaultsAndTargetsStartAsCopies) {
   EXPECT_EQ(d.init_alpha, 1.0);
   EXPECT_EQ(d.actor_network.activation, Activation::kRelu);
   EXPECT_FALSE(d.actor_network.layer_norm);
-  Sunrise agent(SmallSunrise(), Dims(1, 1, kSeed));
+  Sunrise agent(SmallSunrise(), Dims(SmallSunrise(), 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(agent.critics().params(), agent.critics().target_params()));
   for (float la : agent.log_alpha()) EXPECT_EQ(la, static_cast<float>(std::log(0.6)));
 }
@@ -474,12 +480,12 @@ Vec RefProposals(const Model& md, const Vec& actor, const std::vector<float>& ob
 TEST(SunriseAct, UcbPicksTheBestMemberOverTheOnlineCritics) {
   for (double lambda : {1.0, 8.0}) {
     SCOPED_TRACE("lambda " + std::to_string(lambda));
-    SunriseConfig c = SmallSunrise();
+    SunriseCase c = SmallSunrise();
     c.ucb_lambda = lambda;
     const Model md(c);
     constexpr int kEnvs = 5;
     core::ThreadPool pool(1);
-    Sunrise agent(c, Dims(kEnvs, 2, kSeed));
+    Sunrise agent(c, Dims(c, kEnvs, 2, kSeed));
     std::vector<core::RngStream> noise;
     for (int e = 0; e < kEnvs; ++e) noise.emplace_back(kSeed, StreamPurpose::kPolicyNoise, e);
     int std_mattered = 0;
@@ -529,12 +535,12 @@ TEST(SunriseAct, UcbPicksTheBestMemberOverTheOnlineCritics) {
 }
 
 TEST(SunriseAct, LambdaZeroKeepsOneMemberPerEpisode) {
-  SunriseConfig c = SmallSunrise();
+  SunriseCase c = SmallSunrise();
   c.ucb_lambda = 0;
   const Model md(c);
   constexpr int kEnvs = 3;
   core::ThreadPool pool(1);
-  Sunrise agent(c, Dims(kEnvs, 2, kSeed));
+  Sunrise agent(c, Dims(c, kEnvs, 2, kSeed));
   std::vector<core::RngStream> noise, schedule;
   for (int e = 0; e < kEnvs; ++e) {
     noise.emplace_back(kSeed, StreamPurpose::kPolicyNoise, e);
@@ -571,10 +577,10 @@ TEST(SunriseAct, LambdaZeroKeepsOneMemberPerEpisode) {
 // 4: evaluation.
 
 TEST(SunriseEval, MeanOverMembersOfTanhMu) {
-  const SunriseConfig c = SmallSunrise();
+  const SunriseCase c = SmallSunrise();
   const Model md(c);
   core::ThreadPool pool(1);
-  Sunrise agent(c, Dims(1, 4, kSeed));
+  Sunrise agent(c, Dims(c, 1, 4, kSeed));
   for (int call = 0; call < 2; ++call) {
     if (call == 1) agent.Update(pool, MakeBatch(c.batch_size, 3));
     const std::vector<float> obs = RandomObs(4, 50 + call);
@@ -613,10 +619,10 @@ struct AgentRun {
   std::vector<uint8_t> masks;
 };
 
-AgentRun RunAgent(const SunriseConfig& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const SunriseCase& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Sunrise agent(c, Dims(kEnvs, 4, seed));
+  Sunrise agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -647,7 +653,7 @@ AgentRun RunAgent(const SunriseConfig& c, int threads, uint64_t seed) {
 TEST(SunriseDeterminism, ThreadCountDoesNotChangeAnything) {
   for (double lambda : {1.0, 0.0}) {
     SCOPED_TRACE("lambda " + std::to_string(lambda));
-    SunriseConfig c = SmallSunrise();
+    SunriseCase c = SmallSunrise();
     c.ucb_lambda = lambda;
     c.batch_size = 160;  // B >= 128: the kernels split rows over threads
     c.actor_network.hidden_dim = 16;
@@ -679,7 +685,7 @@ TEST(SunriseDeterminism, ThreadCountDoesNotChangeAnything) {
 TEST(SunriseCheckpoint, LoadedAgentContinuesExactly) {
   for (double lambda : {1.0, 0.0}) {
     SCOPED_TRACE("lambda " + std::to_string(lambda));
-    SunriseConfig c = SmallSunrise(7);
+    SunriseCase c = SmallSunrise(7);
     c.ucb_lambda = lambda;
     core::ThreadPool pool(2);
     constexpr int kEnvs = 3;
@@ -702,7 +708,7 @@ TEST(SunriseCheckpoint, LoadedAgentContinuesExactly) {
       trace.insert(trace.end(), actions.begin(), actions.end());
       trace.insert(trace.end(), eval.begin(), eval.end());
     };
-    Sunrise saved(c, Dims(kEnvs, 4, kSeed));
+    Sunrise saved(c, Dims(c, kEnvs, 4, kSeed));
     std::vector<float> ignored;
     for (int u = 0; u < 5; ++u) step(saved, u, ignored);
     {
@@ -710,7 +716,7 @@ TEST(SunriseCheckpoint, LoadedAgentContinuesExactly) {
       saved.SaveState(w, "agent");
       w.Commit(path);
     }
-    Sunrise loaded(c, Dims(kEnvs, 4, kSeed));
+    Sunrise loaded(c, Dims(c, kEnvs, 4, kSeed));
     loaded.LoadState(core::CheckpointReader::Open(path), "agent");
     EXPECT_EQ(loaded.num_updates(), 5);
     // The mask stream continues where it was saved.
@@ -728,7 +734,7 @@ TEST(SunriseCheckpoint, LoadedAgentContinuesExactly) {
     EXPECT_TRUE(SameBytes(saved.critics().target_params(), loaded.critics().target_params()));
     EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
     EXPECT_TRUE(SameBytes(saved.log_alpha(), loaded.log_alpha()));
-    Sunrise fresh(c, Dims(kEnvs, 4, kSeed));
+    Sunrise fresh(c, Dims(c, kEnvs, 4, kSeed));
     std::vector<uint8_t> m_fresh(9 * kN);
     fresh.DrawInsertionMasks(9, m_fresh);
     std::vector<float> trace_fresh;
@@ -739,29 +745,29 @@ TEST(SunriseCheckpoint, LoadedAgentContinuesExactly) {
 }
 
 TEST(SunriseDivergence, NonFiniteRewardThrowsNumerical) {
-  const SunriseConfig c = SmallSunrise(6);
-  ExpectNonFiniteRewardDiverges([&] { return Sunrise(c, Dims(1, 1, kSeed)); },
+  const SunriseCase c = SmallSunrise(6);
+  ExpectNonFiniteRewardDiverges([&] { return Sunrise(c, Dims(c, 1, 1, kSeed)); },
                                 [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
                                 "critic loss");
 }
 
 TEST(SunriseConfigValidation, BadValuesThrowUsageNamingTheKey) {
-  const std::vector<std::pair<const char*, std::function<void(SunriseConfig&)>>> cases = {
-      {"model.num_members", [](SunriseConfig& c) { c.num_members = 0; }},
-      {"model.temperature", [](SunriseConfig& c) { c.temperature = -1; }},
-      {"model.ucb_lambda", [](SunriseConfig& c) { c.ucb_lambda = -0.5; }},
-      {"model.mask_probability", [](SunriseConfig& c) { c.mask_probability = 0; }},
-      {"training.gamma", [](SunriseConfig& c) { c.gamma = 1.0; }},
-      {"model.alpha_lr", [](SunriseConfig& c) { c.alpha_lr = 0; }},
-      {"model.init_alpha", [](SunriseConfig& c) { c.init_alpha = 0; }},
-      {"model.target_entropy", [](SunriseConfig& c) { c.target_entropy = std::nan(""); }},
+  const std::vector<std::pair<const char*, std::function<void(SunriseCase&)>>> cases = {
+      {"model.num_members", [](SunriseCase& c) { c.num_members = 0; }},
+      {"model.temperature", [](SunriseCase& c) { c.temperature = -1; }},
+      {"model.ucb_lambda", [](SunriseCase& c) { c.ucb_lambda = -0.5; }},
+      {"model.mask_probability", [](SunriseCase& c) { c.mask_probability = 0; }},
+      {"training.gamma", [](SunriseCase& c) { c.gamma = 1.0; }},
+      {"model.alpha_lr", [](SunriseCase& c) { c.alpha_lr = 0; }},
+      {"model.init_alpha", [](SunriseCase& c) { c.init_alpha = 0; }},
+      {"model.target_entropy", [](SunriseCase& c) { c.target_entropy = std::nan(""); }},
   };
   for (const auto& [key, set] : cases) {
-    SunriseConfig c = SmallSunrise();
+    SunriseCase c = SmallSunrise();
     set(c);
     SCOPED_TRACE(key);
     try {
-      Sunrise agent(c, Dims(1, 1, kSeed));
+      Sunrise agent(c, Dims(c, 1, 1, kSeed));
       ADD_FAILURE() << "no error";
     } catch (const core::Error& e) {
       EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);

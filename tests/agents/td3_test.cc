@@ -50,8 +50,14 @@ std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(r
 
 // Tiny networks; γ, τ, the learning rates and the noise scales off their defaults so each one is
 // visible. σ_t large and c small so that both clips (noise and action) are active on some rows.
-Td3Config SmallTd3(int B = 6) {
-  Td3Config c;
+// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
+// training.batch_size, not a key of the algorithm).
+struct Td3Case : Td3Config {
+  int batch_size = 6;
+};
+
+Td3Case SmallTd3(int B = 6) {
+  Td3Case c;
   c.batch_size = B;
   c.gamma = 0.9;
   c.tau = 0.3;
@@ -67,9 +73,9 @@ Td3Config SmallTd3(int B = 6) {
   return c;
 }
 
-AgentDims Dims(int envs, int eval_rows, uint64_t seed) {
+AgentDims Dims(const Td3Case& c, int envs, int eval_rows, uint64_t seed) {
   return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .seed = seed};
+          .batch_size = c.batch_size, .seed = seed};
 }
 
 // The agent's networks in double.
@@ -254,9 +260,9 @@ void CheckedUpdate(Td3& agent, core::ThreadPool& pool, const SampledBatch& batch
   }
 }
 
-void RunCheckedUpdates(const Td3Config& c, uint64_t seed, int updates) {
+void RunCheckedUpdates(const Td3Case& c, uint64_t seed, int updates) {
   core::ThreadPool pool(1);
-  Td3 agent(c, Dims(2, 3, seed));
+  Td3 agent(c, Dims(c, 2, 3, seed));
   CrossUpdate model;
   for (int u = 0; u < updates; ++u) {
     const std::vector<float> obs = RandomObs(2, 100 + u);
@@ -274,13 +280,13 @@ void RunCheckedUpdates(const Td3Config& c, uint64_t seed, int updates) {
 TEST(Td3Update, MatchesReferenceWithTargetActor) { RunCheckedUpdates(SmallTd3(), kSeed, 4); }
 
 TEST(Td3Update, MatchesReferenceWithOnlineActorInTheTarget) {
-  Td3Config c = SmallTd3(5);
+  Td3Case c = SmallTd3(5);
   c.target_policy = TargetPolicy::kOnlineActor;
   RunCheckedUpdates(c, kSeed + 1, 4);
 }
 
 TEST(Td3Update, CriticTargetsWithActorStepsOnly) {
-  Td3Config c = SmallTd3(6);
+  Td3Case c = SmallTd3(6);
   c.target_update = CriticTargetUpdate::kWithActor;
   c.policy_delay = 3;
   c.num_critics = 3;
@@ -290,10 +296,10 @@ TEST(Td3Update, CriticTargetsWithActorStepsOnly) {
 }
 
 TEST(Td3Update, ActorAndActorTargetChangeOnlyOnEvenUpdates) {
-  const Td3Config c = SmallTd3();
+  const Td3Case c = SmallTd3();
   ASSERT_EQ(c.policy_delay, 2);  // the default
   core::ThreadPool pool(1);
-  Td3 agent(c, Dims(1, 1, kSeed));
+  Td3 agent(c, Dims(c, 1, 1, kSeed));
   EXPECT_TRUE(SameBytes(agent.actor().params(), agent.actor().target_params()));
   for (int u = 0; u < 5; ++u) {
     const std::vector<float> actor = Copy(agent.actor().params());
@@ -312,10 +318,10 @@ TEST(Td3Update, ActorAndActorTargetChangeOnlyOnEvenUpdates) {
 // The actor step reads only the first critic: moving critic 2's online parameters leaves the
 // actor's gradient (and so its parameters) byte-identical; moving critic 1's does not.
 TEST(Td3Update, ActorLossUsesOnlyTheFirstCritic) {
-  const Td3Config c = SmallTd3();
+  const Td3Case c = SmallTd3();
   core::ThreadPool pool(1);
   const SampledBatch batch = MakeBatch(c.batch_size, 77);
-  Td3 base(c, Dims(1, 1, kSeed)), second(c, Dims(1, 1, kSeed)), first(c, Dims(1, 1, kSeed));
+  Td3 base(c, Dims(c, 1, 1, kSeed)), second(c, Dims(c, 1, 1, kSeed)), first(c, Dims(c, 1, 1, kSeed));
   test::ShiftMember(second.critics().mlp().shape(), second.critics().params(), 1, 0.05f);
   test::ShiftMember(first.critics().mlp().shape(), first.critics().params(), 0, 0.05f);
   base.Update(pool, batch);
@@ -332,10 +338,10 @@ TEST(Td3Update, ActorLossUsesOnlyTheFirstCritic) {
 
 // μ = tanh(o) without PAC's ±0.9999 clamp: scale the last layer up so |tanh(o)| > 0.9999.
 TEST(Td3Eval, ActEvalIsTanhWithoutClamp) {
-  const Td3Config c = SmallTd3();
+  const Td3Case c = SmallTd3();
   const Model md(c);
   core::ThreadPool pool(1);
-  Td3 agent(c, Dims(1, 4, kSeed));
+  Td3 agent(c, Dims(c, 1, 4, kSeed));
   const kernels::EnsembleMlpShape& shape = agent.actor().mlp().shape();
   const int last = shape.num_layers - 1;
   std::span<float> p = agent.actor().params();
@@ -359,11 +365,11 @@ TEST(Td3Eval, ActEvalIsTanhWithoutClamp) {
 // 2: acting.
 
 TEST(Td3Act, ClippedMuPlusNoiseFromEachEnvsPolicyNoiseStream) {
-  const Td3Config c = SmallTd3();
+  const Td3Case c = SmallTd3();
   const Model md(c);
   constexpr int kEnvs = 3;
   core::ThreadPool pool(1);
-  Td3 agent(c, Dims(kEnvs, 2, kSeed));
+  Td3 agent(c, Dims(c, kEnvs, 2, kSeed));
   // A larger last layer puts μ near ±1 so that the ±1 clip matters.
   const kernels::EnsembleMlpShape& shape = agent.actor().mlp().shape();
   const int last = shape.num_layers - 1;
@@ -406,10 +412,10 @@ struct AgentRun {
   std::vector<double> metrics;
 };
 
-AgentRun RunAgent(const Td3Config& c, int threads, uint64_t seed) {
+AgentRun RunAgent(const Td3Case& c, int threads, uint64_t seed) {
   core::ThreadPool pool(threads);
   constexpr int kEnvs = 3;
-  Td3 agent(c, Dims(kEnvs, 4, seed));
+  Td3 agent(c, Dims(c, kEnvs, 4, seed));
   AgentRun run;
   for (int u = 0; u < 4; ++u) {
     const std::vector<float> obs = RandomObs(kEnvs, 40 + u);
@@ -433,7 +439,7 @@ AgentRun RunAgent(const Td3Config& c, int threads, uint64_t seed) {
 }
 
 TEST(Td3Determinism, ThreadCountDoesNotChangeAnything) {
-  Td3Config c = SmallTd3(160);  // B >= 128: the kernels split rows over threads
+  Td3Case c = SmallTd3(160);  // B >= 128: the kernels split rows over threads
   c.actor_network.hidden_dim = 16;
   c.critic_network.hidden_dim = 16;
   const AgentRun one = RunAgent(c, 1, kSeed);
@@ -460,7 +466,7 @@ TEST(Td3Determinism, ThreadCountDoesNotChangeAnything) {
 // 4: checkpoints.
 
 TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
-  Td3Config c = SmallTd3(7);
+  Td3Case c = SmallTd3(7);
   c.policy_delay = 3;
   core::ThreadPool pool(2);
   constexpr int kEnvs = 3;
@@ -479,7 +485,7 @@ TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
     trace.insert(trace.end(), actions.begin(), actions.end());
     trace.insert(trace.end(), eval.begin(), eval.end());
   };
-  Td3 saved(c, Dims(kEnvs, 4, kSeed));
+  Td3 saved(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> ignored;
   for (int u = 0; u < 7; ++u) step(saved, u, ignored);  // next update (7) is no actor step
   {
@@ -487,7 +493,7 @@ TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
     saved.SaveState(w, "agent");
     w.Commit(path);
   }
-  Td3 loaded(c, Dims(kEnvs, 4, kSeed));
+  Td3 loaded(c, Dims(c, kEnvs, 4, kSeed));
   loaded.LoadState(core::CheckpointReader::Open(path), "agent");
   EXPECT_EQ(loaded.num_updates(), 7);
   EXPECT_TRUE(SameBytes(saved.actor().target_params(), loaded.actor().target_params()));
@@ -502,7 +508,7 @@ TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
   EXPECT_TRUE(SameBytes(saved.critics().target_params(), loaded.critics().target_params()));
   EXPECT_TRUE(SameBytes(saved.actor().params(), loaded.actor().params()));
   EXPECT_TRUE(SameBytes(saved.actor().target_params(), loaded.actor().target_params()));
-  Td3 fresh(c, Dims(kEnvs, 4, kSeed));
+  Td3 fresh(c, Dims(c, kEnvs, 4, kSeed));
   std::vector<float> trace_fresh;
   for (int u = 7; u < 12; ++u) step(fresh, u, trace_fresh);
   EXPECT_FALSE(SameBytes(trace_saved, trace_fresh));
@@ -513,8 +519,8 @@ TEST(Td3Checkpoint, LoadedAgentContinuesExactly) {
 // 5: divergence.
 
 TEST(Td3Divergence, NonFiniteRewardThrowsNumerical) {
-  const Td3Config c = SmallTd3();
-  ExpectNonFiniteRewardDiverges([&] { return Td3(c, Dims(1, 1, kSeed)); },
+  const Td3Case c = SmallTd3();
+  ExpectNonFiniteRewardDiverges([&] { return Td3(c, Dims(c, 1, 1, kSeed)); },
                                 [&](uint64_t salt) { return MakeBatch(c.batch_size, salt); },
                                 "critic loss");
 }
@@ -524,23 +530,22 @@ TEST(Td3Divergence, NonFiniteRewardThrowsNumerical) {
 
 struct BadCase {
   const char* key;
-  std::function<void(Td3Config&)> set;
+  std::function<void(Td3Case&)> set;
 };
 
 TEST(Td3ConfigValidation, BadValuesThrowUsageNamingARegisteredKey) {
   const std::vector<BadCase> cases = {
-      {"model.num_critics", [](Td3Config& c) { c.num_critics = 0; }},
-      {"model.policy_delay", [](Td3Config& c) { c.policy_delay = 0; }},
-      {"model.exploration_noise", [](Td3Config& c) { c.exploration_noise = -0.1; }},
-      {"model.target_noise", [](Td3Config& c) { c.target_noise = std::nan(""); }},
-      {"model.target_noise_clip", [](Td3Config& c) { c.target_noise_clip = INFINITY; }},
-      {"training.gamma", [](Td3Config& c) { c.gamma = 1.0; }},
-      {"training.tau", [](Td3Config& c) { c.tau = 0.0; }},
-      {"training.batch_size", [](Td3Config& c) { c.batch_size = 0; }},
-      {"model.actor_lr", [](Td3Config& c) { c.actor_lr = 0; }},
-      {"model.critic_lr", [](Td3Config& c) { c.critic_lr = std::nan(""); }},
-      {"model.actor_hidden_dim", [](Td3Config& c) { c.actor_network.hidden_dim = 0; }},
-      {"model.critic_num_layers", [](Td3Config& c) { c.critic_network.num_layers = 0; }},
+      {"model.num_critics", [](Td3Case& c) { c.num_critics = 0; }},
+      {"model.policy_delay", [](Td3Case& c) { c.policy_delay = 0; }},
+      {"model.exploration_noise", [](Td3Case& c) { c.exploration_noise = -0.1; }},
+      {"model.target_noise", [](Td3Case& c) { c.target_noise = std::nan(""); }},
+      {"model.target_noise_clip", [](Td3Case& c) { c.target_noise_clip = INFINITY; }},
+      {"training.gamma", [](Td3Case& c) { c.gamma = 1.0; }},
+      {"training.tau", [](Td3Case& c) { c.tau = 0.0; }},
+      {"model.actor_lr", [](Td3Case& c) { c.actor_lr = 0; }},
+      {"model.critic_lr", [](Td3Case& c) { c.critic_lr = std::nan(""); }},
+      {"model.actor_hidden_dim", [](Td3Case& c) { c.actor_network.hidden_dim = 0; }},
+      {"model.critic_num_layers", [](Td3Case& c) { c.critic_network.num_layers = 0; }},
   };
   Td3Config registered;
   core::Settings settings;
@@ -549,23 +554,23 @@ TEST(Td3ConfigValidation, BadValuesThrowUsageNamingARegisteredKey) {
   for (const BadCase& bad : cases) {
     SCOPED_TRACE(bad.key);
     EXPECT_NE(std::find(keys.begin(), keys.end(), bad.key), keys.end()) << "not registered";
-    Td3Config c = SmallTd3();
+    Td3Case c = SmallTd3();
     bad.set(c);
     try {
-      Td3 agent(c, Dims(1, 1, kSeed));
+      Td3 agent(c, Dims(c, 1, 1, kSeed));
       ADD_FAILURE() << "no error";
     } catch (const core::Error& e) {
       EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);
       EXPECT_TRUE(Contains(e.what(), std::string(bad.key) + " = ")) << e.what();
     }
   }
-  Td3Config ok = SmallTd3();
+  Td3Case ok = SmallTd3();
   ok.exploration_noise = ok.target_noise = ok.target_noise_clip = 0;
   ok.gamma = 0;
   ok.tau = 1;
-  EXPECT_NO_THROW(Td3(ok, Dims(1, 1, kSeed)));
+  EXPECT_NO_THROW(Td3(ok, Dims(ok, 1, 1, kSeed)));
   try {
-    Td3 agent(SmallTd3(), Dims(0, 1, kSeed));
+    Td3 agent(SmallTd3(), Dims(SmallTd3(), 0, 1, kSeed));
     ADD_FAILURE() << "no error for 0 envs";
   } catch (const core::Error& e) {
     EXPECT_EQ(e.kind(), core::ErrorKind::kUsage);

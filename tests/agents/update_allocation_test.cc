@@ -53,8 +53,8 @@ TEST(UpdateAllocations, NoneInsideUpdatesOfAnyAlgorithm) {
     SCOPED_TRACE(name);
     const bench::BenchAgent made =
         bench::MakeBenchAgent({.agent = name, .batch_size = 32, .width = 16});
-    auto agent = made.config->Make({.obs_dim = 5, .act_dim = 2});
-    agents::SampledBatch batch(32, 5, 2, agent->insertion_mask_width());
+    auto agent = made.config->Make({.obs_dim = 5, .act_dim = 2, .batch_size = made.batch_size});
+    agents::SampledBatch batch(made.batch_size, 5, 2, agent->insertion_mask_width());
     bench::FillRandomBatch(batch);
     core::ThreadPool pool(1);
     for (int i = 0; i < 3; ++i) agent->Update(pool, batch, nullptr);  // warm-up

@@ -30,7 +30,7 @@ expect 2 "did you mean 'hopper'?" update --env hoper
 expect 2 "did you mean 'hopper'?" env --env hoper
 expect 2 "--agent: model.name = pbca: unknown algorithm; known: pbac, sac, redq, td3, drnd, bootdqnp, ben, sunrise; did you mean pbac?" update --agent pbca
 expect 2 "--num-critics: agent sunrise has a fixed critic count (no model.num_critics)" update --agent sunrise --num-critics 4
-expect 2 "--batch-size 0: training.batch_size: expected an integer in [1, 65536], got 0" update --batch-size 0
+expect 2 "--batch-size 0: training.batch_size = 0: expected an integer >= 1" update --batch-size 0
 expect 2 "--repetitions = 0: expected an integer >= 1" env --repetitions 0
 expect 2 "--min-time = -1: expected a finite number of seconds >= 0" update --min-time -1
 expect 2 "--num-critics takes one value here" update --num-critics 2,5

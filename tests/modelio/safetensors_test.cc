@@ -54,10 +54,15 @@ constexpr int kK = 3;
 constexpr int kBatch = 8;
 constexpr int kEvalRows = 4;
 
+// One acting env, kEvalRows evaluation rows, batches of kBatch.
+agents::AgentDims SmallDims(uint64_t seed, int obs_dim = kObs, int act_dim = kAct) {
+  return {.obs_dim = obs_dim, .act_dim = act_dim, .num_envs = 1, .max_eval_batch = kEvalRows,
+          .batch_size = kBatch, .seed = seed};
+}
+
 PbacConfig SmallConfig(ActorKind kind) {
   PbacConfig c;
   c.num_critics = kK;
-  c.batch_size = kBatch;
   c.actor_kind = kind;
   c.tau = 0.3;  // targets visibly different from the online critics after a few updates
   c.actor_network = {.hidden_dim = 8, .num_layers = 3, .activation = Activation::kCrelu,
@@ -85,7 +90,7 @@ agents::SampledBatch MakeBatch(uint64_t salt) {
 
 // An agent after a few updates (so targets, α and all parameters moved off their init).
 Pbac TrainedAgent(const PbacConfig& config, uint64_t seed, core::ThreadPool& pool) {
-  Pbac agent(config, kObs, kAct, /*num_envs=*/1, kEvalRows, seed);
+  Pbac agent(config, SmallDims(seed));
   const agents::SampledBatch batch = MakeBatch(seed);
   for (int i = 0; i < 3; ++i) agent.Update(pool, batch);
   return agent;
@@ -299,7 +304,7 @@ TEST_F(SafetensorsTest, RoundTripIsByteIdenticalAndActsTheSame) {
     ExportAgent(source, path, {{"env_id", "test-env"}, {"step", "123"}});
     EXPECT_EQ(Listing(), std::vector<std::string>{"policy.safetensors"});  // no .tmp
 
-    Pbac fresh(config, kObs, kAct, 1, kEvalRows, /*seed=*/99);
+    Pbac fresh(config, SmallDims(99));
     ASSERT_FALSE(SameBytes(fresh.actor().params(), source.actor().params()));
     ASSERT_FALSE(SameBytes(fresh.critics().params(), source.critics().params()));
     ASSERT_FALSE(SameBytes(fresh.log_alpha(), source.log_alpha()));
@@ -531,7 +536,7 @@ TEST_F(SafetensorsTest, GenericWriterAndReader) {
 }
 
 TEST_F(SafetensorsTest, ReaderRefusesMalformedFiles) {
-  Pbac agent(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 3);
+  Pbac agent(SmallConfig(ActorKind::kSoft), SmallDims(3));
   const fs::path good = dir_ / "good.safetensors";
   ExportAgent(agent, good);
   const std::string bytes = ReadBytes(good);
@@ -666,7 +671,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   const fs::path good = dir_ / "good.safetensors";
   ExportAgent(source, good);
   const fs::path bad = dir_ / "bad.safetensors";
-  Pbac target(config, kObs, kAct, 1, kEvalRows, 6);
+  Pbac target(config, SmallDims(6));
   const std::vector<float> actor0 = Floats(target.actor().params());
   const std::vector<float> critic0 = Floats(target.critics().params());
   const std::vector<float> target0 = Floats(target.critics().target_params());
@@ -719,7 +724,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   // eval_action is informational: another value still loads.
   RewriteExport(good, bad, [](auto&, auto& m, auto&) { m["eval_action"] = "mean_of_head_eval_actions"; });
   {
-    Pbac other(config, kObs, kAct, 1, kEvalRows, 6);
+    Pbac other(config, SmallDims(6));
     EXPECT_NO_THROW(ImportAgent(other, bad));
     EXPECT_TRUE(SameBytes(other.actor().params(), source.actor().params()));
   }
@@ -727,7 +732,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   // Agents built with other dimensions or networks.
   const auto refused_by = [&](const PbacConfig& c, int obs_dim, int act_dim,
                               const std::string& needle) {
-    Pbac other(c, obs_dim, act_dim, 1, kEvalRows, 6);
+    Pbac other(c, SmallDims(6, obs_dim, act_dim));
     const std::vector<float> before = Floats(other.actor().params());
     ExpectError([&] { ImportAgent(other, good); }, core::ErrorKind::kInputData, good, needle);
     EXPECT_TRUE(SameBytes(other.actor().params(), before));
@@ -756,7 +761,7 @@ TEST_F(SafetensorsTest, ImportRefusesOtherShapesAndTensorSets) {
   // Metadata that lies about a dimension the tensors contradict: the shapes still decide.
   c = config;
   c.actor_network.hidden_dim = 9;
-  Pbac wider(c, kObs, kAct, 1, kEvalRows, 6);
+  Pbac wider(c, SmallDims(6));
   RewriteExport(good, bad, [](auto&, auto& m, auto&) { m["actor_hidden_dim"] = "9"; });
   ExpectError([&] { ImportAgent(wider, bad); }, core::ErrorKind::kInputData, bad,
               "tensor 'actor.0.weight' has shape [8, 5], expected [9, 5]");
@@ -769,7 +774,7 @@ TEST_F(SafetensorsTest, EveryFlippedBitIsRefused) {
   const fs::path good = dir_ / "good.safetensors";
   ExportAgent(source, good, {{"env_id", "test"}});
   const std::string bytes = ReadBytes(good);
-  Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 5);
+  Pbac target(SmallConfig(ActorKind::kSoft), SmallDims(5));
   const std::vector<float> before = Floats(target.actor().params());
   const fs::path bad = dir_ / "flipped.safetensors";
   WriteBytes(bad, bytes);
@@ -809,11 +814,11 @@ TEST_F(SafetensorsTest, EveryFlippedBitIsRefused) {
 TEST_F(SafetensorsTest, NonFiniteWeightsAreRefusedNamingTensorAndElement) {
   for (float value : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
                       -std::numeric_limits<float>::infinity()}) {
-    Pbac source(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 7);
+    Pbac source(SmallConfig(ActorKind::kSoft), SmallDims(7));
     source.actor().params()[kObs * 3 + 1] = value;  // actor.0.weight, row 3, column 1
     const fs::path path = dir_ / "nonfinite.safetensors";
     ExportAgent(source, path);  // the checksums hold: the file is intact, its weights are not
-    Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 8);
+    Pbac target(SmallConfig(ActorKind::kSoft), SmallDims(8));
     const std::vector<float> before = Floats(target.actor().params());
     const std::string text = std::isnan(value) ? "nan" : (value > 0 ? "inf" : "-inf");
     ExpectError([&] { ImportAgent(target, path); }, core::ErrorKind::kNumerical, path,
@@ -833,7 +838,7 @@ TEST_F(SafetensorsTest, FilesWithoutChecksumsStillLoadAndChecksumKeysAreReserved
   const fs::path old = dir_ / "old.safetensors";
   WriteBytes(old, LengthField(h.size()) + h + bytes.substr(8 + n));
   EXPECT_FALSE(SafetensorsFile::Read(old).checksummed());
-  Pbac target(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 9);
+  Pbac target(SmallConfig(ActorKind::kSoft), SmallDims(9));
   ImportAgent(target, old);
   EXPECT_TRUE(SameBytes(target.actor().params(), source.actor().params()));
   for (const char* key : {"pbac_crc32.actor.0.weight", "pbac_header_crc32"}) {
@@ -843,7 +848,7 @@ TEST_F(SafetensorsTest, FilesWithoutChecksumsStillLoadAndChecksumKeysAreReserved
 }
 
 TEST_F(SafetensorsTest, WritesAreAtomicAndFailuresAreIoErrors) {
-  Pbac agent(SmallConfig(ActorKind::kSoft), kObs, kAct, 1, kEvalRows, 3);
+  Pbac agent(SmallConfig(ActorKind::kSoft), SmallDims(3));
   // Into a folder that does not exist: kIo naming the file, nothing created.
   const fs::path nowhere = dir_ / "no" / "such" / "policy.safetensors";
   ExpectError([&] { ExportAgent(agent, nowhere); }, core::ErrorKind::kIo, nowhere.string() + ".tmp",
@@ -884,7 +889,7 @@ std::unique_ptr<agents::AgentConfig> SmallAlgorithm(const std::string& name) {
   std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(name);
   core::Settings settings;
   config->Register(settings);
-  std::vector<std::string> flags = {"--training.batch_size=" + std::to_string(kBatch)};
+  std::vector<std::string> flags;
   for (const std::string& key : settings.Keys()) {
     if (key.ends_with("_hidden_dim")) flags.push_back("--" + key + "=8");
   }
@@ -903,7 +908,7 @@ TEST_F(SafetensorsTest, EveryAlgorithmRoundTrips) {
     SCOPED_TRACE(name);
     const std::unique_ptr<agents::AgentConfig> config = SmallAlgorithm(name);
     const agents::AgentDims dims{.obs_dim = kObs, .act_dim = kAct, .num_envs = 1,
-                                 .max_eval_batch = kEvalRows, .seed = 11};
+                                 .max_eval_batch = kEvalRows, .batch_size = kBatch, .seed = 11};
     std::unique_ptr<agents::Agent> source = config->Make(dims);
     agents::SampledBatch batch(kBatch, kObs, kAct, source->insertion_mask_width());
     core::RngStream rng(4, core::StreamPurpose::kTest, 2);
@@ -935,7 +940,8 @@ TEST_F(SafetensorsTest, EveryAlgorithmRoundTrips) {
   const fs::path sac = dir_ / "sac.safetensors";
   for (const char* other : {"td3", "pbac"}) {
     std::unique_ptr<agents::Agent> agent = SmallAlgorithm(other)->Make(
-        {.obs_dim = kObs, .act_dim = kAct, .num_envs = 1, .max_eval_batch = kEvalRows});
+        {.obs_dim = kObs, .act_dim = kAct, .num_envs = 1, .max_eval_batch = kEvalRows,
+         .batch_size = kBatch});
     ExpectError([&] { ImportAgent(*agent, sac); }, core::ErrorKind::kInputData, sac,
                 fmt::format("metadata algorithm is \"sac\", but the agent has \"{}\"", other));
   }

@@ -69,7 +69,7 @@ TEST(RunConfig, DefaultsAreThePaperSettings) {
   p.run.Validate();
   EXPECT_EQ(p.run.env_name, "hopper");
   EXPECT_EQ(p.pbac().num_critics, 10);
-  EXPECT_EQ(p.pbac().batch_size, 256);
+  EXPECT_EQ(p.run.trainer.batch_size, 256);
   EXPECT_DOUBLE_EQ(p.pbac().bootstrap_rate, 0.05);
   EXPECT_EQ(p.pbac().posterior_sampling_rate, 5);
   EXPECT_EQ(p.run.trainer.warmup_steps, 10000);
@@ -85,7 +85,7 @@ TEST(RunConfig, FileThenFlagsThenAliases) {
             "--total-timesteps", "50000", "--num-envs", "4", "--no-model.learn_alpha"},
            "[training]\nbatch_size = 64\ngamma = 0.95\n[model]\nhead_resample = \"every_call\"\n");
   p.run.Validate();
-  EXPECT_EQ(p.pbac().batch_size, 32);  // flag beats file
+  EXPECT_EQ(p.run.trainer.batch_size, 32);  // flag beats file
   EXPECT_DOUBLE_EQ(p.pbac().gamma, 0.95);  // file beats default
   EXPECT_EQ(p.pbac().head_resample, agents::HeadResample::kEveryCall);
   EXPECT_EQ(p.run.env_name, "cartpole-swingup");

@@ -30,13 +30,13 @@ std::unique_ptr<agents::Agent> SmallAgent(const std::string& algorithm, int obs_
   std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(algorithm);
   core::Settings settings;
   config->Register(settings);
-  std::vector<std::string> flags = {"--training.batch_size=" + std::to_string(batch)};
+  std::vector<std::string> flags;
   for (const std::string& key : settings.Keys()) {
     if (key.ends_with("_hidden_dim")) flags.push_back("--" + key + "=16");
   }
   settings.ApplyFlags(flags);
   config->Validate();
-  return config->Make({.obs_dim = obs_dim, .act_dim = act_dim, .seed = 3});
+  return config->Make({.obs_dim = obs_dim, .act_dim = act_dim, .batch_size = batch, .seed = 3});
 }
 
 std::vector<float> RandomRows(int rows, int cols, uint64_t seed) {

@@ -22,10 +22,9 @@ TEST(Learning, SmallPbacSwingsUpTheCartpole) {
   auto task = vecenv::MakeTask("cartpole-swingup");
   const TrainerConfig tc{.total_timesteps = 12000, .warmup_steps = 2000, .num_envs = 1,
                          .updates_per_step = 1.0, .eval_frequency = 12000, .eval_episodes = 4,
-                         .buffer_size = 100000, .seed = 1};
+                         .batch_size = 128, .buffer_size = 100000, .seed = 1};
   agents::PbacConfig pc;
   pc.num_critics = 5;
-  pc.batch_size = 128;
   pc.actor_network.hidden_dim = 64;
   pc.critic_network.hidden_dim = 64;
   Trainer trainer(task, tc, agents::AgentConfigOf<agents::PbacConfig, agents::Pbac>("pbac", pc));
@@ -39,7 +38,7 @@ TEST(Learning, SmallPbacSwingsUpTheCartpole) {
   EXPECT_GT(after, 150.0);
 }
 
-// `algorithm` at its defaults with `flags` (model.* / training.batch_size keys) applied.
+// `algorithm` at its defaults with `flags` (its model.* keys) applied.
 std::unique_ptr<agents::AgentConfig> Configured(const std::string& algorithm,
                                                 const std::vector<std::string>& flags) {
   std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(algorithm);
@@ -69,10 +68,9 @@ TEST(Learning, SmallSacSwingsUpThePendulum) {
   auto task = vecenv::MakeTask("pendulum");
   const TrainerConfig tc{.total_timesteps = 10000, .warmup_steps = 1000, .num_envs = 1,
                          .updates_per_step = 1.0, .eval_frequency = 2000, .eval_episodes = 10,
-                         .buffer_size = 100000, .seed = 1};
+                         .batch_size = 100, .buffer_size = 100000, .seed = 1};
   Trainer trainer(task, tc,
-                  *Configured("sac", {"--training.batch_size=100", "--model.actor_hidden_dim=64",
-                                      "--model.critic_hidden_dim=64"}));
+                  *Configured("sac", {"--model.actor_hidden_dim=64", "--model.critic_hidden_dim=64"}));
   core::ThreadPool pool(2);
   const std::vector<double> curve = Curve(trainer.Run(pool), "sac");
   ASSERT_EQ(curve.size(), 6u);

@@ -73,7 +73,8 @@ TEST(MemoryEstimate, AgentEstimateMatchesWhatMakeAllocates) {
                                      "--training.batch_size", std::to_string(c.batch)});
     const auto task = vecenv::MakeTask(c.env, {});
     const agents::AgentDims dims{.obs_dim = task->spec().obs_dim, .act_dim = task->spec().act_dim,
-                                 .num_envs = c.envs, .max_eval_batch = c.eval_episodes, .seed = 1};
+                                 .num_envs = c.envs, .max_eval_batch = c.eval_episodes,
+                                 .batch_size = run.trainer.batch_size, .seed = 1};
     const int64_t estimate = run.model->BytesNeeded(dims);
     const int64_t before = HeapInUse();
     std::unique_ptr<agents::Agent> agent = run.model->Make(dims);

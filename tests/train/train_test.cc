@@ -64,13 +64,13 @@ TEST(Statistics, NormalizedAreaUnderCurve) {
   EXPECT_DOUBLE_EQ(NormalizedAreaUnderCurve(one_x, one_y), 3.0);
 }
 
-// `algorithm` at its defaults with small networks: width 16, batch 32, 3 critics where the
-// count is a key.
+// `algorithm` at its defaults with small networks: width 16, 3 critics where the count is a key
+// (the trainer configs below give it batch 32).
 std::unique_ptr<agents::AgentConfig> SmallAgent(const std::string& algorithm = "pbac") {
   std::unique_ptr<agents::AgentConfig> config = agents::MakeAgentConfig(algorithm);
   core::Settings settings;
   config->Register(settings);
-  std::vector<std::string> flags = {"--training.batch_size=32"};
+  std::vector<std::string> flags;
   for (const std::string& key : settings.Keys()) {
     if (key.ends_with("_hidden_dim")) flags.push_back("--" + key + "=16");
     if (key == "model.num_critics") flags.push_back("--model.num_critics=3");
@@ -86,7 +86,7 @@ fs::path ShortRun(const fs::path& root, uint64_t seed, int threads, int64_t step
   auto task = vecenv::MakeTask("cartpole-swingup");
   const TrainerConfig tc{.total_timesteps = steps, .warmup_steps = 400, .num_envs = 2,
                          .updates_per_step = 0.5, .eval_frequency = 600, .eval_episodes = 2,
-                         .buffer_size = 5000, .seed = seed};
+                         .batch_size = 32, .buffer_size = 5000, .seed = seed};
   Trainer trainer(task, tc, *SmallPbac());
   run::RunInfo info{"cartpole-swingup", "pbac", seed, {{"seed", seed}}, {{"threads", threads}}};
   run::RunWriter writer(root, info, /*log_every_updates=*/25);
@@ -181,7 +181,7 @@ TEST(TrainerPhaseTimer, TimedRunEqualsUntimedRun) {
   auto task = vecenv::MakeTask("cartpole-swingup");
   const TrainerConfig tc{.total_timesteps = 600, .warmup_steps = 200, .num_envs = 2,
                          .updates_per_step = 0.5, .eval_frequency = 300, .eval_episodes = 2,
-                         .buffer_size = 1000, .seed = 7};
+                         .batch_size = 32, .buffer_size = 1000, .seed = 7};
   core::ThreadPool pool(2);
   Trainer untimed(task, tc, *SmallPbac()), timed(task, tc, *SmallPbac());
   const TrainResult a = untimed.Run(pool);
@@ -249,7 +249,7 @@ class StopAtPoll : public TrainControl {
 
 TrainerConfig CheckpointTestConfig() {
   return {.total_timesteps = 1200, .warmup_steps = 300, .num_envs = 2, .updates_per_step = 0.5,
-          .eval_frequency = 400, .eval_episodes = 2, .buffer_size = 5000, .seed = 5};
+          .eval_frequency = 400, .eval_episodes = 2, .batch_size = 32, .buffer_size = 5000, .seed = 5};
 }
 
 std::string SavedBytes(const Trainer& trainer, const fs::path& path) {
@@ -427,7 +427,7 @@ constexpr double kShare = 0.8;
 
 TrainerConfig SolvedTestConfig(uint64_t seed, int stop_when_solved) {
   return {.total_timesteps = 2000, .warmup_steps = 50, .num_envs = 1, .updates_per_step = 0.05,
-          .eval_frequency = 100, .eval_episodes = 3, .buffer_size = 2000, .seed = seed,
+          .eval_frequency = 100, .eval_episodes = 3, .batch_size = 32, .buffer_size = 2000, .seed = seed,
           .stop_when_solved = stop_when_solved};
 }
 
