@@ -24,14 +24,11 @@ void BenConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 void RegisterSettings(core::Settings& s, BenConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");
   // K >= 2: K−1 Gaussian members and a deterministic one.
-  s.AddInt("model.num_critics", &c.num_critics,
-           "K: K−1 Gaussian critics and one deterministic Q-network")
+  AddNumCriticsKey(s, &c.num_critics, "K: K−1 Gaussian critics and one deterministic Q-network")
       .Range(2, 1024);
-  s.AddDouble("model.bootstrap_rate", &c.bootstrap_rate, "κ: mask-out probability")
-      .Min(0)
-      .Below(1);
-  s.AddDouble("model.exploration_noise", &c.exploration_noise,
-              "σ of the noise added to tanh outputs when training")
+  AddBootstrapRateKey(s, &c.bootstrap_rate).Min(0).Below(1);
+  AddExplorationNoiseKey(s, &c.exploration_noise,
+                         "σ of the noise added to tanh outputs when training")
       .Min(0);
   s.AddEnum("model.target_variance", &c.target_variance,
             {{"exp_of_variance", BenTargetVariance::kExpOfVariance},
@@ -40,10 +37,10 @@ void RegisterSettings(core::Settings& s, BenConfig& c) {
   s.AddEnum("model.kl_log_ratio", &c.kl_log_ratio,
             {{"no_half", BenKlLogRatio::kNoHalf}, {"half", BenKlLogRatio::kHalf}},
             "log-ratio term of the KL: without ½ as coded, or the Gaussian KL's ½");
-  s.AddEnum("model.target_policy", &c.target_policy,
-            {{"online_noisy", BenTargetPolicy::kOnlineNoisy},
-             {"target_actor", BenTargetPolicy::kTargetActor}},
-            "actor of the Bellman target (the code's target actor is never read)");
+  AddTargetPolicyKey(s, &c.target_policy,
+                     {{"online_noisy", BenTargetPolicy::kOnlineNoisy},
+                      {"target_actor", BenTargetPolicy::kTargetActor}},
+                     "actor of the Bellman target (the code's target actor is never read)");
 }
 
 namespace {

@@ -37,19 +37,10 @@ void BootDqnPConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");
-  s.AddInt("model.num_critics", &c.num_critics, "K: critics, priors and actor heads")
-      .Range(1, 1024);
+  AddNumCriticsKey(s, &c.num_critics, "K: critics, priors and actor heads").Range(1, 1024);
   s.AddDouble("model.prior_scale", &c.prior_scale, "β: weight of the frozen prior nets").Min(0);
-  s.AddDouble("model.bootstrap_rate", &c.bootstrap_rate, "κ: mask-out probability")
-      .Min(0)
-      .Below(1);
-  s.AddInt("model.posterior_sampling_rate", &c.posterior_sampling_rate,
-           "policy steps between head resamples")
-      .Min(1);
-  s.AddEnum("model.head_resample", &c.head_resample,
-            {{"psr_and_episode", HeadResample::kPsrAndEpisode},
-             {"every_call", HeadResample::kEveryCall}},
-            "when the acting head is resampled");
+  AddBootstrapRateKey(s, &c.bootstrap_rate).Min(0).Below(1);
+  RegisterHeadScheduleKeys(s, &c.posterior_sampling_rate, &c.head_resample);
 }
 
 namespace {

@@ -32,6 +32,33 @@ void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const cha
             std::string("target critics start as copies or independent nets") + help);
 }
 
+core::IntSetting AddNumCriticsKey(core::Settings& s, int* num_critics, std::string help) {
+  return s.AddInt("model.num_critics", num_critics, std::move(help));
+}
+
+core::NumberSetting AddBootstrapRateKey(core::Settings& s, double* bootstrap_rate) {
+  return s.AddDouble("model.bootstrap_rate", bootstrap_rate, "κ: mask-out probability");
+}
+
+core::IntSetting AddPolicyDelayKey(core::Settings& s, int* policy_delay, std::string help) {
+  return s.AddInt("model.policy_delay", policy_delay, std::move(help));
+}
+
+core::NumberSetting AddExplorationNoiseKey(core::Settings& s, double* sigma, std::string help) {
+  return s.AddDouble("model.exploration_noise", sigma, std::move(help));
+}
+
+void RegisterHeadScheduleKeys(core::Settings& s, int* posterior_sampling_rate,
+                              HeadResample* head_resample, const char* head_resample_note) {
+  s.AddInt("model.posterior_sampling_rate", posterior_sampling_rate,
+           "policy steps between head resamples")
+      .Min(1);
+  s.AddEnum("model.head_resample", head_resample,
+            {{"psr_and_episode", HeadResample::kPsrAndEpisode},
+             {"every_call", HeadResample::kEveryCall}},
+            std::string("when the acting head is resampled") + head_resample_note);
+}
+
 CriticEnsemble MakeCritics(const CriticEnsembleConfig& config, const AgentDims& dims,
                            int max_batch) {
   core::RngStream init(dims.seed, core::StreamPurpose::kParameterInit, 0);

@@ -14,6 +14,7 @@
 
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
+#include "agents/head_schedule.h"
 #include "agents/multi_head_actor.h"
 #include "core/config.h"
 #include "core/settings.h"
@@ -29,6 +30,28 @@ void RegisterLearningKeys(core::Settings& s, double* gamma, double* tau);
 // model.<prefix>_hidden_dim / _num_layers / _activation / _layer_norm.
 void RegisterNetworkKeys(core::Settings& s, const std::string& prefix, NetworkConfig& network);
 void RegisterTargetInitKey(core::Settings& s, TargetInit* target_init, const char* help);
+
+// Keys several algorithms have, each named here once; the algorithm gives its own help and, from
+// the returned builder, its own range (PBAC needs K >= 2, SAC 1 critic suffices).
+core::IntSetting AddNumCriticsKey(core::Settings& s, int* num_critics, std::string help);
+core::NumberSetting AddBootstrapRateKey(core::Settings& s, double* bootstrap_rate);  // κ
+core::IntSetting AddPolicyDelayKey(core::Settings& s, int* policy_delay, std::string help);
+core::NumberSetting AddExplorationNoiseKey(core::Settings& s, double* sigma, std::string help);
+// model.posterior_sampling_rate and model.head_resample (HeadSchedule's two settings).
+void RegisterHeadScheduleKeys(core::Settings& s, int* posterior_sampling_rate,
+                              HeadResample* head_resample, const char* head_resample_note = "");
+// model.eval_action, whose names each algorithm defines.
+template <typename E>
+void AddEvalActionKey(core::Settings& s, E* eval_action,
+                      std::vector<std::pair<std::string, E>> names, std::string help) {
+  s.AddEnum("model.eval_action", eval_action, std::move(names), std::move(help));
+}
+// model.target_policy: which actor feeds the Bellman target, named by each algorithm.
+template <typename E>
+void AddTargetPolicyKey(core::Settings& s, E* target_policy,
+                        std::vector<std::pair<std::string, E>> names, std::string help) {
+  s.AddEnum("model.target_policy", target_policy, std::move(names), std::move(help));
+}
 
 // training.gamma / tau, model.actor_lr / critic_lr, both networks and (if the
 // config has one) model.target_init.

@@ -1,7 +1,6 @@
 #include "agents/head_schedule.h"
 
 #include "agents/state_io.h"
-#include "core/config.h"
 #include "core/error.h"
 
 namespace pbac::agents {
@@ -9,9 +8,11 @@ namespace pbac::agents {
 HeadSchedule::HeadSchedule(int num_heads, int posterior_sampling_rate, HeadResample mode,
                            int num_envs, uint64_t seed)
     : num_heads_(num_heads), posterior_sampling_rate_(posterior_sampling_rate), mode_(mode) {
-  core::RequireConfig(num_heads >= 1, "model.num_critics", num_heads, "an integer >= 1");
-  core::RequireConfig(posterior_sampling_rate >= 1, "model.posterior_sampling_rate",
-                      posterior_sampling_rate, "an integer >= 1");
+  // The algorithms' configs declare and check these ranges (model.num_critics,
+  // model.posterior_sampling_rate); here they are preconditions.
+  PBAC_CHECK(num_heads >= 1 && posterior_sampling_rate >= 1,
+             "HeadSchedule: {} heads, posterior sampling rate {}", num_heads,
+             posterior_sampling_rate);
   for (int i = 0; i < num_envs; ++i) {
     envs_.push_back({core::RngStream(seed, core::StreamPurpose::kHeadSchedule, i), 0, 0});
   }

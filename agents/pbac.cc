@@ -39,8 +39,8 @@ void PbacConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 void RegisterSettings(core::Settings& s, PbacConfig& p) {
   RegisterActorCriticKeys(s, p, " (independent = PAC/ADR)");
   // K >= 2: the ensemble variance divides by K - 1.
-  s.AddInt("model.num_critics", &p.num_critics, "K: critics and actor heads").Range(2, 1024);
-  s.AddDouble("model.bootstrap_rate", &p.bootstrap_rate, "κ: mask-out probability").Range(0, 1);
+  AddNumCriticsKey(s, &p.num_critics, "K: critics and actor heads").Range(2, 1024);
+  AddBootstrapRateKey(s, &p.bootstrap_rate).Range(0, 1);
   s.AddDouble("model.prior_variance", &p.prior_variance, "σ0²").Above(0);
   s.AddDouble("model.variance_clamp", &p.variance_clamp, "lower clamp of the ensemble variance")
       .Above(0);
@@ -49,14 +49,9 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
   s.AddBool("model.loss_var_offset", &p.loss_var_offset,
             "ablation: false drops the var_offset of the PAC-Bayes critic loss (algorithms.md "
             "§2.3)");
-  s.AddInt("model.posterior_sampling_rate", &p.posterior_sampling_rate,
-           "policy steps between head resamples")
-      .Min(1);
+  RegisterHeadScheduleKeys(s, &p.posterior_sampling_rate, &p.head_resample,
+                           " (every_call = ObjectRL)");
   RegisterEntropyKeys(s, p);
-  s.AddEnum("model.head_resample", &p.head_resample,
-            {{"psr_and_episode", HeadResample::kPsrAndEpisode},
-             {"every_call", HeadResample::kEveryCall}},
-            "when the acting head is resampled (every_call = ObjectRL)");
   s.AddEnum("model.target_head", &p.target_head,
             {{"active", TargetHead::kActive}, {"fresh_uniform", TargetHead::kFreshUniform}},
             "which head feeds the Bellman target (fresh_uniform = ObjectRL)");
@@ -67,11 +62,11 @@ void RegisterSettings(core::Settings& s, PbacConfig& p) {
   s.AddEnum("model.actor_kind", &p.actor_kind,
             {{"soft", ActorKind::kSoft}, {"det", ActorKind::kDeterministic}},
             "soft squashed-Gaussian or deterministic tanh heads (det = PAC)");
-  s.AddEnum("model.eval_action", &p.eval_action,
-            {{"mean_of_head_means", EvalAction::kMeanOfHeadMeans},
-             {"mean_of_one_sample_per_head", EvalAction::kMeanOfOneSamplePerHead},
-             {"mean_of_head_eval_actions", EvalAction::kMeanOfHeadEvalActions}},
-            "evaluation action: Bayesian model average of the heads");
+  AddEvalActionKey(s, &p.eval_action,
+                   {{"mean_of_head_means", EvalAction::kMeanOfHeadMeans},
+                    {"mean_of_one_sample_per_head", EvalAction::kMeanOfOneSamplePerHead},
+                    {"mean_of_head_eval_actions", EvalAction::kMeanOfHeadEvalActions}},
+                   "evaluation action: Bayesian model average of the heads");
 }
 
 namespace {

@@ -29,7 +29,7 @@ void SacConfig::Validate() const {
 
 void RegisterSettings(core::Settings& s, SacConfig& c) {
   RegisterActorCriticKeys(s, c, " (independent = ADR)");
-  s.AddInt("model.num_critics", &c.num_critics, "critics N").Range(1, 1024);
+  AddNumCriticsKey(s, &c.num_critics, "critics N").Range(1, 1024);
   s.AddInt("model.target_subset", &c.target_subset,
            "critics in the target's min, drawn per update (0: all; REDQ's M; at most "
            "model.num_critics)")
@@ -40,11 +40,11 @@ void RegisterSettings(core::Settings& s, SacConfig& c) {
   s.AddEnum("model.actor_reduce", &c.actor_reduce,
             {{"min", CriticReduce::kMin}, {"mean", CriticReduce::kMean}},
             "the actor objective over critics (mean = REDQ)");
-  s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor and α step").Min(1);
+  AddPolicyDelayKey(s, &c.policy_delay, "updates per actor and α step").Min(1);
   RegisterEntropyKeys(s, c);
-  s.AddEnum("model.eval_action", &c.eval_action,
-            {{"mean", SacEvalAction::kMean}, {"sample_mean", SacEvalAction::kSampleMean}},
-            "evaluation action: tanh(μ), or the mean of 100 samples (ObjectRL)");
+  AddEvalActionKey(s, &c.eval_action,
+                   {{"mean", SacEvalAction::kMean}, {"sample_mean", SacEvalAction::kSampleMean}},
+                   "evaluation action: tanh(μ), or the mean of 100 samples (ObjectRL)");
 }
 
 namespace {

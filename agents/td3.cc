@@ -15,18 +15,17 @@ void Td3Config::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, Td3Config& c) {
   RegisterActorCriticKeys(s, c);
-  s.AddInt("model.num_critics", &c.num_critics, "critics (the target takes their min)")
-      .Range(1, 1024);
-  s.AddInt("model.policy_delay", &c.policy_delay, "updates per actor step").Min(1);
-  s.AddDouble("model.exploration_noise", &c.exploration_noise, "σ of the acting noise").Min(0);
+  AddNumCriticsKey(s, &c.num_critics, "critics (the target takes their min)").Range(1, 1024);
+  AddPolicyDelayKey(s, &c.policy_delay, "updates per actor step").Min(1);
+  AddExplorationNoiseKey(s, &c.exploration_noise, "σ of the acting noise").Min(0);
   s.AddDouble("model.target_noise", &c.target_noise, "σ of the target-policy smoothing noise")
       .Min(0);
   s.AddDouble("model.target_noise_clip", &c.target_noise_clip, "clip of the smoothing noise")
       .Min(0);
-  s.AddEnum("model.target_policy", &c.target_policy,
-            {{"target_actor", TargetPolicy::kTargetActor},
-             {"online_actor", TargetPolicy::kOnlineActor}},
-            "actor of the Bellman target (online_actor = ObjectRL)");
+  AddTargetPolicyKey(s, &c.target_policy,
+                     {{"target_actor", TargetPolicy::kTargetActor},
+                      {"online_actor", TargetPolicy::kOnlineActor}},
+                     "actor of the Bellman target (online_actor = ObjectRL)");
   s.AddEnum("model.target_update", &c.target_update,
             {{"every_update", CriticTargetUpdate::kEveryUpdate},
              {"with_actor", CriticTargetUpdate::kWithActor}},
