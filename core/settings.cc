@@ -679,7 +679,17 @@ std::string Settings::UnknownKeyNote(std::string_view key) const {
 
 // ---- TOML ---------------------------------------------------------------------------------------
 
-void Settings::LoadTomlFile(const std::string& path) {
+struct TomlSource::Parsed {
+  toml::table root;
+  std::string source_name;
+};
+
+TomlSource::TomlSource(std::shared_ptr<const Parsed> parsed) : parsed_(std::move(parsed)) {}
+TomlSource::~TomlSource() = default;
+TomlSource::TomlSource(const TomlSource&) = default;
+TomlSource& TomlSource::operator=(const TomlSource&) = default;
+
+TomlSource TomlSource::ReadFile(const std::string& path) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"),
                                                        &std::fclose);
   if (!file) {
@@ -694,17 +704,30 @@ void Settings::LoadTomlFile(const std::string& path) {
     Fail(ErrorKind::kUsage, "cannot read config file {}: {}", path,
          std::generic_category().message(errno));
   }
-  LoadTomlString(text, path);
+  return Parse(text, path);
 }
 
-void Settings::LoadTomlString(std::string_view text, std::string_view source_name) {
-  toml::table root;
+TomlSource TomlSource::Parse(std::string_view text, std::string_view source_name) {
+  auto parsed = std::make_shared<Parsed>();
+  parsed->source_name = std::string(source_name);
   try {
-    root = toml::parse(text, source_name);
+    parsed->root = toml::parse(text, source_name);
   } catch (const toml::parse_error& e) {
     Fail(ErrorKind::kUsage, "invalid TOML in {}: {}", Position(source_name, e.source().begin),
          LowerFirst(e.description()));
   }
+  return TomlSource(std::move(parsed));
+}
+
+void Settings::LoadTomlFile(const std::string& path) { LoadToml(TomlSource::ReadFile(path)); }
+
+void Settings::LoadTomlString(std::string_view text, std::string_view source_name) {
+  LoadToml(TomlSource::Parse(text, source_name));
+}
+
+void Settings::LoadToml(const TomlSource& source) {
+  const toml::table& root = source.parsed_->root;
+  const std::string_view source_name = source.parsed_->source_name;
 
   auto find_key = [this](std::string_view key) -> Entry* {
     for (const auto& e : entries_) {

@@ -100,6 +100,26 @@ class StringSetting {
   settings_internal::Entry* entry_;
 };
 
+// A TOML file (or text) read and parsed once, to be applied to several Settings (pbac train
+// reads model.name from it before it knows which model.* keys exist, then every key). Copies
+// share the parsed document.
+class TomlSource {
+ public:
+  // Unreadable file or malformed TOML: core::Error(kUsage) naming the file (and position).
+  static TomlSource ReadFile(const std::string& path);
+  // `source_name` stands in for the path in messages.
+  static TomlSource Parse(std::string_view text, std::string_view source_name);
+  ~TomlSource();
+  TomlSource(const TomlSource&);
+  TomlSource& operator=(const TomlSource&);
+
+ private:
+  friend class Settings;
+  struct Parsed;
+  explicit TomlSource(std::shared_ptr<const Parsed> parsed);
+  std::shared_ptr<const Parsed> parsed_;
+};
+
 class Settings {
  public:
   // kRead binds fields to read values into them (files, flags). kCheckValues binds fields only to
@@ -149,6 +169,8 @@ class Settings {
   // The same for TOML text already in memory (embedded presets, tests); `source_name` stands in
   // for the path in messages.
   void LoadTomlString(std::string_view text, std::string_view source_name);
+  // The same for a document already parsed.
+  void LoadToml(const TomlSource& source);
   // Applies a resolved configuration as ToJson() writes it (a run's config.json), with the same
   // strictness as a file: unknown key, wrong JSON type or out-of-range value: core::Error(kUsage)
   // "<key> in <source_name>: ...". Values are taken as they are (no text round trip).

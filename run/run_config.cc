@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <optional>
 
 #include "agents/registry.h"
 #include "core/config.h"
@@ -52,8 +53,10 @@ void AddModelNameKey(core::Settings& s, std::string& model_name) {
 
 void LoadRunSettings(core::Settings& settings, RunConfig& run, const std::string& toml_path,
                      std::span<const std::string> flags) {
+  std::optional<core::TomlSource> file;  // read and parsed once for both passes
+  if (!toml_path.empty()) file = core::TomlSource::ReadFile(toml_path);
   LoadRunSettingsFrom(settings, run, [&](core::Settings& s) {
-    if (!toml_path.empty()) s.LoadTomlFile(toml_path);
+    if (file) s.LoadToml(*file);
     s.ApplyFlags(flags);
   });
 }

@@ -814,6 +814,28 @@ TEST(SettingsCheckValues, CheckModeTakesBadValuesWhereReadModeRefusesThemAsDefau
   EXPECT_EQ(c.seed, -5);
 }
 
+// ---- one parsed TOML document, applied twice ------------------------------------------------------
+
+TEST_F(SettingsTest, ATomlSourceIsParsedOnceAndAppliesToSeveralSettings) {
+  const TomlSource source = TomlSource::ReadFile(
+      Write("run.toml", "[model]\nname = \"redq\"\n[training]\nbatch_size = 64\n"));
+  Write("run.toml", "not toml at all = = =\n");  // the document no longer depends on the file
+  Settings first;
+  Config first_config;
+  first.AddEnum("model.name", &first_config.algo,
+                {{"sac", Algo::kSac}, {"redq", Algo::kRedq}, {"pbac", Algo::kPbac}}, "algorithm");
+  first.IgnoreUnknownKeys();
+  first.LoadToml(source);
+  EXPECT_EQ(first_config.algo, Algo::kRedq);
+  settings_.LoadToml(source);
+  EXPECT_EQ(config_.batch_size, 64);
+  EXPECT_EQ(settings_.Origin("training.batch_size").where, Path() + ":4:1");
+  ExpectUsagePrefix([&] { (void)TomlSource::Parse("a = = 1", "inline.toml"); },
+                    "invalid TOML in inline.toml:1:");
+  ExpectUsagePrefix([&] { (void)TomlSource::ReadFile((dir_ / "missing.toml").string()); },
+                    "cannot read config file " + (dir_ / "missing.toml").string());
+}
+
 // ---- a resolved configuration as JSON -----------------------------------------------------------
 
 TEST_F(SettingsTest, LoadJsonTakesWhatToJsonWrote) {
