@@ -175,10 +175,22 @@ int Main(int argc, char** argv) {
   rollout_cmd->add_option("--model-file,--env.model_file", rollout.model_file,
                           "MJCF file loaded in place of the task's built-in model");
 
+  app::TrainArgs train;
   CLI::App* train_cmd = app.add_subcommand(
       "train", "Train an agent: [--config FILE.toml] [--section.key value ...] [--help-keys]");
-  train_cmd->prefix_command();  // every argument after `train` goes to the settings parser
-  train_cmd->set_help_flag();    // and -h/--help too: train_command.cc prints train's own help
+  train_cmd->allow_extras();  // every other argument is a config key, for core::Settings
+  train_cmd->set_help_flag();  // train_command.cc prints train's own help (with the keys' defaults)
+  train_cmd->add_flag("-h,--help", train.help, "train's usage and most used keys");
+  train_cmd->add_flag("--help-keys", train.help_keys, "every key of the chosen algorithm");
+  train_cmd->add_option("--config", train.config_path, "TOML file of keys");
+  train_cmd->add_option("--resume", train.options.resume, "auto, never or a run folder/checkpoint");
+  train_cmd->add_flag_callback(
+      "--no-space-check", [&train] { train.options.space_check = false; },
+      "skip the disk-space check");
+  train_cmd->add_flag("--overwrite", train.options.overwrite,
+                      "a new run replaces a folder of the same name");
+  train_cmd->add_flag("--allow-changed-model", train.options.allow_changed_model,
+                      "continue although env.model_file's content changed");
 
   app::SweepArgs sweep;
   CLI::App* sweep_cmd = app.add_subcommand(
@@ -316,7 +328,10 @@ int Main(int argc, char** argv) {
     if (*envs_cmd) ListEnvs(as_json);
     if (*algorithms_cmd) ListAlgorithms(as_json);
     if (*rollout_cmd) Rollout(rollout);
-    if (*train_cmd) return app::RunTrainCommand(train_cmd->remaining());
+    if (*train_cmd) {
+      train.keys = train_cmd->remaining();
+      return app::RunTrainCommand(train);
+    }
     if (*sweep_cmd) {
       sweep.jobs_given = jobs_option->count() > 0;
       return app::RunSweepCommand(sweep);

@@ -19,50 +19,15 @@
 
 namespace pbac::app {
 
-int RunTrainCommand(const std::vector<std::string>& args) {
-  std::string config_path;
-  run::TrainingRunOptions options;
-  std::vector<std::string> flags;
-  bool help = false, help_keys = false;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const auto value_of = [&](const char* flag, std::string& out) {
-      const std::string prefix = std::string(flag) + "=";
-      if (args[i] == flag) {
-        if (i + 1 >= args.size()) {
-          core::Fail(core::ErrorKind::kUsage, "{} is missing its value", flag);
-        }
-        out = args[++i];
-        return true;
-      }
-      if (args[i].rfind(prefix, 0) == 0) {
-        out = args[i].substr(prefix.size());
-        return true;
-      }
-      return false;
-    };
-    if (value_of("--config", config_path) || value_of("--resume", options.resume)) continue;
-    if (args[i] == "--help" || args[i] == "-h") {
-      help = true;
-    } else if (args[i] == "--help-keys") {
-      help_keys = true;
-    } else if (args[i] == "--no-space-check") {
-      options.space_check = false;
-    } else if (args[i] == "--overwrite") {
-      options.overwrite = true;
-    } else if (args[i] == "--allow-changed-model") {
-      options.allow_changed_model = true;
-    } else {
-      flags.push_back(args[i]);
-    }
-  }
-  if (help) {  // usage, sections, the most used keys with their defaults, the train flags
-    std::fputs(TrainHelpText(flags).c_str(), stdout);
+int RunTrainCommand(const TrainArgs& args) {
+  if (args.help) {  // usage, sections, the most used keys with their defaults, the train flags
+    std::fputs(TrainHelpText(args.keys).c_str(), stdout);
     return 0;
   }
   run::RunConfig run;
   core::Settings settings;
-  run::LoadRunSettings(settings, run, config_path, flags);
-  if (help_keys) {  // the keys of the algorithm chosen (model.name), with the values given
+  run::LoadRunSettings(settings, run, args.config_path, args.keys);
+  if (args.help_keys) {  // the keys of the algorithm chosen (model.name), with the values given
     std::fputs(settings.HelpText().c_str(), stdout);
     return 0;
   }
@@ -70,7 +35,7 @@ int RunTrainCommand(const std::vector<std::string>& args) {
   core::RequireOutputFolder("logging.result_path", run.result_path);
   const nlohmann::json config = settings.ToJson();
 
-  const auto training = run::TrainingRun::Open(run, config, options);
+  const auto training = run::TrainingRun::Open(run, config, args.options);
   if (!training) return 0;  // --resume auto: the run with this config is already finished
   ProgressSink progress({.total_steps = run.trainer.total_timesteps,
                          .warmup_steps = run.trainer.warmup_steps,
