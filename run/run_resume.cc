@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <optional>
 
@@ -37,8 +38,21 @@ bool SummarySaysSolved(const nlohmann::json& summary) {
   return summary.is_object() && summary.contains("stopped") && summary["stopped"] == "solved";
 }
 
+namespace {
+constexpr std::string_view kResumeChangeableKeys[] = {"training.max_steps", "system.threads"};
+constexpr std::string_view kResumeChangeableSection = "logging.";
+}  // namespace
+
 bool ResumeMayChange(std::string_view key) {
-  return key == "training.max_steps" || key == "system.threads" || key.starts_with("logging.");
+  return std::find(std::begin(kResumeChangeableKeys), std::end(kResumeChangeableKeys), key) !=
+             std::end(kResumeChangeableKeys) ||
+         key.starts_with(kResumeChangeableSection);
+}
+
+std::string ResumeChangeableText() {
+  std::string text;
+  for (std::string_view key : kResumeChangeableKeys) text += std::string(key) + ", ";
+  return text + std::string(kResumeChangeableSection) + "*";
 }
 
 std::vector<std::string> ConfigDifferences(const nlohmann::json& run_config,

@@ -17,6 +17,8 @@
 namespace pbac::run {
 
 bool ResumeMayChange(std::string_view key);
+// Those keys for a message: "training.max_steps, system.threads, logging.*".
+std::string ResumeChangeableText();
 
 // One line per differing key ("model.num_critics: the run has 10, this command 5"), keys in
 // order, ResumeMayChange keys left out. A key the run does not have is no difference when this

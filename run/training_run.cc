@@ -65,9 +65,9 @@ std::optional<fs::path> ResumeFolder(const RunConfig& run, const nlohmann::json&
     const std::vector<std::string> diff = ConfigDifferences(ReadRunConfig(dir), config);
     if (!diff.empty()) {
       core::Fail(core::ErrorKind::kUsage,
-                 "--resume {}: the config differs from the run's in {} key(s): {} (only "
-                 "training.max_steps, system.threads and logging.* may change)",
-                 resume, diff.size(), core::JoinComma(diff));
+                 "--resume {}: the config differs from the run's in {} key(s): {} (only {} may "
+                 "change)",
+                 resume, diff.size(), core::JoinComma(diff), ResumeChangeableText());
     }
     return dir;
   }
