@@ -77,7 +77,7 @@ void AddCommon(CLI::App* cmd, Args& a, bool lists) {
 void AddShape(CLI::App* cmd, Args& a, bool lists) {
   for (auto [name, target, help] :
        {std::tuple{"--num-critics", &a.num_critics, "K: critics (model.num_critics; default: the agent's)"},
-        std::tuple{"--batch-size", &a.batch_size, "minibatch size (default: the agent's)"},
+        std::tuple{"--batch-size", &a.batch_size, "minibatch size (default 256, as training.batch_size)"},
         std::tuple{"--width", &a.width, "hidden width of every network (default: the agent's)"}}) {
     cmd->add_option(name, *target, lists ? std::string(help) + "; comma list" : help)->delimiter(',');
   }
