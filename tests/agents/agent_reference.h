@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include "agents/agent.h"
 #include "agents/replay_buffer.h"
 #include "core/error.h"
 #include "core/parallel.h"
@@ -28,6 +29,21 @@
 namespace pbac::agents::test {
 
 using Vec = std::vector<double>;
+
+// An algorithm's config with the batch size its agent is built for: AgentDims::batch_size, the
+// trainer's training.batch_size, not a key of the algorithm; the tests keep the two together.
+template <typename Config, int kDefaultBatch>
+struct WithBatch : Config {
+  int batch_size = kDefaultBatch;
+};
+
+// The dimensions of an agent for `config` (its batch size) and these envs.
+template <typename Config, int kDefaultBatch>
+AgentDims DimsFor(const WithBatch<Config, kDefaultBatch>& config, int obs_dim, int act_dim,
+                  int num_envs, int max_eval_batch, uint64_t seed) {
+  return {.obs_dim = obs_dim, .act_dim = act_dim, .num_envs = num_envs,
+          .max_eval_batch = max_eval_batch, .batch_size = config.batch_size, .seed = seed};
+}
 
 inline Vec ToDouble(std::span<const float> x) { return Vec(x.begin(), x.end()); }
 inline std::vector<float> Copy(std::span<const float> x) { return {x.begin(), x.end()}; }

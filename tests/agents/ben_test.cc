@@ -54,14 +54,10 @@ constexpr double kClamp = 0.9999f;  // the agent's float bound
 SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
+using BenCase = test::WithBatch<BenConfig, 8>;
+
 // K = 4 (three Gaussian members), tiny nets; γ, τ, σ, κ and the learning rates off their
 // defaults so each is visible; κ large enough that the mask has zeros.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct BenCase : BenConfig {
-  int batch_size = 8;
-};
-
 BenCase SmallBen(int B = 8) {
   BenCase c;
   c.num_critics = 4;
@@ -80,8 +76,7 @@ BenCase SmallBen(int B = 8) {
 }
 
 AgentDims Dims(const BenCase& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 // ---------------------------------------------------------------------------------------------

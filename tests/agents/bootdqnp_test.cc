@@ -47,13 +47,9 @@ constexpr uint64_t kSeed = 11235813;
 SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
-// Tiny networks; β, κ, γ, τ and the learning rates off their defaults so each one is visible.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct BootDqnPCase : BootDqnPConfig {
-  int batch_size = 6;
-};
+using BootDqnPCase = test::WithBatch<BootDqnPConfig, 6>;
 
+// Tiny networks; β, κ, γ, τ and the learning rates off their defaults so each one is visible.
 BootDqnPCase SmallBoot(int K = 3, int B = 6) {
   BootDqnPCase c;
   c.num_critics = K;
@@ -73,8 +69,7 @@ BootDqnPCase SmallBoot(int K = 3, int B = 6) {
 }
 
 AgentDims Dims(const BootDqnPCase& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 struct Model {

@@ -46,13 +46,9 @@ constexpr uint64_t kSeed = 24681357;
 SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
-// Tiny networks; every coefficient off its default so each one is visible.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct DrndCase : DrndConfig {
-  int batch_size = 6;
-};
+using DrndCase = test::WithBatch<DrndConfig, 6>;
 
+// Tiny networks; every coefficient off its default so each one is visible.
 DrndCase SmallDrnd(int B = 6) {
   DrndCase c;
   c.batch_size = B;
@@ -77,8 +73,7 @@ DrndCase SmallDrnd(int B = 6) {
 }
 
 AgentDims Dims(const DrndCase& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -60,20 +60,15 @@ PbacUpdateMetrics UpdateAndReport(Pbac& agent, core::ThreadPool& pool, const Sam
   return agent.last_metrics();
 }
 
-// PBAC-paper with tiny networks; κ large enough that masks have zeros, γ, τ and α off their
-// defaults so each one is visible.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct PbacCase : PbacConfig {
-  int batch_size = 6;
-};
+using PbacCase = test::WithBatch<PbacConfig, 6>;
 
 // The agent of `c` for `num_envs` acting rows and `max_eval_batch` evaluation rows.
 AgentDims Dims(const PbacCase& c, int num_envs, int max_eval_batch, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = num_envs,
-          .max_eval_batch = max_eval_batch, .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, num_envs, max_eval_batch, seed);
 }
 
+// PBAC-paper with tiny networks; κ large enough that masks have zeros, γ, τ and α off their
+// defaults so each one is visible.
 PbacCase PaperConfig(int K = 3, int B = 6) {
   PbacCase c;
   c.num_critics = K;

@@ -54,14 +54,10 @@ constexpr uint64_t kSeed = 987654321;
 SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
+using SacCase = test::WithBatch<SacConfig, 6>;
+
 // Tiny networks; γ, τ, α and the three learning rates off their defaults (and distinct) so each
 // one is visible.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct SacCase : SacConfig {
-  int batch_size = 6;
-};
-
 SacCase SmallSac(int B = 6) {
   SacCase c;
   c.batch_size = B;
@@ -101,8 +97,7 @@ SacCase SmallRedq(int N = 5, int M = 2, int B = 7, int policy_delay = 1) {
 }
 
 AgentDims Dims(const SacCase& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -69,11 +69,7 @@ SampledBatch MakeBatch(int B, uint64_t salt) {
 }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct SunriseCase : SunriseConfig {
-  int batch_size = 8;
-};
+using SunriseCase = test::WithBatch<SunriseConfig, 8>;
 
 SunriseCase SmallSunrise(int B = 8, double temperature = 0.5) {
   SunriseCase c;
@@ -94,8 +90,7 @@ SunriseCase SmallSunrise(int B = 8, double temperature = 0.5) {
 }
 
 AgentDims Dims(const SunriseCase& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -48,14 +48,10 @@ constexpr uint64_t kSeed = 1357911;
 SampledBatch MakeBatch(int B, uint64_t salt) { return test::MakeBatch(B, kObs, kAct, salt); }
 std::vector<float> RandomObs(int rows, uint64_t salt) { return test::RandomObs(rows, kObs, salt); }
 
+using Td3Case = test::WithBatch<Td3Config, 6>;
+
 // Tiny networks; γ, τ, the learning rates and the noise scales off their defaults so each one is
 // visible. σ_t large and c small so that both clips (noise and action) are active on some rows.
-// A config with the batch size its agent is built for (AgentDims::batch_size: the trainer's
-// training.batch_size, not a key of the algorithm).
-struct Td3Case : Td3Config {
-  int batch_size = 6;
-};
-
 Td3Case SmallTd3(int B = 6) {
   Td3Case c;
   c.batch_size = B;
@@ -74,8 +70,7 @@ Td3Case SmallTd3(int B = 6) {
 }
 
 AgentDims Dims(const Td3Case& c, int envs, int eval_rows, uint64_t seed) {
-  return {.obs_dim = kObs, .act_dim = kAct, .num_envs = envs, .max_eval_batch = eval_rows,
-          .batch_size = c.batch_size, .seed = seed};
+  return test::DimsFor(c, kObs, kAct, envs, eval_rows, seed);
 }
 
 // The agent's networks in double.
