@@ -27,7 +27,7 @@ int RunTrainCommand(const TrainArgs& args) {
   run::RunConfig run;
   core::Settings settings;
   run::LoadRunSettings(settings, run, args.config_path, args.keys);
-  if (args.help_keys) {  // the keys of the algorithm chosen (model.name), with the values given
+  if (args.help_keys) {  // every key of the algorithm chosen (model.name), with its default
     std::fputs(settings.HelpText().c_str(), stdout);
     return 0;
   }
