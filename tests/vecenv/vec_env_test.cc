@@ -654,6 +654,49 @@ TEST_P(EveryTask, BuildsWithConsistentSpec) {
   EXPECT_EQ(obs.back(), 12345.0f) << "wrote past obs_dim";
 }
 
+// Under random actions, through the time limit: outputs stay finite (rows a physics fault reset
+// aside), an episode never outlasts spec().max_episode_steps, one that reaches it ends there, and
+// only the time limit truncates.
+TEST_P(EveryTask, EpisodesEndByTheTimeLimitWithFiniteOutputs) {
+  const std::string& id = GetParam();
+  auto task = MakeTask(id);
+  const TaskSpec& spec = task->spec();
+  constexpr int kEnvs = 2;
+  core::ThreadPool pool(1);
+  VecEnv envs(task, {.num_envs = kEnvs, .seed = 9});
+  StepBuffers buf(envs);
+  envs.Reset(pool, buf.obs_view());
+  std::vector<float> actions(static_cast<size_t>(kEnvs) * spec.act_dim);
+  core::RngStream action_rng(9, core::StreamPurpose::kTest, 3);
+  std::vector<int> length(kEnvs, 0);
+  int ended = 0;
+  for (int t = 0; t < spec.max_episode_steps + 1; ++t) {
+    FillActions(action_rng, actions);
+    envs.Step(pool, {actions.data(), kEnvs, spec.act_dim}, buf.view());
+    for (int i = 0; i < kEnvs; ++i) {
+      ++length[i];
+      const bool end = buf.terminated[i] || buf.truncated[i];
+      if (!buf.physics_reset[i]) {
+        ASSERT_TRUE(std::isfinite(buf.reward[i])) << "step " << t << " env " << i;
+        for (int k = 0; k < spec.obs_dim; ++k) {
+          ASSERT_TRUE(std::isfinite(buf.obs[size_t(i) * spec.obs_dim + k])) << t << " " << i;
+          if (end) {
+            ASSERT_TRUE(std::isfinite(buf.final_obs[size_t(i) * spec.obs_dim + k])) << t << " " << i;
+          }
+        }
+      }
+      ASSERT_LE(length[i], spec.max_episode_steps) << "env " << i << " outlasted the time limit";
+      if (buf.truncated[i]) EXPECT_EQ(length[i], spec.max_episode_steps) << "env " << i;
+      if (length[i] == spec.max_episode_steps) EXPECT_TRUE(end) << "env " << i;
+      if (end) {
+        length[i] = 0;
+        ++ended;
+      }
+    }
+  }
+  EXPECT_GE(ended, kEnvs);  // every env ended at least one episode
+}
+
 // StepOutput::success is optional: every task's other outputs are byte-identical with and
 // without it; only tasks with has_success (the Meta-World ones) write anything but 0, and those
 // report success exactly where the reward is success - 1 = 0.
