@@ -810,7 +810,7 @@ TEST(SettingsCheckValues, CheckModeTakesBadValuesWhereReadModeRefusesThemAsDefau
   Settings check(Settings::Mode::kCheckValues);
   Register(check, c);
   ExpectUsage([&] { check.RequireValidValues(); }, "training.gamma = inf: expected a number in [0, 1)");
-  // The copy RequireRegisteredRanges checks is its own: `c` keeps its values.
+  EXPECT_EQ(c.gamma, INFINITY);  // checking changes nothing
   EXPECT_EQ(c.seed, -5);
 }
 
