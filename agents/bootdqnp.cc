@@ -13,26 +13,6 @@
 #include "kernels/pbac_loss.h"
 
 namespace pbac::agents {
-namespace {
-
-// [B x K x A] (head-major within a row, the actor's layout) <-> [K x B x A] (critic-major).
-void HeadsToCritics(const float* src, int B, int K, int A, float* dst) {
-  for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) {
-      std::memcpy(&dst[(size_t(k) * B + b) * A], &src[(size_t(b) * K + k) * A], sizeof(float) * A);
-    }
-  }
-}
-void CriticsToHeads(const float* src, int B, int K, int A, float* dst) {
-  for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) {
-      std::memcpy(&dst[(size_t(b) * K + k) * A], &src[(size_t(k) * B + b) * A], sizeof(float) * A);
-    }
-  }
-}
-
-}  // namespace
-
 void BootDqnPConfig::Validate() const { core::RequireRegisteredRanges(*this); }
 
 void RegisterSettings(core::Settings& s, BootDqnPConfig& c) {
@@ -80,14 +60,12 @@ BootDqnP::BootDqnP(const BootDqnPConfig& config, const AgentDims& dims)
   heads_.resize(rows);
   mask_.resize(K * B);
   head_actions_.resize(B * K * A);
-  critic_actions_.resize(K * B * A);
   q_next_.resize(K * B);
   y_.resize(K * B);
   q_.resize(K * B);
   dq_.resize(K * B);
   q_pi_.resize(K * B);
   dq_pi_.resize(K * B);
-  d_critic_actions_.resize(K * B * A);
   d_head_actions_.resize(B * K * A);
   head_means_.resize(rows * K * A);
   ListMetrics();
@@ -137,8 +115,8 @@ void BootDqnP::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
   PhaseTimer::Switch(timer, kPhaseTarget);
   actor_.Forward(pool, batch.next_obs_view());
   actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
-  HeadsToCritics(head_actions_.data(), B, K, A, critic_actions_.data());
-  critics_.TargetQPerCritic(pool, batch.next_obs_view(), critic_actions_.data(), q_next_.data());
+  critics_.TargetQPerCritic(pool, batch.next_obs_view(), head_actions_.data(),
+                            PerCriticLayout::HeadMajor(K, A), q_next_.data());
   double y_sum = 0;
   for (int k = 0; k < K; ++k) {
     for (int b = 0; b < B; ++b) {
@@ -192,15 +170,14 @@ void BootDqnP::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
   PhaseTimer::Switch(timer, kPhaseActor);
   actor_.Forward(pool, batch.obs_view());
   actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
-  HeadsToCritics(head_actions_.data(), B, K, A, critic_actions_.data());
-  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), /*shared=*/false, q_pi_.data());
+  critics_.PolicyQPerCritic(pool, batch.obs_view(), head_actions_.data(),
+                            PerCriticLayout::HeadMajor(K, A), q_pi_.data());
   double actor_loss = 0;
   for (float q : q_pi_) actor_loss -= q;
   last_.actor_loss = actor_loss / KB;
   RequireFinite(last_.actor_loss, "actor loss", update_index_);
   std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-1.0 / KB));
-  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
-  CriticsToHeads(d_critic_actions_.data(), B, K, A, d_head_actions_.data());
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_head_actions_.data());
   actor_.Backward(pool, d_head_actions_.data(), nullptr);
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   actor_.Step(pool);

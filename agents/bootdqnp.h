@@ -96,8 +96,8 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
   BootDqnPUpdateMetrics last_;
   std::vector<int> heads_;
   std::vector<uint8_t> mask_;
-  std::vector<float> head_actions_, critic_actions_, q_next_, y_, q_, dq_, q_pi_, dq_pi_,
-      d_critic_actions_, d_head_actions_, head_means_;
+  std::vector<float> head_actions_, q_next_, y_, q_, dq_, q_pi_, dq_pi_, d_head_actions_,
+      head_means_;
 };
 
 }  // namespace pbac::agents

@@ -25,7 +25,8 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
       policy_ws_(mlp_, max_batch),
       loss_input_(static_cast<size_t>(max_batch) * (obs_dim + act_dim)),
       target_input_(loss_input_.size()),
-      policy_input_(loss_input_.size() * config.num_critics) {
+      policy_input_(loss_input_.size() * config.num_critics),
+      policy_d_actions_(static_cast<size_t>(config.num_critics) * max_batch * act_dim) {
   PBAC_CHECK(config.max_target_subset >= 0, "max_target_subset {}", config.max_target_subset);
   for (int n = 1; n <= config.max_target_subset; ++n) {
     subset_mlps_.emplace_back(kernels::SubsetShape(mlp_.shape(), n));
@@ -64,7 +65,9 @@ int64_t CriticEnsemble::BytesNeeded(const CriticEnsembleConfig& config, int obs_
   const int64_t params = shape.NumParams();
   const int64_t workspace = kernels::EnsembleWorkspace::BytesNeeded(shape, max_batch);
   const int64_t input = int64_t{max_batch} * (obs_dim + act_dim);
-  int64_t floats = 5 * params + input * (2 + config.num_critics);  // params, target, grads, m, v
+  // params, target, grads, m, v; the inputs; PolicyActionGrad's per-critic gradients
+  int64_t floats = 5 * params + input * (2 + config.num_critics) +
+                   int64_t{config.num_critics} * max_batch * act_dim;
   int64_t bytes = 3 * workspace;
   for (int n = 1; n <= config.max_target_subset; ++n) {
     bytes += 2 * kernels::EnsembleWorkspace::BytesNeeded(kernels::SubsetShape(shape, n), max_batch);
@@ -97,7 +100,8 @@ int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
 }
 
 void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, int act_dim, int copies, float* dst) {
+                        const float* actions, const PerCriticLayout& layout, int act_dim,
+                        int copies, float* dst) {
   const int64_t batch = obs.rows, obs_dim = obs.cols;
   const int64_t width = obs_dim + act_dim;
   const int64_t rows = int64_t{copies} * batch;  // row c·B + b
@@ -107,21 +111,33 @@ void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> ob
     for (int64_t i = begin; i < end; ++i) {
       float* row = dst + i * width;
       std::memcpy(row, obs.row(i % batch), sizeof(float) * obs_dim);
-      std::memcpy(row + obs_dim, actions + i * act_dim, sizeof(float) * act_dim);
+      const float* action = actions + layout.Offset(static_cast<int>(i / batch), i % batch);
+      std::memcpy(row + obs_dim, action, sizeof(float) * act_dim);
     }
   });
 }
 
+void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                        const float* actions, int act_dim, float* dst) {
+  ConcatStateActions(pool, obs, actions,
+                     PerCriticLayout::CriticMajor(static_cast<int>(obs.rows), act_dim), act_dim, 1,
+                     dst);
+}
+
 void CriticEnsemble::Concat(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                            const float* actions, bool per_critic, std::vector<float>& dst) const {
-  ConcatStateActions(pool, obs, actions, act_dim_, per_critic ? config_.num_critics : 1,
-                     dst.data());
+                            const float* actions, const PerCriticLayout* per_critic,
+                            std::vector<float>& dst) const {
+  if (per_critic == nullptr) {
+    ConcatStateActions(pool, obs, actions, act_dim_, dst.data());
+  } else {
+    ConcatStateActions(pool, obs, actions, *per_critic, act_dim_, config_.num_critics, dst.data());
+  }
 }
 
 void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                              core::MatrixView<const float> next_action, float* q_next) {
   const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_action.data, false, target_input_);
+  Concat(pool, next_obs, next_action.data, nullptr, target_input_);
   const kernels::EnsembleInput x = kernels::SharedInput(target_input_.data(), batch);
   mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
   AddPrior(pool, x, q_next, prior_ws_.get());
@@ -129,10 +145,11 @@ void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const floa
 
 void CriticEnsemble::TargetQPerCritic(core::ThreadPool& pool,
                                       core::MatrixView<const float> next_obs,
-                                      const float* next_actions, float* q_next) {
+                                      const float* next_actions, const PerCriticLayout& layout,
+                                      float* q_next) {
   PBAC_CHECK(config_.per_critic_target_actions, "TargetQPerCritic needs per_critic_target_actions");
   const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_actions, true, target_per_critic_input_);
+  Concat(pool, next_obs, next_actions, &layout, target_per_critic_input_);
   const kernels::EnsembleInput x = kernels::PerMemberInput(target_per_critic_input_.data(), batch);
   mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
   AddPrior(pool, x, q_next, prior_ws_.get());
@@ -145,7 +162,7 @@ void CriticEnsemble::TargetQSubset(core::ThreadPool& pool, core::MatrixView<cons
              "TargetQSubset of {} members, configured for up to {}", count,
              config_.max_target_subset);
   const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_action.data, false, target_input_);
+  Concat(pool, next_obs, next_action.data, nullptr, target_input_);
   kernels::GatherMembers(mlp_.shape(), target_params_.data(), members, count,
                          subset_params_.data());
   subset_mlps_[count - 1].Forward(subset_params_.data(),
@@ -156,7 +173,7 @@ void CriticEnsemble::TargetQSubset(core::ThreadPool& pool, core::MatrixView<cons
 void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
                                     core::MatrixView<const float> action, float* q) {
   loss_batch_ = BatchOf(obs);
-  Concat(pool, obs, action.data, false, loss_input_);
+  Concat(pool, obs, action.data, nullptr, loss_input_);
   const kernels::EnsembleInput x = kernels::SharedInput(loss_input_.data(), loss_batch_);
   mlp_.Forward(params_.data(), x, q, &loss_ws_, pool);
   AddPrior(pool, x, q, prior_ws_.get());  // the prior is frozen: no cache kept for Backward
@@ -177,15 +194,25 @@ void CriticEnsemble::Step(core::ThreadPool& pool) {
 }
 
 void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                             const float* actions, bool shared, float* q) {
+                             const float* actions, float* q) {
   policy_batch_ = BatchOf(obs);
-  policy_shared_ = shared;
+  policy_shared_ = true;
   policy_subset_ = 0;
-  Concat(pool, obs, actions, !shared, policy_input_);
-  const kernels::EnsembleInput input{policy_input_.data(),
-                                     shared ? kernels::InputMode::kShared
-                                            : kernels::InputMode::kPerMember,
-                                     policy_batch_};
+  Concat(pool, obs, actions, nullptr, policy_input_);
+  const kernels::EnsembleInput input = kernels::SharedInput(policy_input_.data(), policy_batch_);
+  mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
+  AddPrior(pool, input, q, prior_policy_ws_.get());
+}
+
+void CriticEnsemble::PolicyQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                                      const float* actions, const PerCriticLayout& layout,
+                                      float* q) {
+  policy_batch_ = BatchOf(obs);
+  policy_shared_ = false;
+  policy_subset_ = 0;
+  policy_layout_ = layout;
+  Concat(pool, obs, actions, &layout, policy_input_);
+  const kernels::EnsembleInput input = kernels::PerMemberInput(policy_input_.data(), policy_batch_);
   mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
   AddPrior(pool, input, q, prior_policy_ws_.get());
 }
@@ -199,7 +226,7 @@ void CriticEnsemble::PolicyQSubset(core::ThreadPool& pool, core::MatrixView<cons
   policy_batch_ = BatchOf(obs);
   policy_shared_ = true;
   policy_subset_ = count;
-  Concat(pool, obs, actions, false, policy_input_);
+  Concat(pool, obs, actions, nullptr, policy_input_);
   kernels::GatherMembers(mlp_.shape(), params_.data(), members, count,
                          policy_subset_params_.data());
   subset_mlps_[count - 1].Forward(policy_subset_params_.data(),
@@ -224,14 +251,25 @@ void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, f
                                                     : kernels::InputMode::kPerMember,
                                      policy_batch_};
   const kernels::InputGradRange action_cols{obs_dim_, obs_dim_ + act_dim_};
-  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr, action_cols,
-                d_actions, pool);
+  // Per critic, the kernel's [K x B x A] goes to scratch and then through the layout.
+  float* d = policy_shared_ ? d_actions : policy_d_actions_.data();
+  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr, action_cols, d, pool);
   if (!prior_params_.empty()) {  // d(β p)/da = β dp/da
     mlp_.Backward(prior_params_.data(), input, *prior_policy_ws_, dq, nullptr, action_cols,
                   prior_d_actions_.data(), pool);
     const int64_t n = int64_t{policy_shared_ ? 1 : config_.num_critics} * policy_batch_ * act_dim_;
     const float beta = static_cast<float>(config_.prior_scale);
-    for (int64_t i = 0; i < n; ++i) d_actions[i] += beta * prior_d_actions_[i];
+    for (int64_t i = 0; i < n; ++i) d[i] += beta * prior_d_actions_[i];
+  }
+  if (!policy_shared_) {
+    for (int c = 0; c < config_.num_critics; ++c) {
+      const bool first_of_member = c % policy_layout_.critics_per_member == 0;
+      for (int64_t b = 0; b < policy_batch_; ++b) {
+        const float* src = d + (int64_t{c} * policy_batch_ + b) * act_dim_;
+        float* dst = d_actions + policy_layout_.Offset(c, b);
+        for (int j = 0; j < act_dim_; ++j) dst[j] = first_of_member ? src[j] : dst[j] + src[j];
+      }
+    }
   }
   policy_batch_ = 0;
 }

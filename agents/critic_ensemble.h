@@ -6,8 +6,9 @@
 //   critics.ForwardForLoss(pool, obs, action, q);              // [K x B], online, cached
 //   critics.Backward(pool, dq);                                // dL/dq -> parameter gradients
 //   critics.Step(pool);                                        // one Adam step on them
-//   critics.PolicyQ(pool, obs, actions_per_critic, q_pi);      // member k at its own action
-//   critics.PolicyActionGrad(pool, dq_pi, d_actions);          // dQ/da for the actor loss
+//   critics.PolicyQPerCritic(pool, obs, head_actions,          // member k at its own action,
+//                            PerCriticLayout::HeadMajor(K, A), q_pi);  // read where the actor put it
+//   critics.PolicyActionGrad(pool, dq_pi, d_head_actions);     // dQ/da for the actor loss
 //   critics.UpdateTargets(pool, tau);                          // Polyak
 //
 // With outputs = O > 1 (BEN), every q and dq above is [K x B x O] instead of [K x B].
@@ -34,11 +35,42 @@ namespace pbac::agents {
 
 enum class TargetInit { kCopy, kIndependent };
 
+// Where an actor's output keeps the action (act_dim consecutive floats) that critic c takes at
+// batch row b: Offset(c, b) floats from its start. The per-critic passes read actions through
+// it and PolicyActionGrad writes dQ/da back through it, so an algorithm hands its actor's output
+// over as it is, in no layout of the critics'.
+struct PerCriticLayout {
+  int64_t member_stride = 0;   // floats between the actions of consecutive actor members
+  int64_t row_stride = 0;      // floats between consecutive batch rows of one member
+  int critics_per_member = 1;  // consecutive critics that share one member's action
+
+  int64_t Offset(int critic, int64_t row) const {
+    return critic / critics_per_member * member_stride + row * row_stride;
+  }
+  // [K x B x A]: one block per critic.
+  static PerCriticLayout CriticMajor(int batch, int act_dim) {
+    return {int64_t{batch} * act_dim, act_dim, 1};
+  }
+  // [B x K x A]: a multi-head actor's output, critic k at head k (PBAC, BootDQN-P).
+  static PerCriticLayout HeadMajor(int heads, int act_dim) {
+    return {act_dim, int64_t{heads} * act_dim, 1};
+  }
+  // [N x B x A]: N members' blocks, critics m·n .. m·n + m − 1 at member n (SUNRISE: m = 2).
+  static PerCriticLayout MemberMajor(int batch, int act_dim, int critics_per_member) {
+    return {int64_t{batch} * act_dim, act_dim, critics_per_member};
+  }
+};
+
 // Rows [s_b, a_cb] (state first) of `copies` copies of the batch, copy-major: dst row c·B + b
-// gets obs row b and actions row c·B + b ([copies x B x A]). A plain copy on the pool: any
-// split gives the same bytes. The input of every (s, a) network (critics, DRND's bonus nets).
+// gets obs row b and the action of copy c at row b, read through `layout`. A plain copy on the
+// pool: any split gives the same bytes. The input of every (s, a) network (critics, DRND's
+// bonus nets).
 void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, int act_dim, int copies, float* dst);
+                        const float* actions, const PerCriticLayout& layout, int act_dim,
+                        int copies, float* dst);
+// One copy, actions [B x A].
+void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                        const float* actions, int act_dim, float* dst);
 
 struct CriticEnsembleConfig {
   int num_critics = 10;
@@ -73,9 +105,9 @@ class CriticEnsemble {
   // Target networks at (s', a'): q_next [K x B].
   void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                core::MatrixView<const float> next_action, float* q_next);
-  // Target network k at (s'_b, a'_kb): actions [K x B x A] (per_critic_target_actions).
+  // Target network k at (s'_b, a'_kb), a'_kb read through `layout` (per_critic_target_actions).
   void TargetQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
-                        const float* next_actions, float* q_next);
+                        const float* next_actions, const PerCriticLayout& layout, float* q_next);
   // Target networks `members[0..count)` (count <= max_target_subset; repeats allowed) at
   // (s', a'): q_next [count x B], row i for members[i]. Only those members are evaluated.
   void TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
@@ -89,17 +121,21 @@ class CriticEnsemble {
   // One Adam step of the online networks with the gradients of the last Backward.
   void Step(core::ThreadPool& pool);
 
-  // Member k at (s_b, a_kb): actions [K x B x A] (per-critic), q [K x B]; cached for
-  // PolicyActionGrad. With shared = true, actions is [B x A] and every critic sees it.
+  // Every member at (s_b, a_b), actions [B x A]: q [K x B], cached for PolicyActionGrad.
   void PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
-               bool shared, float* q);
+               float* q);
+  // Member k at (s_b, a_kb), a_kb read through `layout`: q [K x B], cached for PolicyActionGrad.
+  void PolicyQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> obs,
+                        const float* actions, const PerCriticLayout& layout, float* q);
   // Only online members `members[0..count)` (count <= max_target_subset) at the shared actions
   // [B x A]: q [count x B], cached for PolicyActionGrad (whose dq is then [count x B]). TD3's
   // first critic, BEN's deterministic member: the others are not evaluated.
   void PolicyQSubset(core::ThreadPool& pool, core::MatrixView<const float> obs,
                      const float* actions, const int* members, int count, float* q);
-  // d(Σ dq ⊙ Q)/da after PolicyQ: [K x B x A] per-critic, or [B x A] summed when shared.
-  // No parameter gradients are computed (the actor step does not change the critics).
+  // d(Σ dq ⊙ Q)/da after PolicyQ: [B x A], summed over the critics. After PolicyQPerCritic:
+  // written through its layout, every action slot overwritten, a member's slot the sum of its
+  // critics' gradients in critic order. No parameter gradients are computed (the actor step
+  // does not change the critics).
   void PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions);
 
   void UpdateTargets(core::ThreadPool& pool, double tau);
@@ -119,9 +155,10 @@ class CriticEnsemble {
 
  private:
   int BatchOf(core::MatrixView<const float> obs) const;
-  // ConcatStateActions into `dst`: one copy, or one per critic when per_critic.
+  // ConcatStateActions into `dst`: one copy of [B x A] actions, or one per critic through
+  // `per_critic` when it is set.
   void Concat(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
-              bool per_critic, std::vector<float>& dst) const;
+              const PerCriticLayout* per_critic, std::vector<float>& dst) const;
   // q += prior_scale · p(x) when there are priors; `ws` keeps the prior's cache.
   void AddPrior(core::ThreadPool& pool, const kernels::EnsembleInput& x, float* q,
                 kernels::EnsembleWorkspace* ws);
@@ -143,9 +180,11 @@ class CriticEnsemble {
   std::vector<float> prior_params_, prior_q_, prior_d_actions_, target_per_critic_input_;
   std::unique_ptr<kernels::EnsembleWorkspace> prior_ws_, prior_policy_ws_;
   std::vector<float> loss_input_, target_input_, policy_input_;
+  std::vector<float> policy_d_actions_;  // PolicyActionGrad's per-critic [K x B x A], then scattered
   int loss_batch_ = 0, policy_batch_ = 0;
   bool has_grads_ = false;  // Backward ran since the last Step
   bool policy_shared_ = false;
+  PerCriticLayout policy_layout_;  // of the last PolicyQPerCritic
 };
 
 }  // namespace pbac::agents

@@ -97,7 +97,7 @@ Drnd::Drnd(const DrndConfig& config, const AgentDims& dims)
 void Drnd::TargetPenalty(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                          core::MatrixView<const float> next_action, float* penalty) {
   const int B = static_cast<int>(next_obs.rows), D = drnd_.bonus_dim;
-  ConcatStateActions(pool, next_obs, next_action.data, dims_.act_dim, 1, input_.data());
+  ConcatStateActions(pool, next_obs, next_action.data, dims_.act_dim, input_.data());
   const kernels::EnsembleInput x = kernels::SharedInput(input_.data(), B);
   targets_.Forward(target_params_.data(), x, g_.data(), &targets_ws_, pool);
   predictor_.Forward(predictor_params_.data(), x, f_.data(), &predictor_ws_, pool);
@@ -115,8 +115,7 @@ void Drnd::TargetPenalty(core::ThreadPool& pool, core::MatrixView<const float> n
 void Drnd::AuxiliaryUpdate(core::ThreadPool& pool, const SampledBatch& batch) {
   const int B = static_cast<int>(batch.batch_size), D = drnd_.bonus_dim;
   predictor_target_ = static_cast<int>(predictor_rng_.UniformInt(drnd_.bonus_targets));
-  ConcatStateActions(pool, batch.obs_view(), batch.action.data(), dims_.act_dim, 1,
-                     input_.data());
+  ConcatStateActions(pool, batch.obs_view(), batch.action.data(), dims_.act_dim, input_.data());
   const kernels::EnsembleInput x = kernels::SharedInput(input_.data(), B);
   kernels::GatherMembers(targets_.shape(), target_params_.data(), &predictor_target_, 1,
                          chosen_params_.data());

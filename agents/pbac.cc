@@ -118,10 +118,10 @@ Pbac::Pbac(const PbacConfig& config, const AgentDims& dims)
   eps_all_.resize(B * K * A);
   a_all_.resize(B * K * A);
   log_pi_all_.resize(B * K);
-  critic_actions_.resize(K * B * A);
+  critic_actions_.resize(B * A);
   q_pi_.resize(K * B);
   dq_pi_.resize(K * B);
-  d_critic_actions_.resize(K * B * A);
+  d_critic_actions_.resize(B * A);
   d_a_.resize(B * K * A);
   d_log_pi_.resize(B * K);
   log_pi_selected_.resize(B * K);
@@ -255,14 +255,9 @@ Pbac::ActorObjective Pbac::PerHeadOwnCriticObjective(core::ThreadPool& pool,
                                                      const SampledBatch& batch, double alpha) {
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   double loss = 0;
-  // Critic k sees head k's actions: [B x K x A] -> [K x B x A].
-  for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) {
-      std::memcpy(&critic_actions_[(size_t(k) * B + b) * A], &a_all_[(size_t(b) * K + k) * A],
-                  sizeof(float) * A);
-    }
-  }
-  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), false, q_pi_.data());
+  // Critic k sees head k's actions.
+  const PerCriticLayout heads = PerCriticLayout::HeadMajor(K, A);
+  critics_.PolicyQPerCritic(pool, batch.obs_view(), a_all_.data(), heads, q_pi_.data());
   const double scale = 1.0 / (static_cast<double>(K) * B);
   for (int k = 0; k < K; ++k) {
     for (int b = 0; b < B; ++b) {
@@ -271,14 +266,9 @@ Pbac::ActorObjective Pbac::PerHeadOwnCriticObjective(core::ThreadPool& pool,
   }
   loss *= scale;
   std::fill(dq_pi_.begin(), dq_pi_.end(), static_cast<float>(-scale));
-  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_critic_actions_.data());
-  for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) {
-      std::memcpy(&d_a_[(size_t(b) * K + k) * A], &d_critic_actions_[(size_t(k) * B + b) * A],
-                  sizeof(float) * A);
-      d_log_pi_[size_t(b) * K + k] = static_cast<float>(alpha * scale);
-    }
-  }
+  critics_.PolicyActionGrad(pool, dq_pi_.data(), d_a_.data());  // into head k's slots
+  std::fill(d_log_pi_.begin(), d_log_pi_.begin() + size_t(B) * K,
+            static_cast<float>(alpha * scale));
   std::copy(log_pi_all_.begin(), log_pi_all_.begin() + size_t(B) * K, log_pi_selected_.begin());
   return {loss, int64_t{B} * K};
 }
@@ -293,7 +283,7 @@ Pbac::ActorObjective Pbac::MinOverCriticsObjective(core::ThreadPool& pool,
     std::memcpy(&critic_actions_[size_t(b) * A], &a_all_[(size_t(b) * K + j) * A],
                 sizeof(float) * A);
   }
-  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), true, q_pi_.data());
+  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), q_pi_.data());
   std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
   for (int b = 0; b < B; ++b) {
     int argmin = 0;

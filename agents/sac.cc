@@ -208,7 +208,7 @@ void Sac::UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                               {eps_.data(), size_t(B) * A}, &pool);
   actor_.Forward(pool, batch.obs_view());
   actor_.SampleAllHeads(pool, eps_.data(), a_pi_.data(), log_pi_.data());
-  critics_.PolicyQ(pool, batch.obs_view(), a_pi_.data(), /*shared=*/true, q_pi_.data());
+  critics_.PolicyQ(pool, batch.obs_view(), a_pi_.data(), q_pi_.data());
   std::fill(dq_pi_.begin(), dq_pi_.end(), 0.0f);
   double loss = 0, log_pi_sum = 0;
   for (int b = 0; b < B; ++b) {

@@ -79,7 +79,6 @@ Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
   eps_.resize(N * rows * A);
   a_all_.resize(N * rows * A);
   log_pi_.resize(N * rows);
-  critic_actions_.resize(2 * N * B * A);
   q_next_.resize(2 * N * B);
   q_.resize(2 * N * std::max(B, N * dims_.num_envs));
   y_.resize(N * B);
@@ -87,7 +86,6 @@ Sunrise::Sunrise(const SunriseConfig& config, const AgentDims& dims)
   weights_.resize(B);
   obs_rep_.resize(N * dims_.num_envs * dims_.obs_dim);
   q_act_.resize(2 * N * B);
-  d_critic_actions_.resize(2 * N * B * A);
   d_a_.resize(N * B * A);
   d_log_pi_.resize(N * B);
   alpha_grad_.resize(N);
@@ -119,16 +117,6 @@ void Sunrise::DrawInsertionMasks(int rows, std::span<uint8_t> masks) {
   }
 }
 
-void Sunrise::PerCriticActions(const float* member_actions, int B) {
-  const size_t block = size_t(B) * dims_.act_dim;
-  for (int i = 0; i < config_.num_members; ++i) {
-    for (int j = 0; j < 2; ++j) {
-      std::memcpy(&critic_actions_[(2 * size_t(i) + j) * block], member_actions + i * block,
-                  sizeof(float) * block);
-    }
-  }
-}
-
 void Sunrise::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
                   std::span<const uint8_t> episode_start, core::MatrixView<float> actions) {
   const int E = dims_.num_envs, N = config_.num_members, A = dims_.act_dim, S = dims_.obs_dim;
@@ -149,7 +137,7 @@ void Sunrise::Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
       }
     }
     const int rows = N * E;
-    critics_.PolicyQ(pool, {obs_rep_.data(), rows, S}, a_all_.data(), /*shared=*/true, q_.data());
+    critics_.PolicyQ(pool, {obs_rep_.data(), rows, S}, a_all_.data(), q_.data());
     for (int e = 0; e < E; ++e) {
       double best = -std::numeric_limits<double>::infinity();
       for (int i = 0; i < N; ++i) {
@@ -223,8 +211,8 @@ void Sunrise::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
                               {eps_.data(), size_t(N) * B * A}, &pool);
   actor_.Forward(pool, batch.next_obs_view());
   actor_.SampleAllHeads(pool, eps_.data(), a_all_.data(), log_pi_.data());
-  PerCriticActions(a_all_.data(), B);
-  critics_.TargetQPerCritic(pool, batch.next_obs_view(), critic_actions_.data(), q_next_.data());
+  critics_.TargetQPerCritic(pool, batch.next_obs_view(), a_all_.data(), MembersTwoCriticsEach(B),
+                            q_next_.data());
   double y_sum = 0, w_sum = 0;
   for (int b = 0; b < B; ++b) {
     double sum = 0, sq = 0;
@@ -293,9 +281,8 @@ void Sunrise::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
                               {eps_.data(), size_t(N) * B * A}, &pool);
   actor_.Forward(pool, batch.obs_view());
   actor_.SampleAllHeads(pool, eps_.data(), a_all_.data(), log_pi_.data());
-  PerCriticActions(a_all_.data(), B);
-  critics_.PolicyQ(pool, batch.obs_view(), critic_actions_.data(), /*shared=*/false,
-                   q_act_.data());
+  critics_.PolicyQPerCritic(pool, batch.obs_view(), a_all_.data(), MembersTwoCriticsEach(B),
+                            q_act_.data());
   std::fill(dq_.begin(), dq_.end(), 0.0f);
   double actor_loss = 0, log_pi_sum = 0, alpha_loss = 0;
   for (int i = 0; i < N; ++i) {
@@ -319,13 +306,8 @@ void Sunrise::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
   last_.alpha_loss = alpha_loss / N;
   last_.log_pi_mean = log_pi_sum / (double(N) * B);
   RequireFinite(last_.actor_loss, "actor loss", update_index_);
-  critics_.PolicyActionGrad(pool, dq_.data(), d_critic_actions_.data());
-  const size_t block = size_t(B) * A;
-  for (int i = 0; i < N; ++i) {
-    const float* d0 = &d_critic_actions_[(2 * size_t(i)) * block];
-    const float* d1 = d0 + block;
-    for (size_t x = 0; x < block; ++x) d_a_[size_t(i) * block + x] = d0[x] + d1[x];
-  }
+  // Each member's action gradient, the sum over its two critics.
+  critics_.PolicyActionGrad(pool, dq_.data(), d_a_.data());
   actor_.Backward(pool, d_a_.data(), d_log_pi_.data());
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   actor_.Step(pool);

@@ -99,8 +99,10 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
  private:
   void VisitState(StateVisit& v) override;
   void ListMetrics() override;
-  // [N x B x A] member actions -> [2N x B x A], member i's at critics 2i and 2i + 1.
-  void PerCriticActions(const float* member_actions, int B);
+  // The actors' [N x B x A] output as the critics read it: member i's at critics 2i and 2i + 1.
+  PerCriticLayout MembersTwoCriticsEach(int B) const {
+    return PerCriticLayout::MemberMajor(B, dims_.act_dim, 2);
+  }
   // The update's steps (ActorCriticAgent::Update): the weighted Bellman targets (y_, weights_), the
   // masked weighted critic step, the actors' and the temperatures' steps.
   void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
@@ -120,8 +122,8 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   kernels::AdamState alpha_adam_;
   SunriseUpdateMetrics last_;
   std::vector<int> acting_;
-  std::vector<float> eps_, a_all_, log_pi_, critic_actions_, q_next_, q_, y_, dq_, weights_, obs_rep_,
-      q_act_, d_critic_actions_, d_a_, d_log_pi_, alpha_grad_, head_means_;
+  std::vector<float> eps_, a_all_, log_pi_, q_next_, q_, y_, dq_, weights_, obs_rep_, q_act_, d_a_,
+      d_log_pi_, alpha_grad_, head_means_;
   std::vector<double> denominators_;
 };
 

@@ -144,10 +144,11 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
   std::vector<float> per(size_t(K) * B * kAct);
   for (float& x : per) x = static_cast<float>(rng.Uniform(-0.9, 0.9));
   const Vec per_d = ToDouble(per);
-  critics.TargetQPerCritic(pool, batch.next_obs_view(), per.data(), q.data());
+  const PerCriticLayout critic_major = PerCriticLayout::CriticMajor(B, kAct);
+  critics.TargetQPerCritic(pool, batch.next_obs_view(), per.data(), critic_major, q.data());
   ExpectClose(q, md.Q(target, prior, batch.next_obs.data(), per_d, B, true), 1e-6, 1e-5,
               "TargetQPerCritic");
-  critics.PolicyQ(pool, batch.obs_view(), per.data(), /*shared=*/false, q.data());
+  critics.PolicyQPerCritic(pool, batch.obs_view(), per.data(), critic_major, q.data());
   ExpectClose(q, md.Q(online, prior, batch.obs.data(), per_d, B, true), 1e-6, 1e-5, "PolicyQ");
   // dQ/da includes the prior's: d(Σ_kb Q_k)/da by central differences of the reference.
   std::vector<float> dq(size_t(K) * B, 1.0f), d_a(per.size());
@@ -160,6 +161,44 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
       },
       per_d, 1e-6);
   ExpectClose(d_a, g, 1e-4 * MaxAbs(g), 1e-3, "dQ/da with prior");
+
+  // The same actions where a multi-head actor puts them ([B x K x A]): the same bytes, read and
+  // written back through the layout.
+  std::vector<float> heads(per.size()), q_heads(q.size()), d_heads(per.size());
+  for (int k = 0; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      std::copy_n(&per[(size_t(k) * B + b) * kAct], kAct, &heads[(size_t(b) * K + k) * kAct]);
+    }
+  }
+  const PerCriticLayout head_major = PerCriticLayout::HeadMajor(K, kAct);
+  critics.PolicyQPerCritic(pool, batch.obs_view(), heads.data(), head_major, q_heads.data());
+  critics.PolicyQPerCritic(pool, batch.obs_view(), per.data(), critic_major, q.data());
+  EXPECT_TRUE(SameBytes(q_heads, q));
+  critics.PolicyActionGrad(pool, dq.data(), d_a.data());
+  critics.PolicyQPerCritic(pool, batch.obs_view(), heads.data(), head_major, q_heads.data());
+  critics.PolicyActionGrad(pool, dq.data(), d_heads.data());
+  for (int k = 0; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      for (int j = 0; j < kAct; ++j) {
+        ASSERT_EQ(d_heads[(size_t(b) * K + k) * kAct + j], d_a[(size_t(k) * B + b) * kAct + j]);
+      }
+    }
+  }
+  // All K critics at one member's [B x A] actions: the member's gradient is the sum of theirs,
+  // in critic order.
+  std::vector<float> copies(per.size()), d_member(size_t(B) * kAct);
+  for (int k = 0; k < K; ++k) std::copy_n(per.begin(), B * kAct, &copies[size_t(k) * B * kAct]);
+  critics.PolicyQPerCritic(pool, batch.obs_view(), copies.data(), critic_major, q.data());
+  critics.PolicyActionGrad(pool, dq.data(), d_a.data());
+  critics.PolicyQPerCritic(pool, batch.obs_view(), per.data(),
+                           PerCriticLayout::MemberMajor(B, kAct, K), q_heads.data());
+  EXPECT_TRUE(SameBytes(q_heads, q));
+  critics.PolicyActionGrad(pool, dq.data(), d_member.data());
+  for (size_t x = 0; x < d_member.size(); ++x) {
+    float sum = d_a[x];
+    for (int k = 1; k < K; ++k) sum += d_a[size_t(k) * B * kAct + x];
+    ASSERT_EQ(d_member[x], sum) << x;
+  }
 }
 
 TEST(BootDqnPPriors, TargetsStartIndependentByDefault) {
