@@ -21,6 +21,7 @@
 #include "agents/common.h"
 #include "agents/critic_ensemble.h"
 #include "agents/multi_head_actor.h"
+#include "agents/update_phases.h"
 #include "core/config.h"
 #include "core/parallel.h"
 #include "core/phase_timer.h"
@@ -47,6 +48,17 @@ inline int64_t ActorCriticBytes(const ActorCriticParts& parts, const AgentDims& 
   return CriticActorAgentBytes(parts.critics, parts.critic_rows, parts.actor, parts.actor_rows,
                                dims);
 }
+
+// Declares, inside an algorithm's class, its overrides of the three update steps every algorithm
+// defines (ActorCriticAgent::Update runs them, then UpdateTargets), so that their signature is
+// written here only. Used as `PBAC_ACTOR_CRITIC_UPDATE_STEPS();`.
+#define PBAC_ACTOR_CRITIC_UPDATE_STEPS()                                                        \
+  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,                         \
+                     core::PhaseTimer* timer) override;                                         \
+  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,                           \
+                   core::PhaseTimer* timer) override;                                           \
+  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,                             \
+                 core::PhaseTimer* timer) override
 
 // MetricList: a std::array<Metric, N> (fixed names) or std::vector<Metric> (a family whose
 // members append their own), filled by the algorithm after each update.
@@ -89,9 +101,13 @@ class ActorCriticAgent : public Agent {
                            core::PhaseTimer* timer) = 0;
   virtual void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
                          core::PhaseTimer* timer) = 0;
-  // The target networks' Polyak steps (and whatever the algorithm does after them).
-  virtual void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
-                             core::PhaseTimer* timer) = 0;
+  // The target networks' Polyak steps (and whatever the algorithm does after them). By default
+  // the critics' targets move at τ = config_.tau.
+  virtual void UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
+                             core::PhaseTimer* timer) {
+    core::PhaseTimer::Switch(timer, kPhasePolyak);
+    critics_.UpdateTargets(pool, config_.tau);
+  }
   // metric_list_ from the last update's results (also called by constructors and after a load).
   virtual void ListMetrics() = 0;
 

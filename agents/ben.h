@@ -99,12 +99,7 @@ class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
   void NoisyActions(const float* eps, int rows, float* a, uint8_t* keep);
   // The update's steps (ActorCriticAgent::Update): the Bellman target's moments (y_mu_, v_y_), the
   // critics' masked KL and consistency step, the actor's step through the deterministic member.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
   void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
                      core::PhaseTimer* timer) override;
 

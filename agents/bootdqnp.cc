@@ -100,12 +100,6 @@ void BootDqnP::ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs
   }
 }
 
-void BootDqnP::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
-                            core::PhaseTimer* timer) {
-  core::PhaseTimer::Switch(timer, kPhasePolyak);
-  critics_.UpdateTargets(pool, config_.tau);
-}
-
 void BootDqnP::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
                              core::PhaseTimer* timer) {
   using core::PhaseTimer;

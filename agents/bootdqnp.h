@@ -83,14 +83,7 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
   void ListMetrics() override;
   // The update's steps (ActorCriticAgent::Update): each critic's target at its own head's next
   // action (y_), the masked critic step, each head's step against its own critic.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;
-  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
 
   HeadSchedule schedule_;
   BootDqnPUpdateMetrics last_;

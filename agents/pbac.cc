@@ -351,12 +351,6 @@ void Pbac::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::Ph
   RequireFinite(m.alpha, "alpha", update_index_);
 }
 
-void Pbac::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
-                         core::PhaseTimer* timer) {
-  core::PhaseTimer::Switch(timer, kPhasePolyak);
-  critics_.UpdateTargets(pool, config_.tau);
-}
-
 void Pbac::ListMetrics() {
   last_ = pending_;
   metric_list_ = NamedMetrics(pending_);

@@ -91,14 +91,7 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   void VisitState(StateVisit& v) override;
   // The update's steps (ActorCriticAgent::Update): the critics' Bellman targets (y_), their
   // PAC-Bayes loss step, the actor's and α's step, the critic targets' Polyak step.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;
-  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
   void ListMetrics() override;  // last_ and metric_list_ from pending_
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,
                            PbacUpdateMetrics& m, core::PhaseTimer* timer);

@@ -121,12 +121,7 @@ class Sac : public ActorCriticAgent<SacConfig, std::vector<Metric>> {
   // The update's steps (ActorCriticAgent::Update): the Bellman target (y_, with the family's
   // target penalty), the critics' MSE step, every policy_delay-th update the actor's and α's
   // step, then the critic targets and the family's auxiliary step.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
   void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
                      core::PhaseTimer* timer) override;
   void UpdateActorAndAlpha(core::ThreadPool& pool, const SampledBatch& batch,

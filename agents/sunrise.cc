@@ -188,12 +188,6 @@ double MaskOf(const SampledBatch& batch, int N, int b, int i) {
 
 }  // namespace
 
-void Sunrise::UpdateTargets(core::ThreadPool& pool, const SampledBatch& /*batch*/,
-                           core::PhaseTimer* timer) {
-  core::PhaseTimer::Switch(timer, kPhasePolyak);
-  critics_.UpdateTargets(pool, config_.tau);
-}
-
 void Sunrise::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
                             core::PhaseTimer* timer) {
   using core::PhaseTimer;

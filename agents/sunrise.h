@@ -105,14 +105,7 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   }
   // The update's steps (ActorCriticAgent::Update): the weighted Bellman targets (y_, weights_), the
   // masked weighted critic step, the actors' and the temperatures' steps.
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;  // the actors' and the temperatures' steps
-  void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
 
   double target_entropy_;
   PolicyNoise noise_;

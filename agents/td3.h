@@ -86,12 +86,7 @@ class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
   // The update's steps (ActorCriticAgent::Update): the target with the smoothed target policy
   // (y_), the critics' MSE step, on every policy_delay-th update the actor's step and its
   // target's, and the critic targets (with_actor: on the actor's updates only).
-  void ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
-                     core::PhaseTimer* timer) override;
-  void StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
-                   core::PhaseTimer* timer) override;
-  void StepActor(core::ThreadPool& pool, const SampledBatch& batch,
-                 core::PhaseTimer* timer) override;
+  PBAC_ACTOR_CRITIC_UPDATE_STEPS();
   void UpdateTargets(core::ThreadPool& pool, const SampledBatch& batch,
                      core::PhaseTimer* timer) override;
 
