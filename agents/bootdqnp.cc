@@ -30,8 +30,7 @@ CriticEnsembleConfig CriticsOf(const BootDqnPConfig& config) {
           .network = config.critic_network,
           .adam = {.lr = config.critic_lr},
           .target_init = config.target_init,
-          .prior_scale = config.prior_scale,
-          .per_critic_target_actions = true};
+          .prior_scale = config.prior_scale};
 }
 
 ActorConfig ActorOf(const BootDqnPConfig& config) {
@@ -110,7 +109,7 @@ void BootDqnP::ComputeTarget(core::ThreadPool& pool, const SampledBatch& batch,
   actor_.Forward(pool, batch.next_obs_view());
   actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
   critics_.TargetQPerCritic(pool, batch.next_obs_view(), head_actions_.data(),
-                            PerCriticLayout::HeadMajor(K, A), q_next_.data());
+                            kernels::MemberRowLayout::RowMajor(K, A), q_next_.data());
   double y_sum = 0;
   for (int k = 0; k < K; ++k) {
     for (int b = 0; b < B; ++b) {
@@ -165,7 +164,7 @@ void BootDqnP::StepActor(core::ThreadPool& pool, const SampledBatch& batch,
   actor_.Forward(pool, batch.obs_view());
   actor_.SampleAllHeads(pool, nullptr, head_actions_.data(), nullptr);
   critics_.PolicyQPerCritic(pool, batch.obs_view(), head_actions_.data(),
-                            PerCriticLayout::HeadMajor(K, A), q_pi_.data());
+                            kernels::MemberRowLayout::RowMajor(K, A), q_pi_.data());
   double actor_loss = 0;
   for (float q : q_pi_) actor_loss -= q;
   last_.actor_loss = actor_loss / KB;

@@ -23,9 +23,6 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
       loss_ws_(mlp_, max_batch),
       target_ws_(mlp_, max_batch),
       policy_ws_(mlp_, max_batch),
-      loss_input_(static_cast<size_t>(max_batch) * (obs_dim + act_dim)),
-      target_input_(loss_input_.size()),
-      policy_input_(loss_input_.size() * config.num_critics),
       policy_d_actions_(static_cast<size_t>(config.num_critics) * max_batch * act_dim) {
   PBAC_CHECK(config.max_target_subset >= 0, "max_target_subset {}", config.max_target_subset);
   for (int n = 1; n <= config.max_target_subset; ++n) {
@@ -54,7 +51,6 @@ CriticEnsemble::CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, 
     prior_q_.resize(static_cast<size_t>(config.num_critics) * max_batch * config.outputs);
     prior_d_actions_.resize(static_cast<size_t>(config.num_critics) * max_batch * act_dim);
   }
-  if (config.per_critic_target_actions) target_per_critic_input_.resize(policy_input_.size());
 }
 
 int64_t CriticEnsemble::BytesNeeded(const CriticEnsembleConfig& config, int obs_dim, int act_dim,
@@ -64,10 +60,8 @@ int64_t CriticEnsemble::BytesNeeded(const CriticEnsembleConfig& config, int obs_
       config.network.Shape(config.num_critics, obs_dim + act_dim, config.outputs);
   const int64_t params = shape.NumParams();
   const int64_t workspace = kernels::EnsembleWorkspace::BytesNeeded(shape, max_batch);
-  const int64_t input = int64_t{max_batch} * (obs_dim + act_dim);
-  // params, target, grads, m, v; the inputs; PolicyActionGrad's per-critic gradients
-  int64_t floats = 5 * params + input * (2 + config.num_critics) +
-                   int64_t{config.num_critics} * max_batch * act_dim;
+  // params, target, grads, m, v; PolicyActionGrad's per-critic gradients
+  int64_t floats = 5 * params + int64_t{config.num_critics} * max_batch * act_dim;
   int64_t bytes = 3 * workspace;
   for (int n = 1; n <= config.max_target_subset; ++n) {
     bytes += 2 * kernels::EnsembleWorkspace::BytesNeeded(kernels::SubsetShape(shape, n), max_batch);
@@ -79,7 +73,6 @@ int64_t CriticEnsemble::BytesNeeded(const CriticEnsembleConfig& config, int obs_
     floats += params + int64_t{config.num_critics} * max_batch * (config.outputs + act_dim);
     bytes += 2 * workspace;
   }
-  if (config.per_critic_target_actions) floats += input * config.num_critics;
   return bytes + static_cast<int64_t>(sizeof(float)) * floats;
 }
 
@@ -99,58 +92,24 @@ int CriticEnsemble::BatchOf(core::MatrixView<const float> obs) const {
   return static_cast<int>(obs.rows);
 }
 
-void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, const PerCriticLayout& layout, int act_dim,
-                        int copies, float* dst) {
-  const int64_t batch = obs.rows, obs_dim = obs.cols;
-  const int64_t width = obs_dim + act_dim;
-  const int64_t rows = int64_t{copies} * batch;  // row c·B + b
-  // Chunks of ~64 KB keep the pool overhead small.
-  const int64_t rows_per_chunk = std::max<int64_t>(1, 16384 / width);
-  pool.ParallelFor(rows, rows_per_chunk, [&](int64_t begin, int64_t end) {
-    for (int64_t i = begin; i < end; ++i) {
-      float* row = dst + i * width;
-      std::memcpy(row, obs.row(i % batch), sizeof(float) * obs_dim);
-      const float* action = actions + layout.Offset(static_cast<int>(i / batch), i % batch);
-      std::memcpy(row + obs_dim, action, sizeof(float) * act_dim);
-    }
-  });
-}
-
-void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, int act_dim, float* dst) {
-  ConcatStateActions(pool, obs, actions,
-                     PerCriticLayout::CriticMajor(static_cast<int>(obs.rows), act_dim), act_dim, 1,
-                     dst);
-}
-
-void CriticEnsemble::Concat(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                            const float* actions, const PerCriticLayout* per_critic,
-                            std::vector<float>& dst) const {
-  if (per_critic == nullptr) {
-    ConcatStateActions(pool, obs, actions, act_dim_, dst.data());
-  } else {
-    ConcatStateActions(pool, obs, actions, *per_critic, act_dim_, config_.num_critics, dst.data());
-  }
+kernels::EnsembleInput CriticEnsemble::Input(core::MatrixView<const float> obs,
+                                             const float* actions,
+                                             const kernels::MemberRowLayout& actions_layout) const {
+  return kernels::StateActionInput(obs.data, obs_dim_, actions, actions_layout, BatchOf(obs));
 }
 
 void CriticEnsemble::TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                              core::MatrixView<const float> next_action, float* q_next) {
-  const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_action.data, nullptr, target_input_);
-  const kernels::EnsembleInput x = kernels::SharedInput(target_input_.data(), batch);
+  const kernels::EnsembleInput x = SharedActionInput(next_obs, next_action.data);
   mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
   AddPrior(pool, x, q_next, prior_ws_.get());
 }
 
 void CriticEnsemble::TargetQPerCritic(core::ThreadPool& pool,
                                       core::MatrixView<const float> next_obs,
-                                      const float* next_actions, const PerCriticLayout& layout,
-                                      float* q_next) {
-  PBAC_CHECK(config_.per_critic_target_actions, "TargetQPerCritic needs per_critic_target_actions");
-  const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_actions, &layout, target_per_critic_input_);
-  const kernels::EnsembleInput x = kernels::PerMemberInput(target_per_critic_input_.data(), batch);
+                                      const float* next_actions,
+                                      const kernels::MemberRowLayout& layout, float* q_next) {
+  const kernels::EnsembleInput x = Input(next_obs, next_actions, layout);
   mlp_.Forward(target_params_.data(), x, q_next, &target_ws_, pool);
   AddPrior(pool, x, q_next, prior_ws_.get());
 }
@@ -161,29 +120,23 @@ void CriticEnsemble::TargetQSubset(core::ThreadPool& pool, core::MatrixView<cons
   PBAC_CHECK(count >= 1 && count <= config_.max_target_subset,
              "TargetQSubset of {} members, configured for up to {}", count,
              config_.max_target_subset);
-  const int batch = BatchOf(next_obs);
-  Concat(pool, next_obs, next_action.data, nullptr, target_input_);
+  const kernels::EnsembleInput x = SharedActionInput(next_obs, next_action.data);
   kernels::GatherMembers(mlp_.shape(), target_params_.data(), members, count,
                          subset_params_.data());
-  subset_mlps_[count - 1].Forward(subset_params_.data(),
-                                  kernels::SharedInput(target_input_.data(), batch), q_next,
-                                  &subset_ws_[count - 1], pool);
+  subset_mlps_[count - 1].Forward(subset_params_.data(), x, q_next, &subset_ws_[count - 1], pool);
 }
 
 void CriticEnsemble::ForwardForLoss(core::ThreadPool& pool, core::MatrixView<const float> obs,
                                     core::MatrixView<const float> action, float* q) {
-  loss_batch_ = BatchOf(obs);
-  Concat(pool, obs, action.data, nullptr, loss_input_);
-  const kernels::EnsembleInput x = kernels::SharedInput(loss_input_.data(), loss_batch_);
-  mlp_.Forward(params_.data(), x, q, &loss_ws_, pool);
-  AddPrior(pool, x, q, prior_ws_.get());  // the prior is frozen: no cache kept for Backward
+  loss_input_ = SharedActionInput(obs, action.data);
+  mlp_.Forward(params_.data(), loss_input_, q, &loss_ws_, pool);
+  AddPrior(pool, loss_input_, q, prior_ws_.get());  // the prior is frozen: no cache for Backward
 }
 
 void CriticEnsemble::Backward(core::ThreadPool& pool, const float* dq) {
-  PBAC_CHECK(loss_batch_ > 0, "Backward without ForwardForLoss");
-  mlp_.Backward(params_.data(), kernels::SharedInput(loss_input_.data(), loss_batch_), loss_ws_,
-                dq, grads_.data(), {}, nullptr, pool);
-  loss_batch_ = 0;
+  PBAC_CHECK(loss_input_.batch_size > 0, "Backward without ForwardForLoss");
+  mlp_.Backward(params_.data(), loss_input_, loss_ws_, dq, grads_.data(), {}, nullptr, pool);
+  loss_input_ = {};
   has_grads_ = true;
 }
 
@@ -195,26 +148,19 @@ void CriticEnsemble::Step(core::ThreadPool& pool) {
 
 void CriticEnsemble::PolicyQ(core::ThreadPool& pool, core::MatrixView<const float> obs,
                              const float* actions, float* q) {
-  policy_batch_ = BatchOf(obs);
-  policy_shared_ = true;
+  policy_input_ = SharedActionInput(obs, actions);
   policy_subset_ = 0;
-  Concat(pool, obs, actions, nullptr, policy_input_);
-  const kernels::EnsembleInput input = kernels::SharedInput(policy_input_.data(), policy_batch_);
-  mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
-  AddPrior(pool, input, q, prior_policy_ws_.get());
+  mlp_.Forward(params_.data(), policy_input_, q, &policy_ws_, pool);
+  AddPrior(pool, policy_input_, q, prior_policy_ws_.get());
 }
 
 void CriticEnsemble::PolicyQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                                      const float* actions, const PerCriticLayout& layout,
-                                      float* q) {
-  policy_batch_ = BatchOf(obs);
-  policy_shared_ = false;
+                                      const float* actions,
+                                      const kernels::MemberRowLayout& layout, float* q) {
+  policy_input_ = Input(obs, actions, layout);
   policy_subset_ = 0;
-  policy_layout_ = layout;
-  Concat(pool, obs, actions, &layout, policy_input_);
-  const kernels::EnsembleInput input = kernels::PerMemberInput(policy_input_.data(), policy_batch_);
-  mlp_.Forward(params_.data(), input, q, &policy_ws_, pool);
-  AddPrior(pool, input, q, prior_policy_ws_.get());
+  mlp_.Forward(params_.data(), policy_input_, q, &policy_ws_, pool);
+  AddPrior(pool, policy_input_, q, prior_policy_ws_.get());
 }
 
 void CriticEnsemble::PolicyQSubset(core::ThreadPool& pool, core::MatrixView<const float> obs,
@@ -223,55 +169,51 @@ void CriticEnsemble::PolicyQSubset(core::ThreadPool& pool, core::MatrixView<cons
   PBAC_CHECK(count >= 1 && count <= config_.max_target_subset && prior_params_.empty(),
              "PolicyQSubset of {} members, configured for up to {} (and no priors)", count,
              config_.max_target_subset);
-  policy_batch_ = BatchOf(obs);
-  policy_shared_ = true;
+  policy_input_ = SharedActionInput(obs, actions);
   policy_subset_ = count;
-  Concat(pool, obs, actions, nullptr, policy_input_);
   kernels::GatherMembers(mlp_.shape(), params_.data(), members, count,
                          policy_subset_params_.data());
-  subset_mlps_[count - 1].Forward(policy_subset_params_.data(),
-                                  kernels::SharedInput(policy_input_.data(), policy_batch_), q,
+  subset_mlps_[count - 1].Forward(policy_subset_params_.data(), policy_input_, q,
                                   &policy_subset_ws_[count - 1], pool);
 }
 
 void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, float* d_actions) {
-  PBAC_CHECK(policy_batch_ > 0, "PolicyActionGrad without PolicyQ");
+  PBAC_CHECK(policy_input_.batch_size > 0, "PolicyActionGrad without PolicyQ");
+  const kernels::InputGradRange action_cols{obs_dim_, obs_dim_ + act_dim_};
   if (policy_subset_ > 0) {
     const int n = policy_subset_;
-    subset_mlps_[n - 1].Backward(policy_subset_params_.data(),
-                                 kernels::SharedInput(policy_input_.data(), policy_batch_),
-                                 policy_subset_ws_[n - 1], dq, nullptr,
-                                 {obs_dim_, obs_dim_ + act_dim_}, d_actions, pool);
-    policy_batch_ = 0;
+    subset_mlps_[n - 1].Backward(policy_subset_params_.data(), policy_input_,
+                                 policy_subset_ws_[n - 1], dq, nullptr, action_cols, d_actions,
+                                 pool);
+    policy_input_ = {};
     policy_subset_ = 0;
     return;
   }
-  const kernels::EnsembleInput input{policy_input_.data(),
-                                     policy_shared_ ? kernels::InputMode::kShared
-                                                    : kernels::InputMode::kPerMember,
-                                     policy_batch_};
-  const kernels::InputGradRange action_cols{obs_dim_, obs_dim_ + act_dim_};
+  const kernels::MemberRowLayout& layout = policy_input_.action_rows;
+  const bool shared = layout.member_stride == 0;
+  const int batch = policy_input_.batch_size;
   // Per critic, the kernel's [K x B x A] goes to scratch and then through the layout.
-  float* d = policy_shared_ ? d_actions : policy_d_actions_.data();
-  mlp_.Backward(params_.data(), input, policy_ws_, dq, /*d_params=*/nullptr, action_cols, d, pool);
+  float* d = shared ? d_actions : policy_d_actions_.data();
+  mlp_.Backward(params_.data(), policy_input_, policy_ws_, dq, /*d_params=*/nullptr, action_cols,
+                d, pool);
   if (!prior_params_.empty()) {  // d(β p)/da = β dp/da
-    mlp_.Backward(prior_params_.data(), input, *prior_policy_ws_, dq, nullptr, action_cols,
-                  prior_d_actions_.data(), pool);
-    const int64_t n = int64_t{policy_shared_ ? 1 : config_.num_critics} * policy_batch_ * act_dim_;
+    mlp_.Backward(prior_params_.data(), policy_input_, *prior_policy_ws_, dq, nullptr,
+                  action_cols, prior_d_actions_.data(), pool);
+    const int64_t n = int64_t{shared ? 1 : config_.num_critics} * batch * act_dim_;
     const float beta = static_cast<float>(config_.prior_scale);
     for (int64_t i = 0; i < n; ++i) d[i] += beta * prior_d_actions_[i];
   }
-  if (!policy_shared_) {
+  if (!shared) {
     for (int c = 0; c < config_.num_critics; ++c) {
-      const bool first_of_member = c % policy_layout_.critics_per_member == 0;
-      for (int64_t b = 0; b < policy_batch_; ++b) {
-        const float* src = d + (int64_t{c} * policy_batch_ + b) * act_dim_;
-        float* dst = d_actions + policy_layout_.Offset(c, b);
+      const bool first_of_member = c % layout.members_per_block == 0;
+      for (int64_t b = 0; b < batch; ++b) {
+        const float* src = d + (int64_t{c} * batch + b) * act_dim_;
+        float* dst = d_actions + layout.Offset(c, b);
         for (int j = 0; j < act_dim_; ++j) dst[j] = first_of_member ? src[j] : dst[j] + src[j];
       }
     }
   }
-  policy_batch_ = 0;
+  policy_input_ = {};
 }
 
 void CriticEnsemble::SaveState(core::CheckpointWriter& w, std::string_view prefix) const {

@@ -7,15 +7,20 @@
 //   critics.Backward(pool, dq);                                // dL/dq -> parameter gradients
 //   critics.Step(pool);                                        // one Adam step on them
 //   critics.PolicyQPerCritic(pool, obs, head_actions,          // member k at its own action,
-//                            PerCriticLayout::HeadMajor(K, A), q_pi);  // read where the actor put it
+//                            kernels::MemberRowLayout::RowMajor(K, A), q_pi);  // where the actor put it
 //   critics.PolicyActionGrad(pool, dq_pi, d_head_actions);     // dQ/da for the actor loss
 //   critics.UpdateTargets(pool, tau);                          // Polyak
 //
 // With outputs = O > 1 (BEN), every q and dq above is [K x B x O] instead of [K x B].
-// All K critics live in one kernels::EnsembleMlp (one fused pass, no per-critic loop). Inputs
-// are concatenated [s, a] rows (state first). Buffers are sized for `max_batch` rows at
-// construction; nothing allocates afterwards. Not thread-safe: one update at a time, using the
-// pool for the kernels.
+// All K critics live in one kernels::EnsembleMlp (one fused pass, no per-critic loop). A
+// critic's input is [s, a] (state first), read as the two matrices the caller holds
+// (kernels::StateActionInput): no (s, a) rows are built, and K critics at their own actions
+// read one copy of the states. Per-critic actions are read, and their gradients written back,
+// through a kernels::MemberRowLayout of the caller's buffer (critic k reads block
+// Offset(k, b)), so an algorithm hands its actor's output over as it is. The states and
+// actions given to ForwardForLoss must stay unchanged until Backward, which reads them again.
+// Buffers are sized for `max_batch` rows at construction; nothing allocates afterwards. Not
+// thread-safe: one update at a time, using the pool for the kernels.
 #pragma once
 
 #include <memory>
@@ -35,43 +40,6 @@ namespace pbac::agents {
 
 enum class TargetInit { kCopy, kIndependent };
 
-// Where an actor's output keeps the action (act_dim consecutive floats) that critic c takes at
-// batch row b: Offset(c, b) floats from its start. The per-critic passes read actions through
-// it and PolicyActionGrad writes dQ/da back through it, so an algorithm hands its actor's output
-// over as it is, in no layout of the critics'.
-struct PerCriticLayout {
-  int64_t member_stride = 0;   // floats between the actions of consecutive actor members
-  int64_t row_stride = 0;      // floats between consecutive batch rows of one member
-  int critics_per_member = 1;  // consecutive critics that share one member's action
-
-  int64_t Offset(int critic, int64_t row) const {
-    return critic / critics_per_member * member_stride + row * row_stride;
-  }
-  // [K x B x A]: one block per critic.
-  static PerCriticLayout CriticMajor(int batch, int act_dim) {
-    return {int64_t{batch} * act_dim, act_dim, 1};
-  }
-  // [B x K x A]: a multi-head actor's output, critic k at head k (PBAC, BootDQN-P).
-  static PerCriticLayout HeadMajor(int heads, int act_dim) {
-    return {act_dim, int64_t{heads} * act_dim, 1};
-  }
-  // [N x B x A]: N members' blocks, critics m·n .. m·n + m − 1 at member n (SUNRISE: m = 2).
-  static PerCriticLayout MemberMajor(int batch, int act_dim, int critics_per_member) {
-    return {int64_t{batch} * act_dim, act_dim, critics_per_member};
-  }
-};
-
-// Rows [s_b, a_cb] (state first) of `copies` copies of the batch, copy-major: dst row c·B + b
-// gets obs row b and the action of copy c at row b, read through `layout`. A plain copy on the
-// pool: any split gives the same bytes. The input of every (s, a) network (critics, DRND's
-// bonus nets).
-void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, const PerCriticLayout& layout, int act_dim,
-                        int copies, float* dst);
-// One copy, actions [B x A].
-void ConcatStateActions(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, int act_dim, float* dst);
-
 struct CriticEnsembleConfig {
   int num_critics = 10;
   NetworkConfig network;
@@ -83,7 +51,6 @@ struct CriticEnsembleConfig {
   // topology drawn after the online and target nets; online and target critics alike, and
   // dQ/da includes the prior's. 0: no priors.
   double prior_scale = 0.0;
-  bool per_critic_target_actions = false;  // TargetQ may take [K x B x A] actions
 };
 
 class CriticEnsemble {
@@ -93,7 +60,7 @@ class CriticEnsemble {
   CriticEnsemble(const CriticEnsembleConfig& config, int obs_dim, int act_dim, int max_batch,
                  core::RngStream& init_rng);
   // The bytes the constructor allocates (parameters, targets, gradients, Adam state, priors,
-  // workspaces, inputs), without allocating them: the memory estimate before a run starts.
+  // workspaces, scratch), without allocating them: the memory estimate before a run starts.
   static int64_t BytesNeeded(const CriticEnsembleConfig& config, int obs_dim, int act_dim,
                              int max_batch);
 
@@ -105,9 +72,10 @@ class CriticEnsemble {
   // Target networks at (s', a'): q_next [K x B].
   void TargetQ(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                core::MatrixView<const float> next_action, float* q_next);
-  // Target network k at (s'_b, a'_kb), a'_kb read through `layout` (per_critic_target_actions).
+  // Target network k at (s'_b, a'_kb), a'_kb read through `layout`.
   void TargetQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
-                        const float* next_actions, const PerCriticLayout& layout, float* q_next);
+                        const float* next_actions, const kernels::MemberRowLayout& layout,
+                        float* q_next);
   // Target networks `members[0..count)` (count <= max_target_subset; repeats allowed) at
   // (s', a'): q_next [count x B], row i for members[i]. Only those members are evaluated.
   void TargetQSubset(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
@@ -126,7 +94,7 @@ class CriticEnsemble {
                float* q);
   // Member k at (s_b, a_kb), a_kb read through `layout`: q [K x B], cached for PolicyActionGrad.
   void PolicyQPerCritic(core::ThreadPool& pool, core::MatrixView<const float> obs,
-                        const float* actions, const PerCriticLayout& layout, float* q);
+                        const float* actions, const kernels::MemberRowLayout& layout, float* q);
   // Only online members `members[0..count)` (count <= max_target_subset) at the shared actions
   // [B x A]: q [count x B], cached for PolicyActionGrad (whose dq is then [count x B]). TD3's
   // first critic, BEN's deterministic member: the others are not evaluated.
@@ -154,11 +122,15 @@ class CriticEnsemble {
   void LoadState(const core::CheckpointReader& r, std::string_view prefix);
 
  private:
+  // The states' rows, after checking their shape.
   int BatchOf(core::MatrixView<const float> obs) const;
-  // ConcatStateActions into `dst`: one copy of [B x A] actions, or one per critic through
-  // `per_critic` when it is set.
-  void Concat(core::ThreadPool& pool, core::MatrixView<const float> obs, const float* actions,
-              const PerCriticLayout* per_critic, std::vector<float>& dst) const;
+  // The members' inputs [s_b, a] with the actions read through `actions_layout`.
+  kernels::EnsembleInput Input(core::MatrixView<const float> obs, const float* actions,
+                               const kernels::MemberRowLayout& actions_layout) const;
+  kernels::EnsembleInput SharedActionInput(core::MatrixView<const float> obs,
+                                           const float* actions) const {
+    return Input(obs, actions, kernels::MemberRowLayout::Shared(act_dim_));
+  }
   // q += prior_scale · p(x) when there are priors; `ws` keeps the prior's cache.
   void AddPrior(core::ThreadPool& pool, const kernels::EnsembleInput& x, float* q,
                 kernels::EnsembleWorkspace* ws);
@@ -177,14 +149,13 @@ class CriticEnsemble {
   int policy_subset_ = 0;  // members of the last PolicyQSubset (0: the last policy pass was PolicyQ)
   // Priors (prior_scale > 0): parameters, a workspace for forwards without backward, one for
   // PolicyQ's (PolicyActionGrad goes through it), and scratch.
-  std::vector<float> prior_params_, prior_q_, prior_d_actions_, target_per_critic_input_;
+  std::vector<float> prior_params_, prior_q_, prior_d_actions_;
   std::unique_ptr<kernels::EnsembleWorkspace> prior_ws_, prior_policy_ws_;
-  std::vector<float> loss_input_, target_input_, policy_input_;
   std::vector<float> policy_d_actions_;  // PolicyActionGrad's per-critic [K x B x A], then scattered
-  int loss_batch_ = 0, policy_batch_ = 0;
+  // The inputs of the last ForwardForLoss and policy pass (batch_size 0: none since the last
+  // Backward / PolicyActionGrad).
+  kernels::EnsembleInput loss_input_, policy_input_;
   bool has_grads_ = false;  // Backward ran since the last Step
-  bool policy_shared_ = false;
-  PerCriticLayout policy_layout_;  // of the last PolicyQPerCritic
 };
 
 }  // namespace pbac::agents

@@ -53,13 +53,13 @@ double DrndBonus(const float* f, const float* g, int64_t member_stride, int num_
 
 int64_t Drnd::BytesNeeded(const DrndConfig& config, const AgentDims& dims) {
   // Mirrors the constructor: N target nets; predictor with gradients and Adam state; the chosen
-  // target; three workspaces; the input and the bonus features.
+  // target; three workspaces; the bonus features.
   const kernels::EnsembleMlpShape targets =
       config.bonus_network.Shape(config.bonus_targets, dims.obs_dim + dims.act_dim, config.bonus_dim);
   const kernels::EnsembleMlpShape one = kernels::SubsetShape(targets, 1);
   const int64_t B = dims.batch_size, D = config.bonus_dim;
-  const int64_t floats = targets.NumParams() + 5 * one.NumParams() + B * (dims.obs_dim + dims.act_dim) +
-                         (config.bonus_targets + 2) * B * D;
+  const int64_t floats =
+      targets.NumParams() + 5 * one.NumParams() + (config.bonus_targets + 2) * B * D;
   return Sac::BytesNeeded(config, dims) +
          kernels::EnsembleWorkspace::BytesNeeded(targets, dims.batch_size) +
          2 * kernels::EnsembleWorkspace::BytesNeeded(one, dims.batch_size) +
@@ -87,18 +87,23 @@ Drnd::Drnd(const DrndConfig& config, const AgentDims& dims)
   core::RngStream predictor_init(dims.seed, core::StreamPurpose::kParameterInit, 3);
   predictor_.InitParameters(predictor_params_.data(), predictor_init);
   const size_t B = dims.batch_size, D = config.bonus_dim;
-  input_.resize(B * (dims.obs_dim + dims.act_dim));
   g_.resize(size_t(config.bonus_targets) * B * D);
   f_.resize(B * D);
   d_f_.resize(B * D);
   ListMetrics();
 }
 
+kernels::EnsembleInput Drnd::BonusInput(core::MatrixView<const float> obs,
+                                        const float* actions) const {
+  return kernels::StateActionInput(obs.data, dims_.obs_dim, actions,
+                                   kernels::MemberRowLayout::Shared(dims_.act_dim),
+                                   static_cast<int>(obs.rows));
+}
+
 void Drnd::TargetPenalty(core::ThreadPool& pool, core::MatrixView<const float> next_obs,
                          core::MatrixView<const float> next_action, float* penalty) {
   const int B = static_cast<int>(next_obs.rows), D = drnd_.bonus_dim;
-  ConcatStateActions(pool, next_obs, next_action.data, dims_.act_dim, input_.data());
-  const kernels::EnsembleInput x = kernels::SharedInput(input_.data(), B);
+  const kernels::EnsembleInput x = BonusInput(next_obs, next_action.data);
   targets_.Forward(target_params_.data(), x, g_.data(), &targets_ws_, pool);
   predictor_.Forward(predictor_params_.data(), x, f_.data(), &predictor_ws_, pool);
   const double sign = drnd_.bonus_sign == BonusSign::kPenalty ? 1.0 : -1.0;
@@ -115,8 +120,7 @@ void Drnd::TargetPenalty(core::ThreadPool& pool, core::MatrixView<const float> n
 void Drnd::AuxiliaryUpdate(core::ThreadPool& pool, const SampledBatch& batch) {
   const int B = static_cast<int>(batch.batch_size), D = drnd_.bonus_dim;
   predictor_target_ = static_cast<int>(predictor_rng_.UniformInt(drnd_.bonus_targets));
-  ConcatStateActions(pool, batch.obs_view(), batch.action.data(), dims_.act_dim, input_.data());
-  const kernels::EnsembleInput x = kernels::SharedInput(input_.data(), B);
+  const kernels::EnsembleInput x = BonusInput(batch.obs_view(), batch.action.data());
   kernels::GatherMembers(targets_.shape(), target_params_.data(), &predictor_target_, 1,
                          chosen_params_.data());
   chosen_target_.Forward(chosen_params_.data(), x, g_.data(), &chosen_ws_, pool);

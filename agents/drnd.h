@@ -72,6 +72,9 @@ class Drnd final : public Sac {
                      core::MatrixView<const float> next_action, float* penalty) override;
   void AuxiliaryUpdate(core::ThreadPool& pool, const SampledBatch& batch) override;
   void AppendMetrics(std::vector<Metric>& metrics) const override;
+  // The bonus nets' inputs [s_b, a_b] (kernels::StateActionInput: no rows are built).
+  kernels::EnsembleInput BonusInput(core::MatrixView<const float> obs,
+                                    const float* actions) const;
 
   DrndConfig drnd_;
   kernels::EnsembleMlp targets_, predictor_, chosen_target_;
@@ -79,7 +82,7 @@ class Drnd final : public Sac {
   kernels::AdamState predictor_adam_;
   kernels::EnsembleWorkspace targets_ws_, predictor_ws_, chosen_ws_;
   core::RngStream predictor_rng_;
-  std::vector<float> input_, g_, f_, d_f_;
+  std::vector<float> g_, f_, d_f_;
   double bonus_mean_ = 0, predictor_loss_ = 0;
   int predictor_target_ = 0;
 };

@@ -256,7 +256,7 @@ Pbac::ActorObjective Pbac::PerHeadOwnCriticObjective(core::ThreadPool& pool,
   const int B = static_cast<int>(batch.batch_size), K = config_.num_critics, A = dims_.act_dim;
   double loss = 0;
   // Critic k sees head k's actions.
-  const PerCriticLayout heads = PerCriticLayout::HeadMajor(K, A);
+  const kernels::MemberRowLayout heads = kernels::MemberRowLayout::RowMajor(K, A);
   critics_.PolicyQPerCritic(pool, batch.obs_view(), a_all_.data(), heads, q_pi_.data());
   const double scale = 1.0 / (static_cast<double>(K) * B);
   for (int k = 0; k < K; ++k) {

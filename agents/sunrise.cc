@@ -34,8 +34,7 @@ namespace {
 CriticEnsembleConfig CriticsOf(const SunriseConfig& config) {
   return {.num_critics = 2 * config.num_members,
           .network = config.critic_network,
-          .adam = {.lr = config.critic_lr},
-          .per_critic_target_actions = true};
+          .adam = {.lr = config.critic_lr}};
 }
 
 // The critics also score every member's acting actions (num_members x num_envs rows).

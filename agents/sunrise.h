@@ -100,8 +100,8 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   void VisitState(StateVisit& v) override;
   void ListMetrics() override;
   // The actors' [N x B x A] output as the critics read it: member i's at critics 2i and 2i + 1.
-  PerCriticLayout MembersTwoCriticsEach(int B) const {
-    return PerCriticLayout::MemberMajor(B, dims_.act_dim, 2);
+  kernels::MemberRowLayout MembersTwoCriticsEach(int B) const {
+    return kernels::MemberRowLayout::Grouped(B, dims_.act_dim, 2);
   }
   // The update's steps (ActorCriticAgent::Update): the weighted Bellman targets (y_, weights_), the
   // masked weighted critic step, the actors' and the temperatures' steps.

@@ -168,7 +168,10 @@ void BackwardSplitByColumns(const EnsembleMlpShape& s, const internal::MemberKer
   float* act[2] = {buffers, buffers + act_size};
   float* grad[2] = {buffers + 2 * act_size, buffers + 2 * act_size + grad_size};
   // Input and output gradient of layer l.
-  auto layer_input = [&](int l) { return l == 0 ? x.data : act[l % 2]; };
+  auto layer_input = [&](int l) {
+    return l == 0 ? internal::MemberInputRows(s, x, 0, 0)
+                  : internal::WholeRows(act[l % 2], s.LayerInDim(l));
+  };
   auto layer_grad = [&](int l) {
     return l == s.num_layers - 1 ? d_out : static_cast<const float*>(grad[l % 2]);
   };
@@ -219,7 +222,21 @@ void CheckInput(const EnsembleMlpShape& s, const EnsembleInput& x, const Ensembl
   PBAC_CHECK(ws == nullptr || x.batch_size <= ws->max_batch(),
              "batch_size {} exceeds the workspace's max_batch {}", x.batch_size,
              ws ? ws->max_batch() : 0);
-  (void)s;
+  if (x.mode == InputMode::kStateAction) {
+    PBAC_CHECK(x.state_dim >= 1 && x.state_dim < s.in_dim && x.actions != nullptr &&
+                   x.action_rows.row_stride >= s.in_dim - x.state_dim &&
+                   x.action_rows.member_stride >= 0 && x.action_rows.members_per_block >= 1,
+               "state-action input: state_dim {} of in_dim {}, actions {}, row stride {}",
+               x.state_dim, s.in_dim, static_cast<const void*>(x.actions),
+               x.action_rows.row_stride);
+  }
+}
+
+// Whether the input gradient is one [B x cols] sum over members (every member read the same
+// rows) rather than [K x B x cols].
+bool InputGradientIsShared(const EnsembleInput& x) {
+  return x.mode == InputMode::kShared ||
+         (x.mode == InputMode::kStateAction && x.action_rows.member_stride == 0);
 }
 
 }  // namespace
@@ -259,7 +276,7 @@ void EnsembleMlp::Backward(const float* params, const EnsembleInput& x, Ensemble
                                      MaxWidth(shape_)};
   const int batch = x.batch_size;
   const int ncols = input_grad.size();
-  const bool shared = x.mode == InputMode::kShared;
+  const bool shared = InputGradientIsShared(x);
   const int tiles = internal::RowTilesPerMember(shape_, batch);
   auto d_input_rows = [&](int k, const internal::RowRange& rows) -> float* {
     const int64_t first_row = int64_t{k} * batch + rows.begin;

@@ -18,8 +18,10 @@
 //   layer-major, member-contiguous within a layer: for layer l, the weights of members 0..K-1
 //   ([out_l x in_l] row-major each, PyTorch's layout), then their biases ([out_l] each). So the
 //   first-layer weights of all members form one [K·W x in] matrix.
-// Inputs: shared (all members see the same [B x in] rows: critic update and target) or
-//   per-member ([K x B x in], member k sees its own rows: actor update with head k's action).
+// Inputs: shared (all members see the same [B x in] rows), per-member ([K x B x in], member k
+//   sees its own rows), or state-action (member k's rows are [state, its own action], from one
+//   [B x S] state matrix and the actions in a MemberRowLayout: the critics' inputs, with no
+//   K-fold copy of the states).
 // Output: [K x B x out], member-major.
 // ISAs: the fast path of core::ActiveIsa(): AVX-512, AVX2, or on kScalar the same bodies
 //   compiled for the baseline ISA (kernels/generic); results are for one ISA (they differ
@@ -78,12 +80,43 @@ struct EnsembleMlpShape {
   double ForwardFlops(int batch_size) const;
 };
 
-enum class InputMode { kShared, kPerMember };
+// Where member k's row b of a per-member operand lies: Offset(k, b) floats from its start.
+// Affine in the row, so member k's rows are one strided matrix (leading dimension row_stride).
+struct MemberRowLayout {
+  int64_t member_stride = 0;  // floats between the rows of consecutive member blocks (0: shared)
+  int64_t row_stride = 0;     // floats between consecutive rows of one member
+  int members_per_block = 1;  // consecutive members that read one block
+
+  int64_t Offset(int member, int64_t row) const {
+    return member / members_per_block * member_stride + row * row_stride;
+  }
+  // [B x n]: one block every member reads.
+  static MemberRowLayout Shared(int n) { return {0, n, 1}; }
+  // [K x B x n]: one block per member.
+  static MemberRowLayout MemberMajor(int batch, int n) { return {int64_t{batch} * n, n, 1}; }
+  // [B x K x n]: row b holds every member's n values (a multi-head actor's output).
+  static MemberRowLayout RowMajor(int members, int n) { return {n, int64_t{members} * n, 1}; }
+  // [N x B x n] for K = m·N members: members m·j .. m·j + m − 1 read block j.
+  static MemberRowLayout Grouped(int batch, int n, int members_per_block) {
+    return {int64_t{batch} * n, n, members_per_block};
+  }
+};
+
+enum class InputMode {
+  kShared,       // data: [B x in], the same rows for every member
+  kPerMember,    // data: [K x B x in], member k reads its own block
+  kStateAction,  // member k's row b is [state b, action (k, b)]: see StateActionInput
+};
 
 struct EnsembleInput {
-  const float* data = nullptr;  // shared: [B x in]; per-member: [K x B x in]
+  const float* data = nullptr;  // shared / per-member: the rows; state-action: states [B x S]
   InputMode mode = InputMode::kShared;
   int batch_size = 0;
+  // kStateAction only: the actions (in_dim − state_dim values per row), read through
+  // action_rows, and the states' width S.
+  const float* actions = nullptr;
+  MemberRowLayout action_rows;
+  int state_dim = 0;
 };
 inline EnsembleInput SharedInput(const float* x, int batch_size) {
   return {x, InputMode::kShared, batch_size};
@@ -91,10 +124,21 @@ inline EnsembleInput SharedInput(const float* x, int batch_size) {
 inline EnsembleInput PerMemberInput(const float* x, int batch_size) {
   return {x, InputMode::kPerMember, batch_size};
 }
+// Member k's input rows are [states b, actions (k, b)] (state first) without building them:
+// the first layer multiplies the two parts by their weight columns and adds the products, so
+// K members evaluating their own actions at one batch of states need no K-fold copy of the
+// states. Its bits differ from a concatenated input's in the last places (another summation
+// order), so an ensemble should take its (s, a) inputs one way only.
+inline EnsembleInput StateActionInput(const float* states, int state_dim, const float* actions,
+                                      const MemberRowLayout& action_rows, int batch_size) {
+  return {states, InputMode::kStateAction, batch_size, actions, action_rows, state_dim};
+}
 
 // Which input columns [begin, end) get a gradient (e.g. the action columns for actor updates).
-// Shared input: d_input is [B x (end-begin)], summed over members. Per-member input:
-// d_input is [K x B x (end-begin)]. Empty range: no input gradient.
+// Shared input, and state-action input whose actions every member shares (member_stride 0):
+// d_input is [B x (end-begin)], summed over members. Per-member input, and state-action input
+// with per-member actions: d_input is [K x B x (end-begin)], member-major. Empty range: no
+// input gradient.
 struct InputGradRange {
   int begin = 0;
   int end = 0;

@@ -71,30 +71,45 @@ internal::SmallGemmFn SmallGemmOfActiveIsa() {
 
 }  // namespace
 
-void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
-          float* c, int ldc) {
+namespace {
+
+void GemmWithBeta(bool accumulate, Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
+                  const float* b, int ldb, float* c, int ldc) {
   if (m <= 0 || n <= 0) return;
   if (k <= 0) {
+    if (accumulate) return;
     for (int i = 0; i < m; ++i) {
       for (int j = 0; j < n; ++j) c[int64_t{i} * ldc + j] = 0.0f;
     }
     return;
   }
   static const internal::SmallGemmFn small = SmallGemmOfActiveIsa();
-  if (small(op_a == Op::kTranspose, op_b == Op::kTranspose, m, n, k, a, lda, b,
-                                ldb, c, ldc)) {
+  if (small(op_a == Op::kTranspose, op_b == Op::kTranspose, accumulate, m, n, k, a, lda, b, ldb,
+            c, ldc)) {
     return;
   }
   CapGemmIsaOnce();
   PrepareThisThreadForOneDnn();
   const dnnl_status_t status =
       dnnl_sgemm(op_a == Op::kTranspose ? 'T' : 'N', op_b == Op::kTranspose ? 'T' : 'N', m, n, k,
-                 1.0f, a, lda, b, ldb, 0.0f, c, ldc);
+                 1.0f, a, lda, b, ldb, accumulate ? 1.0f : 0.0f, c, ldc);
   if (status != dnnl_success) {
     core::Fail(core::ErrorKind::kInternal,
                "dnnl_sgemm failed (status {}) for m={} n={} k={} lda={} ldb={} ldc={}",
                static_cast<int>(status), m, n, k, lda, ldb, ldc);
   }
+}
+
+}  // namespace
+
+void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
+          float* c, int ldc) {
+  GemmWithBeta(false, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc);
+}
+
+void GemmAccumulate(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
+                    const float* b, int ldb, float* c, int ldc) {
+  GemmWithBeta(true, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc);
 }
 
 std::string_view GemmIsaName() {

@@ -31,6 +31,11 @@ enum class Op { kNone, kTranspose };
 
 void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
           float* c, int ldc);
+// C[m x n] += op(A)·op(B): as Gemm, but adding to C (which must hold finite values or the sum
+// is theirs). The sum of two products over a split inner dimension, e.g. a first layer whose
+// input is [state, action] kept in two matrices.
+void GemmAccumulate(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
+                    const float* b, int ldb, float* c, int ldc);
 
 // The instruction set the GEMM's JIT kernels use, e.g. "avx512_core" (machine metadata).
 std::string_view GemmIsaName();

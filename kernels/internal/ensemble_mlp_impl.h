@@ -35,6 +35,30 @@ struct TaskScratch {
 };
 TaskScratch ScratchFor(const EnsembleMlpShape& s, int rows, int max_width);
 
+// A Linear layer's input rows as the GEMMs read them: columns [0, split) at `a` (leading
+// dimension lda), columns [split, in) at `b` (ldb). One matrix (split = in, b unused) except for
+// a state-action input's first layer: states at a, the member's actions at b.
+struct LayerInputRows {
+  const float* a;
+  int lda;
+  const float* b;
+  int ldb;
+  int split;
+};
+inline LayerInputRows WholeRows(const float* a, int in) { return {a, in, nullptr, 0, in}; }
+// The first layer's input of member k from batch row r0 on.
+inline LayerInputRows MemberInputRows(const EnsembleMlpShape& s, const EnsembleInput& x, int k,
+                                      int64_t r0) {
+  switch (x.mode) {
+    case InputMode::kShared: return WholeRows(x.data + r0 * s.in_dim, s.in_dim);
+    case InputMode::kPerMember:
+      return WholeRows(x.data + (int64_t{k} * x.batch_size + r0) * s.in_dim, s.in_dim);
+    case InputMode::kStateAction: break;
+  }
+  return {x.data + r0 * x.state_dim, x.state_dim, x.actions + x.action_rows.Offset(k, r0),
+          static_cast<int>(x.action_rows.row_stride), x.state_dim};
+}
+
 // Rows [begin, end) of the batch.
 struct RowRange {
   int begin;
@@ -63,10 +87,11 @@ struct MemberKernels {
                               int hidden_layer, const RowRange& rows, float* a_rows);
   // Output columns [col_begin, col_end) of layer l's parameter gradient over `rows` rows: weight
   // rows and bias entries col_begin.. of member k in d_params (overwritten), from dz
-  // ([rows x out_l]) and the layer's input a ([rows x in_l]). Each entry is one GEMM over all
-  // rows, so the split over columns does not change it.
+  // ([rows x out_l]) and the layer's input rows a. Each entry is one GEMM over all rows, so the
+  // split over columns does not change it.
   void (*param_grad_columns)(const EnsembleMlpShape& s, int k, int l, int rows, const float* dz,
-                             const float* a, int col_begin, int col_end, float* d_params);
+                             const LayerInputRows& a, int col_begin, int col_end,
+                             float* d_params);
   // From layer l's output gradient dz ([rows x out_l], the given rows only): for l > 0 the
   // gradient of hidden layer l-1's pre-activation into d_prev ([rows x W]); for l = 0 the input
   // gradient of `range`'s columns into d_prev ([rows x range.size()]).

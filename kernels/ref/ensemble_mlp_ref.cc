@@ -3,6 +3,8 @@
 #include <cmath>
 #include <vector>
 
+#include "core/error.h"
+
 namespace pbac::kernels::ref {
 namespace {
 
@@ -60,6 +62,7 @@ RowTrace<T> TraceRow(const EnsembleMlpShape& s, const T* params, const T* x_row,
 template <typename T>
 const T* InputRow(const EnsembleMlpShape& s, const T* x, InputMode mode, int batch_size, int member,
                   int row) {
+  PBAC_CHECK(mode != InputMode::kStateAction, "the reference takes concatenated rows");
   const int64_t member_offset = mode == InputMode::kShared ? 0 : int64_t{member} * batch_size;
   return x + (member_offset + row) * s.in_dim;
 }

@@ -1,7 +1,8 @@
 // Scalar reference of the ensemble MLP: the test oracle for kernels/ensemble_mlp.h.
 // Plain loops, one row at a time, double accumulation; T = float (against the fast path) or
 // double (against finite differences). Same shapes, layouts and semantics as EnsembleMlp.
-// Allocates; not for hot paths.
+// Allocates; not for hot paths. `mode` is kShared or kPerMember: a state-action input is
+// given as the per-member rows it stands for, concatenated.
 #pragma once
 
 #include "kernels/ensemble_mlp.h"

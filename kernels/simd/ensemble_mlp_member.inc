@@ -23,8 +23,15 @@ inline float* Normalized(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int
 inline float* InvStd(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int l, int k) {
   return ws.inv_std + (int64_t{l} * s.num_members + k) * ws.max_batch;
 }
-inline const float* MemberInput(const EnsembleMlpShape& s, const EnsembleInput& x, int k) {
-  return x.mode == InputMode::kShared ? x.data : x.data + int64_t{k} * x.batch_size * s.in_dim;
+// c[n x out] = rows · Wᵀ for W [out x in] (leading dimension in): one product per part of the
+// rows, the second added to the first.
+inline void LinearProduct(int n, int out, int in, const LayerInputRows& rows, const float* w,
+                          float* c, int ldc) {
+  Gemm(Op::kNone, Op::kTranspose, n, out, rows.split, rows.a, rows.lda, w, in, c, ldc);
+  if (rows.split < in) {
+    GemmAccumulate(Op::kNone, Op::kTranspose, n, out, in - rows.split, rows.b, rows.ldb,
+                   w + rows.split, in, c, ldc);
+  }
 }
 
 // Four vector accumulators, summed as ((a0 + a1) + (a2 + a3)) and then across lanes as a fixed
@@ -146,14 +153,14 @@ void ForwardBlock(const EnsembleMlpShape& s, const float* params, const Ensemble
   const int64_t r0 = rows.begin;
   const TaskScratch scratch = ScratchFor(s, n, ws.max_width);
   const bool cache = ws.normalized != nullptr;
-  const float* input = MemberInput(s, x, k) + r0 * s.in_dim;
+  LayerInputRows input = MemberInputRows(s, x, k, r0);
   for (int l = 0; l < s.num_layers; ++l) {
     const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l);
     const float* w = params + s.WeightOffset(l, k);
     const float* bias = params + s.BiasOffset(l, k);
     if (l == s.num_layers - 1) {
       float* out_rows = out + (int64_t{k} * x.batch_size + r0) * out_dim;
-      Gemm(Op::kNone, Op::kTranspose, n, out_dim, in, input, in, w, in, out_rows, out_dim);
+      LinearProduct(n, out_dim, in, input, w, out_rows, out_dim);
       for (int r = 0; r < n; ++r) {
         float* row = out_rows + int64_t{r} * out_dim;
         for (int j = 0; j < out_dim; ++j) row[j] += bias[j];
@@ -162,7 +169,7 @@ void ForwardBlock(const EnsembleMlpShape& s, const float* params, const Ensemble
     }
     float* z = cache ? Normalized(s, ws, l, k) + r0 * out_dim : scratch.hidden;
     float* inv_std = cache ? InvStd(s, ws, l, k) + r0 : scratch.inv_std;
-    Gemm(Op::kNone, Op::kTranspose, n, out_dim, in, input, in, w, in, z, out_dim);
+    LinearProduct(n, out_dim, in, input, w, z, out_dim);
     // The next Linear reads this layer's activations from the scratch, which the epilogue may
     // overwrite now: the GEMM above has consumed the previous layer's.
     const int next_in = s.LayerInDim(l + 1);
@@ -171,7 +178,7 @@ void ForwardBlock(const EnsembleMlpShape& s, const float* params, const Ensemble
       HiddenEpilogueRow(s, bias, z + int64_t{r} * out_dim, inv_std + r,
                         act + int64_t{r} * next_in);
     }
-    input = act;
+    input = WholeRows(act, next_in);
   }
 }
 
@@ -198,11 +205,16 @@ void RebuildActivations(const EnsembleMlpShape& s, const WorkspaceRefs& ws, int 
 }
 
 void ParamGradColumns(const EnsembleMlpShape& s, int k, int l, int rows, const float* dz,
-                      const float* a, int col_begin, int col_end, float* d_params) {
+                      const LayerInputRows& a, int col_begin, int col_end, float* d_params) {
   const int in = s.LayerInDim(l), out_dim = s.LayerOutDim(l), cols = col_end - col_begin;
-  // dW[cols x in] = dz[:, cols]ᵀ · a.
-  Gemm(Op::kTranspose, Op::kNone, cols, in, rows, dz + col_begin, out_dim, a, in,
-       d_params + s.WeightOffset(l, k) + int64_t{col_begin} * in, in);
+  // dW[cols x in] = dz[:, cols]ᵀ · a, by the parts of a.
+  float* dw = d_params + s.WeightOffset(l, k) + int64_t{col_begin} * in;
+  Gemm(Op::kTranspose, Op::kNone, cols, a.split, rows, dz + col_begin, out_dim, a.a, a.lda, dw,
+       in);
+  if (a.split < in) {
+    Gemm(Op::kTranspose, Op::kNone, cols, in - a.split, rows, dz + col_begin, out_dim, a.b,
+         a.ldb, dw + a.split, in);
+  }
   // Bias gradient: column sums, rows in order.
   float* db = d_params + s.BiasOffset(l, k) + col_begin;
   for (int j = 0; j < cols; j += kLanes) {
@@ -246,10 +258,10 @@ void BackwardMember(const EnsembleMlpShape& s, const float* params, const Ensemb
   for (int l = s.num_layers - 1; l >= 0; --l) {
     if (d_params != nullptr) {
       // Layer l > 0 reads the activations of hidden layer l - 1, rebuilt into the scratch.
-      const float* input = MemberInput(s, x, k) + int64_t{rows.begin} * s.in_dim;
+      LayerInputRows input = MemberInputRows(s, x, k, rows.begin);
       if (l > 0) {
         RebuildActivations(s, ws, k, l - 1, rows, scratch.activated);
-        input = scratch.activated;
+        input = WholeRows(scratch.activated, s.LayerInDim(l));
       }
       ParamGradColumns(s, k, l, n, dz, input, 0, s.LayerOutDim(l), d_params);
     }

@@ -9,15 +9,17 @@
 //         partial sums added in a fixed order): for few output columns.
 //   Axpy: C[i, :] = Σ_p coef(i, p)·B[p, :] with B row-major (FMA chains in p order, vectors
 //         along the output row): for a short inner dimension or few output rows.
+// With `accumulate` (GemmAccumulate) Dots adds its sum to C, and Axpy's chains start from C.
 // Each output element's arithmetic depends only on the shape, never on addresses or threads.
 
 constexpr int kSmallDim = 8;
 constexpr int kMaxPacked = 8 * 2048;  // floats of a packed operand (on the stack)
 
-// C[i, j] = Σ_p A[i·lda + p]·B[j·ldb + p], i < m, j < n, p < k. Four rows at a time share each
-// load of B.
-inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, int ldb, float* c,
-                 int ldc) {
+// C[i, j] (+)= Σ_p A[i·lda + p]·B[j·ldb + p], i < m, j < n, p < k. Four rows at a time share
+// each load of B.
+inline void Dots(bool accumulate, int m, int n, int k, const float* a, int lda, const float* b,
+                 int ldb, float* c, int ldc) {
+  auto put = [&](int64_t at, float sum) { c[at] = accumulate ? c[at] + sum : sum; };
   constexpr int L = Simd::kLanes;
   int i = 0;
   for (; i + 4 <= m; i += 4) {
@@ -33,10 +35,10 @@ inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, i
         s2 = Simd::Fmadd(LoadN(a0 + 2 * int64_t{lda} + p, count), bv, s2);
         s3 = Simd::Fmadd(LoadN(a0 + 3 * int64_t{lda} + p, count), bv, s3);
       }
-      c[int64_t{i} * ldc + j] = Simd::ReduceAdd(s0);
-      c[int64_t{i + 1} * ldc + j] = Simd::ReduceAdd(s1);
-      c[int64_t{i + 2} * ldc + j] = Simd::ReduceAdd(s2);
-      c[int64_t{i + 3} * ldc + j] = Simd::ReduceAdd(s3);
+      put(int64_t{i} * ldc + j, Simd::ReduceAdd(s0));
+      put(int64_t{i + 1} * ldc + j, Simd::ReduceAdd(s1));
+      put(int64_t{i + 2} * ldc + j, Simd::ReduceAdd(s2));
+      put(int64_t{i + 3} * ldc + j, Simd::ReduceAdd(s3));
     }
   }
   for (; i < m; ++i) {
@@ -48,22 +50,24 @@ inline void Dots(int m, int n, int k, const float* a, int lda, const float* b, i
         const int count = BlockCount(k, p);
         s = Simd::Fmadd(LoadN(ai + p, count), LoadN(bj + p, count), s);
       }
-      c[int64_t{i} * ldc + j] = Simd::ReduceAdd(s);
+      put(int64_t{i} * ldc + j, Simd::ReduceAdd(s));
     }
   }
 }
 
-// C[i·ldc + j] = Σ_p coef[i·ci + p·cp]·B[p·ldb + j], i < m, j < n, p < k: vectors along j, four
-// at a time (independent FMA chains), each chain in p order.
-inline void Axpy(int m, int n, int k, const float* coef, int64_t ci, int64_t cp, const float* b,
-                 int ldb, float* c, int ldc) {
+// C[i·ldc + j] (+)= Σ_p coef[i·ci + p·cp]·B[p·ldb + j], i < m, j < n, p < k: vectors along j,
+// four at a time (independent FMA chains), each chain in p order.
+inline void Axpy(bool accumulate, int m, int n, int k, const float* coef, int64_t ci, int64_t cp,
+                 const float* b, int ldb, float* c, int ldc) {
   constexpr int L = Simd::kLanes;
+  const auto start = [&](const float* at) { return accumulate ? Simd::Load(at) : Simd::Zero(); };
   for (int i = 0; i < m; ++i) {
     const float* coef_i = coef + i * ci;
     float* ci_row = c + int64_t{i} * ldc;
     int j = 0;
     for (; j + 4 * L <= n; j += 4 * L) {
-      typename Simd::V s0 = Simd::Zero(), s1 = Simd::Zero(), s2 = Simd::Zero(), s3 = Simd::Zero();
+      typename Simd::V s0 = start(ci_row + j), s1 = start(ci_row + j + L),
+                       s2 = start(ci_row + j + 2 * L), s3 = start(ci_row + j + 3 * L);
       for (int p = 0; p < k; ++p) {
         const typename Simd::V x = Simd::Set1(coef_i[p * cp]);
         const float* bp = b + int64_t{p} * ldb + j;
@@ -79,7 +83,7 @@ inline void Axpy(int m, int n, int k, const float* coef, int64_t ci, int64_t cp,
     }
     for (; j < n; j += L) {
       const int count = BlockCount(n, j);
-      typename Simd::V s = Simd::Zero();
+      typename Simd::V s = accumulate ? LoadN(ci_row + j, count) : Simd::Zero();
       for (int p = 0; p < k; ++p) {
         s = Simd::Fmadd(Simd::Set1(coef_i[p * cp]), LoadN(b + int64_t{p} * ldb + j, count),
                         s);
@@ -98,43 +102,46 @@ inline void PackTransposed(int rows, int cols, const float* in, int ld, float* o
 
 // kernels::Gemm's contract (row-major, C overwritten) for shapes with a dimension of at most
 // kSmallDim; returns false, touching nothing, for every other shape.
-bool SmallGemm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, int lda,
-               const float* b, int ldb, float* c, int ldc) {
+bool SmallGemm(bool trans_a, bool trans_b, bool accumulate, int m, int n, int k, const float* a,
+               int lda, const float* b, int ldb, float* c, int ldc) {
   float packed[kMaxPacked];
   if (!trans_a && !trans_b) {  // C = A·B, A [m x k], B [k x n]
     if (k <= kSmallDim) {
-      Axpy(m, n, k, a, lda, 1, b, ldb, c, ldc);
+      Axpy(accumulate, m, n, k, a, lda, 1, b, ldb, c, ldc);
       return true;
     }
     if (n <= kSmallDim && int64_t{n} * k <= kMaxPacked) {
       PackTransposed(k, n, b, ldb, packed);  // Bᵀ: [n x k]
-      Dots(m, n, k, a, lda, packed, k, c, ldc);
+      Dots(accumulate, m, n, k, a, lda, packed, k, c, ldc);
       return true;
     }
     return false;
   }
   if (!trans_a && trans_b) {  // C = A·Bᵀ, B stored [n x k]
     if (n <= kSmallDim) {
-      Dots(m, n, k, a, lda, b, ldb, c, ldc);
+      Dots(accumulate, m, n, k, a, lda, b, ldb, c, ldc);
       return true;
     }
     if (k <= kSmallDim && int64_t{n} * k <= kMaxPacked) {
       PackTransposed(n, k, b, ldb, packed);  // Bᵀ: [k x n]
-      Axpy(m, n, k, a, lda, 1, packed, n, c, ldc);
+      Axpy(accumulate, m, n, k, a, lda, 1, packed, n, c, ldc);
       return true;
     }
     return false;
   }
   if (trans_a && !trans_b) {  // C = Aᵀ·B, A stored [k x m], B [k x n]
     if (m <= kSmallDim) {
-      Axpy(m, n, k, a, 1, lda, b, ldb, c, ldc);
+      Axpy(accumulate, m, n, k, a, 1, lda, b, ldb, c, ldc);
       return true;
     }
     if (n <= kSmallDim && int64_t{n} * m <= kMaxPacked) {
       // Cᵀ [n x m] = Bᵀ·A, rows along m, then transposed into C.
-      Axpy(n, m, k, b, 1, ldb, a, lda, packed, m);
+      Axpy(false, n, m, k, b, 1, ldb, a, lda, packed, m);
       for (int i = 0; i < m; ++i) {
-        for (int j = 0; j < n; ++j) c[int64_t{i} * ldc + j] = packed[int64_t{j} * m + i];
+        for (int j = 0; j < n; ++j) {
+          float& out = c[int64_t{i} * ldc + j];
+          out = accumulate ? out + packed[int64_t{j} * m + i] : packed[int64_t{j} * m + i];
+        }
       }
       return true;
     }

@@ -144,7 +144,7 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
   std::vector<float> per(size_t(K) * B * kAct);
   for (float& x : per) x = static_cast<float>(rng.Uniform(-0.9, 0.9));
   const Vec per_d = ToDouble(per);
-  const PerCriticLayout critic_major = PerCriticLayout::CriticMajor(B, kAct);
+  const kernels::MemberRowLayout critic_major = kernels::MemberRowLayout::MemberMajor(B, kAct);
   critics.TargetQPerCritic(pool, batch.next_obs_view(), per.data(), critic_major, q.data());
   ExpectClose(q, md.Q(target, prior, batch.next_obs.data(), per_d, B, true), 1e-6, 1e-5,
               "TargetQPerCritic");
@@ -170,7 +170,7 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
       std::copy_n(&per[(size_t(k) * B + b) * kAct], kAct, &heads[(size_t(b) * K + k) * kAct]);
     }
   }
-  const PerCriticLayout head_major = PerCriticLayout::HeadMajor(K, kAct);
+  const kernels::MemberRowLayout head_major = kernels::MemberRowLayout::RowMajor(K, kAct);
   critics.PolicyQPerCritic(pool, batch.obs_view(), heads.data(), head_major, q_heads.data());
   critics.PolicyQPerCritic(pool, batch.obs_view(), per.data(), critic_major, q.data());
   EXPECT_TRUE(SameBytes(q_heads, q));
@@ -191,7 +191,7 @@ TEST(BootDqnPPriors, EveryCriticPassAddsBetaTimesThePrior) {
   critics.PolicyQPerCritic(pool, batch.obs_view(), copies.data(), critic_major, q.data());
   critics.PolicyActionGrad(pool, dq.data(), d_a.data());
   critics.PolicyQPerCritic(pool, batch.obs_view(), per.data(),
-                           PerCriticLayout::MemberMajor(B, kAct, K), q_heads.data());
+                           kernels::MemberRowLayout::Grouped(B, kAct, K), q_heads.data());
   EXPECT_TRUE(SameBytes(q_heads, q));
   critics.PolicyActionGrad(pool, dq.data(), d_member.data());
   for (size_t x = 0; x < d_member.size(); ++x) {

@@ -1,5 +1,6 @@
 // The ensemble MLP: layout, the §1.1 test vector, fast path against the scalar reference,
 // gradients against finite differences, fused K-pass against K single passes, thread counts.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -32,6 +33,17 @@ std::string Name(const EnsembleMlpShape& s, int batch, InputMode mode) {
          (s.activation == Activation::kCrelu ? " crelu" : " relu") + (s.layer_norm ? "+ln" : "") +
          " B=" + std::to_string(batch) + (mode == InputMode::kShared ? " shared" : " per-member");
 }
+
+// The input of the byte-identity tests below, whose in_dim is 14: x itself for shared and
+// per-member rows; for state-action, states [B x 11] at x and one [B x 3] action block per
+// member after them (x holds K·B·14 floats, enough for both).
+EnsembleInput InputOf(const float* data, InputMode mode, int B) {
+  if (mode != InputMode::kStateAction) return {data, mode, B};
+  return StateActionInput(data, 11, data + int64_t{B} * 11, MemberRowLayout::MemberMajor(B, 3),
+                          B);
+}
+constexpr InputMode kAllModes[] = {InputMode::kShared, InputMode::kPerMember,
+                                   InputMode::kStateAction};
 
 TEST(EnsembleMlpShape, LayoutIsLayerMajorMemberContiguous) {
   const EnsembleMlpShape s{.num_members = 10, .in_dim = 14, .hidden_dim = 256, .num_layers = 3,
@@ -114,34 +126,32 @@ struct Case {
   InputGradRange grad_cols;
 };
 
-// Fast path (whatever core::ActiveIsa() selects) against the float reference.
-void CheckAgainstReference(const Case& c) {
-  SCOPED_TRACE(Name(c.shape, c.batch, c.mode));
-  const EnsembleMlp mlp(c.shape);
+// The fast path on `input` against the float reference on `ref_rows` (the rows the input
+// stands for, in `ref_mode`): outputs, parameter gradients and the grad_cols input gradient.
+void ExpectMatchesReference(const EnsembleMlp& mlp, const std::vector<float>& params,
+                            const EnsembleInput& input, const std::vector<float>& ref_rows,
+                            InputMode ref_mode, InputGradRange grad_cols) {
   const EnsembleMlpShape& s = mlp.shape();
-  const int K = s.num_members, B = c.batch;
-  const auto params = RandomVector(mlp.num_params(), 1, 0.5);
-  const auto x = RandomVector(int64_t{c.mode == InputMode::kShared ? 1 : K} * B * s.in_dim, 2, 2.0);
+  const int K = s.num_members, B = input.batch_size;
   const auto d_out = RandomVector(int64_t{K} * B * s.out_dim, 3);
-  const EnsembleInput input{x.data(), c.mode, B};
   core::ThreadPool pool(2);
 
   EnsembleWorkspace ws(mlp, B + 3);
   std::vector<float> out(int64_t{K} * B * s.out_dim), ref_out(out.size());
   mlp.Forward(params.data(), input, out.data(), &ws, pool);
-  ref::EnsembleForward<float>(s, params.data(), x.data(), c.mode, B, ref_out.data());
+  ref::EnsembleForward<float>(s, params.data(), ref_rows.data(), ref_mode, B, ref_out.data());
   for (size_t i = 0; i < out.size(); ++i) {
     ASSERT_NEAR(out[i], ref_out[i], 2e-4 * (1 + std::abs(ref_out[i]))) << "out " << i;
   }
 
-  const int ncols = c.grad_cols.size();
-  const int64_t d_input_size = int64_t{c.mode == InputMode::kShared ? 1 : K} * B * ncols;
+  const int ncols = grad_cols.size();
+  const int64_t d_input_size = int64_t{ref_mode == InputMode::kShared ? 1 : K} * B * ncols;
   std::vector<float> grads(mlp.num_params(), 123.0f), ref_grads(mlp.num_params());
   std::vector<float> d_input(d_input_size + 1, 7.0f), ref_d_input(d_input_size + 1);
-  mlp.Backward(params.data(), input, ws, d_out.data(), grads.data(), c.grad_cols, d_input.data(),
+  mlp.Backward(params.data(), input, ws, d_out.data(), grads.data(), grad_cols, d_input.data(),
                pool);
-  ref::EnsembleBackward<float>(s, params.data(), x.data(), c.mode, B, d_out.data(),
-                               ref_grads.data(), c.grad_cols, ref_d_input.data());
+  ref::EnsembleBackward<float>(s, params.data(), ref_rows.data(), ref_mode, B, d_out.data(),
+                               ref_grads.data(), grad_cols, ref_d_input.data());
   double max_ref = 0;
   for (float g : ref_grads) max_ref = std::max(max_ref, double{std::abs(g)});
   for (size_t i = 0; i < grads.size(); ++i) {
@@ -153,6 +163,17 @@ void CheckAgainstReference(const Case& c) {
         << "input grad " << i;
   }
   EXPECT_EQ(d_input[d_input_size], 7.0f) << "wrote past the input gradient";
+}
+
+// Fast path (whatever core::ActiveIsa() selects) against the float reference.
+void CheckAgainstReference(const Case& c) {
+  SCOPED_TRACE(Name(c.shape, c.batch, c.mode));
+  const EnsembleMlp mlp(c.shape);
+  const EnsembleMlpShape& s = mlp.shape();
+  const int K = s.num_members, B = c.batch;
+  const auto params = RandomVector(mlp.num_params(), 1, 0.5);
+  const auto x = RandomVector(int64_t{c.mode == InputMode::kShared ? 1 : K} * B * s.in_dim, 2, 2.0);
+  ExpectMatchesReference(mlp, params, {x.data(), c.mode, B}, x, c.mode, c.grad_cols);
 }
 
 TEST(EnsembleMlp, FastPathMatchesReferenceAcrossShapes) {
@@ -187,6 +208,69 @@ TEST(EnsembleMlp, FastPathMatchesReferenceAcrossShapes) {
   cases.push_back({{.num_members = 1, .in_dim = 11, .hidden_dim = 256, .num_layers = 3,
                     .out_dim = 60}, 256, InputMode::kShared, {0, 0}});
   for (const Case& c : cases) CheckAgainstReference(c);
+}
+
+// A state-action input stands for the per-member rows [state b, action (k, b)]: the fast path
+// on the two matrices against the reference on those rows, built here. Every layout (actions
+// shared by all members, a block per member, a multi-head actor's rows, blocks shared by pairs
+// of members), state and action parts small and large (the products' own loops and oneDNN, the
+// action part accumulated onto the state part), and a single network's split backward (K = 1,
+// B = 256, with its parameter gradient split over output columns).
+TEST(EnsembleMlp, StateActionInputMatchesReferenceOnTheRowsItStandsFor) {
+  enum Layout { kSharedActions, kMemberMajor, kRowMajor, kPairs };
+  struct StateActionCase {
+    int K, S, A, W, B;
+    Layout layout;
+  };
+  for (const StateActionCase c :
+       {StateActionCase{10, 11, 3, 64, 100, kSharedActions}, {10, 11, 3, 64, 100, kMemberMajor},
+        {10, 11, 3, 64, 100, kRowMajor}, {10, 11, 3, 64, 100, kPairs},
+        {4, 3, 1, 32, 37, kRowMajor}, {3, 45, 17, 48, 20, kRowMajor},
+        {1, 11, 3, 64, 256, kSharedActions}, {2, 376, 17, 256, 64, kMemberMajor}}) {
+    const EnsembleMlp mlp({.num_members = c.K, .in_dim = c.S + c.A, .hidden_dim = c.W,
+                           .num_layers = 3, .out_dim = 1});
+    const EnsembleMlpShape& s = mlp.shape();
+    const int K = c.K, B = c.B, in = s.in_dim;
+    SCOPED_TRACE(Name(s, B, InputMode::kStateAction) + " layout " + std::to_string(c.layout));
+    const MemberRowLayout layout =
+        c.layout == kSharedActions ? MemberRowLayout::Shared(c.A)
+        : c.layout == kMemberMajor ? MemberRowLayout::MemberMajor(B, c.A)
+        : c.layout == kRowMajor    ? MemberRowLayout::RowMajor(K, c.A)
+                                   : MemberRowLayout::Grouped(B, c.A, 2);
+    const int blocks = c.layout == kSharedActions ? 1 : c.layout == kPairs ? (K + 1) / 2 : K;
+    // (As in every reference check here, no pre-activation of these draws lies within float
+    // rounding of a CReLU kink, where float and double would route a row's gradient apart.)
+    const auto params = RandomVector(mlp.num_params(), 91, 0.5);
+    const auto states = RandomVector(int64_t{B} * c.S, 92, 2.0);
+    const auto actions = RandomVector(int64_t{blocks} * B * c.A, 93);
+    // The rows it stands for: one [B x in] block for shared actions, else one per member.
+    const bool shared = c.layout == kSharedActions;
+    const InputMode ref_mode = shared ? InputMode::kShared : InputMode::kPerMember;
+    std::vector<float> rows(int64_t{shared ? 1 : K} * B * in);
+    for (int k = 0; k < (shared ? 1 : K); ++k) {
+      for (int b = 0; b < B; ++b) {
+        float* row = rows.data() + (int64_t{k} * B + b) * in;
+        std::copy_n(states.data() + int64_t{b} * c.S, c.S, row);
+        std::copy_n(actions.data() + layout.Offset(k, b), c.A, row + c.S);
+      }
+    }
+    ExpectMatchesReference(mlp, params,
+                           StateActionInput(states.data(), c.S, actions.data(), layout, B), rows,
+                           ref_mode, {c.S, in});
+  }
+}
+
+TEST(EnsembleMlp, RejectsAStateActionInputThatDoesNotFit) {
+  const EnsembleMlp mlp({.num_members = 2, .in_dim = 4, .hidden_dim = 8, .num_layers = 2,
+                         .out_dim = 1});
+  std::vector<float> params(mlp.num_params()), x(4 * 8), out(16);
+  core::ThreadPool pool(1);
+  for (const EnsembleInput bad :
+       {StateActionInput(x.data(), 4, x.data(), MemberRowLayout::Shared(0), 4),   // no actions
+        StateActionInput(x.data(), 3, nullptr, MemberRowLayout::Shared(1), 4),    // null
+        StateActionInput(x.data(), 2, x.data(), MemberRowLayout::Shared(1), 4)}) {  // stride < 2
+    EXPECT_THROW(mlp.Forward(params.data(), bad, out.data(), nullptr, pool), core::Error);
+  }
 }
 
 // d(Σ d_out ⊙ f)/dθ and /dx against central differences, all in double (reference).
@@ -330,13 +414,13 @@ TEST(EnsembleMlp, ByteIdenticalForOneTwoAndFourThreads) {
       core::ThreadPool pool(threads);
       EnsembleWorkspace ws(mlp, B);
       std::vector<float> result(n_out + mlp.num_params() + n_dx);
-      const EnsembleInput in{x.data(), mode, B};
+      const EnsembleInput in = InputOf(x.data(), mode, B);
       mlp.Forward(params.data(), in, result.data(), &ws, pool);
       mlp.Backward(params.data(), in, ws, d_out.data(), result.data() + n_out, {11, 14},
                    result.data() + n_out + mlp.num_params(), pool);
       return result;
     };
-    for (InputMode mode : {InputMode::kShared, InputMode::kPerMember}) {
+    for (InputMode mode : kAllModes) {
       const auto one = run(1, mode);
       EXPECT_EQ(0, std::memcmp(one.data(), run(2, mode).data(), one.size() * 4)) << "K=" << K;
       EXPECT_EQ(0, std::memcmp(one.data(), run(4, mode).data(), one.size() * 4)) << "K=" << K;
@@ -364,13 +448,13 @@ TEST(EnsembleMlp, ByteIdenticalForAnyBufferAlignment) {
       core::ThreadPool pool(1 + shift % 2);
       EnsembleWorkspace ws(mlp, B);
       float* r = result.data() + shift;
-      const EnsembleInput in{x.data() + shift, mode, B};
+      const EnsembleInput in = InputOf(x.data() + shift, mode, B);
       mlp.Forward(p.data() + shift, in, r, &ws, pool);
       mlp.Backward(p.data() + shift, in, ws, d.data() + shift, r + K * B * out_dim, {11, 14},
                    r + K * B * out_dim + mlp.num_params(), pool);
       return std::vector<float>(r, r + result_size);
     };
-    for (InputMode mode : {InputMode::kShared, InputMode::kPerMember}) {
+    for (InputMode mode : kAllModes) {
       const auto aligned = run(0, mode);
       for (int shift = 1; shift < 8; ++shift) {
         const auto shifted = run(shift, mode);

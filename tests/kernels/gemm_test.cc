@@ -98,6 +98,39 @@ TEST(Gemm, MatchesDoubleReference) {
   }
 }
 
+// C += op(A)·op(B) on every shape and path (the small loops' chains started from C, oneDNN's
+// beta = 1): C's start values plus the double reference.
+TEST(Gemm, AccumulateAddsTheProductToC) {
+  uint64_t seed = 1001;
+  for (const Case& c : Cases()) {
+    SCOPED_TRACE(testing::Message() << "m=" << c.m << " n=" << c.n << " k=" << c.k << " ta="
+                                    << (c.op_a == Op::kTranspose) << " tb="
+                                    << (c.op_b == Op::kTranspose));
+    const Operands o = MakeOperands(c, 3, seed += 2);
+    const std::vector<float> start = Random(size_t(c.m) * o.ldc, seed + 7);
+    std::vector<float> out = start;
+    GemmAccumulate(c.op_a, c.op_b, c.m, c.n, c.k, o.a.data(), o.lda, o.b.data(), o.ldb,
+                   out.data(), o.ldc);
+    double worst = 0;
+    for (int i = 0; i < c.m; ++i) {
+      for (int j = 0; j < c.n; ++j) {
+        const size_t at = size_t(i) * o.ldc + j;
+        const double tol = 1e-6 * (5.0 + c.k);
+        worst = std::max(worst, std::abs(out[at] - (start[at] + RefEntry(c, o, i, j))) / tol);
+      }
+      for (int j = c.n; j < o.ldc; ++j) {
+        const size_t at = size_t(i) * o.ldc + j;
+        ASSERT_EQ(out[at], start[at]) << "wrote past column n at row " << i;
+      }
+    }
+    EXPECT_LE(worst, 1.0);
+  }
+  std::vector<float> out(6, 2.5f);
+  const float dummy = 0;
+  GemmAccumulate(Op::kNone, Op::kTranspose, 2, 3, 0, &dummy, 1, &dummy, 1, out.data(), 3);
+  for (float x : out) EXPECT_EQ(x, 2.5f) << "k = 0 adds nothing";
+}
+
 TEST(Gemm, ZeroInnerDimensionGivesZeros) {
   std::vector<float> out(6, std::nanf(""));
   const float dummy = 0;
