@@ -60,6 +60,17 @@ inline int64_t ActorCriticBytes(const ActorCriticParts& parts, const AgentDims& 
   void StepActor(core::ThreadPool& pool, const SampledBatch& batch,                             \
                  core::PhaseTimer* timer) override
 
+// Declares, inside an algorithm's class, its overrides of the Agent calls every algorithm
+// defines itself: acting in training and in evaluation, the export layout and the update's GEMM
+// list (agent.h states their contracts). Used as `PBAC_AGENT_ACTING_AND_EXPORT();`.
+#define PBAC_AGENT_ACTING_AND_EXPORT()                                                          \
+  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,                           \
+           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;   \
+  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,                       \
+               core::MatrixView<float> actions) override;                                       \
+  ExportLayout Export() override;                                                               \
+  std::vector<GemmPass> UpdateGemms() const override
+
 // MetricList: a std::array<Metric, N> (fixed names) or std::vector<Metric> (a family whose
 // members append their own), filled by the algorithm after each update.
 template <class Config, class MetricList>
@@ -75,6 +86,8 @@ class ActorCriticAgent : public Agent {
   const CriticEnsemble& critics() const { return critics_; }
   const MultiHeadActor& actor() const { return actor_; }
   const Config& config() const { return config_; }
+  // Evaluation is deterministic unless an algorithm overrides this (its evaluation noise).
+  void BeginEvaluation(uint64_t /*evaluation*/) override {}
 
   // One update on a replay batch: the batch checked, then ComputeTarget, StepCritics, StepActor
   // and UpdateTargets in that order (each switching the timer to its phases), the update counter

@@ -238,11 +238,8 @@ void Ben::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::P
   last_.consistency_loss = consistency / B;
   last_.critic_loss = last_.kl_loss + last_.consistency_loss;
   last_.q_mean = q_sum / B;
-  RequireFinite(last_.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, d_out_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  BackpropagateAndStepCritics(pool, critics_, last_.critic_loss, d_out_.data(), update_index_,
+                              timer);
 }
 
 void Ben::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {

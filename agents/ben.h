@@ -35,6 +35,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_config.h"
 #include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
@@ -47,17 +48,13 @@ enum class BenTargetVariance { kExpOfVariance, kVariance };
 enum class BenKlLogRatio { kNoHalf, kHalf };
 enum class BenTargetPolicy { kOnlineNoisy, kTargetActor };
 
-struct BenConfig {
+struct BenConfig : ActorCriticLearning {
   int num_critics = 10;  // K (>= 2): K−1 Gaussian members and the deterministic one
   double bootstrap_rate = 0.05;
   double exploration_noise = 0.1;  // σ
   BenTargetVariance target_variance = BenTargetVariance::kExpOfVariance;
   BenKlLogRatio kl_log_ratio = BenKlLogRatio::kNoHalf;
   BenTargetPolicy target_policy = BenTargetPolicy::kOnlineNoisy;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
   NetworkConfig actor_network;  // crelu + LayerNorm 3 x 256 (ADR)
   NetworkConfig critic_network;
   TargetInit target_init = TargetInit::kIndependent;
@@ -78,16 +75,10 @@ class Ben final : public ActorCriticAgent<BenConfig, std::array<Metric, 7>> {
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const BenConfig& config, const AgentDims& dims);
 
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
-  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
+  PBAC_AGENT_ACTING_AND_EXPORT();
   // Update (ActorCriticAgent::Update) reports: critic_loss (= kl_loss + consistency_loss), kl_loss,
   // consistency_loss, actor_loss, qf_mean (the deterministic member at (s, a)), target_mean (y_μ),
   // target_variance (y_v).
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
   const BenUpdateMetrics& last_metrics() const { return last_; }
   std::span<const uint8_t> last_mask() const { return mask_; }

@@ -147,11 +147,7 @@ void BootDqnP::StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
   last_.critic_loss = loss / KB;
   last_.q_mean = q_sum / KB;
   last_.mask_fraction = static_cast<double>(kept) / KB;
-  RequireFinite(last_.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, dq_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  BackpropagateAndStepCritics(pool, critics_, last_.critic_loss, dq_.data(), update_index_, timer);
 }
 
 void BootDqnP::StepActor(core::ThreadPool& pool, const SampledBatch& batch,

@@ -27,6 +27,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_config.h"
 #include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
@@ -35,16 +36,12 @@
 
 namespace pbac::agents {
 
-struct BootDqnPConfig {
+struct BootDqnPConfig : ActorCriticLearning {
   int num_critics = 10;  // K: critics, priors and actor heads
   double prior_scale = 5.0;
   double bootstrap_rate = 0.05;
   int posterior_sampling_rate = 5;
   HeadResample head_resample = HeadResample::kPsrAndEpisode;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
   NetworkConfig actor_network;   // crelu + LayerNorm 3 x 256 (ADR)
   NetworkConfig critic_network;
   TargetInit target_init = TargetInit::kIndependent;
@@ -64,15 +61,9 @@ class BootDqnP final : public ActorCriticAgent<BootDqnPConfig, std::array<Metric
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const BootDqnPConfig& config, const AgentDims& dims);
 
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
-  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
+  PBAC_AGENT_ACTING_AND_EXPORT();
   // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, qf_mean, target_mean,
   // mask_fraction (share of kept (critic, sample) pairs).
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
   const BootDqnPUpdateMetrics& last_metrics() const { return last_; }
   HeadSchedule& head_schedule() { return schedule_; }

@@ -150,12 +150,18 @@ double StepCriticsOnMse(core::ThreadPool& pool, CriticEnsemble& critics,
   critics.ForwardForLoss(pool, batch.obs_view(), batch.action_view(), q);
   PhaseTimer::Switch(timer, kPhaseCriticLoss);
   const double loss = SummedCriticMse({q, size_t(N) * y.size()}, y, N, dq, q_mean);
+  BackpropagateAndStepCritics(pool, critics, loss, dq, update_index, timer);
+  return loss;
+}
+
+void BackpropagateAndStepCritics(core::ThreadPool& pool, CriticEnsemble& critics, double loss,
+                                 const float* dq, int64_t update_index, core::PhaseTimer* timer) {
+  using core::PhaseTimer;
   RequireFinite(loss, "critic loss", update_index);
   PhaseTimer::Switch(timer, kPhaseCriticBackward);
   critics.Backward(pool, dq);
   PhaseTimer::Switch(timer, kPhaseOptimizers);
   critics.Step(pool);
-  return loss;
 }
 
 }  // namespace pbac::agents

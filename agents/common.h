@@ -118,6 +118,11 @@ std::vector<GemmPass> ActorCriticGemms(const kernels::EnsembleMlpShape& actor,
 double SummedCriticMse(std::span<const float> q, std::span<const float> y, int num_critics,
                        float* dq, double* q_mean);
 
+// How every critic step ends: `loss` checked (RequireFinite), dL/dq = dq backpropagated through
+// the critics' last ForwardForLoss, one Adam step, each in its phase.
+void BackpropagateAndStepCritics(core::ThreadPool& pool, CriticEnsemble& critics, double loss,
+                                 const float* dq, int64_t update_index, core::PhaseTimer* timer);
+
 // The critic step of SAC, REDQ, DRND and TD3 on the batch's (s, a) against the target y [B]:
 // forward, SummedCriticMse, backward and Adam, each in its phase. q and dq are [N x B] scratch.
 // Returns the loss, after RequireFinite.

@@ -336,11 +336,7 @@ void Pbac::StepCritics(core::ThreadPool& pool, const SampledBatch& batch, core::
   double q_sum = 0;
   for (float q : q_) q_sum += q;
   m.q_mean = q_sum / (static_cast<double>(K) * B);
-  RequireFinite(m.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, dq_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  BackpropagateAndStepCritics(pool, critics_, m.critic_loss, dq_.data(), update_index_, timer);
 }
 
 void Pbac::StepActor(core::ThreadPool& pool, const SampledBatch& batch, core::PhaseTimer* timer) {

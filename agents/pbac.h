@@ -55,15 +55,14 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const PbacConfig& config, const AgentDims& dims);
 
-  // Training action for every env: obs [N x S] -> actions [N x A]; episode_start[i] marks the
-  // first action of a new episode in env i (it triggers a head resample).
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
-  // Evaluation action (config.eval_action) for up to max_eval_batch rows; row r's noise (when
-  // the variant samples) comes from the stream (seed, kEvalNoise, (evaluation << 32) | r) of the
-  // evaluation last begun (0 before any BeginEvaluation).
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
+  // Act: the training action for every env, obs [N x S] -> actions [N x A]; episode_start[i]
+  // marks the first action of a new episode in env i (it triggers a head resample).
+  // ActEval: the evaluation action (config.eval_action) for up to max_eval_batch rows; row r's
+  // noise (when the variant samples) comes from the stream (seed, kEvalNoise,
+  // (evaluation << 32) | r) of the evaluation last begun (0 before any BeginEvaluation).
+  // Export: actor (K heads in the last layer), critic.k, critic_target.k, log_alpha; metadata:
+  // dims, num_critics, actor_kind and both topologies; eval_action informs.
+  PBAC_AGENT_ACTING_AND_EXPORT();
   // Starts evaluation number `evaluation`: its noise never depends on earlier (or abandoned)
   // evaluations, so an evaluation cut short by a signal can be rerun exactly after a resume.
   void BeginEvaluation(uint64_t evaluation) override;
@@ -77,11 +76,6 @@ class Pbac final : public ActorCriticAgent<PbacConfig, std::array<Metric, 10>> {
   HeadSchedule& head_schedule() { return schedule_; }
   std::span<float> log_alpha() { return temperature_.log_alpha(); }
   std::span<const float> log_alpha() const { return temperature_.log_alpha(); }
-
-  // actor (K heads in the last layer), critic.k, critic_target.k, log_alpha; metadata: dims,
-  // num_critics, actor_kind and both topologies; eval_action informs.
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
  private:
   // Everything Update, Act and ActEval change, as checkpoint sections: critics and targets with

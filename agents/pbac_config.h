@@ -13,6 +13,7 @@
 
 #include <optional>
 
+#include "agents/actor_critic_config.h"
 #include "agents/critic_ensemble.h"
 #include "agents/head_schedule.h"
 #include "agents/multi_head_actor.h"
@@ -38,7 +39,7 @@ enum class EvalAction {
   kMeanOfHeadEvalActions,    // per head the mean of 100 samples of tanh(u), averaged
 };
 
-struct PbacConfig {
+struct PbacConfig : ActorCriticLearning, EntropyTuning {
   int num_critics = 10;  // K: critics and actor heads
   double bootstrap_rate = 0.05;
   double prior_variance = 1.0;
@@ -49,14 +50,7 @@ struct PbacConfig {
   bool loss_kl_term = true;
   bool loss_var_offset = true;
   int posterior_sampling_rate = 5;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
-  double alpha_lr = 3e-4;
-  double init_alpha = 1.0;
   bool learn_alpha = true;
-  std::optional<double> target_entropy;  // default −act_dim
   NetworkConfig actor_network;
   NetworkConfig critic_network;
   HeadResample head_resample = HeadResample::kPsrAndEpisode;

@@ -31,6 +31,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_config.h"
 #include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
@@ -45,21 +46,14 @@ enum class SubsetDraw { kDistinct, kWithReplacement };  // REDQ: randperm (Objec
 enum class CriticReduce { kMin, kMean };                // the actor objective over critics
 enum class SacEvalAction { kMean, kSampleMean };        // tanh(μ); mean of 100 samples
 
-struct SacConfig {
+struct SacConfig : ActorCriticLearning, EntropyTuning {
   const char* algorithm = "sac";  // the registry name (exports, messages); not a key
   int num_critics = 2;
   int target_subset = 0;  // 0: min over all critics; M: min over M drawn per update (REDQ)
   SubsetDraw subset_draw = SubsetDraw::kDistinct;
   CriticReduce actor_reduce = CriticReduce::kMin;
   int policy_delay = 1;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
-  double alpha_lr = 3e-4;
-  double init_alpha = 1.0;
   bool learn_alpha = true;
-  std::optional<double> target_entropy;  // default −act_dim
   NetworkConfig actor_network = ReluNetwork();
   NetworkConfig critic_network = ReluNetwork();
   SacEvalAction eval_action = SacEvalAction::kMean;
@@ -84,15 +78,10 @@ class Sac : public ActorCriticAgent<SacConfig, std::vector<Metric>> {
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const SacConfig& config, const AgentDims& dims);
 
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
+  PBAC_AGENT_ACTING_AND_EXPORT();
   void BeginEvaluation(uint64_t evaluation) override { noise_.BeginEvaluation(evaluation); }
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
   // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, alpha_loss, alpha, qf_mean,
   // target_mean, log_pi_mean, then the subclass's.
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
   const SacUpdateMetrics& last_metrics() const { return last_; }
   // The critics of the last target (all of them, or the drawn subset), in draw order.

@@ -256,11 +256,7 @@ void Sunrise::StepCritics(core::ThreadPool& pool, const SampledBatch& batch,
   }
   last_.critic_loss = loss / N;
   last_.q_mean = q_sum / (2.0 * N * B);
-  RequireFinite(last_.critic_loss, "critic loss", update_index_);
-  PhaseTimer::Switch(timer, kPhaseCriticBackward);
-  critics_.Backward(pool, dq_.data());
-  PhaseTimer::Switch(timer, kPhaseOptimizers);
-  critics_.Step(pool);
+  BackpropagateAndStepCritics(pool, critics_, last_.critic_loss, dq_.data(), update_index_, timer);
 }
 
 void Sunrise::StepActor(core::ThreadPool& pool, const SampledBatch& batch,

@@ -38,6 +38,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_config.h"
 #include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
@@ -48,18 +49,11 @@
 
 namespace pbac::agents {
 
-struct SunriseConfig {
+struct SunriseConfig : ActorCriticLearning, EntropyTuning {
   int num_members = 5;          // N
   double temperature = 20.0;    // T of the weighted backup
   double ucb_lambda = 1.0;      // λ of UCB acting; 0: one random member per episode
   double mask_probability = 0.5;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
-  double alpha_lr = 3e-4;
-  double init_alpha = 1.0;
-  std::optional<double> target_entropy;  // default −act_dim
   NetworkConfig actor_network = ReluNetwork();
   NetworkConfig critic_network = ReluNetwork();
 
@@ -79,17 +73,11 @@ class Sunrise final : public ActorCriticAgent<SunriseConfig, std::array<Metric, 
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const SunriseConfig& config, const AgentDims& dims);
 
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
-  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
+  PBAC_AGENT_ACTING_AND_EXPORT();
   // Update (ActorCriticAgent::Update) reports (means over members): critic_loss (L_{i,1} +
   // L_{i,2}), actor_loss, alpha_loss, alpha, qf_mean, target_mean, weight_mean (w), log_pi_mean.
   int insertion_mask_width() const override { return config_.num_members; }
   void DrawInsertionMasks(int rows, std::span<uint8_t> masks) override;
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
   const SunriseUpdateMetrics& last_metrics() const { return last_; }
   std::span<float> log_alpha() { return log_alpha_; }

@@ -26,6 +26,7 @@
 #include <string_view>
 #include <vector>
 
+#include "agents/actor_critic_config.h"
 #include "agents/actor_critic_agent.h"
 #include "agents/agent.h"
 #include "agents/critic_ensemble.h"
@@ -37,7 +38,7 @@ namespace pbac::agents {
 enum class TargetPolicy { kTargetActor, kOnlineActor };  // online = ObjectRL's quirk
 enum class CriticTargetUpdate { kEveryUpdate, kWithActor };  // every update = ObjectRL
 
-struct Td3Config {
+struct Td3Config : ActorCriticLearning {
   int num_critics = 2;
   int policy_delay = 2;
   double exploration_noise = 0.1;  // σ_e
@@ -45,10 +46,6 @@ struct Td3Config {
   double target_noise_clip = 0.5;  // c
   TargetPolicy target_policy = TargetPolicy::kTargetActor;
   CriticTargetUpdate target_update = CriticTargetUpdate::kEveryUpdate;
-  double gamma = 0.99;
-  double tau = 0.005;
-  double actor_lr = 3e-4;
-  double critic_lr = 3e-4;
   NetworkConfig actor_network = ReluNetwork();
   NetworkConfig critic_network = ReluNetwork();
   TargetInit target_init = TargetInit::kCopy;
@@ -69,14 +66,8 @@ class Td3 final : public ActorCriticAgent<Td3Config, std::array<Metric, 4>> {
   // The bytes the constructor allocates, estimated before anything is (agent.h).
   static int64_t BytesNeeded(const Td3Config& config, const AgentDims& dims);
 
-  void Act(core::ThreadPool& pool, core::MatrixView<const float> obs,
-           std::span<const uint8_t> episode_start, core::MatrixView<float> actions) override;
-  void BeginEvaluation(uint64_t /*evaluation*/) override {}  // evaluation is deterministic
-  void ActEval(core::ThreadPool& pool, core::MatrixView<const float> obs,
-               core::MatrixView<float> actions) override;
+  PBAC_AGENT_ACTING_AND_EXPORT();
   // Update (ActorCriticAgent::Update) reports: critic_loss, actor_loss, qf_mean, target_mean.
-  ExportLayout Export() override;
-  std::vector<GemmPass> UpdateGemms() const override;
 
   const Td3UpdateMetrics& last_metrics() const { return last_; }
 
