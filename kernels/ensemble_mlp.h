@@ -127,8 +127,11 @@ inline EnsembleInput PerMemberInput(const float* x, int batch_size) {
 // Member k's input rows are [states b, actions (k, b)] (state first) without building them:
 // the first layer multiplies the two parts by their weight columns and adds the products, so
 // K members evaluating their own actions at one batch of states need no K-fold copy of the
-// states. Its bits differ from a concatenated input's in the last places (another summation
-// order), so an ensemble should take its (s, a) inputs one way only.
+// states. The action part continues each entry's FMA chain from the state part's result, so the
+// bits equal a concatenated input's wherever the GEMM computes an entry as one chain in input
+// order (our small loops; oneDNN's AVX-512 kernels at every task's shapes, checked); elsewhere
+// (oneDNN's AVX2 kernels) they differ in the last places, so an ensemble should take its (s, a)
+// inputs one way only.
 inline EnsembleInput StateActionInput(const float* states, int state_dim, const float* actions,
                                       const MemberRowLayout& action_rows, int batch_size) {
   return {states, InputMode::kStateAction, batch_size, actions, action_rows, state_dim};

@@ -13,6 +13,12 @@
 // Each output element's arithmetic depends only on the shape, never on addresses or threads.
 
 constexpr int kSmallDim = 8;
+// GemmAccumulate with an inner dimension up to this also takes Axpy, whose chains continue from
+// C in p order: when C holds one chain over the first part of a split inner dimension (as our
+// loops, and oneDNN's AVX-512 kernels at the networks' first layers, compute it), the result
+// has the bits of one product over the whole dimension. The critics' first layer splits its
+// input into states and actions this way (kernels/ensemble_mlp.h).
+constexpr int kAccumulateInnerDim = 32;
 constexpr int kMaxPacked = 8 * 2048;  // floats of a packed operand (on the stack)
 
 // C[i, j] (+)= Σ_p A[i·lda + p]·B[j·ldb + p], i < m, j < n, p < k. Four rows at a time share
@@ -122,7 +128,8 @@ bool SmallGemm(bool trans_a, bool trans_b, bool accumulate, int m, int n, int k,
       Dots(accumulate, m, n, k, a, lda, b, ldb, c, ldc);
       return true;
     }
-    if (k <= kSmallDim && int64_t{n} * k <= kMaxPacked) {
+    if ((k <= kSmallDim || (accumulate && k <= kAccumulateInnerDim)) &&
+        int64_t{n} * k <= kMaxPacked) {
       PackTransposed(n, k, b, ldb, packed);  // Bᵀ: [k x n]
       Axpy(accumulate, m, n, k, a, lda, 1, packed, n, c, ldc);
       return true;

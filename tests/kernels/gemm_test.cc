@@ -131,6 +131,23 @@ TEST(Gemm, AccumulateAddsTheProductToC) {
   for (float x : out) EXPECT_EQ(x, 2.5f) << "k = 0 adds nothing";
 }
 
+// A product over an inner dimension split in two, the second part accumulated, has the bits of
+// one product over the whole when both take our loops (each entry one FMA chain in p order):
+// the critics' first layer relies on it to add its action part to its state part.
+TEST(Gemm, AccumulatingASplitInnerDimensionContinuesTheChain) {
+  for (auto [m, n, k, split] : {std::tuple{100, 256, 8, 5}, {37, 64, 6, 3}, {256, 40, 4, 1}}) {
+    const Case whole{Op::kNone, Op::kTranspose, m, n, k};
+    const Operands o = MakeOperands(whole, 0, 77);
+    std::vector<float> one(size_t(m) * n), two(one.size());
+    Gemm(Op::kNone, Op::kTranspose, m, n, k, o.a.data(), o.lda, o.b.data(), o.ldb, one.data(), n);
+    Gemm(Op::kNone, Op::kTranspose, m, n, split, o.a.data(), o.lda, o.b.data(), o.ldb,
+         two.data(), n);
+    GemmAccumulate(Op::kNone, Op::kTranspose, m, n, k - split, o.a.data() + split, o.lda,
+                   o.b.data() + split, o.ldb, two.data(), n);
+    EXPECT_EQ(one, two) << "m=" << m << " n=" << n << " k=" << k << " split=" << split;
+  }
+}
+
 TEST(Gemm, ZeroInnerDimensionGivesZeros) {
   std::vector<float> out(6, std::nanf(""));
   const float dummy = 0;
