@@ -22,21 +22,12 @@ constexpr int kAct = 8;
 TEST(Ant, SpecAndModelDims) {
   auto task = MakeMujocoTask("ant");
   const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, kObs);
-  EXPECT_EQ(s.act_dim, kAct);
-  EXPECT_EQ(s.action_scale, 1.0);
-  EXPECT_EQ(s.frame_skip, 5);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.01);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.05);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kRnePostConstraint);
+  testing::ExpectTaskFacts(*task, {.obs_dim = kObs, .act_dim = kAct, .action_scale = 1.0,
+                                   .frame_skip = 5, .timestep = 0.01, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kRnePostConstraint, .nq = 15, .nv = 14,
+                                   .nu = 8, .nbody = 14, .integrator = mjINT_RK4});
   EXPECT_EQ(s.reward_variant, "dense healthy=1 forward=1 w=0.5 contact=0.0005");
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 15);
-  EXPECT_EQ(m.nv, 14);
-  EXPECT_EQ(m.nu, 8);
-  EXPECT_EQ(m.nbody, 14);
-  EXPECT_EQ(m.opt.integrator, mjINT_RK4);
   const double qpos0[15] = {0, 0, 0.75, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   for (int i = 0; i < 15; ++i) EXPECT_DOUBLE_EQ(m.qpos0[i], qpos0[i]) << i;
   // Actuator order hip_4, ankle_4, hip_1, ankle_1, ..., hip_3, ankle_3 (differs from joint order).
@@ -86,16 +77,10 @@ TEST(Ant, RolloutFingerprintMatchesOriginalModel) {  // §14.2
 
 double Clip1(double x) { return std::clamp(x, -1.0, 1.0); }
 
-// The Gymnasium-v5 reward and observation, recomputed here from the logged MuJoCo state.
-struct Expected {
-  std::vector<float> obs;
-  double reward;
-  bool terminated;
-};
-
-Expected AntFromState(const mjData* d, double x_before, const float* a, bool delay, double c,
-                      double w) {
-  Expected e;
+// The Gymnasium-v5 reward, observation and termination, recomputed from the state reached.
+testing::ExpectedStep AntFromState(const mjData* d, double x_before, const float* a, bool delay,
+                                   double c, double w) {
+  testing::ExpectedStep e;
   const double* q = d->qpos;
   const double* v = d->qvel;
   for (int i = 2; i < 15; ++i) e.obs.push_back(static_cast<float>(q[i]));
@@ -119,36 +104,24 @@ Expected AntFromState(const mjData* d, double x_before, const float* a, bool del
 }
 
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
-  mjData* d = DataOf(*env);
-  core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
-  core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
-  std::vector<float> obs(kObs);
-  env->Reset(reset_rng, obs.data());
   int contact_steps = 0, clipped = 0, stage_offsets = 0, gated = 0;
-  for (int t = 0; t < steps; ++t) {
-    float a[kAct];
-    for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
-    const double x_before = d->xpos[3];
-    const StepOutcome out = env->Step(a, obs.data());
-    ASSERT_FALSE(out.physics_fault) << "step " << t;
-    for (int i = 0; i < kAct; ++i) EXPECT_EQ(d->ctrl[i], double{a[i]});
-    for (int j = 0; j < 6; ++j) EXPECT_EQ(d->cfrc_ext[j], 0.0) << "world row";
-    double contact = 0;
-    for (int i = 6; i < 6 * 14; ++i) {
-      contact += d->cfrc_ext[i] * d->cfrc_ext[i];
-      clipped += std::abs(d->cfrc_ext[i]) > 1.0;
-    }
-    contact_steps += contact > 0;
-    stage_offsets += d->xpos[3] != d->qpos[0];  // RK4 last-stage kinematics, no extra forward
-    gated += d->qpos[0] >= c;
-    const Expected e = AntFromState(d, x_before, a, delay, c, w);
-    EXPECT_NEAR(out.reward, e.reward, 1e-9 * (1 + std::abs(e.reward))) << "step " << t;
-    EXPECT_EQ(out.terminated, e.terminated) << "step " << t;
-    for (int i = 0; i < kObs; ++i) EXPECT_EQ(obs[i], e.obs[i]) << "step " << t << " obs " << i;
-    if (out.terminated || t % 250 == 249) env->Reset(reset_rng, obs.data());
-  }
+  testing::CheckStepsAgainstState(
+      id, steps, [](const mjData* d) { return d->xpos[3]; },  // the torso's frame origin
+      [&](const mjData* d, double x_before, const float* a) {
+        return AntFromState(d, x_before, a, delay, c, w);
+      },
+      [&](const mjData* d, int) {
+        for (int j = 0; j < 6; ++j) EXPECT_EQ(d->cfrc_ext[j], 0.0) << "world row";
+        double contact = 0;
+        for (int i = 6; i < 6 * 14; ++i) {
+          contact += d->cfrc_ext[i] * d->cfrc_ext[i];
+          clipped += std::abs(d->cfrc_ext[i]) > 1.0;
+        }
+        contact_steps += contact > 0;
+        stage_offsets += d->xpos[3] != d->qpos[0];  // RK4 last-stage kinematics, no extra forward
+        gated += d->qpos[0] >= c;
+      },
+      /*reset_every=*/250);
   EXPECT_GT(contact_steps, steps / 10) << "the rollout should cover contact forces";
   EXPECT_GT(clipped, 0) << "the rollout should cover clipped contact forces";
   EXPECT_GT(stage_offsets, 0) << "xpos should be the RK4 stage kinematics, not the final state";
@@ -265,39 +238,18 @@ TEST(Ant, ResetObservationKeepsTheSampledQuaternion) {  // §13.2.1 faithful opt
 }
 
 TEST(Ant, ResetNoiseBounds) {  // §5.6: qpos U(±0.1) on all 15, qvel 0.1·N(0, 1) on all 14
-  auto task = MakeMujocoTask("ant");
-  const mjModel& m = task->model();
-  auto env = task->MakeInstance();
-  const mjData* d = DataOf(*env);
-  core::RngStream rng(3, core::StreamPurpose::kTest, 0);
   constexpr int kResets = 4000;
-  double sum[29] = {}, sum_sq[29] = {}, max_abs_q = 0;
-  float obs[kObs];
-  for (int r = 0; r < kResets; ++r) {
-    env->Reset(rng, obs);
-    EXPECT_EQ(d->time, 0.0);
-    for (int i = 0; i < 29; ++i) {
-      double noise;
-      if (i >= 15) {
-        noise = d->qvel[i - 15];
-      } else if (i >= 3 && i < 7) {
-        noise = double{obs[i - 2]} - m.qpos0[i];  // the sampled quaternion, from the obs
-      } else {
-        noise = d->qpos[i] - m.qpos0[i];
-      }
-      if (i < 15) max_abs_q = std::max(max_abs_q, std::abs(noise));
-      sum[i] += noise;
-      sum_sq[i] += noise * noise;
-    }
-  }
-  EXPECT_LE(max_abs_q, 0.1 + 1e-7);  // float rounding of the obs quaternion
-  EXPECT_GT(max_abs_q, 0.099);
-  for (int i = 0; i < 29; ++i) {
-    const double variance = i < 15 ? 0.2 * 0.2 / 12.0 : 0.01;
-    const double mean = sum[i] / kResets;
-    EXPECT_NEAR(mean, 0.0, 5 * std::sqrt(variance / kResets)) << i;
-    EXPECT_NEAR(sum_sq[i] / kResets - mean * mean, variance, 0.1 * variance) << i;
-  }
+  const auto task = MakeMujocoTask("ant");
+  const mjModel& m = task->model();
+  const testing::ResetNoise r = testing::MeasureResetNoise(
+      "ant", kResets, [&](const mjData*, const float* obs, double* noise) {
+        // The sampled quaternion, from the observation (MuJoCo normalises qpos in place).
+        for (int i = 3; i < 7; ++i) noise[i] = double{obs[i - 2]} - m.qpos0[i];
+      });
+  EXPECT_LE(r.max_abs_qpos, 0.1 + 1e-7);  // float rounding of the obs quaternion
+  EXPECT_GT(r.max_abs_qpos, 0.099);
+  testing::ExpectNoiseMoments(r, 0, 15, 0.2 * 0.2 / 12.0, kResets);
+  testing::ExpectNoiseMoments(r, 15, 29, 0.01, kResets);
 }
 
 }  // namespace

@@ -29,22 +29,12 @@ double RewardByHand(const mjData* d) {
 
 TEST(BallInCup, SpecAndModel) {
   auto task = MakeMujocoTask(kId);
-  const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 8);
-  EXPECT_EQ(s.act_dim, 2);
-  EXPECT_DOUBLE_EQ(s.action_scale, 1.0);
-  EXPECT_EQ(s.frame_skip, 10);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.002);
-  EXPECT_NEAR(s.dt(), 0.02, 1e-15);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kStep1);
+  testing::ExpectTaskFacts(*task, {.obs_dim = 8, .act_dim = 2, .action_scale = 1.0,
+                                   .frame_skip = 10, .timestep = 0.002, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kStep1, .nq = 4, .nv = 4, .nu = 2,
+                                   .nbody = 3, .integrator = mjINT_EULER});
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 4);
-  EXPECT_EQ(m.nv, 4);
-  EXPECT_EQ(m.nu, 2);
-  EXPECT_EQ(m.nbody, 3);
   EXPECT_EQ(m.ntendon, 1);
-  EXPECT_EQ(m.opt.integrator, mjINT_EULER);
   EXPECT_FALSE(m.opt.disableflags & mjDSBL_CONTACT);
   EXPECT_DOUBLE_EQ(m.opt.gravity[2], -9.81);
   for (int j = 0; j < 4; ++j) {

@@ -17,18 +17,11 @@ using testing::MakeMujocoTask;
 
 TEST(Cartpole, SpecAndModel) {
   auto task = MakeMujocoTask("cartpole-swingup");
-  const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 5);
-  EXPECT_EQ(s.act_dim, 1);
-  EXPECT_EQ(s.frame_skip, 1);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.01);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kStep1);
+  testing::ExpectTaskFacts(*task, {.obs_dim = 5, .act_dim = 1, .action_scale = 1.0, .frame_skip = 1,
+                                   .timestep = 0.01, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kStep1, .nq = 2, .nv = 2, .nu = 1,
+                                   .nbody = 3, .integrator = mjINT_RK4});
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 2);
-  EXPECT_EQ(m.nv, 2);
-  EXPECT_EQ(m.nu, 1);
-  EXPECT_EQ(m.nbody, 3);
   EXPECT_TRUE(m.opt.disableflags & mjDSBL_CONTACT);
   EXPECT_EQ(m.jnt_limited[0], 1);
   EXPECT_DOUBLE_EQ(m.jnt_range[0], -1.8);

@@ -17,20 +17,12 @@ using testing::MakeMujocoTask;
 TEST(HalfCheetah, SpecAndModelDims) {
   auto task = MakeMujocoTask("halfcheetah");
   const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 17);
-  EXPECT_EQ(s.act_dim, 6);
-  EXPECT_EQ(s.frame_skip, 5);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.01);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.05);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kNone);
+  testing::ExpectTaskFacts(*task, {.obs_dim = 17, .act_dim = 6, .action_scale = 1.0,
+                                   .frame_skip = 5, .timestep = 0.01, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kNone, .nq = 9, .nv = 9, .nu = 6,
+                                   .nbody = 8, .integrator = mjINT_EULER});
   EXPECT_EQ(s.reward_variant, "dense healthy=0 forward=1 w=0.1");
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 9);
-  EXPECT_EQ(m.nv, 9);
-  EXPECT_EQ(m.nu, 6);
-  EXPECT_EQ(m.nbody, 8);
-  EXPECT_EQ(m.opt.integrator, mjINT_EULER);
   EXPECT_DOUBLE_EQ(m.opt.gravity[2], -9.81);
   for (int i = 0; i < 9; ++i) EXPECT_EQ(m.qpos0[i], 0.0) << i;
   const double gears[6] = {120, 90, 60, 120, 60, 30};
@@ -73,48 +65,21 @@ TEST(HalfCheetah, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_
   EXPECT_NEAR(f.sum_cfrc_ext_sq, 0.6321, 1e-4);  // the spec gives 4 decimals
 }
 
-// The Gymnasium-v5 reward and observation, recomputed here from the logged MuJoCo state.
-struct Expected {
-  std::vector<float> obs;
-  double reward;
-};
-
-Expected CheetahFromState(const mjData* d, double x_before, const float* a, bool delay, double c,
-                          double w) {
-  Expected e;
-  const double* q = d->qpos;
-  const double* v = d->qvel;
-  for (int i = 1; i < 9; ++i) e.obs.push_back(static_cast<float>(q[i]));
-  for (int i = 0; i < 9; ++i) e.obs.push_back(static_cast<float>(v[i]));  // not clipped
-  double sum_sq = 0;
-  for (int i = 0; i < 6; ++i) sum_sq += double{a[i]} * a[i];
-  const double ctrl = w * sum_sq;
-  e.reward = delay ? (q[0] >= c ? v[0] : 0.0) - ctrl : (q[0] - x_before) / 0.05 - ctrl;
-  return e;
-}
-
+// The Gymnasium-v5 reward and observation, recomputed from the state reached; HalfCheetah never
+// terminates and pays no healthy bonus.
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
-  mjData* d = DataOf(*env);
-  core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
-  core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
-  std::vector<float> obs(17);
-  env->Reset(reset_rng, obs.data());
   int fast = 0;
-  for (int t = 0; t < steps; ++t) {
-    float a[6];
-    for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
-    const double x_before = d->qpos[0];
-    const StepOutcome out = env->Step(a, obs.data());
-    ASSERT_FALSE(out.physics_fault);
-    for (int i = 0; i < 6; ++i) EXPECT_EQ(d->ctrl[i], double{a[i]});
-    for (int i = 0; i < 9; ++i) fast += std::abs(d->qvel[i]) > 10.0;
-    const Expected e = CheetahFromState(d, x_before, a, delay, c, w);
-    EXPECT_NEAR(out.reward, e.reward, 1e-9 * (1 + std::abs(e.reward))) << "step " << t;
-    EXPECT_FALSE(out.terminated) << "step " << t;  // HalfCheetah never terminates
-    for (int i = 0; i < 17; ++i) EXPECT_EQ(obs[i], e.obs[i]) << "step " << t << " obs " << i;
-  }
+  const int terminations = testing::CheckStepsAgainstState(
+      id, steps, testing::QposX,
+      [&](const mjData* d, double x_before, const float* a) {
+        return testing::ExpectedStep{testing::PlanarObservation(d, 9, 9, /*clip=*/0),
+                                     testing::PlanarReward(d, x_before, a, 6, delay, c, w, 0, 0.05),
+                                     false};
+      },
+      [&](const mjData* d, int) {
+        for (int i = 0; i < 9; ++i) fast += std::abs(d->qvel[i]) > 10.0;
+      });
+  EXPECT_EQ(terminations, 0);
   EXPECT_GT(fast, 0) << "the rollout should cover velocities beyond ±10 (left unclipped)";
 }
 
@@ -158,36 +123,17 @@ TEST(HalfCheetah, OptionsOverrideDelayAndControlWeight) {
 
 // §4.6: qpos = qpos0 + U(±0.1) on all 9, qvel = 0.1·N(0, 1) on all 9.
 TEST(HalfCheetah, ResetNoiseIsUniformPositionNormalVelocity) {
-  auto task = MakeMujocoTask("halfcheetah");
-  auto env = task->MakeInstance();
-  const mjData* d = DataOf(*env);
-  const mjModel& m = task->model();
-  core::RngStream rng(3, core::StreamPurpose::kTest, 0);
   constexpr int kResets = 4000;
-  double sum[18] = {}, sum_sq[18] = {}, max_abs_pos = 0, max_abs_vel = 0;
-  float obs[17];
-  for (int r = 0; r < kResets; ++r) {
-    env->Reset(rng, obs);
-    EXPECT_EQ(d->time, 0.0);
-    for (int i = 0; i < 18; ++i) {
-      const double noise = i < 9 ? d->qpos[i] - m.qpos0[i] : d->qvel[i - 9];
-      sum[i] += noise;
-      sum_sq[i] += noise * noise;
-      double& max_abs = i < 9 ? max_abs_pos : max_abs_vel;
-      max_abs = std::max(max_abs, std::abs(noise));
-    }
-    for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
-    for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
-  }
-  EXPECT_LE(max_abs_pos, 0.1);
-  EXPECT_GT(max_abs_pos, 0.099);
-  EXPECT_GT(max_abs_vel, 0.3);  // a normal's tail: ≈ 3.9σ is expected over 36000 draws
-  for (int i = 0; i < 18; ++i) {
-    const double variance = i < 9 ? 0.2 * 0.2 / 12.0 : 0.1 * 0.1;
-    const double mean = sum[i] / kResets;
-    EXPECT_NEAR(mean, 0.0, 5 * std::sqrt(variance / kResets)) << i;
-    EXPECT_NEAR(sum_sq[i] / kResets - mean * mean, variance, 0.1 * variance) << i;
-  }
+  const testing::ResetNoise r = testing::MeasureResetNoise(
+      "halfcheetah", kResets, [](const mjData* d, const float* obs, double*) {
+        for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
+        for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
+      });
+  EXPECT_LE(r.max_abs_qpos, 0.1);
+  EXPECT_GT(r.max_abs_qpos, 0.099);
+  EXPECT_GT(r.max_abs_qvel, 0.3);  // a normal's tail: ≈ 3.9σ is expected over 36000 draws
+  testing::ExpectNoiseMoments(r, 0, 9, 0.2 * 0.2 / 12.0, kResets);
+  testing::ExpectNoiseMoments(r, 9, 18, 0.1 * 0.1, kResets);
 }
 
 }  // namespace

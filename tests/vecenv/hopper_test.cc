@@ -16,20 +16,11 @@ using testing::MakeMujocoTask;
 
 TEST(Hopper, SpecAndModelDims) {
   auto task = MakeMujocoTask("hopper");
-  const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 11);
-  EXPECT_EQ(s.act_dim, 3);
-  EXPECT_EQ(s.frame_skip, 4);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.002);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.008);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kNone);
+  testing::ExpectTaskFacts(*task, {.obs_dim = 11, .act_dim = 3, .action_scale = 1.0,
+                                   .frame_skip = 4, .timestep = 0.002, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kNone, .nq = 6, .nv = 6, .nu = 3,
+                                   .nbody = 5, .integrator = mjINT_RK4});
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 6);
-  EXPECT_EQ(m.nv, 6);
-  EXPECT_EQ(m.nu, 3);
-  EXPECT_EQ(m.nbody, 5);
-  EXPECT_EQ(m.opt.integrator, mjINT_RK4);
   const double qpos0[6] = {0, 1.25, 0, 0, 0, 0};
   for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(m.qpos0[i], qpos0[i]) << i;
   for (int i = 0; i < 3; ++i) {
@@ -68,55 +59,22 @@ TEST(Hopper, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_ext²
   EXPECT_NEAR(f.sum_cfrc_ext_sq, 285520.478, 285520.478 * 1e-6);
 }
 
-// The Gymnasium-v5 reward and observation, recomputed here from the logged MuJoCo state.
-struct Expected {
-  std::vector<float> obs;
-  double reward;
-  bool terminated;
-};
-
-Expected HopperFromState(const mjData* d, double x_before, const float* a, bool delay, double c,
-                         double w) {
-  Expected e;
-  const double* q = d->qpos;
-  const double* v = d->qvel;
-  for (int i = 1; i < 6; ++i) e.obs.push_back(static_cast<float>(q[i]));
-  for (int i = 0; i < 6; ++i) e.obs.push_back(static_cast<float>(std::clamp(v[i], -10.0, 10.0)));
-  bool healthy = q[1] > 0.7 && q[2] > -0.2 && q[2] < 0.2;
-  for (int i = 2; i < 6; ++i) healthy = healthy && q[i] > -100 && q[i] < 100;
-  for (int i = 0; i < 6; ++i) healthy = healthy && v[i] > -100 && v[i] < 100;
-  const double ctrl = w * (double{a[0]} * a[0] + double{a[1]} * a[1] + double{a[2]} * a[2]);
-  e.reward = delay ? (q[0] >= c ? v[0] : 0.0) - ctrl
-                   : (healthy ? 1.0 : 0.0) + (q[0] - x_before) / 0.008 - ctrl;
-  e.terminated = !healthy;
-  return e;
-}
-
+// The Gymnasium-v5 reward, observation and termination, recomputed from the state reached.
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
-  mjData* d = DataOf(*env);
-  core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
-  core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
-  std::vector<float> obs(11);
-  env->Reset(reset_rng, obs.data());
-  int terminations = 0;
-  for (int t = 0; t < steps; ++t) {
-    float a[3];
-    for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
-    const double x_before = d->qpos[0];
-    const StepOutcome out = env->Step(a, obs.data());
-    ASSERT_FALSE(out.physics_fault);
-    for (int i = 0; i < 3; ++i) EXPECT_EQ(d->ctrl[i], double{a[i]});
-    const Expected e = HopperFromState(d, x_before, a, delay, c, w);
-    EXPECT_NEAR(out.reward, e.reward, 1e-9 * (1 + std::abs(e.reward))) << "step " << t;
-    EXPECT_EQ(out.terminated, e.terminated) << "step " << t;
-    for (int i = 0; i < 11; ++i) EXPECT_EQ(obs[i], e.obs[i]) << "step " << t << " obs " << i;
-    if (out.terminated) {
-      ++terminations;
-      env->Reset(reset_rng, obs.data());
-    }
-  }
+  const int terminations = testing::CheckStepsAgainstState(
+      id, steps, testing::QposX,
+      [&](const mjData* d, double x_before, const float* a) {
+        const double* q = d->qpos;
+        const double* v = d->qvel;
+        bool healthy = q[1] > 0.7 && q[2] > -0.2 && q[2] < 0.2;
+        for (int i = 2; i < 6; ++i) healthy = healthy && q[i] > -100 && q[i] < 100;
+        for (int i = 0; i < 6; ++i) healthy = healthy && v[i] > -100 && v[i] < 100;
+        return testing::ExpectedStep{
+            testing::PlanarObservation(d, 6, 6, 10.0),
+            testing::PlanarReward(d, x_before, a, 3, delay, c, w, healthy ? 1.0 : 0.0, 0.008),
+            !healthy};
+      },
+      [](const mjData*, int) {});
   EXPECT_GT(terminations, 3) << "the rollout should cover terminal steps";
 }
 
@@ -191,33 +149,14 @@ TEST(Hopper, OptionsOverrideDelayAndControlWeight) {
 }
 
 TEST(Hopper, ResetNoiseIsUniformWithinBounds) {  // §2.6: U(±0.005) on all of qpos and qvel
-  auto task = MakeMujocoTask("hopper");
-  auto env = task->MakeInstance();
-  const mjData* d = DataOf(*env);
-  const mjModel& m = task->model();
-  core::RngStream rng(3, core::StreamPurpose::kTest, 0);
   constexpr int kResets = 4000;
-  double sum[12] = {}, sum_sq[12] = {}, max_abs = 0;
-  float obs[11];
-  for (int r = 0; r < kResets; ++r) {
-    env->Reset(rng, obs);
-    EXPECT_EQ(d->time, 0.0);
-    for (int i = 0; i < 12; ++i) {
-      const double noise = i < 6 ? d->qpos[i] - m.qpos0[i] : d->qvel[i - 6];
-      sum[i] += noise;
-      sum_sq[i] += noise * noise;
-      max_abs = std::max(max_abs, std::abs(noise));
-    }
-    for (int i = 0; i < 5; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
-  }
-  EXPECT_LE(max_abs, 0.005);
-  EXPECT_GT(max_abs, 0.0049);
-  const double variance = 0.01 * 0.01 / 12.0;  // of U(-0.005, 0.005)
-  for (int i = 0; i < 12; ++i) {
-    const double mean = sum[i] / kResets;
-    EXPECT_NEAR(mean, 0.0, 5 * std::sqrt(variance / kResets)) << i;
-    EXPECT_NEAR(sum_sq[i] / kResets - mean * mean, variance, 0.1 * variance) << i;
-  }
+  const testing::ResetNoise r =
+      testing::MeasureResetNoise("hopper", kResets, [](const mjData* d, const float* obs, double*) {
+        for (int i = 0; i < 5; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
+      });
+  EXPECT_LE(std::max(r.max_abs_qpos, r.max_abs_qvel), 0.005);
+  EXPECT_GT(std::max(r.max_abs_qpos, r.max_abs_qvel), 0.0049);
+  testing::ExpectNoiseMoments(r, 0, 12, 0.01 * 0.01 / 12.0, kResets);  // of U(-0.005, 0.005)
 }
 
 }  // namespace

@@ -21,22 +21,13 @@ constexpr int kAct = 17;
 TEST(Humanoid, SpecAndModelDims) {
   auto task = MakeMujocoTask("humanoid");
   const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, kObs);
-  EXPECT_EQ(s.act_dim, kAct);
-  EXPECT_EQ(s.action_scale, 0.4);
-  EXPECT_EQ(s.frame_skip, 5);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.003);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.015);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kRnePostConstraint);
+  testing::ExpectTaskFacts(*task, {.obs_dim = kObs, .act_dim = kAct, .action_scale = 0.4,
+                                   .frame_skip = 5, .timestep = 0.003, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kRnePostConstraint, .nq = 24, .nv = 23,
+                                   .nu = 17, .nbody = 14, .integrator = mjINT_RK4});
   EXPECT_EQ(s.reward_variant, "dense healthy=5 forward=1.25 w=0.1 on-ctrl contact=5e-07 cap=10");
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 24);
-  EXPECT_EQ(m.nv, 23);
-  EXPECT_EQ(m.nu, 17);
-  EXPECT_EQ(m.nbody, 14);
   EXPECT_EQ(m.ntendon, 2);
-  EXPECT_EQ(m.opt.integrator, mjINT_RK4);
   EXPECT_EQ(m.opt.solver, mjSOL_PGS);
   EXPECT_EQ(m.opt.iterations, 50);
   for (int i = 0; i < 24; ++i) {
@@ -101,17 +92,12 @@ double ComX(const mjModel& m, const mjData* d) {
   return x / mass;
 }
 
-// The Gymnasium-v5 reward and observation, recomputed here from the logged MuJoCo state.
-struct Expected {
-  std::vector<float> obs;
-  double reward;
-  bool terminated;
-  double contact_cost_raw;
-};
-
-Expected HumanoidFromState(const mjModel& m, const mjData* d, double com_before, const float* a,
-                           bool delay, double c, double w) {
-  Expected e;
+// The Gymnasium-v5 reward, observation and termination, recomputed from the state reached;
+// contact_cost_raw gets the uncapped contact cost.
+testing::ExpectedStep HumanoidFromState(const mjModel& m, const mjData* d, double com_before,
+                                        const float* a, bool delay, double c, double w,
+                                        double* contact_cost_raw) {
+  testing::ExpectedStep e;
   const double* q = d->qpos;
   const double* v = d->qvel;
   for (int i = 2; i < 24; ++i) e.obs.push_back(static_cast<float>(q[i]));
@@ -134,10 +120,10 @@ Expected HumanoidFromState(const mjModel& m, const mjData* d, double com_before,
     ctrl_sq += ctrl * ctrl;
   }
   for (int i = 0; i < 6 * 14; ++i) contact += d->cfrc_ext[i] * d->cfrc_ext[i];
-  e.contact_cost_raw = 5e-7 * contact;
+  *contact_cost_raw = 5e-7 * contact;
   e.reward = delay ? (q[0] >= c ? v[0] : 0.0) - w * act_sq
                    : (healthy ? 5.0 : 0.0) + 1.25 * (ComX(m, d) - com_before) / 0.015 -
-                         w * ctrl_sq - std::min(e.contact_cost_raw, 10.0);
+                         w * ctrl_sq - std::min(*contact_cost_raw, 10.0);
   e.terminated = !healthy;
   return e;
 }
@@ -146,43 +132,27 @@ struct RolloutStats {
   int contact_steps = 0, capped = 0, gated = 0, terminations = 0;
 };
 
-RolloutStats CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps,
-                                      double action_amplitude = 1.0) {
-  auto task = MakeMujocoTask(id);
+RolloutStats CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
+  const auto task = MakeMujocoTask(id);  // the model ComX weighs the bodies with
   const mjModel& m = task->model();
-  auto env = task->MakeInstance();
-  mjData* d = DataOf(*env);
-  core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
-  core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
-  std::vector<float> obs(kObs);
-  env->Reset(reset_rng, obs.data());
   RolloutStats s;
   int stage_offsets = 0;
-  for (int t = 0; t < steps; ++t) {
-    float a[kAct];
-    for (float& x : a) {
-      x = static_cast<float>(action_rng.Uniform(-action_amplitude, action_amplitude));
-    }
-    const double com_before = ComX(m, d);
-    const StepOutcome out = env->Step(a, obs.data());
-    EXPECT_FALSE(out.physics_fault) << "step " << t;
-    if (out.physics_fault) return s;
-    for (int i = 0; i < kAct; ++i) EXPECT_EQ(d->ctrl[i], 0.4 * a[i]);
-    for (int j = 0; j < 6; ++j) EXPECT_EQ(d->cfrc_ext[j], 0.0) << "world row";
-    stage_offsets += d->xpos[3] != d->qpos[0];  // RK4 last-stage kinematics, no extra forward
-    const Expected e = HumanoidFromState(m, d, com_before, a, delay, c, w);
-    s.contact_steps += e.contact_cost_raw > 0;
-    s.capped += e.contact_cost_raw > 10.0;
-    s.gated += d->qpos[0] >= c;
-    s.terminations += out.terminated;
-    EXPECT_NEAR(out.reward, e.reward, 1e-9 * (1 + std::abs(e.reward))) << "step " << t;
-    EXPECT_EQ(out.terminated, e.terminated) << "step " << t;
-    for (int i = 0; i < kObs; ++i) {
-      EXPECT_EQ(obs[i], e.obs[i]) << "step " << t << " obs " << i;
-      if (obs[i] != e.obs[i]) return s;
-    }
-    if (out.terminated || t % 250 == 249) env->Reset(reset_rng, obs.data());
-  }
+  s.terminations = testing::CheckStepsAgainstState(
+      id, steps, [&](const mjData* d) { return ComX(m, d); },
+      [&](const mjData* d, double com_before, const float* a) {
+        double contact_cost_raw = 0;
+        testing::ExpectedStep e =
+            HumanoidFromState(m, d, com_before, a, delay, c, w, &contact_cost_raw);
+        s.contact_steps += contact_cost_raw > 0;
+        s.capped += contact_cost_raw > 10.0;
+        return e;
+      },
+      [&](const mjData* d, int) {
+        for (int j = 0; j < 6; ++j) EXPECT_EQ(d->cfrc_ext[j], 0.0) << "world row";
+        stage_offsets += d->xpos[3] != d->qpos[0];  // RK4 last-stage kinematics, no extra forward
+        s.gated += d->qpos[0] >= c;
+      },
+      /*reset_every=*/250);
   EXPECT_GT(s.contact_steps, steps / 10) << "the rollout should cover contact forces";
   EXPECT_GT(stage_offsets, 0) << "xpos should be the RK4 stage kinematics, not the final state";
   EXPECT_GT(s.terminations, 0) << "random actions should make the humanoid fall";

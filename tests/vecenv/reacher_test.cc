@@ -28,21 +28,12 @@ void FingerXY(double shoulder, double wrist, double& x, double& y) {
 TEST(Reacher, SpecAndModel) {
   for (const char* id : {"reacher-easy", "reacher-hard"}) {
     auto task = MakeMujocoTask(id);
-    const TaskSpec& s = task->spec();
-    EXPECT_EQ(s.obs_dim, 6);
-    EXPECT_EQ(s.act_dim, 2);
-    EXPECT_DOUBLE_EQ(s.action_scale, 1.0);
-    EXPECT_EQ(s.frame_skip, 1);
-    EXPECT_DOUBLE_EQ(s.dt(), 0.02);
-    EXPECT_EQ(s.max_episode_steps, 1000);
-    EXPECT_EQ(s.post_step, PostStep::kStep1);
+    testing::ExpectTaskFacts(*task, {.obs_dim = 6, .act_dim = 2, .action_scale = 1.0,
+                                     .frame_skip = 1, .timestep = 0.02, .max_episode_steps = 1000,
+                                     .post_step = PostStep::kStep1, .nq = 2, .nv = 2, .nu = 2,
+                                     .nbody = 4, .integrator = mjINT_EULER});
     const mjModel& m = task->model();
-    EXPECT_EQ(m.nq, 2);
-    EXPECT_EQ(m.nv, 2);
-    EXPECT_EQ(m.nu, 2);
-    EXPECT_EQ(m.nbody, 4);
     EXPECT_GE(m.nuserdata, 3);
-    EXPECT_EQ(m.opt.integrator, mjINT_EULER);
     EXPECT_TRUE(m.opt.disableflags & mjDSBL_CONTACT);
     EXPECT_EQ(m.jnt_limited[0], 0);
     EXPECT_EQ(m.jnt_limited[1], 1);

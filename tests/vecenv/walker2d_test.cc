@@ -17,20 +17,12 @@ using testing::MakeMujocoTask;
 TEST(Walker2d, SpecAndModelDims) {
   auto task = MakeMujocoTask("walker2d");
   const TaskSpec& s = task->spec();
-  EXPECT_EQ(s.obs_dim, 17);
-  EXPECT_EQ(s.act_dim, 6);
-  EXPECT_EQ(s.frame_skip, 4);
-  EXPECT_DOUBLE_EQ(s.timestep, 0.002);
-  EXPECT_DOUBLE_EQ(s.dt(), 0.008);
-  EXPECT_EQ(s.max_episode_steps, 1000);
-  EXPECT_EQ(s.post_step, PostStep::kNone);
+  testing::ExpectTaskFacts(*task, {.obs_dim = 17, .act_dim = 6, .action_scale = 1.0,
+                                   .frame_skip = 4, .timestep = 0.002, .max_episode_steps = 1000,
+                                   .post_step = PostStep::kNone, .nq = 9, .nv = 9, .nu = 6,
+                                   .nbody = 8, .integrator = mjINT_RK4});
   EXPECT_EQ(s.reward_variant, "dense healthy=1 forward=1 w=0.001");
   const mjModel& m = task->model();
-  EXPECT_EQ(m.nq, 9);
-  EXPECT_EQ(m.nv, 9);
-  EXPECT_EQ(m.nu, 6);
-  EXPECT_EQ(m.nbody, 8);
-  EXPECT_EQ(m.opt.integrator, mjINT_RK4);
   const double qpos0[9] = {0, 1.25, 0, 0, 0, 0, 0, 0, 0};
   for (int i = 0; i < 9; ++i) EXPECT_DOUBLE_EQ(m.qpos0[i], qpos0[i]) << i;
   for (int i = 0; i < 6; ++i) {
@@ -70,56 +62,22 @@ TEST(Walker2d, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_ext
   EXPECT_NEAR(f.sum_cfrc_ext_sq, 18678.174, 18678.174 * 1e-6);
 }
 
-// The Gymnasium-v5 reward and observation, recomputed here from the logged MuJoCo state.
-struct Expected {
-  std::vector<float> obs;
-  double reward;
-  bool terminated;
-};
-
-Expected WalkerFromState(const mjData* d, double x_before, const float* a, bool delay, double c,
-                         double w) {
-  Expected e;
-  const double* q = d->qpos;
-  const double* v = d->qvel;
-  for (int i = 1; i < 9; ++i) e.obs.push_back(static_cast<float>(q[i]));
-  for (int i = 0; i < 9; ++i) e.obs.push_back(static_cast<float>(std::clamp(v[i], -10.0, 10.0)));
-  const bool healthy = q[1] > 0.8 && q[1] < 2.0 && q[2] > -1.0 && q[2] < 1.0;
-  double sum_sq = 0;
-  for (int i = 0; i < 6; ++i) sum_sq += double{a[i]} * a[i];
-  const double ctrl = w * sum_sq;
-  e.reward = delay ? (q[0] >= c ? v[0] : 0.0) - ctrl
-                   : (healthy ? 1.0 : 0.0) + (q[0] - x_before) / 0.008 - ctrl;
-  e.terminated = !healthy;
-  return e;
-}
-
+// The Gymnasium-v5 reward, observation and termination, recomputed from the state reached.
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
-  mjData* d = DataOf(*env);
-  core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
-  core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
-  std::vector<float> obs(17);
-  env->Reset(reset_rng, obs.data());
-  int terminations = 0, clipped = 0;
-  for (int t = 0; t < steps; ++t) {
-    float a[6];
-    for (float& x : a) x = static_cast<float>(action_rng.Uniform(-1, 1));
-    const double x_before = d->qpos[0];
-    const StepOutcome out = env->Step(a, obs.data());
-    ASSERT_FALSE(out.physics_fault);
-    for (int i = 0; i < 6; ++i) EXPECT_EQ(d->ctrl[i], double{a[i]});
-    for (int i = 0; i < 9; ++i) clipped += std::abs(d->qvel[i]) > 10.0;
-    const Expected e = WalkerFromState(d, x_before, a, delay, c, w);
-    EXPECT_NEAR(out.reward, e.reward, 1e-9 * (1 + std::abs(e.reward))) << "step " << t;
-    EXPECT_EQ(out.terminated, e.terminated) << "step " << t;
-    for (int i = 0; i < 17; ++i) EXPECT_EQ(obs[i], e.obs[i]) << "step " << t << " obs " << i;
-    if (out.terminated) {
-      ++terminations;
-      env->Reset(reset_rng, obs.data());
-    }
-  }
+  int clipped = 0;
+  const int terminations = testing::CheckStepsAgainstState(
+      id, steps, testing::QposX,
+      [&](const mjData* d, double x_before, const float* a) {
+        const double* q = d->qpos;
+        const bool healthy = q[1] > 0.8 && q[1] < 2.0 && q[2] > -1.0 && q[2] < 1.0;
+        return testing::ExpectedStep{
+            testing::PlanarObservation(d, 9, 9, 10.0),
+            testing::PlanarReward(d, x_before, a, 6, delay, c, w, healthy ? 1.0 : 0.0, 0.008),
+            !healthy};
+      },
+      [&](const mjData* d, int) {
+        for (int i = 0; i < 9; ++i) clipped += std::abs(d->qvel[i]) > 10.0;
+      });
   EXPECT_GT(terminations, 2) << "the rollout should cover terminal steps";
   EXPECT_GT(clipped, 0) << "the rollout should cover clipped velocities";
 }
@@ -193,34 +151,15 @@ TEST(Walker2d, OptionsOverrideDelayAndControlWeight) {
 }
 
 TEST(Walker2d, ResetNoiseIsUniformWithinBounds) {  // §3.6: U(±0.005) on all of qpos and qvel
-  auto task = MakeMujocoTask("walker2d");
-  auto env = task->MakeInstance();
-  const mjData* d = DataOf(*env);
-  const mjModel& m = task->model();
-  core::RngStream rng(3, core::StreamPurpose::kTest, 0);
   constexpr int kResets = 4000;
-  double sum[18] = {}, sum_sq[18] = {}, max_abs = 0;
-  float obs[17];
-  for (int r = 0; r < kResets; ++r) {
-    env->Reset(rng, obs);
-    EXPECT_EQ(d->time, 0.0);
-    for (int i = 0; i < 18; ++i) {
-      const double noise = i < 9 ? d->qpos[i] - m.qpos0[i] : d->qvel[i - 9];
-      sum[i] += noise;
-      sum_sq[i] += noise * noise;
-      max_abs = std::max(max_abs, std::abs(noise));
-    }
-    for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
-    for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
-  }
-  EXPECT_LE(max_abs, 0.005);
-  EXPECT_GT(max_abs, 0.0049);
-  const double variance = 0.01 * 0.01 / 12.0;  // of U(-0.005, 0.005)
-  for (int i = 0; i < 18; ++i) {
-    const double mean = sum[i] / kResets;
-    EXPECT_NEAR(mean, 0.0, 5 * std::sqrt(variance / kResets)) << i;
-    EXPECT_NEAR(sum_sq[i] / kResets - mean * mean, variance, 0.1 * variance) << i;
-  }
+  const testing::ResetNoise r = testing::MeasureResetNoise(
+      "walker2d", kResets, [](const mjData* d, const float* obs, double*) {
+        for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
+        for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
+      });
+  EXPECT_LE(std::max(r.max_abs_qpos, r.max_abs_qvel), 0.005);
+  EXPECT_GT(std::max(r.max_abs_qpos, r.max_abs_qvel), 0.0049);
+  testing::ExpectNoiseMoments(r, 0, 18, 0.01 * 0.01 / 12.0, kResets);  // of U(-0.005, 0.005)
 }
 
 }  // namespace
