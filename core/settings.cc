@@ -725,144 +725,142 @@ void Settings::LoadTomlString(std::string_view text, std::string_view source_nam
   LoadToml(TomlSource::Parse(text, source_name));
 }
 
-void Settings::LoadToml(const TomlSource& source) {
-  const toml::table& root = source.parsed_->root;
-  const std::string_view source_name = source.parsed_->source_name;
+namespace {
 
-  auto find_key = [this](std::string_view key) -> Entry* {
-    for (const auto& e : entries_) {
-      if (e->key == key) return e.get();
+// One key of a TOML document, as LoadToml acts on it.
+enum class TomlWhat { kValue, kUnknown, kNotTable };
+struct TomlItem {
+  toml::source_position pos;  // of the key
+  TomlWhat what;
+  std::string full;           // section.key
+  Entry* entry;               // kValue only
+  const toml::node* node;
+};
+
+// Every key of `root` (top-level keys and those of its tables), sorted by position in the file
+// so that the first problem in the file is the one reported (toml++ iterates tables in key
+// order). find_key(key) -> Entry* or nullptr; is_section(name): a registered section.
+template <typename FindKey, typename IsSection>
+std::vector<TomlItem> CollectTomlItems(const toml::table& root, FindKey&& find_key,
+                                       IsSection&& is_section) {
+  std::vector<TomlItem> items;
+  // The keys of a table under a plain key: `key.sub = 1` or `[key.sub]` are unknown.
+  auto add_nested_unknown = [&](const toml::table& table, const std::string& prefix) {
+    for (const auto& [sub_key, sub_node] : table) {
+      items.push_back({sub_key.source().begin, TomlWhat::kUnknown,
+                       prefix + "." + std::string(sub_key.str()), nullptr, &sub_node});
     }
-    return nullptr;
   };
-  auto is_section = [this](std::string_view name) {
-    return std::any_of(entries_.begin(), entries_.end(),
-                       [&](const auto& e) { return !e->section.empty() && e->section == name; });
-  };
-
-  // Collect everything first, then act in source order so the first problem in the file is the
-  // one reported (toml++ tables iterate in key order).
-  enum class What { kValue, kUnknown, kNotTable };
-  struct Item {
-    toml::source_position pos;  // of the key
-    What what;
-    std::string full;
-    Entry* entry;
-    const toml::node* node;
-  };
-  std::vector<Item> items;
   for (const auto& [key, node] : root) {
     const std::string name(key.str());
     const toml::table* table = node.as_table();
     if (Entry* e = find_key(name)) {
-      // `key.sub = 1` or `[key.sub]` under a plain key: the nested key is unknown; an inline table
-      // (`key = { ... }`) is a value of the wrong type.
+      // An inline table (`key = { ... }`) is a value of the wrong type.
       if (table && !table->is_inline() && !table->empty()) {
-        for (const auto& [sub_key, sub_node] : *table) {
-          items.push_back({sub_key.source().begin, What::kUnknown,
-                           name + "." + std::string(sub_key.str()), nullptr, &sub_node});
-        }
+        add_nested_unknown(*table, name);
       } else {
-        items.push_back({key.source().begin, What::kValue, name, e, &node});
+        items.push_back({key.source().begin, TomlWhat::kValue, name, e, &node});
       }
     } else if (table) {
-      const bool known = is_section(name);
-      if (table->empty() && !known) {
-        items.push_back({key.source().begin, What::kUnknown, name, nullptr, &node});
+      if (table->empty() && !is_section(name)) {
+        items.push_back({key.source().begin, TomlWhat::kUnknown, name, nullptr, &node});
       }
       for (const auto& [sub_key, sub_node] : *table) {
         std::string full = name + "." + std::string(sub_key.str());
         Entry* sub = find_key(full);
         const toml::table* sub_table = sub_node.as_table();
         if (sub && sub_table && !sub_table->is_inline() && !sub_table->empty()) {
-          for (const auto& [deep_key, deep_node] : *sub_table) {
-            items.push_back({deep_key.source().begin, What::kUnknown,
-                             full + "." + std::string(deep_key.str()), nullptr, &deep_node});
-          }
+          add_nested_unknown(*sub_table, full);
           continue;
         }
-        items.push_back({sub_key.source().begin, sub ? What::kValue : What::kUnknown,
+        items.push_back({sub_key.source().begin, sub ? TomlWhat::kValue : TomlWhat::kUnknown,
                          std::move(full), sub, &sub_node});
       }
-    } else if (is_section(name)) {
-      items.push_back({key.source().begin, What::kNotTable, name, nullptr, &node});
     } else {
-      items.push_back({key.source().begin, What::kUnknown, name, nullptr, &node});
+      items.push_back({key.source().begin,
+                       is_section(name) ? TomlWhat::kNotTable : TomlWhat::kUnknown, name,
+                       nullptr, &node});
     }
   }
-  std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+  std::stable_sort(items.begin(), items.end(), [](const TomlItem& a, const TomlItem& b) {
     return a.pos.line != b.pos.line ? a.pos.line < b.pos.line : a.pos.column < b.pos.column;
   });
+  return items;
+}
 
+// A TOML value checked against entry `e`'s type and range, then assigned when `write`; every
+// failure is core::Error(kUsage) naming `ctx` (key and position).
+void AssignTomlValue(Entry& e, const toml::node& node, const std::string& ctx, bool write) {
+  auto type_error = [&] {
+    Fail(ErrorKind::kUsage, "{}: expected {}, got {}", ctx, ExpectedType(e), DescribeNode(node));
+  };
+  switch (e.kind) {
+    case Kind::kInt:
+      if (auto* v = node.as_integer()) return AssignInt(e, v->get(), ctx, write);
+      return type_error();
+    case Kind::kDouble:
+    case Kind::kOptionalDouble:
+      if (auto* i = node.as_integer()) {
+        return AssignDouble(e, static_cast<double>(i->get()), fmt::format("{}", i->get()), ctx,
+                            write);
+      }
+      if (auto* f = node.as_floating_point()) {
+        return AssignDouble(e, f->get(), Number(f->get()), ctx, write);
+      }
+      if (auto* s = node.as_string(); s && e.kind == Kind::kOptionalDouble && s->get() == "none") {
+        return AssignText(e, s->get(), ctx, write);
+      }
+      return type_error();
+    case Kind::kBool:
+      if (auto* v = node.as_boolean()) return AssignBool(e, v->get(), write);
+      return type_error();
+    case Kind::kString:
+    case Kind::kEnum:
+      if (auto* v = node.as_string()) return AssignText(e, v->get(), ctx, write);
+      return type_error();
+  }
+}
+
+}  // namespace
+
+void Settings::FailUnknownKey(const std::string& key, const std::string& where) const {
+  std::vector<Candidate> candidates;
+  std::vector<Candidate> by_name;
+  for (const auto& e : entries_) {
+    candidates.push_back({e->key, e->key});
+    if (!e->section.empty()) candidates.push_back({e->section, e->section});
+    by_name.push_back({e->name, e->key});
+  }
+  for (const auto& [alias, target] : aliases_) candidates.push_back({Snake(alias), target});
+  const std::string near = Suggest(key, candidates, by_name);
+  Fail(ErrorKind::kUsage, "unknown key {} in {}{}{}", key, where,
+       near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(key));
+}
+
+void Settings::LoadToml(const TomlSource& source) {
+  const std::string_view source_name = source.parsed_->source_name;
+  const std::vector<TomlItem> items = CollectTomlItems(
+      source.parsed_->root, [this](std::string_view key) { return FindEntry(key); },
+      [this](std::string_view name) {
+        return std::any_of(entries_.begin(), entries_.end(),
+                           [&](const auto& e) { return !e->section.empty() && e->section == name; });
+      });
   // Two passes: check everything, then write, so a file with an error changes nothing.
   for (const bool apply : {false, true}) {
-    for (const Item& item : items) {
+    for (const TomlItem& item : items) {
       const toml::source_position at = item.node->source().begin;
-      if (item.what == What::kUnknown) {
+      if (item.what == TomlWhat::kUnknown) {
         if (ignore_unknown_) continue;
-        std::vector<Candidate> candidates;
-        std::vector<Candidate> by_name;
-        for (const auto& e : entries_) {
-          candidates.push_back({e->key, e->key});
-          if (!e->section.empty()) candidates.push_back({e->section, e->section});
-          by_name.push_back({e->name, e->key});
-        }
-        for (const auto& [alias, target] : aliases_) candidates.push_back({Snake(alias), target});
-        const std::string near = Suggest(item.full, candidates, by_name);
-        Fail(ErrorKind::kUsage, "unknown key {} in {}{}{}", item.full,
-             Position(source_name, item.pos),
-             near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(item.full));
+        FailUnknownKey(item.full, Position(source_name, item.pos));
       }
-      if (item.what == What::kNotTable) {
+      if (item.what == TomlWhat::kNotTable) {
         Fail(ErrorKind::kUsage, "{} in {}: expected a section (table [{}]), got {}", item.full,
              Position(source_name, at), item.full, DescribeNode(*item.node));
       }
-
       Entry& e = *item.entry;
-      const toml::node& node = *item.node;
-      const std::string ctx = fmt::format("{} in {}", e.key, Position(source_name, at));
       const bool write = apply && e.origin.source != SettingSource::kFlag;  // flags win over files
-      auto type_error = [&] {
-        Fail(ErrorKind::kUsage, "{}: expected {}, got {}", ctx, ExpectedType(e),
-             DescribeNode(node));
-      };
-      switch (e.kind) {
-        case Kind::kInt:
-          if (auto* v = node.as_integer()) {
-            AssignInt(e, v->get(), ctx, write);
-          } else {
-            type_error();
-          }
-          break;
-        case Kind::kDouble:
-        case Kind::kOptionalDouble:
-          if (auto* i = node.as_integer()) {
-            AssignDouble(e, static_cast<double>(i->get()), fmt::format("{}", i->get()), ctx, write);
-          } else if (auto* f = node.as_floating_point()) {
-            AssignDouble(e, f->get(), Number(f->get()), ctx, write);
-          } else if (auto* s = node.as_string();
-                     s && e.kind == Kind::kOptionalDouble && s->get() == "none") {
-            AssignText(e, s->get(), ctx, write);
-          } else {
-            type_error();
-          }
-          break;
-        case Kind::kBool:
-          if (auto* v = node.as_boolean()) {
-            AssignBool(e, v->get(), write);
-          } else {
-            type_error();
-          }
-          break;
-        case Kind::kString:
-        case Kind::kEnum:
-          if (auto* v = node.as_string()) {
-            AssignText(e, v->get(), ctx, write);
-          } else {
-            type_error();
-          }
-          break;
-      }
+      AssignTomlValue(e, *item.node, fmt::format("{} in {}", e.key, Position(source_name, at)),
+                      write);
       if (write) e.origin = {SettingSource::kFile, Position(source_name, item.pos)};
     }
   }
@@ -956,27 +954,98 @@ void Settings::LoadJson(const nlohmann::json& config, std::string_view source_na
 
 // ---- flags --------------------------------------------------------------------------------------
 
-void Settings::ApplyFlags(std::span<const std::string> args) {
-  // Exact key, exact alias, then the same with '-' and '_' taken as equal.
-  auto find = [this](std::string_view name) -> Entry* {
-    auto by_key = [this](std::string_view key) -> Entry* {
-      for (const auto& e : entries_) {
-        if (e->key == key) return e.get();
-      }
-      return nullptr;
-    };
-    if (Entry* e = by_key(name)) return e;
-    for (const auto& [alias, key] : aliases_) {
-      if (alias == name) return by_key(key);
-    }
-    const std::string snake = Snake(name);
-    if (Entry* e = by_key(snake)) return e;
-    for (const auto& [alias, key] : aliases_) {
-      if (Snake(alias) == snake) return by_key(key);
-    }
-    return nullptr;
-  };
+namespace {
 
+// A flag's value text parsed and checked for entry `e` (not a boolean), then assigned when
+// `apply`; every failure is core::Error(kUsage) naming the flag as typed.
+void AssignFlagValue(Entry& e, const std::string& flag, const std::string& value, bool apply) {
+  switch (e.kind) {
+    case Kind::kInt: {
+      std::int64_t v = 0;
+      const Parse status = ParseInt(value, &v);
+      if (status == Parse::kOutOfRange) {
+        Fail(ErrorKind::kUsage, "{}: expected an integer in [{}, {}], got {}", flag,
+             e.has_lo ? e.ilo : TypeMin(e), e.has_hi ? e.ihi : TypeMax(e), value);
+      }
+      if (status == Parse::kBad) {
+        Fail(ErrorKind::kUsage, "{}: expected {}, got {}", flag, Expected(e), Quote(value));
+      }
+      AssignInt(e, v, flag, apply);
+      return;
+    }
+    case Kind::kDouble:
+    case Kind::kOptionalDouble: {
+      if (e.kind == Kind::kOptionalDouble && value == "none") {
+        AssignText(e, value, flag, apply);
+        return;
+      }
+      double v = 0;
+      const Parse status = ParseDouble(value, &v);
+      if (status == Parse::kOutOfRange) {
+        Fail(ErrorKind::kUsage, "{}: expected {}, got {} (not representable as a double)", flag,
+             Expected(e), value);
+      }
+      if (status == Parse::kBad) {
+        Fail(ErrorKind::kUsage, "{}: expected {}, got {}", flag, Expected(e), Quote(value));
+      }
+      AssignDouble(e, v, value, flag, apply);
+      return;
+    }
+    case Kind::kString:
+    case Kind::kEnum: AssignText(e, value, flag, apply); return;
+    case Kind::kBool: return;  // ApplyFlags handles booleans itself
+  }
+}
+
+}  // namespace
+
+Entry* Settings::FindFlagEntry(std::string_view name) const {
+  // Exact key, exact alias, then the same with '-' and '_' taken as equal.
+  if (Entry* e = FindEntry(name)) return e;
+  for (const auto& [alias, key] : aliases_) {
+    if (alias == name) return FindEntry(key);
+  }
+  const std::string snake = Snake(name);
+  if (Entry* e = FindEntry(snake)) return e;
+  for (const auto& [alias, key] : aliases_) {
+    if (Snake(alias) == snake) return FindEntry(key);
+  }
+  return nullptr;
+}
+
+Entry* Settings::FindNegatedFlagEntry(std::string_view name, const std::string& flag) const {
+  // --no-key, --no-section.key, --section.no-key
+  std::string positive;
+  const size_t dot = name.find('.');
+  const std::string_view last = dot == std::string_view::npos ? name : name.substr(dot + 1);
+  if (name.starts_with("no-") || name.starts_with("no_")) {
+    positive = name.substr(3);
+  } else if (dot != std::string_view::npos && (last.starts_with("no-") || last.starts_with("no_"))) {
+    positive = std::string(name.substr(0, dot + 1)) + std::string(last.substr(3));
+  }
+  if (positive.empty()) return nullptr;
+  Entry* p = FindFlagEntry(positive);
+  if (p != nullptr && p->kind != Kind::kBool) {
+    Fail(ErrorKind::kUsage, "unknown flag {}; {} is not a boolean (expected {})", flag, p->key,
+         Expected(*p));
+  }
+  return p;
+}
+
+void Settings::FailUnknownFlag(std::string_view name, const std::string& flag) const {
+  std::vector<Candidate> candidates;
+  std::vector<Candidate> by_name;
+  for (const auto& entry : entries_) {
+    candidates.push_back({entry->key, "--" + entry->key});
+    by_name.push_back({entry->name, "--" + entry->key});
+  }
+  for (const auto& [alias, key] : aliases_) candidates.push_back({Snake(alias), "--" + alias});
+  const std::string near = Suggest(name, candidates, by_name);
+  Fail(ErrorKind::kUsage, "unknown flag {}{}{}", flag,
+       near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(Snake(name)));
+}
+
+void Settings::ApplyFlags(std::span<const std::string> args) {
   // Two passes: check everything, then write, so a command line with an error changes nothing.
   for (const bool apply : {false, true}) {
     std::vector<std::pair<const Entry*, std::string>> seen;  // (entry, flag as typed)
@@ -998,47 +1067,13 @@ void Settings::ApplyFlags(std::span<const std::string> args) {
       std::optional<std::string> inline_value;
       if (eq != std::string::npos) inline_value = arg.substr(eq + 1);
 
-      Entry* e = find(name);
-      bool negated = false;
-      if (!e) {
-        // --no-key, --no-section.key, --section.no-key
-        std::string positive;
-        const size_t dot = name.find('.');
-        const std::string last = dot == std::string::npos ? name : name.substr(dot + 1);
-        if (name.rfind("no-", 0) == 0 || name.rfind("no_", 0) == 0) {
-          positive = name.substr(3);
-        } else if (dot != std::string::npos &&
-                   (last.rfind("no-", 0) == 0 || last.rfind("no_", 0) == 0)) {
-          positive = name.substr(0, dot + 1) + last.substr(3);
-        }
-        if (!positive.empty()) {
-          if (Entry* p = find(positive)) {
-            if (p->kind != Kind::kBool) {
-              Fail(ErrorKind::kUsage, "unknown flag {}; {} is not a boolean (expected {})", flag,
-                   p->key, Expected(*p));
-            }
-            e = p;
-            negated = true;
-          }
-        }
-      }
+      Entry* e = FindFlagEntry(name);
+      const bool negated = e == nullptr && (e = FindNegatedFlagEntry(name, flag)) != nullptr;
       if (!e && ignore_unknown_) {
         if (!inline_value && i + 1 < args.size() && args[i + 1].rfind("--", 0) != 0) ++i;
         continue;
       }
-      if (!e) {
-        std::vector<Candidate> candidates;
-        std::vector<Candidate> by_name;
-        for (const auto& entry : entries_) {
-          candidates.push_back({entry->key, "--" + entry->key});
-          by_name.push_back({entry->name, "--" + entry->key});
-        }
-        for (const auto& [alias, key] : aliases_)
-          candidates.push_back({Snake(alias), "--" + alias});
-        const std::string near = Suggest(name, candidates, by_name);
-        Fail(ErrorKind::kUsage, "unknown flag {}{}{}", flag,
-             near.empty() ? "" : fmt::format("; did you mean {}?", near), UnknownKeyNote(Snake(name)));
-      }
+      if (!e) FailUnknownFlag(name, flag);
 
       for (const auto& [other, typed] : seen) {
         if (other != e) continue;
@@ -1062,54 +1097,12 @@ void Settings::ApplyFlags(std::span<const std::string> args) {
           previous_bool_flag = flag;
         }
         AssignBool(*e, value, apply);
-        if (apply) e->origin = {SettingSource::kFlag, flag};
-        continue;
-      }
-
-      std::string value;
-      if (inline_value) {
-        value = *inline_value;
+      } else if (inline_value) {
+        AssignFlagValue(*e, flag, *inline_value, apply);
       } else if (i + 1 < args.size() && args[i + 1].rfind("--", 0) != 0) {
-        value = args[++i];
+        AssignFlagValue(*e, flag, args[++i], apply);
       } else {
         Fail(ErrorKind::kUsage, "flag {} is missing its value; expected {}", flag, Expected(*e));
-      }
-
-      switch (e->kind) {
-        case Kind::kInt: {
-          std::int64_t v = 0;
-          const Parse status = ParseInt(value, &v);
-          if (status == Parse::kOutOfRange) {
-            Fail(ErrorKind::kUsage, "{}: expected an integer in [{}, {}], got {}", flag,
-                 e->has_lo ? e->ilo : TypeMin(*e), e->has_hi ? e->ihi : TypeMax(*e), value);
-          }
-          if (status == Parse::kBad) {
-            Fail(ErrorKind::kUsage, "{}: expected {}, got {}", flag, Expected(*e), Quote(value));
-          }
-          AssignInt(*e, v, flag, apply);
-          break;
-        }
-        case Kind::kDouble:
-        case Kind::kOptionalDouble: {
-          if (e->kind == Kind::kOptionalDouble && value == "none") {
-            AssignText(*e, value, flag, apply);
-            break;
-          }
-          double v = 0;
-          const Parse status = ParseDouble(value, &v);
-          if (status == Parse::kOutOfRange) {
-            Fail(ErrorKind::kUsage, "{}: expected {}, got {} (not representable as a double)", flag,
-                 Expected(*e), value);
-          }
-          if (status == Parse::kBad) {
-            Fail(ErrorKind::kUsage, "{}: expected {}, got {}", flag, Expected(*e), Quote(value));
-          }
-          AssignDouble(*e, v, value, flag, apply);
-          break;
-        }
-        case Kind::kString:
-        case Kind::kEnum: AssignText(*e, value, flag, apply); break;
-        case Kind::kBool: break;  // handled above
       }
       if (apply) e->origin = {SettingSource::kFlag, flag};
     }

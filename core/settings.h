@@ -217,6 +217,15 @@ class Settings {
  private:
   settings_internal::Entry& AddEntry(std::string key, std::string help);
   settings_internal::Entry* FindEntry(std::string_view key) const;  // nullptr if not registered
+  // ApplyFlags' parts: the entry a flag's name means (key or alias, '-' and '_' alike); the
+  // boolean a --no- form negates (core::Error(kUsage) if it names a non-boolean); the
+  // unknown-flag error with its suggestion.
+  settings_internal::Entry* FindFlagEntry(std::string_view name) const;
+  settings_internal::Entry* FindNegatedFlagEntry(std::string_view name,
+                                                 const std::string& flag) const;
+  [[noreturn]] void FailUnknownFlag(std::string_view name, const std::string& flag) const;
+  // LoadToml's unknown-key error, with its suggestion; `where` is the key's file position.
+  [[noreturn]] void FailUnknownKey(const std::string& key, const std::string& where) const;
   void AddEnumImpl(std::string key, std::vector<std::pair<std::string, std::int64_t>> names,
                    std::function<void(std::int64_t)> set, std::function<std::int64_t()> get,
                    std::string help);
