@@ -7,7 +7,7 @@
 //   critics.Backward(pool, dq);                                // dL/dq -> parameter gradients
 //   critics.Step(pool);                                        // one Adam step on them
 //   critics.PolicyQPerCritic(pool, obs, head_actions,          // member k at its own action,
-//                            kernels::MemberRowLayout::RowMajor(K, A), q_pi);  // where the actor put it
+//       kernels::MemberRowLayout::RowMajor(K, A), q_pi);       // read where the actor put it
 //   critics.PolicyActionGrad(pool, dq_pi, d_head_actions);     // dQ/da for the actor loss
 //   critics.UpdateTargets(pool, tau);                          // Polyak
 //
