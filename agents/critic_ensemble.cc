@@ -1,8 +1,5 @@
 #include "agents/critic_ensemble.h"
 
-#include <algorithm>
-#include <cstring>
-
 #include "agents/state_io.h"
 #include "core/config.h"
 #include "core/error.h"
@@ -190,7 +187,7 @@ void CriticEnsemble::PolicyActionGrad(core::ThreadPool& pool, const float* dq, f
     return;
   }
   const kernels::MemberRowLayout& layout = policy_input_.action_rows;
-  const bool shared = layout.member_stride == 0;
+  const bool shared = kernels::InputGradientIsShared(policy_input_);
   const int batch = policy_input_.batch_size;
   // Per critic, the kernel's [K x B x A] goes to scratch and then through the layout.
   float* d = shared ? d_actions : policy_d_actions_.data();

@@ -232,12 +232,6 @@ void CheckInput(const EnsembleMlpShape& s, const EnsembleInput& x, const Ensembl
   }
 }
 
-// Whether the input gradient is one [B x cols] sum over members (every member read the same
-// rows) rather than [K x B x cols].
-bool InputGradientIsShared(const EnsembleInput& x) {
-  return x.mode == InputMode::kShared ||
-         (x.mode == InputMode::kStateAction && x.action_rows.member_stride == 0);
-}
 
 }  // namespace
 

@@ -136,6 +136,12 @@ inline EnsembleInput StateActionInput(const float* states, int state_dim, const 
                                       const MemberRowLayout& action_rows, int batch_size) {
   return {states, InputMode::kStateAction, batch_size, actions, action_rows, state_dim};
 }
+// Whether Backward's input gradient for `x` is one [B x cols] sum over members (every member
+// read the same rows: InputGradRange says which inputs) rather than [K x B x cols].
+inline bool InputGradientIsShared(const EnsembleInput& x) {
+  return x.mode == InputMode::kShared ||
+         (x.mode == InputMode::kStateAction && x.action_rows.member_stride == 0);
+}
 
 // Which input columns [begin, end) get a gradient (e.g. the action columns for actor updates).
 // Shared input, and state-action input whose actions every member shares (member_stride 0):
