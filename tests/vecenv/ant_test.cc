@@ -106,7 +106,8 @@ testing::ExpectedStep AntFromState(const mjData* d, double x_before, const float
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
   int contact_steps = 0, clipped = 0, stage_offsets = 0, gated = 0;
   testing::CheckStepsAgainstState(
-      id, steps, [](const mjData* d) { return d->xpos[3]; },  // the torso's frame origin
+      *MakeMujocoTask(id), steps,
+      [](const mjData* d) { return d->xpos[3]; },  // the torso's frame origin
       [&](const mjData* d, double x_before, const float* a) {
         return AntFromState(d, x_before, a, delay, c, w);
       },
@@ -242,7 +243,7 @@ TEST(Ant, ResetNoiseBounds) {  // §5.6: qpos U(±0.1) on all 15, qvel 0.1·N(0,
   const auto task = MakeMujocoTask("ant");
   const mjModel& m = task->model();
   const testing::ResetNoise r = testing::MeasureResetNoise(
-      "ant", kResets, [&](const mjData*, const float* obs, double* noise) {
+      *task, kResets, [&](const mjData*, const float* obs, double* noise) {
         // The sampled quaternion, from the observation (MuJoCo normalises qpos in place).
         for (int i = 3; i < 7; ++i) noise[i] = double{obs[i - 2]} - m.qpos0[i];
       });

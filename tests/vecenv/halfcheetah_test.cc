@@ -70,7 +70,7 @@ TEST(HalfCheetah, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
   int fast = 0;
   const int terminations = testing::CheckStepsAgainstState(
-      id, steps, testing::QposX,
+      *MakeMujocoTask(id), steps, testing::QposX,
       [&](const mjData* d, double x_before, const float* a) {
         return testing::ExpectedStep{testing::PlanarObservation(d, 9, 9, /*clip=*/0),
                                      testing::PlanarReward(d, x_before, a, 6, delay, c, w, 0, 0.05),
@@ -125,7 +125,7 @@ TEST(HalfCheetah, OptionsOverrideDelayAndControlWeight) {
 TEST(HalfCheetah, ResetNoiseIsUniformPositionNormalVelocity) {
   constexpr int kResets = 4000;
   const testing::ResetNoise r = testing::MeasureResetNoise(
-      "halfcheetah", kResets, [](const mjData* d, const float* obs, double*) {
+      *MakeMujocoTask("halfcheetah"), kResets, [](const mjData* d, const float* obs, double*) {
         for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
         for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
       });

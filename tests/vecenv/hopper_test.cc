@@ -62,7 +62,7 @@ TEST(Hopper, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_ext²
 // The Gymnasium-v5 reward, observation and termination, recomputed from the state reached.
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
   const int terminations = testing::CheckStepsAgainstState(
-      id, steps, testing::QposX,
+      *MakeMujocoTask(id), steps, testing::QposX,
       [&](const mjData* d, double x_before, const float* a) {
         const double* q = d->qpos;
         const double* v = d->qvel;
@@ -150,8 +150,8 @@ TEST(Hopper, OptionsOverrideDelayAndControlWeight) {
 
 TEST(Hopper, ResetNoiseIsUniformWithinBounds) {  // §2.6: U(±0.005) on all of qpos and qvel
   constexpr int kResets = 4000;
-  const testing::ResetNoise r =
-      testing::MeasureResetNoise("hopper", kResets, [](const mjData* d, const float* obs, double*) {
+  const testing::ResetNoise r = testing::MeasureResetNoise(
+      *MakeMujocoTask("hopper"), kResets, [](const mjData* d, const float* obs, double*) {
         for (int i = 0; i < 5; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
       });
   EXPECT_LE(std::max(r.max_abs_qpos, r.max_abs_qvel), 0.005);

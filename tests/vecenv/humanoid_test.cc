@@ -133,12 +133,12 @@ struct RolloutStats {
 };
 
 RolloutStats CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
-  const auto task = MakeMujocoTask(id);  // the model ComX weighs the bodies with
+  const auto task = MakeMujocoTask(id);
   const mjModel& m = task->model();
   RolloutStats s;
   int stage_offsets = 0;
   s.terminations = testing::CheckStepsAgainstState(
-      id, steps, [&](const mjData* d) { return ComX(m, d); },
+      *task, steps, [&](const mjData* d) { return ComX(m, d); },
       [&](const mjData* d, double com_before, const float* a) {
         double contact_cost_raw = 0;
         testing::ExpectedStep e =

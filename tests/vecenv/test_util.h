@@ -98,7 +98,7 @@ struct ExpectedStep {
   bool terminated = false;
 };
 
-// Steps task `id` for `steps` env steps with actions U(-1, 1) from the test streams of seed 7,
+// Steps `task` for `steps` env steps with actions U(-1, 1) from the test streams of seed 7,
 // resetting after a termination and every `reset_every` steps (0: never), and checks every step
 // against the state it reached: no physics fault, ctrl = action_scale · action (one control per
 // actuator), the reward to 1e-9 relative, `terminated` and the observation exactly.
@@ -107,12 +107,11 @@ struct ExpectedStep {
 //   observe(d, step)      extra per-step checks or counts of the test's own
 // Returns the number of terminations.
 template <typename Before, typename Expected, typename Observe>
-int CheckStepsAgainstState(std::string_view id, int steps, Before&& before, Expected&& expected,
+int CheckStepsAgainstState(const MujocoTask& task, int steps, Before&& before, Expected&& expected,
                            Observe&& observe, int reset_every = 0) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
+  auto env = task.MakeInstance();
   mjData* d = DataOf(*env);
-  const TaskSpec& spec = task->spec();
+  const TaskSpec& spec = task.spec();
   core::RngStream reset_rng(7, core::StreamPurpose::kTest, 0);
   core::RngStream action_rng(7, core::StreamPurpose::kTest, 1);
   std::vector<float> obs(spec.obs_dim), action(spec.act_dim);
@@ -165,7 +164,7 @@ inline std::vector<float> PlanarObservation(const mjData* d, int nq, int nv, dou
 
 inline double QposX(const mjData* d) { return d->qpos[0]; }
 
-// The reset noise of task `id` over `resets` resets from seed 3's test stream: mean and variance
+// The reset noise of `task` over `resets` resets from seed 3's test stream: mean and variance
 // of each coordinate of [qpos − qpos0, qvel] (nq + nv of them), and the largest |noise| of each
 // part. each_reset(d, obs, noise) runs after every reset: the test's own checks of the first
 // observation, and the place to replace a coordinate read elsewhere (Ant's sampled quaternion,
@@ -175,15 +174,14 @@ struct ResetNoise {
   double max_abs_qpos = 0, max_abs_qvel = 0;
 };
 template <typename EachReset>
-ResetNoise MeasureResetNoise(std::string_view id, int resets, EachReset&& each_reset) {
-  auto task = MakeMujocoTask(id);
-  auto env = task->MakeInstance();
+ResetNoise MeasureResetNoise(const MujocoTask& task, int resets, EachReset&& each_reset) {
+  auto env = task.MakeInstance();
   const mjData* d = DataOf(*env);
-  const mjModel& m = task->model();
+  const mjModel& m = task.model();
   core::RngStream rng(3, core::StreamPurpose::kTest, 0);
   const size_t n = size_t(m.nq) + size_t(m.nv);
   std::vector<double> sum(n), sum_sq(n), noise(n);
-  std::vector<float> obs(task->spec().obs_dim);
+  std::vector<float> obs(task.spec().obs_dim);
   ResetNoise r;
   for (int reset = 0; reset < resets; ++reset) {
     env->Reset(rng, obs.data());

@@ -66,7 +66,7 @@ TEST(Walker2d, RolloutFingerprintMatchesOriginalModel) {  // §14.2, Σ cfrc_ext
 void CheckRolloutAgainstState(const char* id, bool delay, double c, double w, int steps) {
   int clipped = 0;
   const int terminations = testing::CheckStepsAgainstState(
-      id, steps, testing::QposX,
+      *MakeMujocoTask(id), steps, testing::QposX,
       [&](const mjData* d, double x_before, const float* a) {
         const double* q = d->qpos;
         const bool healthy = q[1] > 0.8 && q[1] < 2.0 && q[2] > -1.0 && q[2] < 1.0;
@@ -153,7 +153,7 @@ TEST(Walker2d, OptionsOverrideDelayAndControlWeight) {
 TEST(Walker2d, ResetNoiseIsUniformWithinBounds) {  // §3.6: U(±0.005) on all of qpos and qvel
   constexpr int kResets = 4000;
   const testing::ResetNoise r = testing::MeasureResetNoise(
-      "walker2d", kResets, [](const mjData* d, const float* obs, double*) {
+      *MakeMujocoTask("walker2d"), kResets, [](const mjData* d, const float* obs, double*) {
         for (int i = 0; i < 8; ++i) EXPECT_EQ(obs[i], static_cast<float>(d->qpos[i + 1]));
         for (int i = 0; i < 9; ++i) EXPECT_EQ(obs[8 + i], static_cast<float>(d->qvel[i]));
       });
